@@ -1,0 +1,81 @@
+"""Small geometric helpers shared by the pipeline stages."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from facesynth.errors import DegenerateDataError, InputError
+
+__all__ = ["Similarity", "planarity", "similarity_align"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class Similarity:
+    """The similarity transform ``X' = scale * R @ X + t``.
+
+    Attributes:
+        scale: positive scale factor.
+        R: (3, 3) float64 rotation.
+        t: (3,) float64 translation.
+    """
+
+    scale: float
+    R: F64
+    t: F64
+
+    def apply(self, points: ArrayLike) -> F64:
+        """Transform (N, 3) points."""
+        p = np.asarray(points, dtype=np.float64)
+        return self.scale * p @ self.R.T + self.t  # type: ignore[no-any-return]
+
+
+def similarity_align(source: ArrayLike, target: ArrayLike, *, allow_scale: bool = True) -> Similarity:
+    """The least-squares similarity taking ``source`` onto ``target`` (Umeyama, PAMI 1991).
+
+    Minimises ``sum_i |scale R source_i + t - target_i|^2`` over rotations (no reflections).
+
+    Args:
+        source, target: (N, 3) corresponding points, N >= 3 and not collinear.
+        allow_scale: if False, the scale is fixed to 1 (a rigid fit).
+    Raises:
+        InputError: shapes differ or are not (N, 3).
+        DegenerateDataError: fewer than 3 points, or the source points are (nearly) collinear.
+    """
+    src = np.asarray(source, dtype=np.float64)
+    dst = np.asarray(target, dtype=np.float64)
+    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 3:
+        raise InputError(f"source and target must both be (N, 3), got {src.shape} and {dst.shape}")
+    if len(src) < 3:
+        raise DegenerateDataError(f"a similarity needs at least 3 point pairs, got {len(src)}")
+    mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)
+    a, b = src - mu_s, dst - mu_d
+    var_s = float(np.sum(a * a)) / len(src)
+    cov = b.T @ a / len(src)
+    U, S, Vt = np.linalg.svd(cov)
+    sv_src = np.linalg.svd(a, compute_uv=False)
+    if var_s <= 0 or sv_src[1] <= 1e-9 * sv_src[0]:
+        raise DegenerateDataError("the source points are collinear: no unique rotation aligns them")
+    D = np.eye(3)
+    if np.linalg.det(U) * np.linalg.det(Vt) < 0:
+        D[2, 2] = -1.0
+    R = U @ D @ Vt
+    scale = float(np.trace(np.diag(S) @ D) / var_s) if allow_scale else 1.0
+    t = mu_d - scale * R @ mu_s
+    return Similarity(scale=scale, R=R, t=t)
+
+
+def planarity(points: ArrayLike) -> float:
+    """Thickness of a point set relative to its extent: smallest over largest singular value.
+
+    0 for coplanar points; around 0.3 or more for points spread in all three directions.
+    """
+    p = np.asarray(points, dtype=np.float64)
+    if len(p) < 4:
+        return 0.0
+    sv = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
+    return float(sv[2] / sv[0]) if sv[0] > 0 else 0.0

@@ -1,0 +1,58 @@
+"""Where facesynth finds the shared data beside the project, and where it caches parsed files.
+
+The data root holds the generic head template and the test data. It is
+``$FACESYNTH_SHARED`` when set, else ``../shared`` beside the repository checkout (the layout of
+a development tree), else ``../shared`` relative to the working directory.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from facesynth.errors import DataRootError
+
+__all__ = ["cache_dir", "data_root", "ict_facekit_dir"]
+
+ENV_DATA_ROOT = "FACESYNTH_SHARED"
+ENV_CACHE_DIR = "FACESYNTH_CACHE"
+
+
+def data_root() -> Path:
+    """The shared data root: ``$FACESYNTH_SHARED``, else ``../shared`` beside the checkout."""
+    env = os.environ.get(ENV_DATA_ROOT)
+    if env:
+        root = Path(env).expanduser()
+        if not root.is_dir():
+            raise DataRootError(f"{ENV_DATA_ROOT}={env!r} is not a directory")
+        return root.resolve()
+    # src/facesynth/paths.py -> the repository root is three levels up.
+    beside_checkout = Path(__file__).resolve().parents[3] / "shared"
+    if beside_checkout.is_dir():
+        return beside_checkout
+    beside_cwd = Path.cwd().parent / "shared"
+    if beside_cwd.is_dir():
+        return beside_cwd.resolve()
+    raise DataRootError(
+        f"no shared data root found: set {ENV_DATA_ROOT} to the folder that holds "
+        "assets/ict-facekit/ (tried ../shared beside the checkout and beside the working directory)"
+    )
+
+
+def ict_facekit_dir(root: Path | None = None) -> Path:
+    """The ICT-FaceKit ``FaceXModel`` folder under the data root (or under ``root``)."""
+    base = data_root() if root is None else Path(root)
+    folder = base / "assets" / "ict-facekit" / "FaceXModel"
+    if not (folder / "generic_neutral_mesh.obj").is_file():
+        raise DataRootError(f"{folder} does not contain generic_neutral_mesh.obj")
+    return folder
+
+
+def cache_dir() -> Path:
+    """A writable folder for parsed-file caches: ``$FACESYNTH_CACHE`` or ``~/.cache/facesynth``."""
+    env = os.environ.get(ENV_CACHE_DIR)
+    if env:
+        return Path(env).expanduser()
+    xdg = os.environ.get("XDG_CACHE_HOME")
+    base = Path(xdg).expanduser() if xdg else Path.home() / ".cache"
+    return base / "facesynth"

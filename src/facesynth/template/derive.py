@@ -1,0 +1,108 @@
+"""Code that derives the template data stored in ``data/ict_facekit.json``.
+
+The stored vertex sets are the output of these functions on the ICT-FaceKit neutral mesh; the
+test suite re-derives them and checks they still agree, so the data never drifts from the code.
+Run ``python -m facesynth.template.derive`` to regenerate the file after changing a rule here.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+__all__ = ["IBUG68_POSE13", "build_template_data", "farthest_point_extension"]
+
+# The paper's kind of 13 pose landmarks (§2, Fig. 1a), as iBUG-68 indices. iBUG "right" is the
+# subject's right (-x in the template frame).
+IBUG68_POSE13: dict[str, int] = {
+    "right_eye_outer": 36,
+    "right_eye_inner": 39,
+    "left_eye_inner": 42,
+    "left_eye_outer": 45,
+    "right_brow_inner": 21,
+    "left_brow_inner": 22,
+    "nose_tip": 30,
+    "right_nose_wing": 31,
+    "left_nose_wing": 35,
+    "right_mouth_corner": 48,
+    "left_mouth_corner": 54,
+    "upper_lip": 51,
+    "chin": 8,
+}
+
+# ICT-FaceKit parts by vertex range, [start, stop) (DESIGN.md).
+ICT_PARTS: dict[str, tuple[int, int]] = {
+    "face": (0, 9409),
+    "head_and_neck": (9409, 11248),
+    "mouth_socket": (11248, 13294),
+    "eye_sockets": (13294, 14062),
+    "gums_and_tongue": (14062, 17039),
+    "teeth": (17039, 21451),
+    "eyeballs": (21451, 24591),
+    "lacrimal_eye_blend_occlusion": (24591, 25351),
+    "eyelashes": (25351, 26719),
+}
+
+# The narrow face area (vertices 0-6705) from which the dense point set is drawn.
+NARROW_FACE = (0, 6706)
+N_EXTRA = 44  # 68 iBUG landmarks + 44 = the 112 points of the dense pose set
+
+
+def farthest_point_extension(
+    vertices: NDArray[np.float64], seeds: NDArray[np.int64], candidates: NDArray[np.int64], n: int
+) -> NDArray[np.int64]:
+    """Greedy farthest-point sampling: ``n`` candidates, each farthest from all chosen so far.
+
+    Deterministic (ties go to the lowest candidate index).
+    """
+    pts = vertices[candidates]
+    d = np.min(np.linalg.norm(pts[:, None, :] - vertices[seeds][None, :, :], axis=-1), axis=1)
+    chosen: list[int] = []
+    for _ in range(n):
+        j = int(np.argmax(d))
+        chosen.append(int(candidates[j]))
+        d = np.minimum(d, np.linalg.norm(pts - pts[j], axis=1))
+    return np.asarray(chosen, dtype=np.int64)
+
+
+def build_template_data(vertices: NDArray[np.float64], landmarks68: NDArray[np.int64]) -> dict[str, Any]:
+    """The template data document: parts, the pose-13 set and the dense-112 set."""
+    pose13 = {
+        name: {"ibug68": idx, "vertex": int(landmarks68[idx])} for name, idx in IBUG68_POSE13.items()
+    }
+    landmark_set = set(int(v) for v in landmarks68)
+    candidates = np.array(
+        [v for v in range(*NARROW_FACE) if v not in landmark_set], dtype=np.int64
+    )
+    extra = farthest_point_extension(vertices, landmarks68.astype(np.int64), candidates, N_EXTRA)
+    return {
+        "format": "facesynth/template-data@1",
+        "template": "ict-facekit",
+        "parts": {k: list(v) for k, v in ICT_PARTS.items()},
+        "narrow_face": list(NARROW_FACE),
+        "landmark_sets": {
+            "pose13": pose13,
+            "dense112_extra": [int(v) for v in extra],
+        },
+    }
+
+
+def main() -> None:
+    from facesynth.paths import ict_facekit_dir
+    from facesynth.template.obj import read_obj_vertices
+
+    folder = ict_facekit_dir()
+    vertices = read_obj_vertices(folder / "generic_neutral_mesh.obj")
+    indices = json.loads((folder / "vertex_indices.json").read_text())
+    doc = build_template_data(vertices, np.asarray(indices["idx_to_landmark_verts"]))
+    out = Path(__file__).with_name("data") / "ict_facekit.json"
+    out.write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
