@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -89,6 +90,13 @@ class Template:
         except KeyError:
             raise InputError(f"part {name!r} is unknown; the template has {sorted(self.parts)}") from None
         return np.arange(start, stop, dtype=np.int64)
+
+    @cached_property
+    def normals(self) -> F64:
+        """(V, 3) unit vertex normals of the template itself (computed once)."""
+        n = self.vertex_normals()
+        n.setflags(write=False)
+        return n
 
     def vertex_normals(self, vertices: F64 | None = None) -> F64:
         """(V, 3) unit area-weighted vertex normals of this topology with ``vertices``."""

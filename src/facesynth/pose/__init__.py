@@ -1,0 +1,20 @@
+"""Pose recovery (§2.1, Appendix A): cameras and 3D feature points from marked photographs."""
+
+from facesynth.pose.bundle import BundleInfo, bundle_adjust
+from facesynth.pose.evaluate import PoseComparison, compare_poses
+from facesynth.pose.problem import FocalMode, PoseProblem, build_problem
+from facesynth.pose.recover import recover_pose
+from facesynth.pose.result import PoseFailure, PoseResult
+
+__all__ = [
+    "BundleInfo",
+    "FocalMode",
+    "PoseComparison",
+    "PoseFailure",
+    "PoseProblem",
+    "PoseResult",
+    "build_problem",
+    "bundle_adjust",
+    "compare_poses",
+    "recover_pose",
+]

@@ -1,0 +1,301 @@
+"""Pose recovery from marked photographs: the entry point (§2.1, Appendix A)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import replace
+from typing import get_args
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.annotations import Annotations
+from facesynth.errors import DegenerateDataError, InputError
+from facesynth.geometry import similarity_align
+from facesynth.pose import _kernel
+from facesynth.pose.bundle import DEFAULT_PRIOR_SIGMA, RobustLoss, bundle_adjust
+from facesynth.pose.init import initial_state
+from facesynth.pose.problem import FOCAL_MODES, FocalMode, PoseProblem, build_problem
+from facesynth.pose.result import Method, PoseFailure, PoseResult
+from facesynth.pose.state import PoseState
+from facesynth.rotation import angle_between_deg, view_direction
+from facesynth.template import Template, load_template
+
+__all__ = ["DEFAULT_MAX_RMS_PX", "recover_pose"]
+
+F64 = NDArray[np.float64]
+
+# A camera whose marks reproject worse than this (pixels RMS) is reported as a poor fit: hand
+# marking errs by a pixel or two, lens distortion by a few more.
+DEFAULT_MAX_RMS_PX = 10.0
+# Anderson history length of the accelerated paper iteration (0 = the paper's plain iteration).
+DEFAULT_ACCELERATION = 20
+
+
+def recover_pose(
+    annotations: Annotations,
+    template: Template | None = None,
+    *,
+    method: Method = "lm",
+    focal_mode: FocalMode = "per-camera",
+    known_focal_px: Mapping[str, float] | None = None,
+    loss: RobustLoss = "linear",
+    loss_scale_px: float = 1.0,
+    prior_sigma: float = DEFAULT_PRIOR_SIGMA,
+    max_iterations: int = 3000,
+    rtol: float = 1e-7,
+    acceleration: int = DEFAULT_ACCELERATION,
+    max_rms_px: float = DEFAULT_MAX_RMS_PX,
+) -> PoseResult:
+    """Recover every camera's pose and focal length and the 3D marked points.
+
+    Starts from each image's view hint and the template's shape, iterates the five linear
+    stages of §2.1 (:mod:`facesynth.pose.paper`; compiled, and by default Anderson-accelerated
+    with every accelerated step checked against the plain one), fixes the similarity gauge by
+    aligning the points to the template, and with ``method="lm"`` refines everything jointly
+    (:func:`facesynth.pose.bundle.bundle_adjust`).
+
+    Args:
+        annotations: the marked photographs; only points with ``use="pose"`` take part.
+        template: the generic head (default: ICT-FaceKit from the data root).
+        method: ``"paper"`` (§2.1 alone) or ``"lm"`` (§2.1, then bundle adjustment).
+        focal_mode: ``"per-camera"`` (each image its own unknown focal length, the paper's
+            setting), ``"shared"`` (one unknown for all) or ``"fixed"`` (known for every image,
+            from ``known_focal_px`` or the annotations' ``focal_px``).
+        known_focal_px: image name -> focal length in pixels; overrides the annotations.
+        loss, loss_scale_px: robust loss of the bundle adjustment (``method="lm"``).
+        prior_sigma: gauge prior of the bundle adjustment, world units.
+        max_iterations: cap on the paper's sweeps.
+        rtol: the paper's iteration stops when the RMS changes by less than ``rtol * RMS``.
+        acceleration: Anderson history of the paper's iteration; 0 runs it unaccelerated.
+        max_rms_px: a camera reprojecting worse than this is reported as a ``poor_fit`` failure.
+
+    Returns:
+        A :class:`PoseResult`. Ill-conditioned or inconsistent data yields a result whose
+        ``failure`` says why; it never holds NaN cameras.
+
+    Raises:
+        InputError (and subclasses): bad arguments, fewer than 2 images with points, an image
+            with too few points, coplanar marked vertices, missing known focal lengths.
+    """
+    if method not in get_args(Method):
+        raise InputError(f"method: expected 'paper' or 'lm', got {method!r}")
+    if focal_mode not in FOCAL_MODES:
+        raise InputError(f"focal_mode: expected one of {FOCAL_MODES}, got {focal_mode!r}")
+    if not (isinstance(max_iterations, int) and max_iterations >= 1):
+        raise InputError(f"max_iterations: expected a positive integer, got {max_iterations!r}")
+    if acceleration < 0:
+        raise InputError(f"acceleration: expected a history length >= 0, got {acceleration}")
+    tmpl = load_template() if template is None else template
+    problem = build_problem(annotations, tmpl.vertices, focal_mode=focal_mode)
+    problem = _with_known_focal(problem, annotations, focal_mode, known_focal_px)
+
+    state = initial_state(problem, focal_mode)
+    names = problem.image_names
+    bad = [names[k] for k in range(problem.n_cameras) if not state.s[k] > 0]
+    if bad:
+        return _failed(
+            problem,
+            method,
+            focal_mode,
+            PoseFailure(
+                "bad_hint",
+                f"image {bad[0]!r}: its marks are mirrored relative to the template seen from the "
+                f"view hint (azimuth {problem.azimuth_deg[names.index(bad[0])]:g} deg); check the hint",
+                bad[0],
+            ),
+        )
+
+    xy = problem.centred_xy()
+    focal = state.focal.copy()
+    history = np.zeros(max_iterations + 1)
+    iterations, status, _ = _kernel.paper_loop(
+        state.R,
+        state.tx,
+        state.ty,
+        state.eta,
+        state.s,
+        state.points,
+        focal,
+        problem.obs_cam,
+        problem.obs_pt,
+        np.ascontiguousarray(xy[:, 0]),
+        np.ascontiguousarray(xy[:, 1]),
+        _kernel.MODE_CODES[focal_mode],
+        1e-6,
+        max_iterations,
+        rtol,
+        1e-10,
+        acceleration,
+        history,
+    )
+    stopped = _kernel.STATUS_NAMES[status]
+    if stopped in ("singular", "non_finite") or not state.is_finite() or np.any(state.eta <= 0):
+        return _failed(
+            problem,
+            method,
+            focal_mode,
+            PoseFailure(
+                "singular" if stopped == "singular" else "non_finite",
+                "the paper's iteration broke down (a camera's or point's linear system became "
+                "singular); the view hints or marks are probably inconsistent",
+            ),
+            iterations,
+        )
+    try:
+        state.transform_world(similarity_align(state.points, problem.initial_points))
+    except DegenerateDataError as exc:
+        return _failed(problem, method, focal_mode, PoseFailure("singular", str(exc)), iterations)
+    paper_rms = _rms(state, problem, xy)
+    bundle_info = None
+    if method == "lm":
+        refined, bundle_info = bundle_adjust(
+            problem,
+            state,
+            focal_mode=focal_mode,
+            prior_sigma=prior_sigma,
+            loss=loss,
+            loss_scale_px=loss_scale_px,
+        )
+        if refined.is_finite() and np.all(refined.eta > 0) and np.all(refined.s > 0):
+            state = refined
+    failure = _check(state, problem, tmpl, xy, max_rms_px)
+    return _result(state, problem, method, focal_mode, iterations, stopped == "converged", paper_rms, bundle_info, failure)
+
+
+def _with_known_focal(
+    problem: PoseProblem,
+    annotations: Annotations,
+    focal_mode: FocalMode,
+    known: Mapping[str, float] | None,
+) -> PoseProblem:
+    focal = problem.focal_known.copy()
+    for name, value in (known or {}).items():
+        if name not in annotations.images:
+            raise InputError(f"known_focal_px: unknown image {name!r}")
+        if not (np.isfinite(value) and value > 0):
+            raise InputError(f"known_focal_px[{name!r}]: expected a positive focal length, got {value}")
+        if name in problem.image_names:
+            focal[problem.image_names.index(name)] = float(value)
+    if focal_mode == "fixed":
+        missing = [n for n, f in zip(problem.image_names, focal, strict=True) if not np.isfinite(f)]
+        if missing:
+            raise InputError(
+                f"focal_mode 'fixed' needs a known focal length for every image; missing for "
+                f"{missing} (give focal_px in the annotations or an intrinsics file)"
+            )
+    return replace(problem, focal_known=focal)
+
+
+def _rms(state: PoseState, problem: PoseProblem, xy: F64) -> float:
+    r = state.residuals(problem, xy)
+    return float(np.sqrt(np.mean(np.sum(r * r, axis=1))))
+
+
+def _camera_rms(state: PoseState, problem: PoseProblem, xy: F64) -> F64:
+    r = state.residuals(problem, xy)
+    sq = np.bincount(problem.obs_cam, np.sum(r * r, axis=1), minlength=problem.n_cameras)
+    return np.sqrt(sq / problem.points_per_camera())  # type: ignore[no-any-return]
+
+
+def _check(
+    state: PoseState, problem: PoseProblem, template: Template, xy: F64, max_rms_px: float
+) -> PoseFailure | None:
+    """Sanity checks a user would otherwise find out about the hard way."""
+    names = problem.image_names
+    depth = state.depth_factors(problem)
+    behind = np.bincount(problem.obs_cam, depth <= 0, minlength=problem.n_cameras)
+    for k in np.nonzero(behind)[0]:
+        return PoseFailure(
+            "behind_camera",
+            f"image {names[k]!r}: {behind[k]} marked point(s) end up behind the camera; "
+            "check its view hint and marks",
+            names[k],
+        )
+    cameras = state.cameras(problem)
+    normals = template.normals[problem.vertex_ids]
+    for k, cam in enumerate(cameras):
+        sel = problem.obs_pt[problem.obs_cam == k]
+        to_cam = cam.centre - state.points[sel]
+        facing = np.einsum("ij,ij->i", normals[sel], to_cam) > 0
+        if facing.mean() < 0.5:
+            return PoseFailure(
+                "not_facing",
+                f"image {names[k]!r}: the recovered camera sees {np.sum(~facing)} of its "
+                f"{len(sel)} marked points from behind the head; the view hint "
+                f"(azimuth {problem.azimuth_deg[k]:g} deg) or the marks are probably wrong",
+                names[k],
+            )
+    per_cam = _camera_rms(state, problem, xy)
+    k = int(np.argmax(per_cam))
+    if per_cam[k] > max_rms_px:
+        return PoseFailure(
+            "poor_fit",
+            f"image {names[k]!r}: its marks reproject with {per_cam[k]:.1f} px RMS (limit "
+            f"{max_rms_px:g} px); a mark may be on the wrong vertex or the view hint far off",
+            names[k],
+        )
+    return None
+
+
+def _hint_deviation(state: PoseState, problem: PoseProblem) -> dict[str, float]:
+    out: dict[str, float] = {}
+    hinted = view_direction(problem.azimuth_deg, problem.elevation_deg)
+    for k, cam in enumerate(state.cameras(problem)):
+        d = cam.centre - state.points.mean(axis=0)
+        out[problem.image_names[k]] = float(angle_between_deg(d, hinted[k]))
+    return out
+
+
+def _result(
+    state: PoseState,
+    problem: PoseProblem,
+    method: Method,
+    focal_mode: FocalMode,
+    iterations: int,
+    converged: bool,
+    paper_rms: float,
+    bundle_info: object,
+    failure: PoseFailure | None,
+) -> PoseResult:
+    xy = problem.centred_xy()
+    cameras = dict(zip(problem.image_names, state.cameras(problem), strict=True))
+    per_cam = _camera_rms(state, problem, xy)
+    return PoseResult(
+        cameras=cameras,
+        points={int(v): state.points[j].copy() for j, v in enumerate(problem.vertex_ids)},
+        point_views={int(v): int(n) for v, n in zip(problem.vertex_ids, problem.views_per_point(), strict=True)},
+        rms_px=_rms(state, problem, xy),
+        camera_rms_px={n: float(r) for n, r in zip(problem.image_names, per_cam, strict=True)},
+        method=method,
+        focal_mode=focal_mode,
+        paper_iterations=iterations,
+        paper_converged=converged,
+        paper_rms_px=paper_rms,
+        bundle=bundle_info,  # type: ignore[arg-type]
+        hint_deviation_deg=_hint_deviation(state, problem),
+        failure=failure,
+    )
+
+
+def _failed(
+    problem: PoseProblem,
+    method: Method,
+    focal_mode: FocalMode,
+    failure: PoseFailure,
+    iterations: int = 0,
+) -> PoseResult:
+    """A result with no cameras: nothing trustworthy (and nothing NaN) to hand back."""
+    return PoseResult(
+        cameras={},
+        points={},
+        point_views={},
+        rms_px=float("inf"),
+        camera_rms_px={},
+        method=method,
+        focal_mode=focal_mode,
+        paper_iterations=iterations,
+        paper_converged=False,
+        paper_rms_px=float("inf"),
+        failure=failure,
+    )
