@@ -391,6 +391,10 @@ def paper_loop(
                 tx[:], ty[:], eta[:], s[:], focal[:], pts[:] = tx2, ty2, eta2, s2, f2, pts2
             else:
                 rejected += 1
+                # A rejected mix means the stored differences no longer describe the map
+                # locally: restart the history from this plain sweep.
+                count = 0
+                head = 0
         history[it] = r_new
         if not np.isfinite(r_new):
             status = 2

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+import scipy.linalg
 import scipy.sparse
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
@@ -33,7 +34,7 @@ from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import rodrigues, skew, so3_left_jacobian
 
-__all__ = ["BundleInfo", "RobustLoss", "bundle_adjust"]
+__all__ = ["BundleInfo", "RobustLoss", "bundle_adjust", "focal_uncertainty"]
 
 F64 = NDArray[np.float64]
 RobustLoss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
@@ -66,40 +67,6 @@ class BundleInfo:
     cost: float
 
 
-class _Layout:
-    """Where each unknown lives in the parameter vector."""
-
-    def __init__(self, problem: PoseProblem, mode: FocalMode) -> None:
-        self.K, self.P, self.mode = problem.n_cameras, problem.n_points, mode
-        self.per_cam = 7 if mode == "per-camera" else 6  # omega(3), tx, ty, eta, [s]
-        self.n_cam = self.K * self.per_cam + (1 if mode == "shared" else 0)
-        self.n = self.n_cam + 3 * self.P
-
-    def cam_col(self, k: NDArray[np.int64], j: int) -> NDArray[np.int64]:
-        return k * self.per_cam + j  # type: ignore[no-any-return]
-
-    def pt_col(self, i: NDArray[np.int64], j: int) -> NDArray[np.int64]:
-        return self.n_cam + 3 * i + j  # type: ignore[no-any-return]
-
-
-def _unpack(x: F64, lay: _Layout, R0: F64, focal0: F64) -> tuple[F64, F64, F64, F64, F64, F64, F64, F64]:
-    cams = x[: lay.K * lay.per_cam].reshape(lay.K, lay.per_cam)
-    omega = cams[:, 0:3]
-    R = rodrigues(omega) @ R0
-    tx, ty, eta = cams[:, 3], cams[:, 4], cams[:, 5]
-    if lay.mode == "per-camera":
-        s = cams[:, 6]
-        focal = s / eta
-    elif lay.mode == "shared":
-        focal = np.full(lay.K, x[lay.n_cam - 1])
-        s = focal * eta
-    else:
-        focal = focal0
-        s = focal * eta
-    pts = x[lay.n_cam :].reshape(lay.P, 3)
-    return omega, R, tx, ty, eta, s, focal, pts
-
-
 def _gauge_basis(points: F64) -> F64:
     """(3P, 7) orthonormal basis of the infinitesimal similarity motions of (P, 3) points.
 
@@ -108,18 +75,152 @@ def _gauge_basis(points: F64) -> F64:
     """
     centred = points - points.mean(axis=0)
     P = len(points)
-    cols = []
-    for a in range(3):
-        e = np.zeros(3)
-        e[a] = 1.0
-        cols.append(np.tile(e, P))
-    for a in range(3):
-        e = np.zeros(3)
-        e[a] = 1.0
-        cols.append(np.cross(e, centred).ravel())
+    eye = np.eye(3)
+    cols = [np.tile(eye[a], P) for a in range(3)]
+    cols += [np.cross(eye[a], centred).ravel() for a in range(3)]
     cols.append(centred.ravel())
     Q, _ = np.linalg.qr(np.stack(cols, axis=1))
     return Q  # type: ignore[no-any-return]
+
+
+class _Model:
+    """Residuals and their analytic sparse Jacobian around a starting state.
+
+    Unknowns per camera: a rotation vector ``omega`` (``R = rodrigues(omega) R_0``), ``t_x``,
+    ``t_y``, ``eta`` and, with per-camera focal lengths, ``s``; then one shared focal length
+    (``"shared"`` only); then the points. Residuals: the pixel residuals of Eq. (1) (u, v per
+    mark), the 7 gauge rows, one depth-prior row per single-view point.
+    """
+
+    def __init__(
+        self,
+        problem: PoseProblem,
+        start: PoseState,
+        mode: FocalMode,
+        prior_sigma: float,
+        prior_points: F64,
+    ) -> None:
+        K, P, M = problem.n_cameras, problem.n_points, problem.n_obs
+        self.K, self.P, self.M, self.mode = K, P, M, mode
+        self.per_cam = 7 if mode == "per-camera" else 6
+        self.n_cam = K * self.per_cam + (1 if mode == "shared" else 0)
+        self.n = self.n_cam + 3 * P
+        self.c, self.i = problem.obs_cam, problem.obs_pt
+        self.xy = problem.centred_xy()
+        self.R0 = start.R.copy()
+        self.focal0 = start.focal.copy()
+        self.prior_sigma = prior_sigma
+        self.prior = prior_points
+        self.p0 = start.points.ravel().copy()
+        # The gauge rows' weight only sets how stiffly they hold; any positive value leaves the
+        # optimum of the pixel residuals unchanged. One pixel per world unit matches their scale.
+        self.gauge_rows = _gauge_basis(start.points).T.copy()  # (7, 3P)
+        self.single = np.nonzero(problem.views_per_point() < 2)[0]
+        n_single = len(self.single)
+        # Viewing direction of each single-view point in its one image (world frame, at start).
+        self.rays = np.zeros((n_single, 3))
+        if n_single:
+            first = np.array([np.nonzero(self.i == j)[0][0] for j in self.single], dtype=np.int64)
+            cams = start.cameras(problem)
+            centres = np.array([cams[k].centre for k in self.c[first]])
+            self.rays = start.points[self.single] - centres
+            self.rays /= np.linalg.norm(self.rays, axis=1, keepdims=True)
+
+        # Fixed sparsity pattern: each pixel row touches its camera's block (and the shared
+        # focal length) and its point's 3 coordinates; gauge rows all point coordinates; each
+        # prior row its point's 3 coordinates.
+        cam_cols = np.arange(self.per_cam)[None, :] + (self.c * self.per_cam)[:, None]
+        pt_cols = self.n_cam + 3 * self.i[:, None] + np.arange(3)[None, :]
+        obs_cols = np.concatenate([cam_cols, pt_cols], axis=1)
+        if mode == "shared":
+            obs_cols = np.concatenate([obs_cols, np.full((M, 1), self.n_cam - 1)], axis=1)
+        width = obs_cols.shape[1]
+        rows = [np.repeat(np.arange(2 * M), width), np.repeat(2 * M + np.arange(7), 3 * P)]
+        cols = [np.repeat(obs_cols, 2, axis=0).ravel(), np.tile(self.n_cam + np.arange(3 * P), 7)]
+        rows.append(2 * M + 7 + np.repeat(np.arange(n_single), 3))
+        cols.append((self.n_cam + 3 * self.single[:, None] + np.arange(3)).ravel())
+        self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
+        self.n_res = 2 * M + 7 + n_single
+
+    def x0(self, start: PoseState) -> F64:
+        x = np.zeros(self.n)
+        cams = x[: self.K * self.per_cam].reshape(self.K, self.per_cam)
+        cams[:, 3], cams[:, 4], cams[:, 5] = start.tx, start.ty, start.eta
+        if self.mode == "per-camera":
+            cams[:, 6] = start.s
+        elif self.mode == "shared":
+            x[self.n_cam - 1] = float(np.exp(np.mean(np.log(self.focal0))))
+        x[self.n_cam :] = start.points.ravel()
+        return x
+
+    def unpack(self, x: F64) -> tuple[F64, F64, F64, F64, F64, F64, F64, F64]:
+        cams = x[: self.K * self.per_cam].reshape(self.K, self.per_cam)
+        omega = cams[:, 0:3]
+        R = rodrigues(omega) @ self.R0
+        tx, ty, eta = cams[:, 3], cams[:, 4], cams[:, 5]
+        if self.mode == "per-camera":
+            s = cams[:, 6]
+            focal = s / eta
+        else:
+            focal = np.full(self.K, x[self.n_cam - 1]) if self.mode == "shared" else self.focal0
+            s = focal * eta
+        pts = x[self.n_cam :].reshape(self.P, 3)
+        return omega, R, tx, ty, eta, s, focal, pts
+
+    def state(self, x: F64) -> PoseState:
+        _, R, tx, ty, eta, s, _, pts = self.unpack(x)
+        return PoseState(R=R, tx=tx.copy(), ty=ty.copy(), eta=eta.copy(), s=s.copy(), points=pts.copy())
+
+    def residuals(self, x: F64) -> F64:
+        c, i, M = self.c, self.i, self.M
+        _, R, tx, ty, eta, s, _, pts = self.unpack(x)
+        q = np.einsum("mij,mj->mi", R[c], pts[i])
+        q[:, 0] += tx[c]
+        q[:, 1] += ty[c]
+        den = 1.0 + eta[c] * q[:, 2]
+        out = np.empty(self.n_res)
+        out[0 : 2 * M : 2] = s[c] * q[:, 0] / den - self.xy[:, 0]
+        out[1 : 2 * M : 2] = s[c] * q[:, 1] / den - self.xy[:, 1]
+        out[2 * M : 2 * M + 7] = self.gauge_rows @ (pts.ravel() - self.p0)
+        diff = pts[self.single] - self.prior[self.single]
+        out[2 * M + 7 :] = np.einsum("ij,ij->i", self.rays, diff) / self.prior_sigma
+        return out
+
+    def jacobian(self, x: F64) -> scipy.sparse.csr_matrix:
+        c, i, M = self.c, self.i, self.M
+        omega, R, tx, ty, eta, s, focal, pts = self.unpack(x)
+        Rp = np.einsum("mij,mj->mi", R[c], pts[i])
+        q = Rp.copy()
+        q[:, 0] += tx[c]
+        q[:, 1] += ty[c]
+        ek, sk = eta[c], s[c]
+        den = 1.0 + ek * q[:, 2]
+        dq = np.zeros((M, 2, 3))  # d(u, v) / dq
+        dq[:, 0, 0] = sk / den
+        dq[:, 1, 1] = sk / den
+        dq[:, 0, 2] = -sk * q[:, 0] * ek / den**2
+        dq[:, 1, 2] = -sk * q[:, 1] * ek / den**2
+        # d(R(omega) p)/d omega = -X(R p) J_l(omega) (left Jacobian of SO(3)).
+        d_omega = dq @ (-skew(Rp) @ so3_left_jacobian(omega)[c])
+        d_t = dq[:, :, 0:2]
+        d_eta = np.stack([-sk * q[:, 0] * q[:, 2], -sk * q[:, 1] * q[:, 2]], axis=1) / den[:, None] ** 2
+        d_s = np.stack([q[:, 0], q[:, 1]], axis=1) / den[:, None]
+        blocks = [d_omega, d_t]
+        if self.mode == "per-camera":
+            blocks += [d_eta[:, :, None], d_s[:, :, None]]
+        else:  # s = f eta
+            blocks.append((d_eta + focal[c][:, None] * d_s)[:, :, None])
+        blocks.append(dq @ R[c])
+        if self.mode == "shared":
+            blocks.append((ek[:, None] * d_s)[:, :, None])
+        vals = np.concatenate(
+            [
+                np.concatenate(blocks, axis=2).ravel(),
+                self.gauge_rows.ravel(),
+                (self.rays / self.prior_sigma).ravel(),
+            ]
+        )
+        return scipy.sparse.csr_matrix((vals, (self.rows, self.cols)), shape=(self.n_res, self.n))
 
 
 def bundle_adjust(
@@ -142,10 +243,10 @@ def bundle_adjust(
             ones with ``focal_mode="fixed"`` and their geometric mean starts ``"shared"``.
         focal_mode: ``"per-camera"`` (one unknown focal length per image), ``"shared"`` (one for
             all) or ``"fixed"`` (known).
-        prior_sigma: standard deviation of the prior on single-view points, world units (> 0).
+        prior_sigma: standard deviation of the depth prior on single-view points, world units.
         prior_points: (P, 3) positions that prior pulls toward (default: the problem's template
             positions).
-        loss: robust loss on the residuals (scipy's names); ``"linear"`` is least squares.
+        loss: robust loss on the pixel residuals (scipy's names); ``"linear"`` is least squares.
         loss_scale_px: residual size in pixels beyond which a robust loss down-weights.
         max_evaluations: cap on residual evaluations.
         tolerance: scipy's ``ftol`` and ``xtol`` (relative change of cost and of unknowns).
@@ -154,113 +255,18 @@ def bundle_adjust(
         raise InputError(f"prior_sigma: expected a positive length, got {prior_sigma}")
     if not loss_scale_px > 0:
         raise InputError(f"loss_scale_px: expected a positive number of pixels, got {loss_scale_px}")
-    lay = _Layout(problem, focal_mode)
-    K, P, M = lay.K, lay.P, problem.n_obs
-    c, i = problem.obs_cam, problem.obs_pt
-    xy = problem.centred_xy()
     prior = problem.initial_points if prior_points is None else np.asarray(prior_points, dtype=np.float64)
-    R0 = start.R.copy()
-    focal0 = start.focal.copy()
+    model = _Model(problem, start, focal_mode, prior_sigma, prior)
+    dense = model.n <= DENSE_LIMIT
 
-    x0 = np.zeros(lay.n)
-    cams = x0[: K * lay.per_cam].reshape(K, lay.per_cam)
-    cams[:, 3], cams[:, 4], cams[:, 5] = start.tx, start.ty, start.eta
-    if focal_mode == "per-camera":
-        cams[:, 6] = start.s
-    elif focal_mode == "shared":
-        x0[lay.n_cam - 1] = float(np.exp(np.mean(np.log(focal0))))
-    x0[lay.n_cam :] = start.points.ravel()
-
-    gauge = _gauge_basis(start.points)  # (3P, 7)
-    single = np.nonzero(problem.views_per_point() < 2)[0]
-    n_single = len(single)
-
-    # Fixed sparsity pattern: each pixel residual row touches its camera's block (and the shared
-    # focal length) and its point's 3 coordinates; each prior row one point coordinate.
-    cam_cols = np.arange(lay.per_cam)[None, :] + (c * lay.per_cam)[:, None]  # (M, per_cam)
-    pt_cols = lay.n_cam + 3 * i[:, None] + np.arange(3)[None, :]  # (M, 3)
-    obs_cols = np.concatenate([cam_cols, pt_cols], axis=1)
-    if focal_mode == "shared":
-        obs_cols = np.concatenate([obs_cols, np.full((M, 1), lay.n_cam - 1)], axis=1)
-    width = obs_cols.shape[1]
-    rows_obs = np.repeat(np.arange(2 * M), width)
-    cols_obs = np.repeat(obs_cols, 2, axis=0).ravel()
-    rows_gauge = np.repeat(2 * M + np.arange(7), 3 * P)
-    cols_gauge = np.tile(lay.n_cam + np.arange(3 * P), 7)
-    single_cols = (lay.n_cam + 3 * single[:, None] + np.arange(3)).ravel()
-    rows_prior = 2 * M + 7 + np.repeat(np.arange(n_single), 3)
-    # Viewing direction of each single-view point in its one image (world frame, at the start).
-    single_obs = np.array([np.nonzero(i == j)[0][0] for j in single], dtype=np.int64)
-    rays = np.zeros((0, 3))
-    if n_single:
-        centres = -np.einsum(
-            "kji,kj->ki",
-            start.R[c[single_obs]],
-            np.stack([start.tx, start.ty, 1.0 / start.eta], axis=1)[c[single_obs]],
-        )
-        rays = start.points[single] - centres
-        rays /= np.linalg.norm(rays, axis=1, keepdims=True)
-    rows = np.concatenate([rows_obs, rows_gauge, rows_prior])
-    cols = np.concatenate([cols_obs, cols_gauge, single_cols])
-    n_res = 2 * M + 7 + n_single
-    p0 = start.points.ravel().copy()
-    # The gauge rows' weight only sets how stiffly they hold; any positive value leaves the
-    # optimum of the pixel residuals unchanged. One pixel per world unit matches their scale.
-    gauge_rows = gauge.T.copy()
-    dense = lay.n <= DENSE_LIMIT
-
-    def residuals(x: F64) -> F64:
-        _, R, tx, ty, eta, s, _, pts = _unpack(x, lay, R0, focal0)
-        q = np.einsum("mij,mj->mi", R[c], pts[i])
-        q[:, 0] += tx[c]
-        q[:, 1] += ty[c]
-        den = 1.0 + eta[c] * q[:, 2]
-        out = np.empty(n_res)
-        out[0 : 2 * M : 2] = s[c] * q[:, 0] / den - xy[:, 0]
-        out[1 : 2 * M : 2] = s[c] * q[:, 1] / den - xy[:, 1]
-        out[2 * M : 2 * M + 7] = gauge_rows @ (pts.ravel() - p0)
-        out[2 * M + 7 :] = np.einsum("ij,ij->i", rays, pts[single] - prior[single]) / prior_sigma
-        return out
-
-    def jacobian(x: F64) -> F64 | scipy.sparse.csr_matrix:
-        omega, R, tx, ty, eta, s, focal, pts = _unpack(x, lay, R0, focal0)
-        Rp = np.einsum("mij,mj->mi", R[c], pts[i])
-        q = Rp.copy()
-        q[:, 0] += tx[c]
-        q[:, 1] += ty[c]
-        ek, sk = eta[c], s[c]
-        den = 1.0 + ek * q[:, 2]
-        # d(u, v)/dq: (M, 2, 3)
-        dq = np.zeros((M, 2, 3))
-        dq[:, 0, 0] = sk / den
-        dq[:, 1, 1] = sk / den
-        dq[:, 0, 2] = -sk * q[:, 0] * ek / den**2
-        dq[:, 1, 2] = -sk * q[:, 1] * ek / den**2
-        d_omega = dq @ (-skew(Rp) @ so3_left_jacobian(omega)[c])  # (M, 2, 3)
-        d_t = dq[:, :, 0:2]  # dq/dtx = e_x, dq/dty = e_y
-        d_eta = np.stack([-sk * q[:, 0] * q[:, 2], -sk * q[:, 1] * q[:, 2]], axis=1) / den[:, None] ** 2
-        d_s = np.stack([q[:, 0], q[:, 1]], axis=1) / den[:, None]  # (M, 2)
-        d_pts = dq @ R[c]  # (M, 2, 3)
-        blocks = [d_omega, d_t]
-        if focal_mode == "per-camera":
-            blocks += [d_eta[:, :, None], d_s[:, :, None]]
-        else:
-            fk = focal[c]
-            blocks.append((d_eta + fk[:, None] * d_s)[:, :, None])
-        blocks.append(d_pts)
-        if focal_mode == "shared":
-            blocks.append((ek[:, None] * d_s)[:, :, None])
-        vals_obs = np.concatenate(blocks, axis=2)  # (M, 2, width)
-        vals = np.concatenate(
-            [vals_obs.ravel(), gauge_rows.ravel(), (rays / prior_sigma).ravel()]
-        )
-        J = scipy.sparse.csr_matrix((vals, (rows, cols)), shape=(n_res, lay.n))
+    def jac(x: F64) -> F64 | scipy.sparse.csr_matrix:
+        J = model.jacobian(x)
         return J.toarray() if dense else J
 
     result = least_squares(
-        residuals,
-        x0,
-        jac=jacobian,  # type: ignore[arg-type]
+        model.residuals,
+        model.x0(start),
+        jac=jac,  # type: ignore[arg-type]
         method="trf",
         x_scale="jac",
         loss=loss,
@@ -271,8 +277,6 @@ def bundle_adjust(
         max_nfev=max_evaluations,
         tr_solver="exact" if dense else "lsmr",
     )
-    _, R, tx, ty, eta, s, _, pts = _unpack(result.x, lay, R0, focal0)
-    state = PoseState(R=R, tx=tx.copy(), ty=ty.copy(), eta=eta.copy(), s=s.copy(), points=pts.copy())
     info = BundleInfo(
         iterations=int(result.njev or 0),
         function_evals=int(result.nfev),
@@ -280,4 +284,50 @@ def bundle_adjust(
         message=str(result.message),
         cost=float(result.cost),
     )
-    return state, info
+    return model.state(result.x), info
+
+
+def focal_uncertainty(
+    problem: PoseProblem, state: PoseState, *, focal_mode: FocalMode, sigma_px: float = 1.0
+) -> F64:
+    """(K,) standard deviation of each focal length, in pixels, if marks err by ``sigma_px``.
+
+    First-order propagation: the covariance of the unknowns is ``sigma^2 (J^T J)^-1`` with the
+    Jacobian of :func:`bundle_adjust`'s residuals at ``state`` (a focal length does not change
+    under the gauge, so the gauge rows do not affect its variance). ``inf`` where the focal
+    length is not determined at all (e.g. two views whose optical axes meet, the classic
+    degeneracy of self-calibration; Hartley & Zisserman 2003, §19.4); 0 for known focal lengths.
+    """
+    K = problem.n_cameras
+    if focal_mode == "fixed":
+        return np.zeros(K)
+    model = _Model(problem, state, focal_mode, DEFAULT_PRIOR_SIGMA, problem.initial_points)
+    J = model.jacobian(model.x0(state))
+    JtJ = (J.T @ J).toarray()
+    # Equilibrate, then factor; only the focal columns of the inverse are needed.
+    scale = np.sqrt(np.diag(JtJ))
+    scale[scale == 0] = 1.0
+    normed = JtJ / np.outer(scale, scale)
+    if focal_mode == "shared":
+        wanted = np.array([model.n_cam - 1])
+    else:
+        wanted = np.array([[k * model.per_cam + 5, k * model.per_cam + 6] for k in range(K)]).ravel()
+    rhs = np.zeros((model.n, len(wanted)))
+    rhs[wanted, np.arange(len(wanted))] = 1.0
+    try:
+        factor = scipy.linalg.cho_factor(normed)
+        cols = scipy.linalg.cho_solve(factor, rhs)
+    except np.linalg.LinAlgError:
+        return np.full(K, np.inf)
+    if np.linalg.norm(cols, ord=np.inf) * np.linalg.norm(normed, ord=np.inf) > 1e13:
+        return np.full(K, np.inf)  # numerically singular: some combination is not determined
+    cov = cols[wanted] / np.outer(scale[wanted], scale[wanted]) * sigma_px**2
+    if focal_mode == "shared":
+        return np.full(K, float(np.sqrt(max(cov[0, 0], 0.0))))
+    out = np.empty(K)
+    for k in range(K):
+        # f = s / eta: gradient (-s / eta^2, 1 / eta) over (eta, s).
+        g = np.array([-state.s[k] / state.eta[k] ** 2, 1.0 / state.eta[k]])
+        sub = cov[2 * k : 2 * k + 2, 2 * k : 2 * k + 2]
+        out[k] = float(np.sqrt(max(g @ sub @ g, 0.0)))
+    return out

@@ -10,7 +10,7 @@ from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import view_rotation
 
-__all__ = ["DEFAULT_FOCAL_FACTOR", "initial_state"]
+__all__ = ["DEFAULT_FOCAL_FACTOR", "hint_consistency", "initial_state"]
 
 F64 = NDArray[np.float64]
 
@@ -55,3 +55,36 @@ def initial_state(problem: PoseProblem, focal_mode: FocalMode) -> PoseState:
         f0[:] = float(known[0]) if known.size else float(np.exp(np.mean(np.log(default_f))))
     eta = s / f0
     return PoseState(R=R, tx=tx, ty=ty, eta=eta, s=s, points=pts)
+
+
+def hint_consistency(problem: PoseProblem) -> F64:
+    """(K,) how much worse each view hint explains its image than the best affine camera.
+
+    For each image: the RMS residual of the scaled-orthographic fit with the hinted rotation
+    (as in :func:`initial_state`), divided by the RMS residual of an unconstrained affine camera
+    ``x = A p + b`` fitted to the same marks (plus 1 % of the marks' spread, so exact data does
+    not divide by zero). A hint within a few tens of degrees scores below about 5; a hint that
+    is half a turn off scores far higher.
+    """
+    K = problem.n_cameras
+    c, i = problem.obs_cam, problem.obs_pt
+    xy = problem.centred_xy()
+    pts = problem.initial_points
+    out = np.empty(K)
+    for k in range(K):
+        sel = c == k
+        n = int(sel.sum())
+        R = view_rotation(problem.azimuth_deg[k], problem.elevation_deg[k])
+        q = pts[i[sel]] @ R.T
+        A = np.zeros((2 * n, 3))
+        A[:n, 0], A[:n, 1] = q[:, 0], 1.0
+        A[n:, 0], A[n:, 2] = q[:, 1], 1.0
+        b = np.concatenate([xy[sel, 0], xy[sel, 1]])
+        sol, *_ = np.linalg.lstsq(A, b, rcond=None)
+        hint_rms = np.sqrt(np.mean((A @ sol - b) ** 2))
+        H = np.concatenate([pts[i[sel]], np.ones((n, 1))], axis=1)
+        aff, *_ = np.linalg.lstsq(H, xy[sel], rcond=None)
+        affine_rms = np.sqrt(np.mean((H @ aff - xy[sel]) ** 2))
+        spread = np.sqrt(np.mean((xy[sel] - xy[sel].mean(axis=0)) ** 2))
+        out[k] = hint_rms / (affine_rms + 0.01 * spread)
+    return out

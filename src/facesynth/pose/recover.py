@@ -13,8 +13,8 @@ from facesynth.annotations import Annotations
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.geometry import similarity_align
 from facesynth.pose import _kernel
-from facesynth.pose.bundle import DEFAULT_PRIOR_SIGMA, RobustLoss, bundle_adjust
-from facesynth.pose.init import initial_state
+from facesynth.pose.bundle import DEFAULT_PRIOR_SIGMA, RobustLoss, bundle_adjust, focal_uncertainty
+from facesynth.pose.init import hint_consistency, initial_state
 from facesynth.pose.problem import FOCAL_MODES, FocalMode, PoseProblem, build_problem
 from facesynth.pose.result import Method, PoseFailure, PoseResult
 from facesynth.pose.state import PoseState
@@ -28,8 +28,16 @@ F64 = NDArray[np.float64]
 # A camera whose marks reproject worse than this (pixels RMS) is reported as a poor fit: hand
 # marking errs by a pixel or two, lens distortion by a few more.
 DEFAULT_MAX_RMS_PX = 10.0
+# A view hint explaining its image this many times worse than the best affine camera is named
+# as the likely culprit when a solve fails (see hint_consistency).
+SUSPECT_HINT_RATIO = 8.0
+# A focal length whose standard deviation exceeds this fraction of itself is not determined by
+# the photographs; the result is then reported as ill-conditioned.
+MAX_RELATIVE_FOCAL_STD = 1.0
+# Marking noise assumed for uncertainties when the fit itself is better than this (pixels).
+MIN_SIGMA_PX = 0.5
 # Anderson history length of the accelerated paper iteration (0 = the paper's plain iteration).
-DEFAULT_ACCELERATION = 20
+DEFAULT_ACCELERATION = 10
 
 
 def recover_pose(
@@ -137,8 +145,8 @@ def recover_pose(
             focal_mode,
             PoseFailure(
                 "singular" if stopped == "singular" else "non_finite",
-                "the paper's iteration broke down (a camera's or point's linear system became "
-                "singular); the view hints or marks are probably inconsistent",
+                "the paper's iteration diverged or a camera's or point's linear system became "
+                "singular; the view hints or marks are probably inconsistent",
             ),
             iterations,
         )
@@ -160,7 +168,55 @@ def recover_pose(
         if refined.is_finite() and np.all(refined.eta > 0) and np.all(refined.s > 0):
             state = refined
     failure = _check(state, problem, tmpl, xy, max_rms_px)
-    return _result(state, problem, method, focal_mode, iterations, stopped == "converged", paper_rms, bundle_info, failure)
+    if failure is not None:
+        failure = _blame_hint(problem, failure)
+    sigma = max(_rms(state, problem, xy), MIN_SIGMA_PX)
+    focal_std = focal_uncertainty(problem, state, focal_mode=focal_mode, sigma_px=sigma)
+    if failure is None:
+        failure = _check_conditioning(problem, state, focal_mode, focal_std, sigma)
+    result = _result(state, problem, method, focal_mode, iterations, stopped == "converged", paper_rms, bundle_info, failure)
+    return replace(result, focal_std_px=dict(zip(problem.image_names, map(float, focal_std), strict=True)))
+
+
+def _check_conditioning(
+    problem: PoseProblem, state: PoseState, focal_mode: FocalMode, focal_std: F64, sigma: float
+) -> PoseFailure | None:
+    relative = focal_std / state.focal
+    k = int(np.argmax(relative))
+    if not relative[k] > MAX_RELATIVE_FOCAL_STD:
+        return None
+    name = problem.image_names[k]
+    hint = (
+        "two views whose optical axes meet cannot fix unknown focal lengths; "
+        if problem.n_cameras == 2
+        else ""
+    )
+    remedy = "add a view, or give known focal lengths (--focal fixed)"
+    if focal_mode == "per-camera":
+        remedy += " or share one (--focal shared)"
+    return PoseFailure(
+        "ill_conditioned",
+        f"image {name!r}: its focal length is not determined by the marks (±{relative[k]:.0%} for "
+        f"{sigma:.2g} px marking error); {hint}{remedy}",
+        name,
+    )
+
+
+def _blame_hint(problem: PoseProblem, failure: PoseFailure) -> PoseFailure:
+    """Replace a failure by ``bad_hint`` naming the image whose view hint fits its marks worst,
+    when that hint is clearly inconsistent; otherwise keep the failure as it is."""
+    score = hint_consistency(problem)
+    k = int(np.argmax(score))
+    if score[k] < SUSPECT_HINT_RATIO:
+        return failure
+    name = problem.image_names[k]
+    return PoseFailure(
+        "bad_hint",
+        f"image {name!r}: its view hint (azimuth {problem.azimuth_deg[k]:g} deg, elevation "
+        f"{problem.elevation_deg[k]:g} deg) does not match its marks ({score[k]:.0f}x worse than "
+        f"an unconstrained fit, and the solve failed: {failure.reason}); fix the hint",
+        name,
+    )
 
 
 def _with_known_focal(
@@ -286,6 +342,7 @@ def _failed(
     iterations: int = 0,
 ) -> PoseResult:
     """A result with no cameras: nothing trustworthy (and nothing NaN) to hand back."""
+    failure = _blame_hint(problem, failure)
     return PoseResult(
         cameras={},
         points={},

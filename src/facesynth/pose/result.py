@@ -16,7 +16,7 @@ from facesynth.pose.problem import FocalMode
 __all__ = ["PoseFailure", "PoseResult"]
 
 FailureReason = Literal[
-    "singular", "non_finite", "behind_camera", "not_facing", "poor_fit", "bad_hint"
+    "singular", "non_finite", "behind_camera", "not_facing", "poor_fit", "bad_hint", "ill_conditioned"
 ]
 Method = Literal["paper", "lm"]
 
@@ -30,7 +30,8 @@ class PoseFailure:
             ``"non_finite"``, ``"behind_camera"`` (marked points end up behind a camera),
             ``"not_facing"`` (a camera would see its marked points from behind the head),
             ``"poor_fit"`` (reprojection error far above what marking errors explain),
-            ``"bad_hint"`` (the view hint cannot be reconciled with the marks at all).
+            ``"bad_hint"`` (the view hint cannot be reconciled with the marks at all),
+            ``"ill_conditioned"`` (a focal length is not determined by the marks).
         message: one line for a person, naming the image and what to check.
         image: the image the failure concerns, if one.
     """
@@ -58,6 +59,8 @@ class PoseResult:
         paper_rms_px: RMS after the paper's stage.
         bundle: the bundle adjustment's report (``method="lm"`` only).
         hint_deviation_deg: image name -> angle between the hinted and recovered view direction.
+        focal_std_px: image name -> standard deviation of the recovered focal length (first-order,
+            for marks as noisy as the fit's RMS, at least 0.5 px); 0 for known focal lengths.
         failure: None when the solution passed every check, else why not.
     """
 
@@ -73,6 +76,7 @@ class PoseResult:
     paper_rms_px: float
     bundle: BundleInfo | None = None
     hint_deviation_deg: dict[str, float] = field(default_factory=dict)
+    focal_std_px: dict[str, float] = field(default_factory=dict)
     failure: PoseFailure | None = None
 
     @property

@@ -167,7 +167,9 @@ def make_scene(
         cameras[name] = cam
         hint_az = 5.0 * np.round((azimuths[k] + rng.uniform(-hint_error_deg, hint_error_deg)) / 5.0)
         hint_el = 5.0 * np.round((elevations[k] + rng.uniform(-hint_error_deg, hint_error_deg)) / 5.0)
-        images[name] = ImageInfo(name=name, width=W, height=H, azimuth_deg=float(hint_az), elevation_deg=float(hint_el))
+        images[name] = ImageInfo(
+            name=name, width=W, height=H, azimuth_deg=float(hint_az) + 0.0, elevation_deg=float(hint_el) + 0.0
+        )
         p = verts[vids]
         px = cam.project(p)
         px = px + rng.normal(0.0, sigma_px, px.shape)

@@ -1,0 +1,5 @@
+import sys
+
+from facesynth.cli import main
+
+sys.exit(main())

@@ -1,0 +1,170 @@
+"""The ``facesynth`` command."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from facesynth.annotations import load_annotations
+from facesynth.camera_file import load_cameras, save_cameras
+from facesynth.errors import FacesynthError
+from facesynth.pose import PoseResult, compare_poses, recover_pose
+from facesynth.rotation import view_direction
+
+__all__ = ["main"]
+
+
+def _azimuth_elevation(direction: np.ndarray) -> tuple[float, float]:
+    d = direction / np.linalg.norm(direction)
+    return float(np.degrees(np.arctan2(d[0], d[2]))), float(np.degrees(np.arcsin(np.clip(d[1], -1, 1))))
+
+
+def _camera_lines(result: PoseResult) -> list[str]:
+    centre = np.mean(list(result.points.values()), axis=0)
+    lines = []
+    for name, cam in result.cameras.items():
+        az, el = _azimuth_elevation(cam.centre - centre)
+        dist = float(np.linalg.norm(cam.centre - centre))
+        lines.append(
+            f"{name:>12}  f={cam.f:8.1f} px  azimuth={az:7.2f}°  elevation={el:6.2f}°  "
+            f"distance={dist:7.2f}  rms={result.camera_rms_px[name]:.3f} px"
+        )
+    return lines
+
+
+def _cmd_pose(args: argparse.Namespace) -> int:
+    annotations = load_annotations(args.annotations)
+    known = None
+    if args.intrinsics:
+        known = {n: c.f for n, c in load_cameras(args.intrinsics).cameras.items() if n in annotations.images}
+    start = time.perf_counter()
+    result = recover_pose(
+        annotations,
+        method=args.method,
+        focal_mode=args.focal,
+        known_focal_px=known,
+        loss=args.loss,
+        loss_scale_px=args.loss_scale,
+    )
+    elapsed = time.perf_counter() - start
+    if not result.ok:
+        assert result.failure is not None
+        print(f"facesynth pose: failed ({result.failure.reason}): {result.failure.message}", file=sys.stderr)
+        return 2
+    for line in _camera_lines(result):
+        print(line)
+    print(
+        f"RMS reprojection error {result.rms_px:.3f} px over {len(result.cameras)} images and "
+        f"{len(result.points)} points ({args.method}, focal {args.focal}, {result.iterations} "
+        f"iterations, {elapsed * 1e3:.0f} ms)"
+    )
+    save_cameras(args.output, result.to_camera_set())
+    return 0
+
+
+def _cmd_synth(args: argparse.Namespace) -> int:
+    from facesynth.synth import make_scene, write_scene
+
+    scene = make_scene(
+        args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma
+    )
+    ann, truth = write_scene(scene, args.output)
+    print(f"wrote {ann} and {truth}")
+    return 0
+
+
+def _cmd_demo(args: argparse.Namespace) -> int:
+    from facesynth.synth import make_scene, write_scene
+
+    scene = make_scene(args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma)
+    out = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="facesynth-demo-"))
+    ann_path, truth_path = write_scene(scene, out)
+    annotations = load_annotations(ann_path)
+    truth = load_cameras(truth_path)
+    n_marks = sum(len(p.at) for p in annotations.points)
+    print(
+        f"Synthetic scene (seed {args.seed}): {len(annotations.images)} photographs of a random "
+        f"subject, {len(annotations.points)} feature points ({args.points}), {n_marks} marks "
+        f"with σ = {args.sigma} px noise\n  files: {ann_path}, {truth_path}\n"
+    )
+    recover_pose(annotations, method="paper")  # warm the compiled kernels so timings are fair
+    for method in ("paper", "lm"):
+        start = time.perf_counter()
+        result = recover_pose(annotations, method=method)
+        elapsed = time.perf_counter() - start
+        title = "paper's method (§2.1)" if method == "paper" else "paper's method + bundle adjustment"
+        if not result.ok:
+            assert result.failure is not None
+            print(f"{title}: failed: {result.failure.message}")
+            continue
+        cmp = compare_poses(result.cameras, result.points, truth.cameras, truth.points, result.multi_view_points())
+        print(
+            f"{title}: RMS {result.rms_px:.3f} px, {result.iterations} iterations, {elapsed * 1e3:.1f} ms"
+        )
+        print(f"  {'image':>8} {'f true':>8} {'f found':>8} {'f err':>7} {'rot err':>8} {'hint':>12} {'found':>14}")
+        for name, cam in result.cameras.items():
+            info = annotations.images[name]
+            az, el = _azimuth_elevation(cam.centre - np.mean(list(result.points.values()), axis=0))
+            print(
+                f"  {name:>8} {truth.cameras[name].f:8.1f} {cam.f:8.1f} {100 * cmp.focal_error[name]:6.2f}% "
+                f"{cmp.rotation_error_deg[name]:7.3f}° {info.azimuth_deg:5.0f}°/{info.elevation_deg:4.0f}° "
+                f"{az:7.2f}°/{el:5.2f}°"
+            )
+        print(f"  3D points: {1e1 * cmp.point_rms:.2f} mm RMS from the truth after similarity alignment\n")
+    _ = view_direction  # hints above are in the same convention as view_direction
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="facesynth",
+        description="Textured 3D face models from photographs (Pighin et al., SIGGRAPH 1998).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    pose = sub.add_parser("pose", help="recover cameras and 3D feature points from marked photographs (§2.1)")
+    pose.add_argument("annotations", help="facesynth/annotations@1 file")
+    pose.add_argument("-o", "--output", required=True, help="facesynth/cameras@1 file to write")
+    pose.add_argument("--method", choices=["paper", "lm"], default="lm", help="paper: §2.1 alone; lm: then bundle adjustment (default)")
+    pose.add_argument("--focal", choices=["per-camera", "shared", "fixed"], default="per-camera", help="focal lengths: one unknown per image (default), one shared unknown, or known")
+    pose.add_argument("--intrinsics", help="cameras@1 file whose focal lengths are the known ones (with --focal fixed)")
+    pose.add_argument("--loss", choices=["linear", "huber", "soft_l1", "cauchy", "arctan"], default="linear", help="robust loss of the bundle adjustment")
+    pose.add_argument("--loss-scale", type=float, default=1.0, help="pixels beyond which the robust loss down-weights (default 1)")
+    pose.set_defaults(func=_cmd_pose)
+
+    synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")
+    synth.add_argument("-o", "--output", required=True, help="folder to write into")
+    synth.add_argument("--seed", type=int, default=0)
+    synth.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
+    synth.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
+    synth.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
+    synth.set_defaults(func=_cmd_synth)
+
+    demo = sub.add_parser("demo", help="pose recovery on a generated scene, printed against the truth")
+    demo.add_argument("--seed", type=int, default=7)
+    demo.add_argument("--cameras", type=int, default=5)
+    demo.add_argument("--points", default="pose13")
+    demo.add_argument("--sigma", type=float, default=0.5)
+    demo.add_argument("-o", "--output", help="folder for the scene's files (default: a new temporary folder)")
+    demo.set_defaults(func=_cmd_demo)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except FacesynthError as exc:
+        print(f"facesynth {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
