@@ -4,7 +4,13 @@ An implementation of Pighin, Hecker, Lischinski, Szeliski and Salesin, "Synthesi
 Facial Expressions from Photographs" (SIGGRAPH 1998), and beyond.
 """
 
-from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, load_annotations, save_annotations
+from facesynth.annotations import (
+    Annotations,
+    ImageInfo,
+    PointAnnotation,
+    load_annotations,
+    save_annotations,
+)
 from facesynth.camera import Camera, PaperParams
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import FacesynthError

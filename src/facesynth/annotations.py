@@ -120,7 +120,9 @@ class Annotations:
                 if not math.isfinite(getattr(info, attr)):
                     raise AnnotationError(f"images.{name}.{attr}: expected a finite number")
             if info.focal_px is not None and not (math.isfinite(info.focal_px) and info.focal_px > 0):
-                raise AnnotationError(f"images.{name}.focal_px: expected a positive number, got {info.focal_px}")
+                raise AnnotationError(
+                    f"images.{name}.focal_px: expected a positive number, got {info.focal_px}"
+                )
         seen: dict[int, int] = {}
         for i, pt in enumerate(self.points):
             where = f"points[{i}] (vertex {pt.vertex})"
@@ -128,7 +130,8 @@ class Annotations:
                 raise AnnotationError(f"{where}: vertex id must be non-negative")
             if pt.vertex in seen:
                 raise AnnotationError(
-                    f"{where}: duplicate point: vertex {pt.vertex} is already marked by points[{seen[pt.vertex]}]"
+                    f"{where}: duplicate point: vertex {pt.vertex} is already marked by "
+                    f"points[{seen[pt.vertex]}]"
                 )
             seen[pt.vertex] = i
             if pt.use not in _USES:
@@ -198,7 +201,10 @@ class Annotations:
             p["at"] = {k: [float(c) for c in np.asarray(v)] for k, v in pt.at.items()}
             points.append(p)
         curves = [
-            {"polyline": c.polyline, "at": {k: np.asarray(v, dtype=float).tolist() for k, v in c.at.items()}}
+            {
+                "polyline": c.polyline,
+                "at": {k: np.asarray(v, dtype=float).tolist() for k, v in c.at.items()},
+            }
             for c in self.curves
         ]
         return {
@@ -320,4 +326,3 @@ def load_annotations(path: str | os.PathLike[str]) -> Annotations:
 def save_annotations(path: str | os.PathLike[str], annotations: Annotations) -> None:
     """Write annotations atomically."""
     atomic_write_json(path, annotations.to_json())
-

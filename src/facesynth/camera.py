@@ -7,6 +7,7 @@ pixels, no skew; ``(0, 0)`` is the centre of the top-left pixel.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -95,9 +96,7 @@ class Camera:
     # -- construction -------------------------------------------------------------------------
 
     @classmethod
-    def centred(
-        cls, R: ArrayLike, t: ArrayLike, f: float, width: int, height: int
-    ) -> Camera:
+    def centred(cls, R: ArrayLike, t: ArrayLike, f: float, width: int, height: int) -> Camera:
         """A camera with the principal point at the image centre ``((W-1)/2, (H-1)/2)``."""
         return cls(
             R=np.asarray(R, dtype=np.float64),
@@ -110,9 +109,7 @@ class Camera:
         )
 
     @classmethod
-    def from_paper(
-        cls, params: PaperParams, cx: float, cy: float, width: int, height: int
-    ) -> Camera:
+    def from_paper(cls, params: PaperParams, cx: float, cy: float, width: int, height: int) -> Camera:
         """Build a camera from the paper's ``(R, t_x, t_y, eta, s)`` (§2.1).
 
         Raises:
@@ -132,23 +129,11 @@ class Camera:
         if tz <= 0:
             raise CameraError(f"t_z must be positive for the (s, eta) form, got {tz}")
         eta = 1.0 / tz
-        return PaperParams(
-            R=self.R.copy(), tx=float(self.t[0]), ty=float(self.t[1]), eta=eta, s=self.f * eta
-        )
+        return PaperParams(R=self.R.copy(), tx=float(self.t[0]), ty=float(self.t[1]), eta=eta, s=self.f * eta)
 
     def replace(self, **changes: Any) -> Camera:
         """A copy with some fields changed."""
-        fields = {
-            "R": self.R,
-            "t": self.t,
-            "f": self.f,
-            "cx": self.cx,
-            "cy": self.cy,
-            "width": self.width,
-            "height": self.height,
-        }
-        fields.update(changes)
-        return Camera(**fields)
+        return dataclasses.replace(self, **changes)
 
     # -- geometry -----------------------------------------------------------------------------
 
@@ -160,17 +145,19 @@ class Camera:
     @property
     def centre(self) -> F64:
         """(3,) camera centre in world coordinates, ``-R^T t``."""
-        return -self.R.T @ self.t  # type: ignore[no-any-return]
+        centre: F64 = -self.R.T @ self.t
+        return centre
 
     @property
     def optical_axis(self) -> F64:
         """(3,) unit viewing direction in world coordinates (+z_cam)."""
-        return self.R[2].copy()
+        axis: F64 = self.R[2].copy()
+        return axis
 
     def to_camera_frame(self, points: ArrayLike) -> F64:
         """(N, 3) world points to camera coordinates ``R @ X + t``."""
         p = np.asarray(points, dtype=np.float64)
-        return p @ self.R.T + self.t  # type: ignore[no-any-return]
+        return p @ self.R.T + self.t
 
     def project(self, points: ArrayLike) -> F64:
         """Pixel coordinates of (N, 3) world points, shape (N, 2).
@@ -194,7 +181,11 @@ class Camera:
         """(N, 3) unit world-space directions of the viewing rays through pixel coordinates."""
         px = np.asarray(pixels, dtype=np.float64)
         d_cam = np.stack(
-            [(px[..., 0] - self.cx) / self.f, (px[..., 1] - self.cy) / self.f, np.ones(px.shape[:-1])],
+            [
+                (px[..., 0] - self.cx) / self.f,
+                (px[..., 1] - self.cy) / self.f,
+                np.ones(px.shape[:-1]),
+            ],
             axis=-1,
         )
         d = d_cam @ self.R
@@ -204,7 +195,7 @@ class Camera:
         """(N,) whether pixel coordinates lie inside the image (pixel centres at integers)."""
         px = np.asarray(pixels, dtype=np.float64)
         with np.errstate(invalid="ignore"):
-            return (  # type: ignore[no-any-return]
+            return (
                 (px[..., 0] >= -0.5)
                 & (px[..., 0] <= self.width - 0.5)
                 & (px[..., 1] >= -0.5)
@@ -261,6 +252,5 @@ class Camera:
     def __repr__(self) -> str:
         c = self.centre
         return (
-            f"Camera(f={self.f:.1f}, centre=[{c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}], "
-            f"{self.width}x{self.height})"
+            f"Camera(f={self.f:.1f}, centre=[{c[0]:.2f}, {c[1]:.2f}, {c[2]:.2f}], {self.width}x{self.height})"
         )

@@ -55,7 +55,10 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     elapsed = time.perf_counter() - start
     if not result.ok:
         assert result.failure is not None
-        print(f"facesynth pose: failed ({result.failure.reason}): {result.failure.message}", file=sys.stderr)
+        print(
+            f"facesynth pose: failed ({result.failure.reason}): {result.failure.message}",
+            file=sys.stderr,
+        )
         return 2
     for line in _camera_lines(result):
         print(line)
@@ -71,9 +74,7 @@ def _cmd_pose(args: argparse.Namespace) -> int:
 def _cmd_synth(args: argparse.Namespace) -> int:
     from facesynth.synth import make_scene, write_scene
 
-    scene = make_scene(
-        args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma
-    )
+    scene = make_scene(args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma)
     ann, truth = write_scene(scene, args.output)
     print(f"wrote {ann} and {truth}")
     return 0
@@ -103,11 +104,14 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             assert result.failure is not None
             print(f"{title}: failed: {result.failure.message}")
             continue
-        cmp = compare_poses(result.cameras, result.points, truth.cameras, truth.points, result.multi_view_points())
-        print(
-            f"{title}: RMS {result.rms_px:.3f} px, {result.iterations} iterations, {elapsed * 1e3:.1f} ms"
+        cmp = compare_poses(
+            result.cameras, result.points, truth.cameras, truth.points, result.multi_view_points()
         )
-        print(f"  {'image':>8} {'f true':>8} {'f found':>8} {'f err':>7} {'rot err':>8} {'hint':>12} {'found':>14}")
+        print(f"{title}: RMS {result.rms_px:.3f} px, {result.iterations} iterations, {elapsed * 1e3:.1f} ms")
+        print(
+            f"  {'image':>8} {'f true':>8} {'f found':>8} {'f err':>7} {'rot err':>8} "
+            f"{'hint':>12} {'found':>14}"
+        )
         for name, cam in result.cameras.items():
             info = annotations.images[name]
             az, el = _azimuth_elevation(cam.centre - np.mean(list(result.points.values()), axis=0))
@@ -131,11 +135,34 @@ def build_parser() -> argparse.ArgumentParser:
     pose = sub.add_parser("pose", help="recover cameras and 3D feature points from marked photographs (§2.1)")
     pose.add_argument("annotations", help="facesynth/annotations@1 file")
     pose.add_argument("-o", "--output", required=True, help="facesynth/cameras@1 file to write")
-    pose.add_argument("--method", choices=["paper", "lm"], default="lm", help="paper: §2.1 alone; lm: then bundle adjustment (default)")
-    pose.add_argument("--focal", choices=["per-camera", "shared", "fixed"], default="per-camera", help="focal lengths: one unknown per image (default), one shared unknown, or known")
-    pose.add_argument("--intrinsics", help="cameras@1 file whose focal lengths are the known ones (with --focal fixed)")
-    pose.add_argument("--loss", choices=["linear", "huber", "soft_l1", "cauchy", "arctan"], default="linear", help="robust loss of the bundle adjustment")
-    pose.add_argument("--loss-scale", type=float, default=1.0, help="pixels beyond which the robust loss down-weights (default 1)")
+    pose.add_argument(
+        "--method",
+        choices=["paper", "lm"],
+        default="lm",
+        help="paper: §2.1 alone; lm: then bundle adjustment (default)",
+    )
+    pose.add_argument(
+        "--focal",
+        choices=["per-camera", "shared", "fixed"],
+        default="per-camera",
+        help="focal lengths: one unknown per image (default), one shared unknown, or known",
+    )
+    pose.add_argument(
+        "--intrinsics",
+        help="cameras@1 file whose focal lengths are the known ones (with --focal fixed)",
+    )
+    pose.add_argument(
+        "--loss",
+        choices=["linear", "huber", "soft_l1", "cauchy", "arctan"],
+        default="linear",
+        help="robust loss of the bundle adjustment",
+    )
+    pose.add_argument(
+        "--loss-scale",
+        type=float,
+        default=1.0,
+        help="pixels beyond which the robust loss down-weights (default 1)",
+    )
     pose.set_defaults(func=_cmd_pose)
 
     synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")

@@ -31,7 +31,7 @@ class Similarity:
     def apply(self, points: ArrayLike) -> F64:
         """Transform (N, 3) points."""
         p = np.asarray(points, dtype=np.float64)
-        return self.scale * p @ self.R.T + self.t  # type: ignore[no-any-return]
+        return self.scale * p @ self.R.T + self.t
 
 
 def similarity_align(source: ArrayLike, target: ArrayLike, *, allow_scale: bool = True) -> Similarity:

@@ -95,7 +95,7 @@ def rotation_log(R: ArrayLike) -> F64:
     m = np.asarray(R, dtype=np.float64)
     flat = m.reshape(-1, 3, 3)
     vecs = Rotation.from_matrix(flat).as_rotvec()
-    return vecs.reshape((*m.shape[:-2], 3))  # type: ignore[no-any-return]
+    return vecs.reshape((*m.shape[:-2], 3))
 
 
 def rotation_angle_deg(R_a: ArrayLike, R_b: ArrayLike) -> F64:
@@ -123,14 +123,10 @@ def view_direction(azimuth_deg: ArrayLike, elevation_deg: ArrayLike) -> F64:
     """
     az = np.radians(np.asarray(azimuth_deg, dtype=np.float64))
     el = np.radians(np.asarray(elevation_deg, dtype=np.float64))
-    return np.stack(  # type: ignore[no-any-return]
-        [np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)], axis=-1
-    )
+    return np.stack([np.cos(el) * np.sin(az), np.sin(el), np.cos(el) * np.cos(az)], axis=-1)
 
 
-def view_rotation(
-    azimuth_deg: float, elevation_deg: float = 0.0, roll_deg: float = 0.0
-) -> F64:
+def view_rotation(azimuth_deg: float, elevation_deg: float = 0.0, roll_deg: float = 0.0) -> F64:
     """World-to-camera rotation ``R_cam_world`` of a camera looking at the subject from a view hint.
 
     The camera sits along :func:`view_direction` and looks back at the origin, with the image's
@@ -143,10 +139,8 @@ def view_rotation(
     up = np.array([0.0, 1.0, 0.0])
     x_cam = np.cross(-up, z_cam)
     norm = np.linalg.norm(x_cam)
-    if norm < 1e-9:  # looking straight up or down: any horizontal x works
-        x_cam = np.array([1.0, 0.0, 0.0])
-    else:
-        x_cam = x_cam / norm
+    # Looking straight up or down, any horizontal x works.
+    x_cam = np.array([1.0, 0.0, 0.0]) if norm < 1e-9 else x_cam / norm
     y_cam = np.cross(z_cam, x_cam)
     R = np.stack([x_cam, y_cam, z_cam])
     if roll_deg:

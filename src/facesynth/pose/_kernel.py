@@ -14,9 +14,9 @@ from facesynth.paths import cache_dir
 # numba caches compiled kernels next to the source by default, which may be read-only.
 os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
 
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+import numba
+import numpy as np
+from numpy.typing import NDArray
 
 __all__ = ["MODE_CODES", "STATUS_NAMES", "paper_loop", "sweep"]
 
@@ -215,7 +215,16 @@ def sweep(
 
 @numba.njit(cache=True)
 def rms(
-    R: F64, tx: F64, ty: F64, eta: F64, s: F64, pts: F64, cam: NDArray[np.int64], pt: NDArray[np.int64], x: F64, y: F64
+    R: F64,
+    tx: F64,
+    ty: F64,
+    eta: F64,
+    s: F64,
+    pts: F64,
+    cam: NDArray[np.int64],
+    pt: NDArray[np.int64],
+    x: F64,
+    y: F64,
 ) -> float:
     """RMS reprojection error (pixels); inf if a point lies at or behind a camera."""
     acc = 0.0
@@ -229,7 +238,7 @@ def rms(
         ex = s[k] * (q0 + tx[k]) / d - x[m]
         ey = s[k] * (q1 + ty[k]) / d - y[m]
         acc += ex * ex + ey * ey
-    return np.sqrt(acc / M)
+    return float(np.sqrt(acc / M))
 
 
 @numba.njit(cache=True)
@@ -253,7 +262,19 @@ def _log_rel(R: F64, Rref: F64, k: int, out: F64, o: int) -> None:
 
 
 @numba.njit(cache=True)
-def _pack(R: F64, Rref: F64, tx: F64, ty: F64, eta: F64, s: F64, focal: F64, pts: F64, sc: F64, mode: int, z: F64) -> None:
+def _pack(
+    R: F64,
+    Rref: F64,
+    tx: F64,
+    ty: F64,
+    eta: F64,
+    s: F64,
+    focal: F64,
+    pts: F64,
+    sc: F64,
+    mode: int,
+    z: F64,
+) -> None:
     K = R.shape[0]
     for k in range(K):
         _log_rel(R, Rref, k, z, 3 * k)
@@ -265,7 +286,19 @@ def _pack(R: F64, Rref: F64, tx: F64, ty: F64, eta: F64, s: F64, focal: F64, pts
 
 
 @numba.njit(cache=True)
-def _unpack(z: F64, Rref: F64, sc: F64, mode: int, R: F64, tx: F64, ty: F64, eta: F64, s: F64, focal: F64, pts: F64) -> None:
+def _unpack(
+    z: F64,
+    Rref: F64,
+    sc: F64,
+    mode: int,
+    R: F64,
+    tx: F64,
+    ty: F64,
+    eta: F64,
+    s: F64,
+    focal: F64,
+    pts: F64,
+) -> None:
     K = R.shape[0]
     for k in range(K):
         R[k] = Rref[k]
@@ -335,7 +368,14 @@ def paper_loop(
     rejected = 0
     # Working copies for the accelerated candidate.
     R2 = R.copy()
-    tx2, ty2, eta2, s2, f2, pts2 = tx.copy(), ty.copy(), eta.copy(), s.copy(), focal.copy(), pts.copy()
+    tx2, ty2, eta2, s2, f2, pts2 = (
+        tx.copy(),
+        ty.copy(),
+        eta.copy(),
+        s.copy(),
+        focal.copy(),
+        pts.copy(),
+    )
     history[0] = rms(R, tx, ty, eta, s, pts, cam, pt, x, y)
     status = 1
     it = 0

@@ -80,7 +80,7 @@ def _gauge_basis(points: F64) -> F64:
     cols += [np.cross(eye[a], centred).ravel() for a in range(3)]
     cols.append(centred.ravel())
     Q, _ = np.linalg.qr(np.stack(cols, axis=1))
-    return Q  # type: ignore[no-any-return]
+    return Q
 
 
 class _Model:
@@ -266,7 +266,7 @@ def bundle_adjust(
     result = least_squares(
         model.residuals,
         model.x0(start),
-        jac=jac,  # type: ignore[arg-type]
+        jac=jac,
         method="trf",
         x_scale="jac",
         loss=loss,

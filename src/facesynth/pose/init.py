@@ -28,9 +28,7 @@ def initial_state(problem: PoseProblem, focal_mode: FocalMode) -> PoseState:
     assumed focal length, ``eta = s / f`` (the known one when given).
     """
     K = problem.n_cameras
-    R = np.stack(
-        [view_rotation(problem.azimuth_deg[k], problem.elevation_deg[k]) for k in range(K)]
-    )
+    R = np.stack([view_rotation(problem.azimuth_deg[k], problem.elevation_deg[k]) for k in range(K)])
     pts = problem.initial_points.copy()
     c, i = problem.obs_cam, problem.obs_pt
     xy = problem.centred_xy()

@@ -70,25 +70,26 @@ class _Groups:
         """Per-camera solution of the scalar normal equation ``sum a^2 x = sum a b``."""
         num = np.bincount(self.cam, ax * bx + ay * by, minlength=self.K)
         den = np.bincount(self.cam, ax * ax + ay * ay, minlength=self.K)
-        return num / den  # type: ignore[no-any-return]
+        return num / den
 
     def normal3(self, ax: F64, bx: F64, ay: F64, by: F64, by_point: bool) -> tuple[F64, F64]:
         """Per-group 3x3 normal matrices ``sum a a^T`` and right-hand sides ``sum b a``."""
         n, idx9, idx3 = (self.P, self.pt9, self.pt3) if by_point else (self.K, self.cam9, self.cam3)
         outer = ax[:, :, None] * ax[:, None, :] + ay[:, :, None] * ay[:, None, :]
         rhs = bx[:, None] * ax + by[:, None] * ay
-        N = np.bincount(idx9, outer.ravel(), minlength=n * 9).reshape(n, 3, 3)
-        r = np.bincount(idx3, rhs.ravel(), minlength=n * 3).reshape(n, 3)
+        N: F64 = np.bincount(idx9, outer.ravel(), minlength=n * 9).reshape(n, 3, 3).astype(np.float64)
+        r: F64 = np.bincount(idx3, rhs.ravel(), minlength=n * 3).reshape(n, 3).astype(np.float64)
         return N, r
 
 
 def _weights(state: PoseState, c: NDArray[np.int64], q: F64) -> F64:
     """``w = 1 / (1 + eta r_z . p)`` with ``q = R p`` (Eq. 2)."""
-    return 1.0 / (1.0 + state.eta[c] * q[:, 2])  # type: ignore[no-any-return]
+    return 1.0 / (1.0 + state.eta[c] * q[:, 2])
 
 
 def _rotated(state: PoseState, problem: PoseProblem) -> F64:
-    return np.einsum("mij,mj->mi", state.R[problem.obs_cam], state.points[problem.obs_pt])
+    q: F64 = np.einsum("mij,mj->mi", state.R[problem.obs_cam], state.points[problem.obs_pt])
+    return q
 
 
 def _stage_scale(

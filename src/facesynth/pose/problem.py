@@ -147,8 +147,7 @@ def build_problem(
         if counts[k] < need:
             why = "its focal length is unknown" if focal_mode == "per-camera" else "pose has 6 unknowns"
             raise InsufficientDataError(
-                f"image {name!r} has {counts[k]} {use!r} point(s); at least {need} are needed "
-                f"because {why}"
+                f"image {name!r} has {counts[k]} {use!r} point(s); at least {need} are needed because {why}"
             )
     thickness = planarity(problem.initial_points)
     if thickness < COPLANAR_THRESHOLD:

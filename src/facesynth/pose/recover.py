@@ -174,7 +174,17 @@ def recover_pose(
     focal_std = focal_uncertainty(problem, state, focal_mode=focal_mode, sigma_px=sigma)
     if failure is None:
         failure = _check_conditioning(problem, state, focal_mode, focal_std, sigma)
-    result = _result(state, problem, method, focal_mode, iterations, stopped == "converged", paper_rms, bundle_info, failure)
+    result = _result(
+        state,
+        problem,
+        method,
+        focal_mode,
+        iterations,
+        stopped == "converged",
+        paper_rms,
+        bundle_info,
+        failure,
+    )
     return replace(result, focal_std_px=dict(zip(problem.image_names, map(float, focal_std), strict=True)))
 
 
@@ -251,7 +261,7 @@ def _rms(state: PoseState, problem: PoseProblem, xy: F64) -> float:
 def _camera_rms(state: PoseState, problem: PoseProblem, xy: F64) -> F64:
     r = state.residuals(problem, xy)
     sq = np.bincount(problem.obs_cam, np.sum(r * r, axis=1), minlength=problem.n_cameras)
-    return np.sqrt(sq / problem.points_per_camera())  # type: ignore[no-any-return]
+    return np.sqrt(sq / problem.points_per_camera())
 
 
 def _check(
@@ -261,7 +271,7 @@ def _check(
     names = problem.image_names
     depth = state.depth_factors(problem)
     behind = np.bincount(problem.obs_cam, depth <= 0, minlength=problem.n_cameras)
-    for k in np.nonzero(behind)[0]:
+    for k in np.nonzero(behind)[0].tolist():
         return PoseFailure(
             "behind_camera",
             f"image {names[k]!r}: {behind[k]} marked point(s) end up behind the camera; "
@@ -283,13 +293,13 @@ def _check(
                 names[k],
             )
     per_cam = _camera_rms(state, problem, xy)
-    k = int(np.argmax(per_cam))
-    if per_cam[k] > max_rms_px:
+    worst = int(np.argmax(per_cam))
+    if per_cam[worst] > max_rms_px:
         return PoseFailure(
             "poor_fit",
-            f"image {names[k]!r}: its marks reproject with {per_cam[k]:.1f} px RMS (limit "
+            f"image {names[worst]!r}: its marks reproject with {per_cam[worst]:.1f} px RMS (limit "
             f"{max_rms_px:g} px); a mark may be on the wrong vertex or the view hint far off",
-            names[k],
+            names[worst],
         )
     return None
 
@@ -320,7 +330,9 @@ def _result(
     return PoseResult(
         cameras=cameras,
         points={int(v): state.points[j].copy() for j, v in enumerate(problem.vertex_ids)},
-        point_views={int(v): int(n) for v, n in zip(problem.vertex_ids, problem.views_per_point(), strict=True)},
+        point_views={
+            int(v): int(n) for v, n in zip(problem.vertex_ids, problem.views_per_point(), strict=True)
+        },
         rms_px=_rms(state, problem, xy),
         camera_rms_px={n: float(r) for n, r in zip(problem.image_names, per_cam, strict=True)},
         method=method,

@@ -16,7 +16,13 @@ from facesynth.pose.problem import FocalMode
 __all__ = ["PoseFailure", "PoseResult"]
 
 FailureReason = Literal[
-    "singular", "non_finite", "behind_camera", "not_facing", "poor_fit", "bad_hint", "ill_conditioned"
+    "singular",
+    "non_finite",
+    "behind_camera",
+    "not_facing",
+    "poor_fit",
+    "bad_hint",
+    "ill_conditioned",
 ]
 Method = Literal["paper", "lm"]
 

@@ -37,13 +37,18 @@ class PoseState:
 
     def copy(self) -> PoseState:
         return PoseState(
-            self.R.copy(), self.tx.copy(), self.ty.copy(), self.eta.copy(), self.s.copy(), self.points.copy()
+            self.R.copy(),
+            self.tx.copy(),
+            self.ty.copy(),
+            self.eta.copy(),
+            self.s.copy(),
+            self.points.copy(),
         )
 
     @property
     def focal(self) -> F64:
         """(K,) focal lengths ``s / eta``."""
-        return self.s / self.eta  # type: ignore[no-any-return]
+        return self.s / self.eta
 
     def is_finite(self) -> bool:
         return bool(

@@ -168,7 +168,11 @@ def make_scene(
         hint_az = 5.0 * np.round((azimuths[k] + rng.uniform(-hint_error_deg, hint_error_deg)) / 5.0)
         hint_el = 5.0 * np.round((elevations[k] + rng.uniform(-hint_error_deg, hint_error_deg)) / 5.0)
         images[name] = ImageInfo(
-            name=name, width=W, height=H, azimuth_deg=float(hint_az) + 0.0, elevation_deg=float(hint_el) + 0.0
+            name=name,
+            width=W,
+            height=H,
+            azimuth_deg=float(hint_az) + 0.0,
+            elevation_deg=float(hint_el) + 0.0,
         )
         p = verts[vids]
         px = cam.project(p)

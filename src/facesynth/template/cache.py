@@ -7,6 +7,7 @@ source invalidates its entry. A cache that cannot be written (read-only home) is
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import io
 import zipfile
@@ -45,8 +46,7 @@ def cached_arrays(source: Path, kind: str, build: Callable[[], Arrays]) -> Array
     arrays = build()
     buffer = io.BytesIO()
     np.savez(buffer, **arrays)  # type: ignore[arg-type]
-    try:
+    # No writable cache is still correct, just slower next time.
+    with contextlib.suppress(OSError):
         atomic_write_bytes(entry, buffer.getvalue())
-    except OSError:
-        pass  # no writable cache: correct, just slower next time
     return arrays

@@ -71,13 +71,9 @@ def farthest_point_extension(
 
 def build_template_data(vertices: NDArray[np.float64], landmarks68: NDArray[np.int64]) -> dict[str, Any]:
     """The template data document: parts, the pose-13 set and the dense-112 set."""
-    pose13 = {
-        name: {"ibug68": idx, "vertex": int(landmarks68[idx])} for name, idx in IBUG68_POSE13.items()
-    }
-    landmark_set = set(int(v) for v in landmarks68)
-    candidates = np.array(
-        [v for v in range(*NARROW_FACE) if v not in landmark_set], dtype=np.int64
-    )
+    pose13 = {name: {"ibug68": idx, "vertex": int(landmarks68[idx])} for name, idx in IBUG68_POSE13.items()}
+    landmark_set = {int(v) for v in landmarks68}
+    candidates = np.array([v for v in range(*NARROW_FACE) if v not in landmark_set], dtype=np.int64)
     extra = farthest_point_extension(vertices, landmarks68.astype(np.int64), candidates, N_EXTRA)
     return {
         "format": "facesynth/template-data@1",

@@ -98,11 +98,11 @@ def _load(folder: Path) -> Template:
             np.concatenate([landmarks68, extra]),
         ),
     }
-    arrays = {k: v for k, v in arrays.items()}
+    arrays = dict(arrays.items())
     for value in arrays.values():
         value.setflags(write=False)
     return Template(
-        vertices=arrays["vertices"].astype(np.float64),  # type: ignore[arg-type]
+        vertices=arrays["vertices"].astype(np.float64),
         faces=arrays["faces"],  # type: ignore[arg-type]
         face_uvs=arrays["face_uvs"],  # type: ignore[arg-type]
         uvs=arrays["uvs"],  # type: ignore[arg-type]

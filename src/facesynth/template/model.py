@@ -115,4 +115,5 @@ def vertex_normals(vertices: F64, triangles: I32) -> F64:
     for k in range(3):
         np.add.at(normals, triangles[:, k], face_n)
     length = np.linalg.norm(normals, axis=1, keepdims=True)
-    return np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    unit: F64 = np.divide(normals, length, out=np.zeros_like(normals), where=length > 0)
+    return unit

@@ -131,7 +131,9 @@ def read_obj(path: str | Path) -> ObjMesh:
     )
 
 
-def triangulate(faces: NDArray[np.int32]) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]]:
+def triangulate(
+    faces: NDArray[np.int32],
+) -> tuple[NDArray[np.int32], NDArray[np.int32], NDArray[np.int32]]:
     """Fan-triangulate padded polygons.
 
     Args:

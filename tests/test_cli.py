@@ -1,0 +1,112 @@
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from facesynth.camera_file import load_cameras
+from facesynth.cli import main
+from facesynth.synth import make_scene, write_scene
+
+
+@pytest.fixture
+def scene_dir(tmp_path: Path) -> Path:
+    write_scene(make_scene(5, landmarks="ibug68", sigma_px=0.5), tmp_path)
+    return tmp_path
+
+
+@pytest.mark.parametrize("method", ["paper", "lm"])
+@pytest.mark.parametrize("focal", ["per-camera", "shared"])
+def test_pose_writes_cameras_and_prints_a_line_per_camera(
+    scene_dir: Path, capsys: pytest.CaptureFixture[str], method: str, focal: str
+) -> None:
+    out = scene_dir / "cameras.json"
+    code = main(
+        [
+            "pose",
+            str(scene_dir / "annotations.json"),
+            "-o",
+            str(out),
+            "--method",
+            method,
+            "--focal",
+            focal,
+        ]
+    )
+    assert code == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 6
+    assert all(line.strip().startswith(f"view{k}") for k, line in enumerate(lines[:5]))
+    assert lines[-1].startswith("RMS reprojection error")
+    cams = load_cameras(out)
+    assert set(cams.cameras) == {f"view{k}" for k in range(5)}
+    assert len(cams.points) == 68
+    assert cams.rms_px is not None
+    # The scene's cameras have different lenses: one shared focal length cannot fit them exactly.
+    assert cams.rms_px < (1.0 if focal == "per-camera" else 10.0)
+    assert cams.extra["method"] == method
+    assert cams.extra["focal_mode"] == focal
+
+
+def test_pose_with_known_focal_lengths_from_a_file(scene_dir: Path) -> None:
+    out = scene_dir / "cameras.json"
+    code = main(
+        [
+            "pose",
+            str(scene_dir / "annotations.json"),
+            "-o",
+            str(out),
+            "--focal",
+            "fixed",
+            "--intrinsics",
+            str(scene_dir / "truth.json"),
+        ]
+    )
+    assert code == 0
+    found, truth = load_cameras(out), load_cameras(scene_dir / "truth.json")
+    for name, cam in found.cameras.items():
+        assert cam.f == pytest.approx(truth.cameras[name].f)
+
+
+def test_bad_input_gives_a_one_line_error_and_non_zero_exit(tmp_path: Path, scene_dir: Path) -> None:
+    doc = json.loads((scene_dir / "annotations.json").read_text())
+    doc["points"][0]["at"]["view0"] = [5000.0, 1.0]
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    proc = subprocess.run(
+        [sys.executable, "-m", "facesynth", "pose", str(bad), "-o", str(tmp_path / "c.json")],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert proc.returncode == 1
+    assert proc.stdout == ""
+    err = proc.stderr.strip().splitlines()
+    assert len(err) == 1
+    assert "outside image 'view0'" in err[0]
+    assert not (tmp_path / "c.json").exists()
+
+
+def test_a_failed_solve_exits_2_and_keeps_the_old_output(tmp_path: Path, scene_dir: Path) -> None:
+    doc = json.loads((scene_dir / "annotations.json").read_text())
+    doc["images"]["view2"]["azimuth_deg"] += 180
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    out = tmp_path / "c.json"
+    out.write_text("previous")
+    assert main(["pose", str(bad), "-o", str(out)]) == 2
+    assert out.read_text() == "previous"
+
+
+def test_synth_and_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["synth", "-o", str(tmp_path / "s"), "--cameras", "3", "--points", "dense112"]) == 0
+    assert (tmp_path / "s" / "annotations.json").is_file()
+    capsys.readouterr()
+    assert main(["demo", "-o", str(tmp_path / "d")]) == 0
+    text = capsys.readouterr().out
+    assert "paper's method (§2.1)" in text
+    assert "bundle adjustment" in text
+    assert text.count("view") >= 10
+    assert np.isfinite(load_cameras(tmp_path / "d" / "truth.json").rms_px or 0.0)
