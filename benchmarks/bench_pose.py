@@ -28,7 +28,7 @@ from functools import partial
 import cv2
 import numpy as np
 
-from facesynth.pose import _kernel, build_problem, recover_pose
+from facesynth.pose import build_problem, recover_pose
 from facesynth.pose.init import initial_state
 from facesynth.pose.paper import solve_paper
 from facesynth.synth import SyntheticScene, make_scene
@@ -55,35 +55,21 @@ def opencv_pnp(scene: SyntheticScene) -> None:
 
 def paper_core(scene: SyntheticScene, vertices: np.ndarray) -> int:
     problem = build_problem(scene.annotations, vertices)
-    state = initial_state(problem, "per-camera")
-    xy = problem.centred_xy()
-    history = np.zeros(3001)
-    it, _, _ = _kernel.paper_loop(
-        state.R, state.tx, state.ty, state.eta, state.s, state.points, state.focal.copy(),
-        problem.obs_cam, problem.obs_pt, np.ascontiguousarray(xy[:, 0]),
-        np.ascontiguousarray(xy[:, 1]), 0, 1e-6, 3000, 1e-7, 1e-10, 10, history,
-    )  # fmt: skip
-    return int(it)
+    return solve_paper(problem, initial_state(problem, "per-camera")).iterations
 
 
 def per_sweep(scene: SyntheticScene, vertices: np.ndarray, sweeps: int) -> tuple[float, float]:
     """Milliseconds per plain sweep: (numpy stages, compiled kernel)."""
     problem = build_problem(scene.annotations, vertices)
-    a = initial_state(problem, "per-camera")
-    b = a.copy()
-    start = time.perf_counter()
-    solve_paper(problem, a, max_iterations=sweeps, rtol=0.0, atol_px=0.0)
-    numpy_ms = 1e3 * (time.perf_counter() - start) / sweeps
-    xy = problem.centred_xy()
-    history = np.zeros(sweeps + 1)
-    start = time.perf_counter()
-    _kernel.paper_loop(
-        b.R, b.tx, b.ty, b.eta, b.s, b.points, b.focal.copy(), problem.obs_cam, problem.obs_pt,
-        np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]), 0, 1e-6, sweeps,
-        0.0, 0.0, 0, history,
-    )  # fmt: skip
-    kernel_ms = 1e3 * (time.perf_counter() - start) / sweeps
-    return numpy_ms, kernel_ms
+    out = []
+    for compiled in (False, True):
+        state = initial_state(problem, "per-camera")
+        start = time.perf_counter()
+        solve_paper(
+            problem, state, max_iterations=sweeps, rtol=0.0, atol_px=0.0, acceleration=0, compiled=compiled
+        )
+        out.append(1e3 * (time.perf_counter() - start) / sweeps)
+    return out[0], out[1]
 
 
 def main() -> None:

@@ -15,7 +15,6 @@ from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras, save_cameras
 from facesynth.errors import FacesynthError
 from facesynth.pose import PoseResult, compare_poses, recover_pose
-from facesynth.rotation import view_direction
 
 __all__ = ["main"]
 
@@ -121,7 +120,6 @@ def _cmd_demo(args: argparse.Namespace) -> int:
                 f"{az:7.2f}°/{el:5.2f}°"
             )
         print(f"  3D points: {1e1 * cmp.point_rms:.2f} mm RMS from the truth after similarity alignment\n")
-    _ = view_direction  # hints above are in the same convention as view_direction
     return 0
 
 

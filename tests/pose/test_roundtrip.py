@@ -2,6 +2,8 @@
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.pose.helpers import compare, max_reprojection_of_truth, scene_for, solve
 
@@ -60,3 +62,30 @@ def test_iterations_and_history_are_reported() -> None:
     capped = solve(scene, method="paper", max_iterations=3)
     assert capped.paper_iterations == 3
     assert not capped.paper_converged
+
+
+def test_a_subject_with_an_expression_is_recovered_exactly() -> None:
+    scene = scene_for("per-camera", 44, landmarks="ibug68", sigma_px=0.0, expression=("jawOpen", 0.6))
+    result = solve(scene)
+    assert result.ok, result.failure
+    assert result.rms_px < EXACT_RMS_PX
+    assert max(compare(result, scene).focal_error.values()) < EXACT_FOCAL
+
+
+@settings(max_examples=12, derandomize=True)
+@given(
+    seed=st.integers(0, 10_000),
+    n_cameras=st.integers(4, 8),
+    points=st.sampled_from(["pose13", "ibug68", "dense112"]),
+    mode=st.sampled_from(["per-camera", "fixed"]),
+)
+def test_property_exact_marks_are_explained_exactly(
+    seed: int, n_cameras: int, points: str, mode: str
+) -> None:
+    scene = scene_for(mode, seed, n_cameras=n_cameras, landmarks=points, sigma_px=0.0)
+    result = solve(scene, mode)
+    assert result.ok, result.failure
+    assert result.rms_px < EXACT_RMS_PX
+    cmp = compare(result, scene)
+    assert max(cmp.rotation_error_deg.values()) < EXACT_ROTATION_DEG
+    assert max_reprojection_of_truth(result, scene, cmp) < 1e-5

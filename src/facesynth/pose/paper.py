@@ -13,6 +13,11 @@ normal equations (Eq. 7) built from the coefficients ``a_j, b_j`` of Appendix A:
 The weights ``w_i^k = (1 + eta_k r_z^k . p_i)^-1`` are recomputed before every stage. Every
 camera's (and every point's) system is independent, and all of them are built and solved at
 once with vectorised numpy.
+
+This module is the readable reference of the method. :func:`facesynth.pose.recover_pose` runs
+the same sweep compiled (:mod:`facesynth.pose._kernel`, checked against this one in the tests),
+because dozens of small numpy calls make one sweep cost ~0.3 ms and the alternation needs tens
+to hundreds of sweeps.
 """
 
 from __future__ import annotations
@@ -22,6 +27,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.errors import InputError
+from facesynth.pose import _kernel
 from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import rodrigues
@@ -44,7 +51,8 @@ class PaperSolveInfo:
         iterations: full five-stage sweeps performed.
         converged: whether the RMS change fell below the tolerance before ``max_iterations``.
         rms_history: (iterations + 1,) RMS reprojection error in pixels, initial value first.
-        stopped_because: ``"converged"``, ``"max_iterations"`` or ``"non_finite"``.
+        stopped_because: ``"converged"``, ``"max_iterations"``, ``"non_finite"`` or
+            ``"singular"``.
     """
 
     iterations: int
@@ -197,41 +205,70 @@ def solve_paper(
     state: PoseState,
     *,
     focal_mode: FocalMode = "per-camera",
-    max_iterations: int = 2000,
-    rtol: float = 1e-9,
+    max_iterations: int = 3000,
+    rtol: float = 1e-7,
     atol_px: float = 1e-10,
+    acceleration: int = 10,
+    compiled: bool = True,
 ) -> PaperSolveInfo:
     """Iterate the five stages of §2.1 on ``state`` (modified in place) until convergence.
 
     Convergence: the RMS reprojection error changes by less than ``rtol * rms + atol_px``
-    between two sweeps. With ``focal_mode="fixed"`` or ``"shared"`` the focal lengths are taken
-    from ``state.s / state.eta`` at entry (one value for ``shared``).
+    between two sweeps, or ``max_iterations`` sweeps. With ``focal_mode="fixed"`` the focal
+    lengths are ``state.s / state.eta`` at entry; ``"shared"`` starts from their geometric mean.
+
+    Args:
+        acceleration: Anderson history length of the compiled loop (see
+            :func:`facesynth.pose._kernel.paper_loop`); 0 runs the paper's iteration unchanged.
+        compiled: run the compiled sweep (default) or these numpy stages (``acceleration`` must
+            then be 0).
     """
-    g = _Groups(problem)
+    if not compiled and acceleration:
+        raise InputError("the numpy stages run unaccelerated: pass acceleration=0 with compiled=False")
     xy = problem.centred_xy()
     focal = state.focal.copy()
     if focal_mode == "shared":
         focal[:] = float(np.exp(np.mean(np.log(focal))))
         state.s = focal * state.eta
-    history = [rms_px(state, problem, xy)]
+    if compiled:
+        history = np.zeros(max_iterations + 1)
+        iterations, status, _ = _kernel.paper_loop(
+            state.R, state.tx, state.ty, state.eta, state.s, state.points, focal,
+            problem.obs_cam, problem.obs_pt, np.ascontiguousarray(xy[:, 0]),
+            np.ascontiguousarray(xy[:, 1]), _kernel.MODE_CODES[focal_mode], POINT_DAMPING,
+            max_iterations, rtol, atol_px, acceleration, history,
+        )  # fmt: skip
+        stopped = _kernel.STATUS_NAMES[status]
+        return PaperSolveInfo(
+            iterations=int(iterations),
+            converged=stopped == "converged",
+            rms_history=history[: iterations + 1].copy(),
+            stopped_because=stopped,
+        )
+    g = _Groups(problem)
+    hist = [rms_px(state, problem, xy)]
     stopped = "max_iterations"
     iterations = 0
     for iterations in range(1, max_iterations + 1):  # noqa: B007 - reported afterwards
-        _stage_scale(state, problem, g, xy, focal_mode, focal)
-        _stage_points(state, problem, g, xy)
-        _stage_rotation(state, problem, g, xy)
-        _stage_translation(state, problem, g, xy)
-        _stage_eta(state, problem, g, xy, focal_mode, focal)
+        try:
+            _stage_scale(state, problem, g, xy, focal_mode, focal)
+            _stage_points(state, problem, g, xy)
+            _stage_rotation(state, problem, g, xy)
+            _stage_translation(state, problem, g, xy)
+            _stage_eta(state, problem, g, xy, focal_mode, focal)
+        except np.linalg.LinAlgError:
+            stopped = "singular"
+            break
         if not state.is_finite():
             stopped = "non_finite"
             break
-        history.append(rms_px(state, problem, xy))
-        if abs(history[-2] - history[-1]) <= rtol * history[-1] + atol_px:
+        hist.append(rms_px(state, problem, xy))
+        if abs(hist[-2] - hist[-1]) <= rtol * hist[-1] + atol_px:
             stopped = "converged"
             break
     return PaperSolveInfo(
         iterations=iterations,
         converged=stopped == "converged",
-        rms_history=np.asarray(history),
+        rms_history=np.asarray(hist),
         stopped_because=stopped,
     )

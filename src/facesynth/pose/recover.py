@@ -12,9 +12,15 @@ from numpy.typing import NDArray
 from facesynth.annotations import Annotations
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.geometry import similarity_align
-from facesynth.pose import _kernel
-from facesynth.pose.bundle import DEFAULT_PRIOR_SIGMA, RobustLoss, bundle_adjust, focal_uncertainty
+from facesynth.pose.bundle import (
+    DEFAULT_PRIOR_SIGMA,
+    BundleInfo,
+    RobustLoss,
+    bundle_adjust,
+    focal_uncertainty,
+)
 from facesynth.pose.init import hint_consistency, initial_state
+from facesynth.pose.paper import PaperSolveInfo, solve_paper
 from facesynth.pose.problem import FOCAL_MODES, FocalMode, PoseProblem, build_problem
 from facesynth.pose.result import Method, PoseFailure, PoseResult
 from facesynth.pose.state import PoseState
@@ -114,30 +120,15 @@ def recover_pose(
             ),
         )
 
-    xy = problem.centred_xy()
-    focal = state.focal.copy()
-    history = np.zeros(max_iterations + 1)
-    iterations, status, _ = _kernel.paper_loop(
-        state.R,
-        state.tx,
-        state.ty,
-        state.eta,
-        state.s,
-        state.points,
-        focal,
-        problem.obs_cam,
-        problem.obs_pt,
-        np.ascontiguousarray(xy[:, 0]),
-        np.ascontiguousarray(xy[:, 1]),
-        _kernel.MODE_CODES[focal_mode],
-        1e-6,
-        max_iterations,
-        rtol,
-        1e-10,
-        acceleration,
-        history,
+    info = solve_paper(
+        problem,
+        state,
+        focal_mode=focal_mode,
+        max_iterations=max_iterations,
+        rtol=rtol,
+        acceleration=acceleration,
     )
-    stopped = _kernel.STATUS_NAMES[status]
+    iterations, stopped = info.iterations, info.stopped_because
     if stopped in ("singular", "non_finite") or not state.is_finite() or np.any(state.eta <= 0):
         return _failed(
             problem,
@@ -154,6 +145,7 @@ def recover_pose(
         state.transform_world(similarity_align(state.points, problem.initial_points))
     except DegenerateDataError as exc:
         return _failed(problem, method, focal_mode, PoseFailure("singular", str(exc)), iterations)
+    xy = problem.centred_xy()
     paper_rms = _rms(state, problem, xy)
     bundle_info = None
     if method == "lm":
@@ -174,18 +166,17 @@ def recover_pose(
     focal_std = focal_uncertainty(problem, state, focal_mode=focal_mode, sigma_px=sigma)
     if failure is None:
         failure = _check_conditioning(problem, state, focal_mode, focal_std, sigma)
-    result = _result(
+    return _result(
         state,
         problem,
         method,
         focal_mode,
-        iterations,
-        stopped == "converged",
+        info,
         paper_rms,
         bundle_info,
+        focal_std,
         failure,
     )
-    return replace(result, focal_std_px=dict(zip(problem.image_names, map(float, focal_std), strict=True)))
 
 
 def _check_conditioning(
@@ -318,10 +309,10 @@ def _result(
     problem: PoseProblem,
     method: Method,
     focal_mode: FocalMode,
-    iterations: int,
-    converged: bool,
+    info: PaperSolveInfo,
     paper_rms: float,
-    bundle_info: object,
+    bundle_info: BundleInfo | None,
+    focal_std: F64,
     failure: PoseFailure | None,
 ) -> PoseResult:
     xy = problem.centred_xy()
@@ -337,11 +328,12 @@ def _result(
         camera_rms_px={n: float(r) for n, r in zip(problem.image_names, per_cam, strict=True)},
         method=method,
         focal_mode=focal_mode,
-        paper_iterations=iterations,
-        paper_converged=converged,
+        paper_iterations=info.iterations,
+        paper_converged=info.converged,
         paper_rms_px=paper_rms,
-        bundle=bundle_info,  # type: ignore[arg-type]
+        bundle=bundle_info,
         hint_deviation_deg=_hint_deviation(state, problem),
+        focal_std_px=dict(zip(problem.image_names, map(float, focal_std), strict=True)),
         failure=failure,
     )
 
