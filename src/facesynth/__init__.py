@@ -4,6 +4,10 @@ An implementation of Pighin, Hecker, Lischinski, Szeliski and Salesin, "Synthesi
 Facial Expressions from Photographs" (SIGGRAPH 1998), and beyond.
 """
 
+from facesynth._threads import limit_blas_threads
+
+limit_blas_threads()  # before numpy loads OpenBLAS: see facesynth._threads
+
 from facesynth.annotations import (
     Annotations,
     ImageInfo,

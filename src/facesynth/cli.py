@@ -70,10 +70,49 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from facesynth.export import write_obj
+    from facesynth.fit import fit_annotations
+    from facesynth.template import load_template
+
+    annotations = load_annotations(args.annotations)
+    cameras = load_cameras(args.cameras)
+    template = load_template()
+    start = time.perf_counter()
+    result = fit_annotations(
+        annotations,
+        cameras,
+        template,
+        kernel=args.kernel,
+        smoothing=args.smoothing,
+        rigid=not args.no_rigid,
+        refinements=args.refinements,
+    )
+    elapsed = time.perf_counter() - start
+    if args.report:
+        for stage in result.stages:
+            extra = ""
+            if stage.triangulation_rms_px:
+                extra = f", triangulation {stage.triangulation_rms_px:.3f} px"
+            if stage.single_view:
+                extra += f", {stage.single_view} single-view point(s)"
+            print(
+                f"{stage.name:>14}: {stage.constraints:4d} constraints, marks reproject at "
+                f"{stage.reprojection_rms_px:.3f} px RMS{extra}"
+            )
+    write_obj(args.output, template, result.vertices, comment=f"fitted to {args.annotations}")
+    print(
+        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, {elapsed * 1e3:.0f} ms)"
+    )
+    return 0
+
+
 def _cmd_synth(args: argparse.Namespace) -> int:
     from facesynth.synth import make_scene, write_scene
 
-    scene = make_scene(args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma)
+    scene = make_scene(
+        args.seed, n_cameras=args.cameras, landmarks=args.points, refine=args.refine, sigma_px=args.sigma
+    )
     ann, truth = write_scene(scene, args.output)
     print(f"wrote {ann} and {truth}")
     return 0
@@ -163,11 +202,29 @@ def build_parser() -> argparse.ArgumentParser:
     )
     pose.set_defaults(func=_cmd_pose)
 
+    fit = sub.add_parser("fit", help="fit the generic head to pose and refine points (§2.2, §2.3)")
+    fit.add_argument("annotations", help="facesynth/annotations@1 file")
+    fit.add_argument("--cameras", required=True, help="facesynth/cameras@1 file from `facesynth pose`")
+    fit.add_argument("-o", "--output", required=True, help="OBJ file to write (template topology, UVs)")
+    fit.add_argument(
+        "--kernel", choices=["paper", "thin_plate", "linear", "cubic", "gaussian"], default="paper"
+    )
+    fit.add_argument(
+        "--smoothing", type=float, default=0.0, help="RBF smoothing for noisy points (default 0)"
+    )
+    fit.add_argument(
+        "--refinements", type=int, default=1, help="refinement rounds with the refine points (default 1)"
+    )
+    fit.add_argument("--no-rigid", action="store_true", help="let eyeballs and teeth deform with the warp")
+    fit.add_argument("--report", action="store_true", help="print per-stage residuals")
+    fit.set_defaults(func=_cmd_fit)
+
     synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")
     synth.add_argument("-o", "--output", required=True, help="folder to write into")
     synth.add_argument("--seed", type=int, default=0)
     synth.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
     synth.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
+    synth.add_argument("--refine", help="landmark set marked as refine points (e.g. dense112)")
     synth.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
     synth.set_defaults(func=_cmd_synth)
 

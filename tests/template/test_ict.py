@@ -54,7 +54,7 @@ def test_landmark_sets(template: Template) -> None:
 
 
 def test_stored_template_data_matches_its_derivation(template: Template) -> None:
-    derived = build_template_data(template.vertices, template.landmarks68)
+    derived = build_template_data(template.vertices, template.landmarks68, template.triangles)
     assert derived == template_data()
 
 

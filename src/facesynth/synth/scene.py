@@ -10,6 +10,7 @@ pixel noise, and dropped where back-facing or outside the image. The result is a
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -24,7 +25,34 @@ from facesynth.errors import InputError
 from facesynth.rotation import view_direction, view_rotation
 from facesynth.template import Template, load_ict_shape, load_template, vertex_normals
 
-__all__ = ["SceneTruth", "SyntheticScene", "make_scene", "make_subject", "write_scene"]
+__all__ = [
+    "MILD_EXPRESSIONS",
+    "SceneTruth",
+    "SyntheticScene",
+    "make_scene",
+    "make_subject",
+    "write_scene",
+]
+
+# Mild expressions for fitting tests, as ICT shape weights: a smile, a brow raise, a slight
+# jaw drop.
+MILD_EXPRESSIONS: dict[str, dict[str, float]] = {
+    "smile": {"mouthSmile_L": 0.5, "mouthSmile_R": 0.5, "cheekSquint_L": 0.2, "cheekSquint_R": 0.2},
+    "brow_raise": {"browInnerUp_L": 0.6, "browInnerUp_R": 0.6, "browOuterUp_L": 0.6, "browOuterUp_R": 0.6},
+    "jaw_drop": {"jawOpen": 0.25},
+}
+
+Expression = Mapping[str, float] | tuple[str, float]
+
+
+def _weights(expression: Expression | None) -> dict[str, float]:
+    if expression is None:
+        return {}
+    if isinstance(expression, tuple):
+        name, weight = expression
+        return {name: float(weight)}
+    return {k: float(v) for k, v in expression.items()}
+
 
 F64 = NDArray[np.float64]
 
@@ -38,19 +66,17 @@ class SceneTruth:
         subject_vertices: (V, 3) float64 the subject's mesh (template topology).
         points: vertex id -> (3,) true 3D position, for every chosen vertex.
         identity: (n_modes,) float64 identity coefficients.
-        expression: (name, weight) of the expression shape, or None.
+        expression: ICT expression shape -> weight (empty for a neutral face).
     """
 
     cameras: dict[str, Camera]
     subject_vertices: F64
     points: dict[int, F64]
     identity: F64
-    expression: tuple[str, float] | None
+    expression: dict[str, float]
 
     def camera_set(self) -> CameraSet:
-        extra: dict[str, Any] = {"identity": self.identity.tolist()}
-        if self.expression is not None:
-            extra["expression"] = {"name": self.expression[0], "weight": self.expression[1]}
+        extra: dict[str, Any] = {"identity": self.identity.tolist(), "expression": self.expression}
         return CameraSet(cameras=self.cameras, points=self.points, rms_px=0.0, extra=extra)
 
 
@@ -68,9 +94,9 @@ def make_subject(
     *,
     identity_sigma: float = 1.0,
     n_modes: int = 10,
-    expression: tuple[str, float] | None = None,
+    expression: Expression | None = None,
 ) -> tuple[F64, F64]:
-    """A random subject: ``neutral + sum_j c_j (identity_j - neutral) [+ w (expr - neutral)]``.
+    """A random subject: ``neutral + sum_j c_j (identity_j - neutral) + sum_e w_e (expr_e - neutral)``.
 
     Returns:
         vertices: (V, 3) float64; coefficients: (n_modes,) float64, ``c_j ~ N(0, identity_sigma^2)``.
@@ -79,8 +105,7 @@ def make_subject(
     verts = template.vertices.copy()
     for j, cj in enumerate(coeffs):
         verts += cj * (load_ict_shape(f"identity{j:03d}") - template.vertices)
-    if expression is not None:
-        name, weight = expression
+    for name, weight in _weights(expression).items():
         verts += weight * (load_ict_shape(name) - template.vertices)
     return verts, coeffs
 
@@ -99,6 +124,7 @@ def make_scene(
     *,
     n_cameras: int = 5,
     landmarks: str | ArrayLike = "pose13",
+    refine: str | ArrayLike | None = None,
     sigma_px: float = 0.5,
     image_size: tuple[int, int] = (1024, 1024),
     focal_range: tuple[float, float] = (800.0, 4000.0),
@@ -108,7 +134,7 @@ def make_scene(
     hint_error_deg: float = 10.0,
     roll_deg: float = 5.0,
     identity_sigma: float = 1.0,
-    expression: tuple[str, float] | None = None,
+    expression: Expression | None = None,
     template: Template | None = None,
 ) -> SyntheticScene:
     """Generate a random scene.
@@ -116,7 +142,10 @@ def make_scene(
     Args:
         seed: random seed; the same seed gives the same scene.
         n_cameras: number of views, 2-8.
-        landmarks: a landmark set name (``"pose13"``, ``"ibug68"``, ``"dense112"``) or vertex ids.
+        landmarks: a landmark set name (``"pose13"``, ``"ibug68"``, ``"dense112"``) or vertex ids,
+            marked with ``use="pose"``.
+        refine: further vertices (set name or ids) marked with ``use="refine"`` (§2.3); those
+            already in ``landmarks`` are skipped.
         sigma_px: standard deviation of the Gaussian pixel noise added to every mark.
         image_size: (width, height) in pixels.
         focal_range: focal lengths are drawn log-uniformly from this range (pixels).
@@ -129,7 +158,8 @@ def make_scene(
             elevation plus a uniform error of up to this much, rounded to 5 degrees.
         roll_deg: each camera is rolled by up to this much about its optical axis.
         identity_sigma: standard deviation of the identity coefficients.
-        expression: optional (ICT expression name, weight) applied to the subject.
+        expression: optional ICT expression weights (a mapping, or one (name, weight) pair),
+            e.g. one of :data:`MILD_EXPRESSIONS`.
     """
     if not 2 <= n_cameras <= 8:
         raise InputError(f"n_cameras: expected 2 to 8 views, got {n_cameras}")
@@ -137,7 +167,10 @@ def make_scene(
         raise InputError(f"sigma_px: expected a non-negative noise level, got {sigma_px}")
     rng = np.random.default_rng(seed)
     tmpl = load_template() if template is None else template
-    vids = _landmark_vertices(tmpl, landmarks)
+    pose_ids = _landmark_vertices(tmpl, landmarks)
+    refine_ids = np.zeros(0, dtype=np.int64) if refine is None else _landmark_vertices(tmpl, refine)
+    refine_ids = np.array([v for v in refine_ids if v not in set(pose_ids.tolist())], dtype=np.int64)
+    vids = np.concatenate([pose_ids, refine_ids])
     verts, coeffs = make_subject(rng, tmpl, identity_sigma=identity_sigma, expression=expression)
     normals = vertex_normals(verts, tmpl.triangles)
     face = tmpl.part_vertices("face")
@@ -182,20 +215,22 @@ def make_scene(
         for v, xy, ok in zip(vids, px, visible, strict=True):
             if ok:
                 marks[int(v)][name] = xy
-    labels = _labels(tmpl, vids, landmarks)
+    labels = _labels(tmpl, pose_ids, landmarks) + [None] * len(refine_ids)
+    uses = ["pose"] * len(pose_ids) + ["refine"] * len(refine_ids)
     points = tuple(
-        PointAnnotation(vertex=int(v), at=marks[int(v)], use="pose", label=lab)
-        for v, lab in zip(vids, labels, strict=True)
+        PointAnnotation(vertex=int(v), at=marks[int(v)], use=use, label=lab)  # type: ignore[arg-type]
+        for v, lab, use in zip(vids, labels, uses, strict=True)
         if marks[int(v)]
     )
-    expr_name = "neutral" if expression is None else expression[0]
+    weights = _weights(expression)
+    expr_name = "neutral" if not weights else "+".join(sorted(weights))
     annotations = Annotations(expression=expr_name, images=images, points=points)
     truth = SceneTruth(
         cameras=cameras,
         subject_vertices=verts,
         points={int(v): verts[v].copy() for v in vids},
         identity=coeffs,
-        expression=expression,
+        expression=weights,
     )
     return SyntheticScene(annotations=annotations, truth=truth)
 

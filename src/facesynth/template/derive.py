@@ -12,9 +12,17 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse
 from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
 
-__all__ = ["IBUG68_POSE13", "build_template_data", "farthest_point_extension"]
+__all__ = [
+    "IBUG68_POSE13",
+    "build_template_data",
+    "connected_ranges",
+    "farthest_point_extension",
+    "rigid_groups",
+]
 
 # The paper's kind of 13 pose landmarks (§2, Fig. 1a), as iBUG-68 indices. iBUG "right" is the
 # subject's right (-x in the template frame).
@@ -69,8 +77,54 @@ def farthest_point_extension(
     return np.asarray(chosen, dtype=np.int64)
 
 
-def build_template_data(vertices: NDArray[np.float64], landmarks68: NDArray[np.int64]) -> dict[str, Any]:
-    """The template data document: parts, the pose-13 set and the dense-112 set."""
+def connected_ranges(triangles: NDArray[np.int32], start: int, stop: int) -> list[tuple[int, int]]:
+    """Connected components of the mesh restricted to vertices [start, stop), as id ranges.
+
+    Raises ValueError if a component is not a contiguous range of ids (then it cannot be stored
+    as ranges).
+    """
+    inside = (triangles.min(axis=1) >= start) & (triangles.max(axis=1) < stop)
+    tri = triangles[inside] - start
+    n = stop - start
+    rows = tri[:, [0, 1, 2]].ravel()
+    cols = tri[:, [1, 2, 0]].ravel()
+    graph = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n, n))
+    count, labels = connected_components(graph, directed=False)
+    out = []
+    for c in range(count):
+        ids = np.nonzero(labels == c)[0] + start
+        if ids.max() + 1 - ids.min() != len(ids):
+            raise ValueError(f"component {c} of [{start}, {stop}) is not a contiguous id range")
+        out.append((int(ids.min()), int(ids.max()) + 1))
+    return sorted(out)
+
+
+def rigid_groups(vertices: NDArray[np.float64], triangles: NDArray[np.int32]) -> dict[str, list[list[int]]]:
+    """Vertex ranges of the parts that move rigidly: each eyeball (its sclera and cornea shells
+    together), the upper teeth and the lower teeth (the lower ones follow the jaw)."""
+    groups: dict[str, list[list[int]]] = {
+        "eye_left": [],
+        "eye_right": [],
+        "teeth_upper": [],
+        "teeth_lower": [],
+    }
+    for a, b in connected_ranges(triangles, *ICT_PARTS["eyeballs"]):
+        side = "eye_left" if vertices[a:b, 0].mean() > 0 else "eye_right"
+        groups[side].append([a, b])
+    teeth = connected_ranges(triangles, *ICT_PARTS["teeth"])
+    heights = np.array([vertices[a:b, 1].mean() for a, b in teeth])
+    # The two rows are far apart in height (about 1.7 cm): split at the largest gap.
+    order = np.sort(heights)
+    cut = order[np.argmax(np.diff(order))] + 1e-9
+    for (a, b), h in zip(teeth, heights, strict=True):
+        groups["teeth_upper" if h > cut else "teeth_lower"].append([a, b])
+    return groups
+
+
+def build_template_data(
+    vertices: NDArray[np.float64], landmarks68: NDArray[np.int64], triangles: NDArray[np.int32]
+) -> dict[str, Any]:
+    """The template data document: parts, rigid groups, the pose-13 set and the dense-112 set."""
     pose13 = {name: {"ibug68": idx, "vertex": int(landmarks68[idx])} for name, idx in IBUG68_POSE13.items()}
     landmark_set = {int(v) for v in landmarks68}
     candidates = np.array([v for v in range(*NARROW_FACE) if v not in landmark_set], dtype=np.int64)
@@ -80,6 +134,7 @@ def build_template_data(vertices: NDArray[np.float64], landmarks68: NDArray[np.i
         "template": "ict-facekit",
         "parts": {k: list(v) for k, v in ICT_PARTS.items()},
         "narrow_face": list(NARROW_FACE),
+        "rigid_groups": rigid_groups(vertices, triangles),
         "landmark_sets": {
             "pose13": pose13,
             "dense112_extra": [int(v) for v in extra],
@@ -89,12 +144,13 @@ def build_template_data(vertices: NDArray[np.float64], landmarks68: NDArray[np.i
 
 def main() -> None:
     from facesynth.paths import ict_facekit_dir
-    from facesynth.template.obj import read_obj_vertices
+    from facesynth.template.obj import read_obj, triangulate
 
     folder = ict_facekit_dir()
-    vertices = read_obj_vertices(folder / "generic_neutral_mesh.obj")
+    mesh = read_obj(folder / "generic_neutral_mesh.obj")
+    triangles, _, _ = triangulate(mesh.faces)
     indices = json.loads((folder / "vertex_indices.json").read_text())
-    doc = build_template_data(vertices, np.asarray(indices["idx_to_landmark_verts"]))
+    doc = build_template_data(mesh.vertices, np.asarray(indices["idx_to_landmark_verts"]), triangles)
     out = Path(__file__).with_name("data") / "ict_facekit.json"
     out.write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {out}")

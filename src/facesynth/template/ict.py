@@ -114,6 +114,10 @@ def _load(folder: Path) -> Template:
         parts={k: (int(a), int(b)) for k, (a, b) in data["parts"].items()},
         landmarks68=landmarks68,
         landmark_sets=sets,
+        rigid_groups={
+            name: np.concatenate([np.arange(a, b) for a, b in ranges]).astype(np.int64)
+            for name, ranges in data["rigid_groups"].items()
+        },
         source=path,
     )
 

@@ -53,6 +53,8 @@ class Template:
         parts: part name -> (start, stop) vertex range.
         landmarks68: (68,) int64 vertex ids in iBUG-68 order.
         landmark_sets: set name -> LandmarkSet.
+        rigid_groups: group name -> (N,) int64 vertex ids of a part that moves rigidly
+            (``eye_left``, ``eye_right``, ``teeth_upper``, ``teeth_lower``).
         source: the file the geometry came from.
     """
 
@@ -68,6 +70,7 @@ class Template:
     parts: Mapping[str, tuple[int, int]]
     landmarks68: NDArray[np.int64]
     landmark_sets: Mapping[str, LandmarkSet] = field(default_factory=dict)
+    rigid_groups: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
     source: Path | None = None
 
     @property

@@ -1,0 +1,51 @@
+"""Writing meshes with the template's topology as Wavefront OBJ (quads and UVs kept)."""
+
+from __future__ import annotations
+
+import io
+import os
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from facesynth.errors import InputError
+from facesynth.fileio import atomic_write_bytes
+from facesynth.template import Template
+
+__all__ = ["write_obj"]
+
+
+def write_obj(
+    path: str | os.PathLike[str], template: Template, vertices: ArrayLike, *, comment: str = ""
+) -> None:
+    """Write ``vertices`` with ``template``'s polygons, UVs and material groups, atomically.
+
+    The vertex count and order are the template's, so any two written meshes compare vertex by
+    vertex. Polygons are written as in the template (quads stay quads); materials are named with
+    ``usemtl`` (no ``mtllib``: textures come with the texture stage).
+    """
+    v = np.asarray(vertices, dtype=np.float64)
+    if v.shape != template.vertices.shape:
+        raise InputError(f"vertices: expected shape {template.vertices.shape}, got {v.shape}")
+    if not np.all(np.isfinite(v)):
+        raise InputError("vertices: must be finite")
+    out = io.StringIO()
+    out.write("# written by facesynth\n")
+    for line in comment.splitlines():
+        out.write(f"# {line}\n")
+    np.savetxt(out, v, fmt="v %.6f %.6f %.6f")
+    np.savetxt(out, template.uvs, fmt="vt %.6f %.6f")
+    faces = template.faces + 1
+    uvs = template.face_uvs + 1
+    current = -2
+    for f in range(len(faces)):
+        mat = int(template.face_material[f])
+        if mat != current and mat >= 0:
+            out.write(f"usemtl {template.materials[mat]}\n")
+        current = mat
+        n = int(np.sum(faces[f] > 0))
+        corners = " ".join(
+            f"{faces[f, k]}/{uvs[f, k]}" if uvs[f, k] > 0 else f"{faces[f, k]}" for k in range(n)
+        )
+        out.write(f"f {corners}\n")
+    atomic_write_bytes(path, out.getvalue().encode("ascii"))

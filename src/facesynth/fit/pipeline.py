@@ -1,0 +1,141 @@
+"""The fitting pipeline: pose points, then refinement with cameras fixed (§2.2, §2.3)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.annotations import Annotations
+from facesynth.camera import Camera
+from facesynth.camera_file import CameraSet
+from facesynth.errors import InputError
+from facesynth.fit.rbf import KernelName
+from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
+from facesynth.fit.warp import WarpResult, warp_template
+from facesynth.template import Template
+
+__all__ = ["FitResult", "FitStage", "fit_annotations"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class FitStage:
+    """One stage of the fit and how well its mesh explains the marks.
+
+    Attributes:
+        name: ``"template"``, ``"pose points"``, ``"refinement 1"``, ...
+        constraints: number of constrained vertices in the warp.
+        reprojection_rms_px: RMS distance between every marked point (pose and refine) and the
+            stage's mesh vertex projected into the same image.
+        triangulation_rms_px: RMS reprojection error of the triangulated refine points (0 when
+            the stage triangulated nothing).
+        single_view: refine points seen in one view, placed on their ray nearest the mesh.
+    """
+
+    name: str
+    constraints: int
+    reprojection_rms_px: float
+    triangulation_rms_px: float = 0.0
+    single_view: int = 0
+
+
+@dataclass(frozen=True, eq=False)
+class FitResult:
+    """A fitted head mesh (template topology) and the history of the fit.
+
+    Attributes:
+        vertices: (V, 3) float64 the fitted mesh.
+        targets: vertex id -> (3,) the 3D positions it was fitted to.
+        stages: per-stage report, first the untouched template.
+        warp: the last warp.
+    """
+
+    vertices: F64
+    targets: dict[int, F64]
+    stages: list[FitStage] = field(default_factory=list)
+    warp: WarpResult | None = None
+
+
+def _reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[str, Camera]) -> float:
+    errs = []
+    for p in annotations.points:
+        for name, xy in p.at.items():
+            cam = cameras.get(name)
+            if cam is not None:
+                errs.append(np.linalg.norm(cam.project(vertices[p.vertex][None])[0] - np.asarray(xy)))
+    return float(np.sqrt(np.mean(np.square(errs)))) if errs else 0.0
+
+
+def fit_annotations(
+    annotations: Annotations,
+    cameras: CameraSet,
+    template: Template,
+    *,
+    kernel: KernelName = "paper",
+    smoothing: float = 0.0,
+    rigid: bool = True,
+    refinements: int = 1,
+) -> FitResult:
+    """Fit the template to the pose points, then refine with every ``refine`` point (§2.3).
+
+    The pose points' 3D positions come from ``cameras.points`` (pose recovery's output) where
+    given, else they are triangulated with the cameras. Each refinement triangulates every
+    ``refine`` point seen in two or more views (nearest point to the rays); a point seen in one
+    view is placed on its ray nearest the current mesh's vertex, so repeating the refinement
+    (``refinements > 1``) moves those points with the improving mesh. Then the interpolation is
+    re-run with all constraints.
+
+    Raises:
+        InputError: an image has no camera, a marked vertex is out of range, no pose point.
+        DegenerateDataError: a refine point's rays are parallel.
+    """
+    annotations.check_vertices(template.n_vertices)
+    if refinements < 0:
+        raise InputError(f"refinements: expected a count >= 0, got {refinements}")
+    cams = cameras.cameras
+    pose_pts = annotations.points_for("pose")
+    if not pose_pts:
+        raise InputError("annotations: no 'pose' points to fit the template to")
+    targets: dict[int, F64] = {}
+    for p in pose_pts:
+        if p.vertex in cameras.points:
+            targets[p.vertex] = np.asarray(cameras.points[p.vertex], dtype=np.float64)
+        elif len(p.at) >= 2:
+            targets[p.vertex] = triangulate_marks(cams, p.at, name=f"pose point {p.vertex}").point
+    stages = [FitStage("template", 0, _reprojection_rms(template.vertices, annotations, cams))]
+    warp = warp_template(template, targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
+    stages.append(FitStage("pose points", len(targets), _reprojection_rms(warp.vertices, annotations, cams)))
+    refine_pts = annotations.points_for("refine")
+    final_targets = targets
+    for round_ in range(1, refinements + 1 if refine_pts else 1):
+        all_targets = dict(targets)
+        tri_err: list[float] = []
+        single = 0
+        for p in refine_pts:
+            name = f"refine point {p.vertex}"
+            if len(p.at) == 1:
+                ((image, xy),) = p.at.items()
+                if image not in cams:
+                    raise InputError(f"{name}: no camera for image {image!r}")
+                all_targets[p.vertex] = closest_point_on_ray(cams[image], xy, warp.vertices[p.vertex])
+                single += 1
+            else:
+                t = triangulate_marks(cams, p.at, name=name)
+                all_targets[p.vertex] = t.point
+                tri_err.append(t.rms_px)
+        warp = warp_template(template, all_targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
+        stages.append(
+            FitStage(
+                f"refinement {round_}",
+                len(all_targets),
+                _reprojection_rms(warp.vertices, annotations, cams),
+                float(np.sqrt(np.mean(np.square(tri_err)))) if tri_err else 0.0,
+                single,
+            )
+        )
+        final_targets = all_targets
+    return FitResult(vertices=warp.vertices, targets=final_targets, stages=stages, warp=warp)
