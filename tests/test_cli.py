@@ -110,3 +110,37 @@ def test_synth_and_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "bundle adjustment" in text
     assert text.count("view") >= 10
     assert np.isfinite(load_cameras(tmp_path / "d" / "truth.json").rms_px or 0.0)
+
+
+def test_fit_writes_the_template_topology_and_reports_stages(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from facesynth.template import load_template
+    from facesynth.template.obj import read_obj
+
+    write_scene(make_scene(6, landmarks="pose13", refine="dense112", sigma_px=0.5), tmp_path)
+    assert main(["pose", str(tmp_path / "annotations.json"), "-o", str(tmp_path / "c.json")]) == 0
+    capsys.readouterr()
+    mesh = tmp_path / "mesh.obj"
+    code = main(
+        [
+            "fit",
+            str(tmp_path / "annotations.json"),
+            "--cameras",
+            str(tmp_path / "c.json"),
+            "-o",
+            str(mesh),
+            "--report",
+        ]
+    )
+    assert code == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split(":")[0].strip() for line in lines[:3]] == ["template", "pose points", "refinement 1"]
+    template = load_template()
+    written = read_obj(mesh)
+    assert written.vertices.shape == template.vertices.shape
+    np.testing.assert_array_equal(written.faces, template.faces)
+    np.testing.assert_array_equal(written.face_uvs, template.face_uvs)
+    np.testing.assert_allclose(written.uvs, template.uvs, atol=1e-6)
+    assert written.materials == template.materials
+    assert np.abs(written.vertices - template.vertices).max() > 0.1

@@ -102,7 +102,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             )
     write_obj(args.output, template, result.vertices, comment=f"fitted to {args.annotations}")
     print(
-        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, {elapsed * 1e3:.0f} ms)"
+        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, "
+        f"{elapsed * 1e3:.0f} ms)"
     )
     return 0
 
