@@ -16,6 +16,8 @@ import scipy.sparse
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 
+from facesynth.template.polylines import derive_polylines
+
 __all__ = [
     "IBUG68_POSE13",
     "build_template_data",
@@ -135,6 +137,7 @@ def build_template_data(
         "parts": {k: list(v) for k, v in ICT_PARTS.items()},
         "narrow_face": list(NARROW_FACE),
         "rigid_groups": rigid_groups(vertices, triangles),
+        "polylines": derive_polylines(vertices, triangles, landmarks68.astype(np.int64)),
         "landmark_sets": {
             "pose13": pose13,
             "dense112_extra": [int(v) for v in extra],

@@ -118,6 +118,7 @@ def _load(folder: Path) -> Template:
             name: np.concatenate([np.arange(a, b) for a, b in ranges]).astype(np.int64)
             for name, ranges in data["rigid_groups"].items()
         },
+        polylines={name: np.asarray(ids, dtype=np.int64) for name, ids in data["polylines"].items()},
         source=path,
     )
 

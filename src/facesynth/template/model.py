@@ -55,6 +55,8 @@ class Template:
         landmark_sets: set name -> LandmarkSet.
         rigid_groups: group name -> (N,) int64 vertex ids of a part that moves rigidly
             (``eye_left``, ``eye_right``, ``teeth_upper``, ``teeth_lower``).
+        polylines: feature name -> (N,) int64 ordered vertex chain (eyebrows, eyelids, lips,
+            jawline, nose, hairline, ears; see :mod:`facesynth.template.polylines`).
         source: the file the geometry came from.
     """
 
@@ -71,6 +73,7 @@ class Template:
     landmarks68: NDArray[np.int64]
     landmark_sets: Mapping[str, LandmarkSet] = field(default_factory=dict)
     rigid_groups: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
+    polylines: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
     source: Path | None = None
 
     @property
@@ -84,6 +87,15 @@ class Template:
         except KeyError:
             raise InputError(
                 f"landmark set {name!r} is unknown; the template has {sorted(self.landmark_sets)}"
+            ) from None
+
+    def polyline(self, name: str) -> NDArray[np.int64]:
+        """The feature polyline ``name``; raises :class:`InputError` listing the known ones."""
+        try:
+            return self.polylines[name]
+        except KeyError:
+            raise InputError(
+                f"polyline {name!r} does not exist; the template has {sorted(self.polylines)}"
             ) from None
 
     def part_vertices(self, name: str) -> NDArray[np.int64]:
