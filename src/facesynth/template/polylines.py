@@ -60,7 +60,8 @@ POLYLINE_NAMES = (
 
 
 def _face_triangles(triangles: NDArray[np.int32]) -> NDArray[np.int32]:
-    return triangles[triangles.max(axis=1) < FACE_STOP]
+    face: NDArray[np.int32] = triangles[triangles.max(axis=1) < FACE_STOP]
+    return face
 
 
 def _edge_graph(vertices: F64, triangles: NDArray[np.int32]) -> scipy.sparse.csr_matrix:
@@ -68,7 +69,7 @@ def _edge_graph(vertices: F64, triangles: NDArray[np.int32]) -> scipy.sparse.csr
     w = np.linalg.norm(vertices[e[:, 0]] - vertices[e[:, 1]], axis=1)
     n = len(vertices)
     g = scipy.sparse.coo_matrix((w, (e[:, 0], e[:, 1])), shape=(n, n)).tocsr()
-    return g.maximum(g.T)  # type: ignore[no-any-return]
+    return g.maximum(g.T)
 
 
 def _shortest_chain(graph: scipy.sparse.csr_matrix, stops: list[int]) -> list[int]:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import io
+import itertools
 import os
 from collections.abc import Mapping
 
@@ -73,7 +74,7 @@ def render_polylines(
         draw = ImageDraw.Draw(img)
         for k, (name, ids) in enumerate(lines.items()):
             colour = COLOURS[k % len(COLOURS)]
-            for a, b in zip(ids[:-1], ids[1:], strict=True):
+            for a, b in itertools.pairwise(ids):
                 if visible[a] and visible[b]:  # segments facing away stay hidden
                     draw.line([tuple(xy[a]), tuple(xy[b])], fill=colour, width=3)
             if az == 0.0:
