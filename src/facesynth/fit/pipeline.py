@@ -12,6 +12,7 @@ from facesynth.annotations import Annotations
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import InputError
+from facesynth.fit.curves import curve_marks
 from facesynth.fit.rbf import KernelName
 from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
 from facesynth.fit.warp import WarpResult, warp_template
@@ -34,6 +35,7 @@ class FitStage:
         triangulation_rms_px: RMS reprojection error of the triangulated refine points (0 when
             the stage triangulated nothing).
         single_view: refine points seen in one view, placed on their ray nearest the mesh.
+        curve_points: constraints that came from drawn curves.
     """
 
     name: str
@@ -41,6 +43,7 @@ class FitStage:
     reprojection_rms_px: float
     triangulation_rms_px: float = 0.0
     single_view: int = 0
+    curve_points: int = 0
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +73,27 @@ def _reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[
     return float(np.sqrt(np.mean(np.square(errs)))) if errs else 0.0
 
 
+def _curve_marks(
+    annotations: Annotations,
+    cams: Mapping[str, Camera],
+    template: Template,
+    vertices: F64,
+    skip: set[int],
+    slide: bool,
+) -> list[tuple[str, int, dict[str, F64]]]:
+    """Per polyline vertex, its marks from every drawn curve: (name, vertex, image -> pixel)."""
+    per_vertex: dict[int, dict[str, F64]] = {}
+    for curve in annotations.curves:
+        ids = template.polyline(curve.polyline)
+        for image, drawn in curve.at.items():
+            label = f"curve {curve.polyline!r} in {image!r}"
+            run, xy = curve_marks(drawn, cams[image], vertices[ids], name=label, slide=slide)
+            for v, mark in zip(ids[run].tolist(), xy, strict=True):
+                if v not in skip:
+                    per_vertex.setdefault(v, {})[image] = mark
+    return [(f"curve vertex {v}", v, at) for v, at in per_vertex.items()]
+
+
 def fit_annotations(
     annotations: Annotations,
     cameras: CameraSet,
@@ -89,8 +113,13 @@ def fit_annotations(
     (``refinements > 1``) moves those points with the improving mesh. Then the interpolation is
     re-run with all constraints.
 
+    Drawn curves (``annotations.curves``) are turned into one mark per polyline vertex per
+    image (:func:`facesynth.fit.curves.curve_marks`, arc length measured on the current mesh's
+    projection) and then treated like refine points; a vertex marked as a point keeps the point.
+
     Raises:
-        InputError: an image has no camera, a marked vertex is out of range, no pose point.
+        InputError: an image has no camera, a marked vertex is out of range, no pose point, an
+            unknown polyline name, a curve with fewer than 2 points.
         DegenerateDataError: a refine point's rays are parallel.
     """
     annotations.check_vertices(template.n_vertices)
@@ -110,22 +139,37 @@ def fit_annotations(
     warp = warp_template(template, targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
     stages.append(FitStage("pose points", len(targets), _reprojection_rms(warp.vertices, annotations, cams)))
     refine_pts = annotations.points_for("refine")
+    for curve in annotations.curves:
+        template.polyline(curve.polyline)  # unknown names fail before any work
+        missing = [k for k in curve.at if k not in cams]
+        if missing:
+            raise InputError(f"curve {curve.polyline!r}: no camera for image(s) {missing}")
     final_targets = targets
-    for round_ in range(1, refinements + 1 if refine_pts else 1):
+    has_refinement = bool(refine_pts or annotations.curves)
+    for round_ in range(1, refinements + 1 if has_refinement else 1):
         all_targets = dict(targets)
         tri_err: list[float] = []
         single = 0
-        for p in refine_pts:
-            name = f"refine point {p.vertex}"
-            if len(p.at) == 1:
-                ((image, xy),) = p.at.items()
+        marks = [(f"refine point {p.vertex}", p.vertex, dict(p.at)) for p in refine_pts]
+        from_curves = _curve_marks(
+            annotations,
+            cams,
+            template,
+            warp.vertices,
+            skip=set(all_targets) | {p.vertex for p in refine_pts},
+            slide=round_ > 1,
+        )
+        marks += from_curves
+        for name, vertex, at in marks:
+            if len(at) == 1:
+                ((image, xy),) = at.items()
                 if image not in cams:
                     raise InputError(f"{name}: no camera for image {image!r}")
-                all_targets[p.vertex] = closest_point_on_ray(cams[image], xy, warp.vertices[p.vertex])
+                all_targets[vertex] = closest_point_on_ray(cams[image], xy, warp.vertices[vertex])
                 single += 1
             else:
-                t = triangulate_marks(cams, p.at, name=name)
-                all_targets[p.vertex] = t.point
+                t = triangulate_marks(cams, at, name=name)
+                all_targets[vertex] = t.point
                 tri_err.append(t.rms_px)
         warp = warp_template(template, all_targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
         stages.append(
@@ -135,6 +179,7 @@ def fit_annotations(
                 _reprojection_rms(warp.vertices, annotations, cams),
                 float(np.sqrt(np.mean(np.square(tri_err)))) if tri_err else 0.0,
                 single,
+                len(from_curves),
             )
         )
         final_targets = all_targets

@@ -10,7 +10,7 @@ pixel noise, and dropped where back-facing or outside the image. The result is a
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -18,10 +18,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, save_annotations
+from facesynth.annotations import (
+    Annotations,
+    CurveAnnotation,
+    ImageInfo,
+    PointAnnotation,
+    save_annotations,
+)
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet, save_cameras
 from facesynth.errors import InputError
+from facesynth.fit.curves import points_along
 from facesynth.rotation import view_direction, view_rotation
 from facesynth.template import Template, load_ict_shape, load_template, vertex_normals
 
@@ -125,6 +132,8 @@ def make_scene(
     n_cameras: int = 5,
     landmarks: str | ArrayLike = "pose13",
     refine: str | ArrayLike | None = None,
+    curves: Sequence[str] = (),
+    curve_views: int = 3,
     sigma_px: float = 0.5,
     image_size: tuple[int, int] = (1024, 1024),
     focal_range: tuple[float, float] = (800.0, 4000.0),
@@ -146,6 +155,9 @@ def make_scene(
             marked with ``use="pose"``.
         refine: further vertices (set name or ids) marked with ``use="refine"`` (§2.3); those
             already in ``landmarks`` are skipped.
+        curves: template polylines to trace as drawn curves (§2.3), each in the ``curve_views``
+            views that see all of it most frontally; a traced curve is the projected polyline
+            resampled every 4 px, each sample perturbed by the pixel noise.
         sigma_px: standard deviation of the Gaussian pixel noise added to every mark.
         image_size: (width, height) in pixels.
         focal_range: focal lengths are drawn log-uniformly from this range (pixels).
@@ -215,6 +227,7 @@ def make_scene(
         for v, xy, ok in zip(vids, px, visible, strict=True):
             if ok:
                 marks[int(v)][name] = xy
+    drawn = _draw_curves(rng, tmpl, verts, cameras, curves, curve_views, sigma_px)
     labels = _labels(tmpl, pose_ids, landmarks) + [None] * len(refine_ids)
     uses = ["pose"] * len(pose_ids) + ["refine"] * len(refine_ids)
     points = tuple(
@@ -224,7 +237,7 @@ def make_scene(
     )
     weights = _weights(expression)
     expr_name = "neutral" if not weights else "+".join(sorted(weights))
-    annotations = Annotations(expression=expr_name, images=images, points=points)
+    annotations = Annotations(expression=expr_name, images=images, points=points, curves=drawn)
     truth = SceneTruth(
         cameras=cameras,
         subject_vertices=verts,
@@ -233,6 +246,64 @@ def make_scene(
         expression=weights,
     )
     return SyntheticScene(annotations=annotations, truth=truth)
+
+
+CURVE_SPACING_PX = 4.0
+# A view draws a curve only if it sees at least this fraction of the polyline.
+MIN_VISIBLE = 0.6
+
+
+def _draw_curves(
+    rng: np.random.Generator,
+    template: Template,
+    verts: F64,
+    cameras: Mapping[str, Camera],
+    names: Sequence[str],
+    n_views: int,
+    sigma_px: float,
+) -> tuple[CurveAnnotation, ...]:
+    out = []
+    lo, hi = verts.min(axis=0), verts.max(axis=0)
+    axis_point = np.array([0.0, 0.0, 0.5 * (lo[2] + hi[2])])
+    for name in names:
+        ids = template.polyline(name)
+        p = verts[ids]
+        # Vertex normals say little about the rims of the eye and mouth openings (they curl
+        # into the head), so a curve's visibility is judged by the direction away from the
+        # head's vertical axis: it must face each view, up to the silhouette.
+        outward = p - axis_point
+        outward[:, 1] = 0.0
+        outward /= np.maximum(np.linalg.norm(outward, axis=1, keepdims=True), 1e-9)
+        runs: dict[str, tuple[int, int]] = {}
+        score: dict[str, float] = {}
+        for cam_name, cam in cameras.items():
+            to_cam = cam.centre - p
+            cosines = np.einsum("ij,ij->i", outward, to_cam) / np.linalg.norm(to_cam, axis=1)
+            seen = (cosines > -0.1) & cam.in_image(cam.project(p))
+            # The longest visible run: a person draws what they see of the feature.
+            best, start = (0, 0), None
+            for k, ok in enumerate(np.append(seen, False)):
+                if ok and start is None:
+                    start = k
+                elif not ok and start is not None:
+                    if k - start > best[1] - best[0]:
+                        best = (start, k)
+                    start = None
+            if best[1] - best[0] >= max(2, int(MIN_VISIBLE * len(ids))):
+                runs[cam_name] = best
+                score[cam_name] = float(cosines[best[0] : best[1]].mean())
+        chosen = sorted(score, key=lambda k: -score[k])[:n_views]
+        at: dict[str, NDArray[np.float64]] = {}
+        for cam_name in chosen:
+            a, b = runs[cam_name]
+            px = cameras[cam_name].project(p[a:b])
+            length = float(np.sum(np.linalg.norm(np.diff(px, axis=0), axis=1)))
+            samples = points_along(px, np.linspace(0.0, 1.0, max(int(length / CURVE_SPACING_PX), 2)))
+            noisy = samples + rng.normal(0.0, sigma_px, samples.shape)
+            at[cam_name] = noisy if np.all(cameras[cam_name].in_image(noisy)) else samples
+        if at:
+            out.append(CurveAnnotation(polyline=name, at=at))
+    return tuple(out)
 
 
 def _labels(template: Template, vids: NDArray[np.int64], landmarks: str | ArrayLike) -> list[str | None]:
