@@ -91,3 +91,36 @@ def test_fit_bad_input(template) -> None:
         fit_annotations(no_pose, cams, template)
     with pytest.raises(InputError, match="no camera for image"):
         fit_annotations(ann, dataclasses.replace(cams, cameras={"view0": cams.cameras["view0"]}), template)
+
+
+CURVES = [
+    "right_eyebrow",
+    "left_eyebrow",
+    "right_upper_eyelid",
+    "right_lower_eyelid",
+    "left_upper_eyelid",
+    "left_lower_eyelid",
+    "outer_upper_lip",
+    "outer_lower_lip",
+    "inner_upper_lip",
+    "inner_lower_lip",
+    "jawline",
+]
+CURVE_IMPROVEMENT = 0.25
+
+
+@pytest.mark.slow
+def test_curves_improve_on_the_thirteen_point_fit(template) -> None:
+    only_points, with_curves = [], []
+    for k in range(10):
+        scene = make_scene(800 + k, landmarks="pose13", curves=CURVES, sigma_px=0.5, expression=MILD[k % 3])
+        truth = scene.truth.subject_vertices
+        pose = recover_pose(scene.annotations)
+        cams = pose.to_camera_set()
+        only_points.append(
+            face_error_mm(fit_annotations(scene.annotations, cams, template, refinements=0).vertices, truth)
+        )
+        with_curves.append(
+            face_error_mm(fit_annotations(scene.annotations, cams, template, refinements=3).vertices, truth)
+        )
+    assert np.mean(with_curves) <= (1 - CURVE_IMPROVEMENT) * np.mean(only_points)
