@@ -41,7 +41,8 @@ def test_curve_marks_follow_the_polyline_whichever_way_it_is_drawn() -> None:
     # A drawing of the middle part marks only the vertices it covers.
     part = dense[50:150]
     run_p, marks = curve_marks(part, cam, poly)
-    assert run_p[0] >= 3 and run_p[-1] <= 9
+    assert run_p[0] >= 3
+    assert run_p[-1] <= 9
     # Within half a vertex spacing (5 px here): the drawing's ends fall between vertices.
     np.testing.assert_allclose(marks, projected[run_p], atol=2.5)
     _, slid = curve_marks(dense, cam, poly + np.array([0.0, 0.05, 0.0]), slide=True)
