@@ -87,6 +87,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         smoothing=args.smoothing,
         rigid=not args.no_rigid,
         refinements=args.refinements,
+        prior=() if args.prior == "none" else tuple(args.prior.split("+")),
     )
     elapsed = time.perf_counter() - start
     if args.report:
@@ -215,6 +216,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument(
         "--refinements", type=int, default=1, help="refinement rounds with the refine points (default 1)"
+    )
+    fit.add_argument(
+        "--prior",
+        choices=["none", "identity", "identity+expression"],
+        default="none",
+        help="fit the template's shape modes first, then let the RBF absorb the rest (beyond the paper)",
     )
     fit.add_argument("--no-rigid", action="store_true", help="let eyeballs and teeth deform with the warp")
     fit.add_argument("--report", action="store_true", help="print per-stage residuals")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -13,6 +13,7 @@ from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import InputError
 from facesynth.fit.curves import curve_marks
+from facesynth.fit.prior import fit_shape_prior
 from facesynth.fit.rbf import KernelName
 from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
 from facesynth.fit.warp import WarpResult, warp_template
@@ -103,6 +104,7 @@ def fit_annotations(
     smoothing: float = 0.0,
     rigid: bool = True,
     refinements: int = 1,
+    prior: Sequence[str] = (),
 ) -> FitResult:
     """Fit the template to the pose points, then refine with every ``refine`` point (§2.3).
 
@@ -112,6 +114,10 @@ def fit_annotations(
     view is placed on its ray nearest the current mesh's vertex, so repeating the refinement
     (``refinements > 1``) moves those points with the improving mesh. Then the interpolation is
     re-run with all constraints.
+
+    With ``prior`` (``("identity",)`` or ``("identity", "expression")``), each stage first
+    fits the template's shape modes to its 3D points (:func:`facesynth.fit.prior.fit_shape_prior`)
+    and warps that model instead of the bare template (beyond the paper).
 
     Drawn curves (``annotations.curves``) are turned into one mark per polyline vertex per
     image (:func:`facesynth.fit.curves.curve_marks`, arc length measured on the current mesh's
@@ -136,7 +142,14 @@ def fit_annotations(
         elif len(p.at) >= 2:
             targets[p.vertex] = triangulate_marks(cams, p.at, name=f"pose point {p.vertex}").point
     stages = [FitStage("template", 0, _reprojection_rms(template.vertices, annotations, cams))]
-    warp = warp_template(template, targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
+
+    def warp_to(points: dict[int, F64]) -> WarpResult:
+        base = fit_shape_prior(template, points, modes=prior).vertices if prior else None
+        return warp_template(
+            template, points, kernel=kernel, smoothing=smoothing, rigid=rigid, base_vertices=base
+        )
+
+    warp = warp_to(targets)
     stages.append(FitStage("pose points", len(targets), _reprojection_rms(warp.vertices, annotations, cams)))
     refine_pts = annotations.points_for("refine")
     for curve in annotations.curves:
@@ -171,7 +184,7 @@ def fit_annotations(
                 t = triangulate_marks(cams, at, name=name)
                 all_targets[vertex] = t.point
                 tri_err.append(t.rms_px)
-        warp = warp_template(template, all_targets, kernel=kernel, smoothing=smoothing, rigid=rigid)
+        warp = warp_to(all_targets)
         stages.append(
             FitStage(
                 f"refinement {round_}",

@@ -1,0 +1,148 @@
+"""A statistical shape prior (beyond the paper): fit ICT-FaceKit's shape modes to the marked
+points, then let the RBF absorb what the modes cannot explain.
+
+Thirteen points are too few for the RBF alone: between them it can only interpolate smoothly
+from the generic face. The template comes with identity modes (``identity000..009``, a
+person-to-person basis) and ARKit expression shapes; a face is much more likely to be the
+template plus a few of those than an arbitrary smooth deformation. With ``B`` the modes at the
+marked vertices, the coefficients minimise
+
+    |(T + B c) - p|^2 / sigma_data^2 + sum_j (c_j / sigma_j)^2,
+
+a bounded linear least-squares problem (:func:`scipy.optimize.lsq_linear`; expression weights in
+[0, 1], identity coefficients within ±4 σ). The marked points are in the template's frame only
+up to a similarity (pose recovery fixes the gauge by aligning them to the template), so the
+solve includes the similarity's 7 infinitesimal motions as free unknowns, and is repeated after
+aligning the points to the model (to remove what the linearisation leaves).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import lsq_linear
+
+from facesynth.errors import InputError, InsufficientDataError
+from facesynth.geometry import similarity_align
+from facesynth.template import Template, ict_shape_names, load_ict_shape
+
+__all__ = ["ShapePrior", "fit_shape_prior", "shape_modes"]
+
+F64 = NDArray[np.float64]
+
+# Prior standard deviations of the coefficients: identity modes are unit-variance by
+# construction of the ICT model; an expression is absent unless the points ask for it.
+IDENTITY_SIGMA = 1.0
+EXPRESSION_SIGMA = 0.3
+# Expected misfit of a marked 3D point, cm (triangulation error plus what the modes miss).
+DATA_SIGMA_CM = 0.1
+ALIGN_ROUNDS = 3
+
+
+@dataclass(frozen=True, eq=False)
+class ShapePrior:
+    """Fitted mode coefficients and the mesh they give.
+
+    Attributes:
+        vertices: (V, 3) float64 ``T + sum_j c_j mode_j``, in the template frame.
+        coefficients: mode name -> coefficient.
+        residual_cm: RMS distance of the marked points from the model after the fit.
+    """
+
+    vertices: F64
+    coefficients: dict[str, float]
+    residual_cm: float
+
+
+@cache
+def _modes(kind: str, root: Path | None) -> tuple[tuple[str, ...], F64]:
+    names = ict_shape_names(root)["identity" if kind == "identity" else "expression"]
+    from facesynth.template import load_template
+
+    neutral = load_template(root).vertices
+    stack = np.stack([load_ict_shape(n, root) - neutral for n in names])
+    stack.setflags(write=False)
+    return tuple(names), stack
+
+
+def shape_modes(kinds: Sequence[str], root: Path | None = None) -> tuple[tuple[str, ...], F64, F64]:
+    """Mode names, (M, V, 3) displacement fields and (M,) prior sigmas for the chosen kinds."""
+    names: list[str] = []
+    fields: list[F64] = []
+    sigmas: list[float] = []
+    for kind in kinds:
+        if kind not in ("identity", "expression"):
+            raise InputError(f"modes: expected 'identity' and/or 'expression', got {kind!r}")
+        n, f = _modes(kind, root)
+        names += n
+        fields.append(f)
+        sigmas += [IDENTITY_SIGMA if kind == "identity" else EXPRESSION_SIGMA] * len(n)
+    return tuple(names), np.concatenate(fields), np.asarray(sigmas)
+
+
+def _similarity_basis(points: F64) -> F64:
+    """(3n, 7) infinitesimal similarity motions of (n, 3) points: 3 shifts, 3 turns, 1 scaling."""
+    centred = points - points.mean(axis=0)
+    eye = np.eye(3)
+    cols = [np.tile(eye[a], len(points)) for a in range(3)]
+    cols += [np.cross(eye[a], centred).ravel() for a in range(3)]
+    cols.append(centred.ravel())
+    out: F64 = np.stack(cols, axis=1)
+    return out
+
+
+def fit_shape_prior(
+    template: Template,
+    targets: Mapping[int, ArrayLike],
+    *,
+    modes: Sequence[str] = ("identity", "expression"),
+    data_sigma_cm: float = DATA_SIGMA_CM,
+) -> ShapePrior:
+    """Fit shape-mode coefficients to 3D points (see the module docstring)."""
+    if len(targets) < 4:
+        raise InsufficientDataError(
+            "targets: the shape prior needs at least 4 points (it aligns them by a similarity), "
+            f"got {len(targets)}"
+        )
+    if not data_sigma_cm > 0:
+        raise InputError(f"data_sigma_cm: expected a positive length, got {data_sigma_cm}")
+    names, fields, sigmas = shape_modes(modes)
+    ids = np.array(sorted(targets), dtype=np.int64)
+    goal = np.array([np.asarray(targets[int(v)], dtype=np.float64) for v in ids])
+    B = fields[:, ids, :].reshape(len(names), -1).T  # (3n, M)
+    expression = np.array([not n.startswith("identity") for n in names])
+    lower = np.where(expression, 0.0, -4.0 * sigmas)
+    upper = np.where(expression, 1.0, 4.0 * sigmas)
+    # The points' frame differs from the template's by a small similarity: solve for it with
+    # the modes (its 7 infinitesimal motions as free extra columns) rather than alternating,
+    # which converges slowly because the modes themselves contain some scaling and shifting.
+    G = _similarity_basis(template.vertices[ids])
+    M, n_sim = len(names), G.shape[1]
+    A = np.vstack(
+        [np.hstack([B, G]) / data_sigma_cm, np.hstack([np.diag(1.0 / sigmas), np.zeros((M, n_sim))])]
+    )
+    lo = np.concatenate([lower, np.full(n_sim, -np.inf)])
+    hi = np.concatenate([upper, np.full(n_sim, np.inf)])
+    coeffs = np.zeros(M)
+    points = goal
+    for _ in range(ALIGN_ROUNDS):
+        b = np.concatenate([(points - template.vertices[ids]).ravel() / data_sigma_cm, np.zeros(M)])
+        coeffs = lsq_linear(A, b, bounds=(lo, hi), method="bvls").x[:M]
+        model = template.vertices[ids] + (B @ coeffs).reshape(-1, 3)
+        points = similarity_align(goal, model).apply(goal)
+    # Express the model in the targets' own frame, so the RBF then moves the marked vertices
+    # exactly onto them.
+    model_vertices = template.vertices + np.tensordot(coeffs, fields, axes=1)
+    back = similarity_align(model_vertices[ids], goal)
+    vertices = back.apply(model_vertices)
+    residual = float(np.sqrt(np.mean(np.sum((vertices[ids] - goal) ** 2, axis=1))))
+    return ShapePrior(
+        vertices=vertices,
+        coefficients={n: float(c) for n, c in zip(names, coeffs, strict=True)},
+        residual_cm=residual,
+    )
