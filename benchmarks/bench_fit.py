@@ -1,0 +1,82 @@
+"""RBF fitting timings (§2.2): solve and evaluate on all 26,719 template vertices.
+
+For 13, 112 and 300 centres on the narrow face, prints the median time to fit Eq. (3) and to
+evaluate it at every template vertex, for the paper's kernel and the linear one, against
+``scipy.interpolate.RBFInterpolator`` (linear kernel, degree-1 polynomial: the same interpolant
+as facesynth's linear kernel) and a plain numpy evaluation (cdist, kernel, matmul), measured
+in the same run. Target (issue 3): evaluation <= 30 ms for 112 centres.
+
+Run: ``.venv/bin/python benchmarks/bench_fit.py [--repeat R]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+from functools import partial
+
+import numpy as np
+from scipy.interpolate import RBFInterpolator
+from scipy.spatial.distance import cdist
+
+import facesynth  # noqa: F401  (applies the BLAS thread policy before numpy work)
+from facesynth.fit import KERNELS, RBFInterpolant, fit_rbf
+from facesynth.template import load_template
+
+
+def median_ms(fn: Callable[[], object], repeat: int) -> float:
+    times = []
+    for _ in range(repeat):
+        start = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - start)
+    return 1e3 * statistics.median(times)
+
+
+def naive_eval(f: RBFInterpolant, points: np.ndarray) -> np.ndarray:
+    """The same sum as one numpy expression: distances, kernel, matrix product."""
+    out: np.ndarray = (
+        points @ f.M.T + f.t + KERNELS[f.kernel](cdist(points, f.centres), f.scale) @ f.coefficients
+    )
+    return out
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument("--repeat", type=int, default=7)
+    args = parser.parse_args()
+    template = load_template()
+    V = template.vertices
+    rng = np.random.default_rng(0)
+    print(f"{'centres':>8} {'what':<34}{'fit ms':>9}{'eval ms':>9}{'eval vs scipy':>15}")
+    for n in (13, 112, 300):
+        ids = rng.choice(6706, n, replace=False)
+        p, u = V[ids], rng.normal(0.0, 0.3, (n, 3))
+        ref = RBFInterpolator(p, u, kernel="linear", degree=1)
+        ref_fit = median_ms(partial(RBFInterpolator, p, u, kernel="linear", degree=1), args.repeat)
+        ref_eval = median_ms(partial(ref, V), args.repeat)
+        for kernel in ("paper", "linear"):
+            f = fit_rbf(p, u, kernel=kernel)
+            f(V)  # load the compiled kernel
+            fit_ms = median_ms(partial(fit_rbf, p, u, kernel=kernel), args.repeat)
+            eval_ms = median_ms(partial(f, V), args.repeat)
+            print(
+                f"{n:>8} {'facesynth ' + kernel:<34}{fit_ms:>9.2f}{eval_ms:>9.2f}{ref_eval / eval_ms:>14.1f}x"
+            )
+            if kernel == "linear":
+                err = float(np.abs(f(V) - ref(V)).max())
+                print(f"{'':>8} {'  max difference from scipy (cm)':<34}{err:>9.1e}")
+        paper = fit_rbf(p, u, kernel="paper")
+        naive = median_ms(partial(naive_eval, paper, V), args.repeat)
+        print(
+            f"{n:>8} {'numpy cdist + exp + matmul (paper)':<34}{'':>9}{naive:>9.2f}{ref_eval / naive:>14.1f}x"
+        )
+        print(f"{n:>8} {'scipy RBFInterpolator (linear)':<34}{ref_fit:>9.2f}{ref_eval:>9.2f}{1.0:>14.1f}x")
+
+
+if __name__ == "__main__":
+    main()
