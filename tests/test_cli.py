@@ -144,3 +144,10 @@ def test_fit_writes_the_template_topology_and_reports_stages(
     np.testing.assert_allclose(written.uvs, template.uvs, atol=1e-6)
     assert written.materials == template.materials
     assert np.abs(written.vertices - template.vertices).max() > 0.1
+    with_prior = tmp_path / "prior.obj"
+    args = ["fit", str(tmp_path / "annotations.json"), "--cameras", str(tmp_path / "c.json")]
+    assert (
+        main([*args, "-o", str(with_prior), "--prior", "identity+expression", "--kernel", "thin_plate"]) == 0
+    )
+    assert read_obj(with_prior).vertices.shape == template.vertices.shape
+    assert main([*args, "-o", str(with_prior), "--refinements", "-1"]) == 1  # a one-line error

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import numpy as np
 
-from facesynth.annotations import load_annotations
-from facesynth.camera_file import load_cameras, save_cameras
+from facesynth.annotations import Annotations, load_annotations
+from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import FacesynthError
 from facesynth.pose import PoseResult, compare_poses, recover_pose
 
@@ -121,9 +121,16 @@ def _cmd_synth(args: argparse.Namespace) -> int:
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
-    from facesynth.synth import make_scene, write_scene
+    from facesynth.synth import MILD_EXPRESSIONS, make_scene, write_scene
 
-    scene = make_scene(args.seed, n_cameras=args.cameras, landmarks=args.points, sigma_px=args.sigma)
+    scene = make_scene(
+        args.seed,
+        n_cameras=args.cameras,
+        landmarks=args.points,
+        refine="dense112",
+        sigma_px=args.sigma,
+        expression=MILD_EXPRESSIONS["smile"],
+    )
     out = Path(args.output) if args.output else Path(tempfile.mkdtemp(prefix="facesynth-demo-"))
     ann_path, truth_path = write_scene(scene, out)
     annotations = load_annotations(ann_path)
@@ -131,10 +138,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     n_marks = sum(len(p.at) for p in annotations.points)
     print(
         f"Synthetic scene (seed {args.seed}): {len(annotations.images)} photographs of a random "
-        f"subject, {len(annotations.points)} feature points ({args.points}), {n_marks} marks "
-        f"with σ = {args.sigma} px noise\n  files: {ann_path}, {truth_path}\n"
+        f"smiling subject, {len(annotations.points_for('pose'))} pose points ({args.points}) and "
+        f"{len(annotations.points_for('refine'))} refine points, {n_marks} marks with σ = "
+        f"{args.sigma} px noise\n  files: {ann_path}, {truth_path}\n"
     )
     recover_pose(annotations, method="paper")  # warm the compiled kernels so timings are fair
+    cameras: CameraSet | None = None
     for method in ("paper", "lm"):
         start = time.perf_counter()
         result = recover_pose(annotations, method=method)
@@ -161,7 +170,38 @@ def _cmd_demo(args: argparse.Namespace) -> int:
                 f"{az:7.2f}°/{el:5.2f}°"
             )
         print(f"  3D points: {1e1 * cmp.point_rms:.2f} mm RMS from the truth after similarity alignment\n")
+        cameras = result.to_camera_set()
+    if cameras is None:
+        return 2
+    _demo_fit(annotations, cameras, scene.truth.subject_vertices, out)
     return 0
+
+
+def _demo_fit(annotations: Annotations, cameras: CameraSet, truth: np.ndarray, out: Path) -> None:
+    from facesynth.export import write_obj
+    from facesynth.fit import face_error_mm, fit_annotations
+    from facesynth.template import load_template
+
+    template = load_template()
+    print("Fitting the generic head (§2.2, §2.3); mean error over the narrow face after alignment:")
+    print(f"  {'untouched template':<42} {face_error_mm(template.vertices, truth):5.2f} mm")
+    n_pose, n_refine = len(annotations.points_for("pose")), len(annotations.points_for("refine"))
+    runs = [
+        (f"{n_pose} pose points (§2.2)", {"refinements": 0}),
+        (f"{n_pose} pose + {n_refine} refine points (§2.3)", {"refinements": 1}),
+        (
+            f"{n_pose} + {n_refine} points with the shape prior",
+            {"refinements": 1, "prior": ("identity", "expression")},
+        ),
+    ]
+    for label, kwargs in runs:
+        start = time.perf_counter()
+        fit = fit_annotations(annotations, cameras, template, **kwargs)  # type: ignore[arg-type]
+        elapsed = time.perf_counter() - start
+        print(f"  {label:<42} {face_error_mm(fit.vertices, truth):5.2f} mm  ({elapsed * 1e3:.0f} ms)")
+    mesh = out / "fitted.obj"
+    write_obj(mesh, template, fit.vertices, comment="facesynth demo: 13 + 99 points with the shape prior")
+    print(f"  wrote {mesh}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -236,7 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     synth.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
     synth.set_defaults(func=_cmd_synth)
 
-    demo = sub.add_parser("demo", help="pose recovery on a generated scene, printed against the truth")
+    demo = sub.add_parser("demo", help="pose recovery and fitting on a generated scene, against the truth")
     demo.add_argument("--seed", type=int, default=7)
     demo.add_argument("--cameras", type=int, default=5)
     demo.add_argument("--points", default="pose13")
