@@ -1,0 +1,114 @@
+"""Rasterizing a mesh for a camera: depth, triangle id and perspective-correct barycentrics."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.render import _raster_kernel
+
+__all__ = ["Fragments", "rasterize", "rasterize_uv"]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Fragments:
+    """What the z-buffer saw, per pixel.
+
+    Attributes:
+        depth: (H, W) float64 camera-frame depth of the nearest surface, +inf where empty.
+        triangle: (H, W) int32 index of that triangle, -1 where empty.
+        bary: (H, W, 3) float32 perspective-correct barycentric coordinates in it.
+    """
+
+    depth: F64
+    triangle: NDArray[np.int32]
+    bary: NDArray[np.float32]
+
+    @property
+    def mask(self) -> NDArray[np.bool_]:
+        """(H, W) where the mesh covers the pixel."""
+        return self.triangle >= 0
+
+    def interpolate(self, attribute: ArrayLike, triangles: ArrayLike) -> F64:
+        """(H, W, C) per-pixel interpolation of a per-vertex (V, C) or per-corner (T, 3, C)
+        attribute; zeros where empty."""
+        a = np.asarray(attribute, dtype=np.float64)
+        tri = np.asarray(triangles)
+        mask = self.mask
+        t = self.triangle[mask]
+        corners = a[tri[t]] if a.ndim == 2 else a[t]  # (n, 3, C)
+        out = np.zeros((*self.triangle.shape, corners.shape[-1]))
+        out[mask] = np.einsum("nk,nkc->nc", self.bary[mask].astype(np.float64), corners)
+        return out
+
+
+def _check_mesh(vertices: ArrayLike, triangles: ArrayLike) -> tuple[F64, NDArray[np.int64]]:
+    v = np.ascontiguousarray(vertices, dtype=np.float64)
+    t = np.ascontiguousarray(triangles, dtype=np.int64)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InputError(f"vertices: expected (V, 3), got {v.shape}")
+    if t.ndim != 2 or t.shape[1] != 3:
+        raise InputError(f"triangles: expected (T, 3), got {t.shape}")
+    if t.size and (t.min() < 0 or t.max() >= len(v)):
+        raise InputError("triangles: a vertex index is out of range")
+    if not np.all(np.isfinite(v)):
+        raise InputError("vertices: must be finite")
+    return v, t
+
+
+def _run(xy: F64, w: F64, tri: NDArray[np.int64], width: int, height: int, cull: int) -> Fragments:
+    depth, tri_id, bary = _raster_kernel.rasterize_new(
+        np.ascontiguousarray(xy), np.ascontiguousarray(w), tri, width, height, int(cull)
+    )
+    return Fragments(depth=depth, triangle=tri_id, bary=bary)
+
+
+def rasterize(
+    camera: Camera,
+    vertices: ArrayLike,
+    triangles: ArrayLike,
+    *,
+    cull_backfaces: bool = False,
+    scale: int = 1,
+) -> Fragments:
+    """Z-buffer the mesh as ``camera`` sees it, at ``scale`` times its resolution.
+
+    Triangles with a vertex at or behind the camera are dropped (no near-plane clipping: faces
+    are photographed from tens of centimetres). With ``cull_backfaces`` triangles wound
+    clockwise on screen (back faces of a mesh with outward, counter-clockwise triangles, such as
+    ICT's) are skipped. ``scale > 1`` supersamples (pixel centres of the finer grid).
+    """
+    v, t = _check_mesh(vertices, triangles)
+    if scale < 1:
+        raise InputError(f"scale: expected a positive integer, got {scale}")
+    xc = camera.to_camera_frame(v)
+    z = xc[:, 2]
+    w = np.where(z > 0, 1.0 / np.where(z > 0, z, 1.0), -1.0)
+    f = camera.f * scale
+    # A pixel centre (i, j) of the fine grid sits at ((i + 0.5) / scale - 0.5) coarse pixels.
+    cx = (camera.cx + 0.5) * scale - 0.5
+    cy = (camera.cy + 0.5) * scale - 0.5
+    xy = np.stack([f * xc[:, 0] * w + cx, f * xc[:, 1] * w + cy], axis=1)
+    xy[z <= 0] = 0.0
+    # A face wound counter-clockwise about its outward normal, seen from outside, has negative
+    # signed area in (x right, y down) pixel coordinates: back faces have positive area.
+    return _run(xy, w, t, camera.width * scale, camera.height * scale, -1 if cull_backfaces else 0)
+
+
+def rasterize_uv(uvs: ArrayLike, uv_triangles: ArrayLike, size: tuple[int, int]) -> Fragments:
+    """Rasterize UV triangles into a (height, width) texture grid (v up: row = (1 - v)(H - 1)).
+
+    Returns fragments whose ``triangle`` says which triangle covers each texel centre and whose
+    ``bary`` are (affine) barycentrics; ``depth`` is 1 where covered.
+    """
+    uv = np.asarray(uvs, dtype=np.float64)
+    t = np.ascontiguousarray(uv_triangles, dtype=np.int64)
+    width, height = size
+    xy = np.stack([uv[:, 0] * (width - 1), (1.0 - uv[:, 1]) * (height - 1)], axis=1)
+    return _run(xy, np.ones(len(uv)), t, width, height, 0)
