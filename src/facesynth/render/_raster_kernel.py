@@ -9,15 +9,10 @@ z-buffer needs no locks.
 
 from __future__ import annotations
 
-import os
+import numpy as np
+from numpy.typing import NDArray
 
-from facesynth.paths import cache_dir
-
-os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
-
-import numba  # noqa: E402
-import numpy as np  # noqa: E402
-from numpy.typing import NDArray  # noqa: E402
+from facesynth._numba import numba
 
 __all__ = ["rasterize_new", "rasterize_screen"]
 
