@@ -7,15 +7,10 @@ temporaries), compiled and split over the cores it costs a fraction of that.
 
 from __future__ import annotations
 
-import os
-
-from facesynth.paths import cache_dir
-
-os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
-
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from facesynth._numba import numba
 
 __all__ = ["KERNEL_CODES", "accumulate"]
 

@@ -7,16 +7,10 @@ suite checks a compiled sweep against the numpy stages to round-off.
 
 from __future__ import annotations
 
-import os
-
-from facesynth.paths import cache_dir
-
-# numba caches compiled kernels next to the source by default, which may be read-only.
-os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
-
-import numba
 import numpy as np
 from numpy.typing import NDArray
+
+from facesynth._numba import numba
 
 __all__ = ["MODE_CODES", "STATUS_NAMES", "paper_loop", "sweep"]
 
