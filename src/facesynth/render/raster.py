@@ -38,14 +38,11 @@ class Fragments:
     def interpolate(self, attribute: ArrayLike, triangles: ArrayLike) -> F64:
         """(H, W, C) per-pixel interpolation of a per-vertex (V, C) or per-corner (T, 3, C)
         attribute; zeros where empty."""
+        from facesynth.render._sample_kernel import interpolate
+
         a = np.asarray(attribute, dtype=np.float64)
-        tri = np.asarray(triangles)
-        mask = self.mask
-        t = self.triangle[mask]
-        corners = a[tri[t]] if a.ndim == 2 else a[t]  # (n, 3, C)
-        out = np.zeros((*self.triangle.shape, corners.shape[-1]))
-        out[mask] = np.einsum("nk,nkc->nc", self.bary[mask].astype(np.float64), corners)
-        return out
+        corners = a[np.asarray(triangles)] if a.ndim == 2 else a  # (T, 3, C)
+        return interpolate(self.triangle, self.bary, np.ascontiguousarray(corners))
 
 
 def _check_mesh(vertices: ArrayLike, triangles: ArrayLike) -> tuple[F64, NDArray[np.int64]]:

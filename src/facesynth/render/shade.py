@@ -1,0 +1,86 @@
+"""Textured and Lambert-shaded rendering on top of the rasterizer."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.render import _sample_kernel
+from facesynth.render.mesh import TexturedMesh
+from facesynth.render.raster import Fragments, rasterize
+
+__all__ = ["downsample", "render_lambert", "render_textured", "sample_texture"]
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+
+
+def sample_texture(texture: ArrayLike, uv: ArrayLike) -> F32:
+    """Bilinear texture lookup at (N, 2) UVs (v up; texel row = (1 - v)(H - 1))."""
+    tex = np.ascontiguousarray(texture, dtype=np.float32)
+    if tex.ndim == 2:
+        tex = tex[:, :, None]
+    u = np.asarray(uv, dtype=np.float64)
+    H, W = tex.shape[:2]
+    return _sample_kernel.bilinear(
+        tex, np.ascontiguousarray(u[:, 0] * (W - 1)), np.ascontiguousarray((1.0 - u[:, 1]) * (H - 1))
+    )
+
+
+def downsample(image: F64, factor: int) -> F64:
+    """Box-filter an (H*f, W*f, ...) image down by ``factor``."""
+    if factor == 1:
+        return image
+    H, W = image.shape[0] // factor, image.shape[1] // factor
+    out: F64 = image.reshape(H, factor, W, factor, *image.shape[2:]).mean(axis=(1, 3))
+    return out
+
+
+def render_textured(
+    camera: Camera,
+    mesh: TexturedMesh,
+    texture: ArrayLike,
+    *,
+    supersample: int = 2,
+    background: float = 0.0,
+    fragments: Fragments | None = None,
+) -> tuple[F64, F64]:
+    """Render the textured mesh: returns ((H, W, 3) colour, (H, W) coverage in [0, 1]).
+
+    Each pixel is the mean of ``supersample``² samples, so edges and minified textures do not
+    alias. Pass precomputed ``fragments`` (at ``supersample`` times the resolution) to reuse them.
+    """
+    tex = np.asarray(texture, dtype=np.float32)
+    if tex.ndim != 3 or tex.shape[2] != 3:
+        raise InputError(f"texture: expected an (H, W, 3) image, got shape {tex.shape}")
+    frag = fragments or rasterize(camera, mesh.vertices, mesh.triangles, scale=supersample)
+    return _sample_kernel.shade_textured(
+        frag.triangle, frag.bary, np.ascontiguousarray(mesh.corner_uvs()), np.ascontiguousarray(tex),
+        supersample, float(background),
+    )  # fmt: skip
+
+
+def render_lambert(
+    camera: Camera,
+    vertices: ArrayLike,
+    triangles: ArrayLike,
+    *,
+    light: ArrayLike | None = None,
+    albedo: float = 0.8,
+    ambient: float = 0.15,
+    supersample: int = 2,
+) -> F64:
+    """A grey Lambert-shaded preview (H, W); the light defaults to coming from the camera."""
+    from facesynth.template.model import vertex_normals
+
+    v = np.asarray(vertices, dtype=np.float64)
+    t = np.asarray(triangles, dtype=np.int64)
+    frag = rasterize(camera, v, t, scale=supersample)
+    n = frag.interpolate(vertex_normals(v, t.astype(np.int32)), t)
+    n /= np.maximum(np.linalg.norm(n, axis=-1, keepdims=True), 1e-12)
+    to_light = -camera.optical_axis if light is None else np.asarray(light, dtype=np.float64)
+    to_light = to_light / np.linalg.norm(to_light)
+    shade = np.where(frag.mask, ambient + albedo * np.clip(np.abs(n @ to_light), 0.0, 1.0), 0.0)
+    return downsample(shade, supersample)

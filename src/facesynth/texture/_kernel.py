@@ -1,0 +1,114 @@
+"""Compiled per-texel work of texture extraction: surface points, weights, blended colours."""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth._numba import numba
+
+__all__ = ["accumulate_photo", "surface_points"]
+
+F64 = NDArray[np.float64]
+F32 = NDArray[np.float32]
+
+
+@numba.njit(cache=True, parallel=True)
+def surface_points(
+    tri: NDArray[np.int32], bary: F32, vertices: F64, triangles: NDArray[np.int64], normals: F64
+) -> tuple[F64, F64]:
+    """(N, 3) points and unit normals at N fragments (triangle id, barycentrics)."""
+    n = tri.shape[0]
+    p = np.empty((n, 3))
+    nn = np.empty((n, 3))
+    for k in numba.prange(n):
+        t = tri[k]
+        for c in range(3):
+            p[k, c] = 0.0
+            nn[k, c] = 0.0
+        for j in range(3):
+            v = triangles[t, j]
+            b = bary[k, j]
+            for c in range(3):
+                p[k, c] += b * vertices[v, c]
+                nn[k, c] += b * normals[v, c]
+        length = np.sqrt(nn[k, 0] ** 2 + nn[k, 1] ** 2 + nn[k, 2] ** 2)
+        if length > 0:
+            for c in range(3):
+                nn[k, c] /= length
+    return p, nn
+
+
+@numba.njit(cache=True, parallel=True)
+def accumulate_photo(
+    points: F64,
+    normals: F64,
+    R: F64,
+    t: F64,
+    f: float,
+    cx: float,
+    cy: float,
+    zbuf: F64,
+    feather: F64,
+    image: F32,
+    tolerance: float,
+    gain: F64,
+    offset: F64,
+    acc_w: F64,
+    acc_c: F64,
+    out_w: F32,
+    out_c: F32,
+    store: bool,
+) -> None:
+    """One photograph's contribution ``m_k = F_k P_k`` to every point (§3.1, §3.2).
+
+    Adds ``m_k`` to ``acc_w`` and ``m_k (gain I_k + offset)`` to ``acc_c``; with ``store`` also
+    writes ``m_k`` and the uncorrected colour to ``out_w`` / ``out_c``. Visibility: the point's
+    depth is at most ``(1 + tolerance)`` times the z-buffer's at its (nearest) pixel.
+    """
+    H, W = zbuf.shape
+    cam_x = -(R[0, 0] * t[0] + R[1, 0] * t[1] + R[2, 0] * t[2])
+    cam_y = -(R[0, 1] * t[0] + R[1, 1] * t[1] + R[2, 1] * t[2])
+    cam_z = -(R[0, 2] * t[0] + R[1, 2] * t[1] + R[2, 2] * t[2])
+    for k in numba.prange(points.shape[0]):
+        px, py, pz = points[k, 0], points[k, 1], points[k, 2]
+        xc = R[0, 0] * px + R[0, 1] * py + R[0, 2] * pz + t[0]
+        yc = R[1, 0] * px + R[1, 1] * py + R[1, 2] * pz + t[1]
+        zc = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t[2]
+        if store:
+            out_w[k] = 0.0
+        if zc <= 0.0:
+            continue
+        u = f * xc / zc + cx
+        v = f * yc / zc + cy
+        iu = int(np.floor(u + 0.5))
+        iv = int(np.floor(v + 0.5))
+        if iu < 0 or iu >= W or iv < 0 or iv >= H:
+            continue
+        if zc > zbuf[iv, iu] * (1.0 + tolerance):
+            continue
+        dx, dy, dz = cam_x - px, cam_y - py, cam_z - pz
+        dist = np.sqrt(dx * dx + dy * dy + dz * dz)
+        cos = (normals[k, 0] * dx + normals[k, 1] * dy + normals[k, 2] * dz) / dist
+        if cos <= 0.0:
+            continue
+        w = feather[iv, iu] * cos
+        if w <= 0.0:
+            continue
+        # Bilinear colour at (u, v).
+        fx = min(max(u, 0.0), W - 1.0)
+        fy = min(max(v, 0.0), H - 1.0)
+        x0 = min(int(fx), W - 2)
+        y0 = min(int(fy), H - 2)
+        ax = fx - x0
+        ay = fy - y0
+        acc_w[k] += w
+        if store:
+            out_w[k] = w
+        for c in range(3):
+            top = image[y0, x0, c] * (1.0 - ax) + image[y0, x0 + 1, c] * ax
+            bot = image[y0 + 1, x0, c] * (1.0 - ax) + image[y0 + 1, x0 + 1, c] * ax
+            col = top * (1.0 - ay) + bot * ay
+            acc_c[k, c] += w * (gain[c] * col + offset[c])
+            if store:
+                out_c[k, c] = col

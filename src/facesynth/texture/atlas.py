@@ -1,0 +1,176 @@
+"""View-independent texture in the mesh's own UV layout (§3.2, with a UV atlas for the cylinder)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.ndimage import distance_transform_edt
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.render import TexturedMesh, rasterize, rasterize_uv
+from facesynth.texture.consistency import colour_corrections
+from facesynth.texture import _kernel
+from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map
+
+__all__ = ["AtlasTexture", "Photo", "extract_atlas"]
+
+CONSISTENCY_SAMPLES = 60000
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+# Texels outside every UV island are padded this far (texels) with their nearest island colour,
+# so mip-mapping and bilinear lookups at island borders do not bleed the background in.
+PAD_TEXELS = 8
+
+
+@dataclass(frozen=True, eq=False)
+class Photo:
+    """A photograph and its camera. ``image``: (H, W, 3) float32 in [0, 1]."""
+
+    name: str
+    camera: Camera
+    image: F32
+
+    def __post_init__(self) -> None:
+        h, w = self.image.shape[:2]
+        if (w, h) != (self.camera.width, self.camera.height):
+            raise InputError(
+                f"photo {self.name!r}: the image is {w}x{h} but its camera is "
+                f"{self.camera.width}x{self.camera.height}"
+            )
+
+
+@dataclass(frozen=True, eq=False)
+class AtlasTexture:
+    """An extracted texture.
+
+    Attributes:
+        texture: (S, S, 3) float32 colour, padded beyond the UV islands.
+        seen: (S, S) bool, texels some photograph saw (the rest were filled from neighbours).
+        inside: (S, S) bool, texels inside a UV triangle.
+        weight: (S, S) float64 the blend's total weight ``sum_k m_k``.
+        corrections: photo name -> (gain (3,), offset (3,)) applied before blending.
+    """
+
+    texture: F32
+    seen: NDArray[np.bool_]
+    inside: NDArray[np.bool_]
+    weight: F64
+    corrections: dict[str, tuple[F64, F64]]
+
+    @property
+    def unseen_fraction(self) -> float:
+        """Fraction of the UV islands no photograph saw."""
+        return float(1.0 - self.seen[self.inside].mean()) if self.inside.any() else 0.0
+
+
+def _contribution(
+    photo: Photo,
+    zbuf: F64,
+    feather: F64,
+    points: F64,
+    normals: F64,
+    *,
+    gain: F64 | None = None,
+    offset: F64 | None = None,
+    acc: tuple[F64, F64] | None = None,
+    store: bool = False,
+) -> tuple[F32, F32]:
+    """Run :func:`facesynth.texture._kernel.accumulate_photo` for one photograph."""
+    cam = photo.camera
+    n = len(points)
+    acc_w, acc_c = acc if acc is not None else (np.zeros(n), np.zeros((n, 3)))
+    out_w = np.zeros(n if store else 0, dtype=np.float32)
+    out_c = np.zeros((n if store else 0, 3), dtype=np.float32)
+    _kernel.accumulate_photo(
+        np.ascontiguousarray(points), np.ascontiguousarray(normals), np.ascontiguousarray(cam.R),
+        np.ascontiguousarray(cam.t), cam.f, cam.cx, cam.cy, zbuf, np.ascontiguousarray(feather),
+        np.ascontiguousarray(photo.image, dtype=np.float32), DEPTH_TOLERANCE,
+        np.ones(3) if gain is None else gain, np.zeros(3) if offset is None else offset,
+        acc_w, acc_c, out_w, out_c, store,
+    )  # fmt: skip
+    return out_w, out_c
+
+
+def extract_atlas(
+    mesh: TexturedMesh,
+    photos: Sequence[Photo],
+    *,
+    size: int = 2048,
+    colour_consistency: bool = True,
+    ramp_px: float = RAMP_PX,
+    min_weight: float = 1e-3,
+) -> AtlasTexture:
+    """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
+
+    For each texel: its 3D point and normal (from the UV rasterization), each photograph's
+    weight ``m_k = F_k P_k`` (:mod:`facesynth.texture.weights`) and colour (bilinear). With
+    ``colour_consistency`` each photograph's colours are first corrected by the gain and offset
+    that make overlapping regions agree (:func:`facesynth.texture.consistency.colour_corrections`).
+    Texels no photograph sees are filled with the nearest seen texel's colour (and reported in
+    ``seen``); everything beyond the islands is padded the same way.
+
+    Raises:
+        InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
+    """
+    if not photos:
+        raise InputError("photos: need at least one photograph")
+    if not (isinstance(size, int) and 16 <= size <= 16384):
+        raise InputError(f"size: expected a texture size between 16 and 16384, got {size!r}")
+    mesh.corner_uvs()  # raises when the mesh has no UVs
+    uv_frag = rasterize_uv(mesh.uvs, mesh.triangle_uvs, (size, size))
+    inside = uv_frag.mask
+    points, normals = _kernel.surface_points(
+        uv_frag.triangle[inside], uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
+    )
+    N = len(points)
+    views = []
+    for photo in photos:
+        frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
+        if not frag.mask.any():
+            raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
+        views.append((photo, frag.depth, feather_map(frag, ramp_px)))
+
+    names = [p.name for p in photos]
+    corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
+    if colour_consistency and len(photos) > 1:
+        # Gains and offsets from a random subset of the texels: plenty for 6 numbers a photo.
+        sub = np.random.default_rng(0).choice(N, min(N, CONSISTENCY_SAMPLES), replace=False)
+        W = np.zeros((len(photos), len(sub)))
+        C = np.zeros((len(photos), len(sub), 3))
+        for k, (photo, zbuf, feather) in enumerate(views):
+            w, c = _contribution(photo, zbuf, feather, points[sub], normals[sub], store=True)
+            W[k], C[k] = w, c
+        corrections = colour_corrections(names, W, C)
+    acc_w = np.zeros(N)
+    acc_c = np.zeros((N, 3))
+    for photo, zbuf, feather in views:
+        gain, offset = corrections[photo.name]
+        _contribution(photo, zbuf, feather, points, normals, gain=gain, offset=offset, acc=(acc_w, acc_c))
+    seen_pts = acc_w > min_weight
+    blended = np.zeros((N, 3))
+    blended[seen_pts] = acc_c[seen_pts] / acc_w[seen_pts, None]
+    total = acc_w
+
+    texture = np.zeros((size, size, 3))
+    seen = np.zeros((size, size), dtype=bool)
+    weight = np.zeros((size, size))
+    texture[inside] = blended
+    seen[inside] = seen_pts
+    weight[inside] = total
+    if seen.any():
+        # Unseen texels and the padding beyond the islands take the nearest seen texel's colour.
+        dist, (iy, ix) = distance_transform_edt(~seen, return_indices=True)
+        fill = ~seen & (inside | (dist <= PAD_TEXELS))
+        texture[fill] = texture[iy[fill], ix[fill]]
+    return AtlasTexture(
+        texture=np.clip(texture, 0.0, 1.0).astype(np.float32),
+        seen=seen,
+        inside=inside,
+        weight=weight,
+        corrections=corrections,
+    )
