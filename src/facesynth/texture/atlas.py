@@ -156,12 +156,16 @@ def extract_atlas(
     blended[seen_pts] = acc_c[seen_pts] / acc_w[seen_pts, None]
     total = acc_w
 
-    texture = np.zeros((size, size, 3))
-    seen = np.zeros((size, size), dtype=bool)
-    weight = np.zeros((size, size))
-    texture[inside] = blended
-    seen[inside] = seen_pts
-    weight[inside] = total
+    flat = np.flatnonzero(inside)
+    texture = np.zeros((size * size, 3))
+    seen = np.zeros(size * size, dtype=bool)
+    weight = np.zeros(size * size)
+    texture[flat] = blended
+    seen[flat] = seen_pts
+    weight[flat] = total
+    texture = texture.reshape(size, size, 3)
+    seen = seen.reshape(size, size)
+    weight = weight.reshape(size, size)
     if seen.any():
         # Unseen texels and the padding beyond the islands take the nearest seen texel's colour.
         dist, (iy, ix) = distance_transform_edt(~seen, return_indices=True)
