@@ -23,10 +23,9 @@ def load_image(path: str | os.PathLike[str], *, apply_exif: bool = True) -> F32:
     (some files carry a wrong tag, e.g. the LPS scan's texture)."""
     p = Path(path)
     try:
-        with Image.open(p) as img:
-            img.load()
-            if apply_exif:
-                img = ImageOps.exif_transpose(img)
+        with Image.open(p) as opened:
+            opened.load()
+            img: Image.Image = ImageOps.exif_transpose(opened) if apply_exif else opened
             rgb = img.convert("RGB")
     except FileNotFoundError:
         raise InputError(f"{p}: no such image") from None

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from dataclasses import dataclass
 from functools import cached_property
 
@@ -37,7 +38,7 @@ class TexturedMesh:
     @classmethod
     def from_obj(cls, path: str | os.PathLike[str], *, scale: float = 1.0) -> TexturedMesh:
         """Read an OBJ (polygons fan-triangulated); ``scale`` converts its units (e.g. 100 for m -> cm)."""
-        mesh = read_obj(path)
+        mesh = read_obj(Path(path))
         tris, src, corners = triangulate(mesh.faces)
         tri_uvs = np.take_along_axis(mesh.face_uvs[src], corners, axis=1)
         return cls(mesh.vertices * scale, tris.astype(np.int64), mesh.uvs, tri_uvs.astype(np.int64))

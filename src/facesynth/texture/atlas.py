@@ -12,8 +12,8 @@ from scipy.ndimage import distance_transform_edt
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.render import TexturedMesh, rasterize, rasterize_uv
-from facesynth.texture.consistency import colour_corrections
 from facesynth.texture import _kernel
+from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map
 
 __all__ = ["AtlasTexture", "Photo", "extract_atlas"]
@@ -157,15 +157,15 @@ def extract_atlas(
     total = acc_w
 
     flat = np.flatnonzero(inside)
-    texture = np.zeros((size * size, 3))
-    seen = np.zeros(size * size, dtype=bool)
-    weight = np.zeros(size * size)
-    texture[flat] = blended
-    seen[flat] = seen_pts
-    weight[flat] = total
-    texture = texture.reshape(size, size, 3)
-    seen = seen.reshape(size, size)
-    weight = weight.reshape(size, size)
+    texture_flat = np.zeros((size * size, 3))
+    seen_flat = np.zeros(size * size, dtype=bool)
+    weight_flat = np.zeros(size * size)
+    texture_flat[flat] = blended
+    seen_flat[flat] = seen_pts
+    weight_flat[flat] = total
+    texture = texture_flat.reshape(size, size, 3)
+    seen = seen_flat.reshape(size, size)
+    weight = weight_flat.reshape(size, size)
     if seen.any():
         # Unseen texels and the padding beyond the islands take the nearest seen texel's colour.
         dist, (iy, ix) = distance_transform_edt(~seen, return_indices=True)
