@@ -52,6 +52,7 @@ def accumulate_photo(
     feather: F64,
     image: F32,
     tolerance: float,
+    view_weight: float,
     gain: F64,
     offset: F64,
     acc_w: F64,
@@ -60,7 +61,9 @@ def accumulate_photo(
     out_c: F32,
     store: bool,
 ) -> None:
-    """One photograph's contribution ``m_k = F_k P_k`` to every point (§3.1, §3.2).
+    """One photograph's contribution ``m_k = F_k P_k V_k`` to every point (§3.1-3.3).
+
+    ``view_weight`` is ``V_k`` (1 for view-independent textures).
 
     Adds ``m_k`` to ``acc_w`` and ``m_k (gain I_k + offset)`` to ``acc_c``; with ``store`` also
     writes ``m_k`` and the uncorrected colour to ``out_w`` / ``out_c``. Visibility: the point's
@@ -92,7 +95,7 @@ def accumulate_photo(
         cos = (normals[k, 0] * dx + normals[k, 1] * dy + normals[k, 2] * dz) / dist
         if cos <= 0.0:
             continue
-        w = feather[iv, iu] * cos
+        w = feather[iv, iu] * cos * view_weight
         if w <= 0.0:
             continue
         # Bilinear colour at (u, v).

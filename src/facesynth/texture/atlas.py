@@ -79,6 +79,7 @@ def _contribution(
     offset: F64 | None = None,
     acc: tuple[F64, F64] | None = None,
     store: bool = False,
+    view_weight: float = 1.0,
 ) -> tuple[F32, F32]:
     """Run :func:`facesynth.texture._kernel.accumulate_photo` for one photograph."""
     cam = photo.camera
@@ -89,7 +90,7 @@ def _contribution(
     _kernel.accumulate_photo(
         np.ascontiguousarray(points), np.ascontiguousarray(normals), np.ascontiguousarray(cam.R),
         np.ascontiguousarray(cam.t), cam.f, cam.cx, cam.cy, zbuf, np.ascontiguousarray(feather),
-        np.ascontiguousarray(photo.image, dtype=np.float32), DEPTH_TOLERANCE,
+        np.ascontiguousarray(photo.image, dtype=np.float32), DEPTH_TOLERANCE, view_weight,
         np.ones(3) if gain is None else gain, np.zeros(3) if offset is None else offset,
         acc_w, acc_c, out_w, out_c, store,
     )  # fmt: skip

@@ -1,0 +1,137 @@
+"""View-dependent texture mapping (§3.3): re-render from the photographs nearest the new view.
+
+For a new viewpoint with direction ``d`` (from the head towards the camera), the two
+photographs whose directions ``d_l, d_{l+1}`` are closest to ``d`` are blended with
+``m_k = F_k P_k V_k``, ``V_k = d . d_k - d_l . d_{l+1}`` (the paper's blend: a single photograph
+when ``d`` matches one exactly, a smooth blend between two otherwise). Beyond the paper, for
+cameras not in one plane, ``neighbours=N`` blends the N nearest with
+``V_k = d . d_k - d . d_{N+1}`` (continuous as the set of nearest changes). Weights are evaluated
+per pixel (the paper interpolated per-vertex weights in hardware). Pixels that the chosen
+photographs do not see fall back to every photograph's view-independent weights ``F_k P_k``,
+then to ``fallback_texture`` if given.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.render import TexturedMesh, downsample, rasterize, render_textured
+from facesynth.texture import _kernel
+from facesynth.texture.atlas import Photo, _contribution
+from facesynth.texture.weights import RAMP_PX, feather_map
+
+__all__ = ["ViewDependentRenderer", "view_weights"]
+
+F64 = NDArray[np.float64]
+
+
+def view_weights(d: ArrayLike, directions: ArrayLike, neighbours: int = 2) -> F64:
+    """(K,) view-similarity weights ``V_k`` for unit view direction ``d`` and (K, 3) photo directions.
+
+    ``neighbours=2`` is the paper's formula; other counts use the (N+1)-th similarity as the zero.
+    """
+    dv = np.asarray(d, dtype=np.float64)
+    dirs = np.asarray(directions, dtype=np.float64)
+    K = len(dirs)
+    if K == 0:
+        raise InputError("photos: need at least one photograph")
+    if K == 1:
+        return np.ones(1)
+    sim = dirs @ dv
+    order = np.argsort(-sim)
+    n = min(max(neighbours, 1), K)
+    out = np.zeros(K)
+    if neighbours == 2 and K >= 2:
+        a, b = order[0], order[1]
+        base = float(dirs[a] @ dirs[b])
+        out[a] = max(sim[a] - base, 0.0)
+        out[b] = max(sim[b] - base, 0.0)
+        if out[a] + out[b] <= 0.0:  # d is farther from both than they are from each other
+            out[a] = 1.0
+        return out
+    floor = sim[order[n]] if n < K else -1.0
+    out[order[:n]] = np.maximum(sim[order[:n]] - floor, 0.0)
+    if out.sum() <= 0.0:
+        out[order[0]] = 1.0
+    return out
+
+
+@dataclass(eq=False)
+class ViewDependentRenderer:
+    """Prepared photographs of one mesh: z-buffers and feather maps are computed once.
+
+    Attributes:
+        mesh: the textured (or untextured) mesh the photographs show.
+        photos: the photographs with their cameras.
+        neighbours: photographs blended per view (2 = the paper).
+    """
+
+    mesh: TexturedMesh
+    photos: Sequence[Photo]
+    neighbours: int = 2
+    ramp_px: float = RAMP_PX
+
+    def __post_init__(self) -> None:
+        if not self.photos:
+            raise InputError("photos: need at least one photograph")
+        self._views = []
+        for photo in self.photos:
+            frag = rasterize(photo.camera, self.mesh.vertices, self.mesh.triangles)
+            if not frag.mask.any():
+                raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
+            self._views.append((photo, frag.depth, np.ascontiguousarray(feather_map(frag, self.ramp_px))))
+        self._centre = self.mesh.vertices.mean(axis=0)
+        dirs = np.array([p.camera.centre - self._centre for p in self.photos])
+        self._dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
+
+    def render(
+        self,
+        camera: Camera,
+        *,
+        supersample: int = 2,
+        background: float = 0.0,
+        fallback_texture: ArrayLike | None = None,
+    ) -> tuple[F64, F64]:
+        """Render from ``camera``: ((H, W, 3) colour, (H, W) coverage)."""
+        frag = rasterize(camera, self.mesh.vertices, self.mesh.triangles, scale=supersample)
+        covered = frag.mask
+        flat = np.flatnonzero(covered)
+        points, normals = _kernel.surface_points(
+            frag.triangle.reshape(-1)[flat],
+            frag.bary.reshape(-1, 3)[flat],
+            self.mesh.vertices,
+            self.mesh.triangles,
+            self.mesh.normals,
+        )
+        d = camera.centre - self._centre
+        v = view_weights(d / np.linalg.norm(d), self._dirs, self.neighbours)
+        n = len(points)
+        acc_w, acc_c = np.zeros(n), np.zeros((n, 3))
+        for (photo, zbuf, feather), vk in zip(self._views, v, strict=True):
+            if vk > 0:
+                _contribution(
+                    photo, zbuf, feather, points, normals, acc=(acc_w, acc_c), view_weight=float(vk)
+                )
+        missing = acc_w <= 1e-9
+        if missing.any():
+            fw, fc = np.zeros(int(missing.sum())), np.zeros((int(missing.sum()), 3))
+            for photo, zbuf, feather in self._views:
+                _contribution(photo, zbuf, feather, points[missing], normals[missing], acc=(fw, fc))
+            acc_w[missing], acc_c[missing] = fw, fc
+        colour = np.full((covered.size, 3), background, dtype=np.float64)
+        ok = acc_w > 1e-9
+        colour[flat[ok]] = acc_c[ok] / acc_w[ok, None]
+        if fallback_texture is not None and not ok.all():
+            tex_colour, _ = render_textured(
+                camera, self.mesh, fallback_texture, supersample=1, fragments=frag
+            )
+            # ``render_textured`` with factor 1 on the supersampled fragments: same grid.
+            colour[flat[~ok]] = tex_colour.reshape(-1, 3)[flat[~ok]]
+        colour_img = colour.reshape(*covered.shape, 3)
+        return downsample(colour_img, supersample), downsample(covered.astype(np.float64), supersample)
