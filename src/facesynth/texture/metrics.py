@@ -27,7 +27,7 @@ def psnr(image: ArrayLike, reference: ArrayLike, mask: ArrayLike) -> float:
 
 def ssim(image: ArrayLike, reference: ArrayLike, mask: ArrayLike) -> float:
     """Mean structural similarity (Wang et al. 2004, scikit-image) over the masked pixels."""
-    _, full = structural_similarity(
+    _, full = structural_similarity(  # type: ignore[no-untyped-call]
         np.asarray(reference, np.float64),
         np.asarray(image, np.float64),
         channel_axis=2,
@@ -51,7 +51,10 @@ def uv_islands(mesh: TexturedMesh) -> NDArray[np.int64]:
             if other != t:
                 rows.append(t)
                 cols.append(other)
-    graph = scipy.sparse.coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(T, T))
+    graph = scipy.sparse.coo_matrix(
+        (np.ones(len(rows)), (np.asarray(rows, dtype=np.int64), np.asarray(cols, dtype=np.int64))),
+        shape=(T, T),
+    )
     _, labels = connected_components(graph, directed=False)
     return labels.astype(np.int64)
 
