@@ -8,13 +8,18 @@ import tempfile
 import time
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from facesynth.annotations import Annotations, load_annotations
+from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
-from facesynth.errors import FacesynthError
+from facesynth.errors import FacesynthError, InputError
 from facesynth.pose import PoseResult, compare_poses, recover_pose
+
+if TYPE_CHECKING:
+    from facesynth.texture import Photo
 
 __all__ = ["main"]
 
@@ -105,6 +110,98 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     print(
         f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, "
         f"{elapsed * 1e3:.0f} ms)"
+    )
+    return 0
+
+
+def _load_photos(annotations_path: str, cameras_path: str) -> list[Photo]:
+    from facesynth.images import load_image
+    from facesynth.texture import Photo
+
+    annotations = load_annotations(annotations_path)
+    cameras = load_cameras(cameras_path).cameras
+    photos = []
+    for name in annotations.images:
+        path = annotations.image_path(name)
+        if path is None:
+            raise InputError(f"{annotations_path}: image {name!r} has no file path")
+        if name not in cameras:
+            raise InputError(f"{cameras_path}: no camera for image {name!r}")
+        image = load_image(path)
+        info = annotations.images[name]
+        if image.shape[:2] != (info.height, info.width):
+            raise InputError(
+                f"image {name!r}: {path.name} is {image.shape[1]}x{image.shape[0]} but the annotations "
+                f"say {info.width}x{info.height}"
+            )
+        photos.append(Photo(name=name, camera=cameras[name], image=image))
+    if not photos:
+        raise InputError(f"{annotations_path}: lists no photographs")
+    return photos
+
+
+def _cmd_texture(args: argparse.Namespace) -> int:
+    from facesynth.images import save_image
+    from facesynth.render import TexturedMesh
+    from facesynth.texture import extract_atlas
+
+    photos = _load_photos(args.annotations, args.cameras)
+    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    start = time.perf_counter()
+    atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=not args.no_colour_consistency)
+    elapsed = time.perf_counter() - start
+    save_image(args.output, atlas.texture)
+    seen_path = Path(args.output).with_name(Path(args.output).stem + "_seen.png")
+    save_image(seen_path, atlas.seen.astype(np.float64))
+    print(
+        f"wrote {args.output} ({args.size}x{args.size} from {len(photos)} photographs, {elapsed:.1f} s); "
+        f"{100 * atlas.unseen_fraction:.1f} % of the UV area unseen and filled, mask in {seen_path}"
+    )
+    return 0
+
+
+def _render_camera(args: argparse.Namespace) -> Camera:
+    from facesynth.rotation import view_direction, view_rotation
+
+    if args.view is not None:
+        if not args.cameras:
+            raise InputError("--view needs --cameras")
+        cameras = load_cameras(args.cameras).cameras
+        if args.view not in cameras:
+            raise InputError(f"--view: no camera {args.view!r} in {args.cameras} (has {sorted(cameras)})")
+        return cameras[args.view]
+    if args.azimuth is None:
+        raise InputError("give --view NAME or a free viewpoint with --azimuth (and --elevation, --focal)")
+    R = view_rotation(args.azimuth, args.elevation)
+    centre = np.asarray(args.target, dtype=np.float64) + args.distance * view_direction(
+        args.azimuth, args.elevation
+    )
+    return Camera.centred(R, -R @ centre, args.focal, args.size, args.size)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from facesynth.images import load_image, save_image
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.texture.view_dependent import ViewDependentRenderer
+
+    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    camera = _render_camera(args)
+    texture = load_image(args.texture) if args.texture else None
+    start = time.perf_counter()
+    if args.view_dependent:
+        if not (args.annotations and args.cameras):
+            raise InputError("--view-dependent needs --annotations (the photographs) and --cameras")
+        renderer = ViewDependentRenderer(
+            mesh, _load_photos(args.annotations, args.cameras), neighbours=args.neighbours
+        )
+        image, _ = renderer.render(camera, fallback_texture=texture)
+    else:
+        if texture is None:
+            raise InputError("--texture is needed unless --view-dependent")
+        image, _ = render_textured(camera, mesh, texture)
+    save_image(args.output, image)
+    print(
+        f"wrote {args.output} ({camera.width}x{camera.height}, {(time.perf_counter() - start) * 1e3:.0f} ms)"
     )
     return 0
 
@@ -266,6 +363,43 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--no-rigid", action="store_true", help="let eyeballs and teeth deform with the warp")
     fit.add_argument("--report", action="store_true", help="print per-stage residuals")
     fit.set_defaults(func=_cmd_fit)
+
+    tex = sub.add_parser("texture", help="extract a texture from the photographs (§3.2, UV atlas)")
+    tex.add_argument(
+        "--annotations", required=True, help="annotations file listing the photographs (points optional)"
+    )
+    tex.add_argument("--cameras", required=True, help="cameras@1 file with a camera per photograph")
+    tex.add_argument("--mesh", required=True, help="OBJ with texture coordinates (a fitted head or any mesh)")
+    tex.add_argument("-o", "--output", required=True, help="texture PNG to write")
+    tex.add_argument("--kind", choices=["atlas"], default="atlas", help="texture layout: the mesh's own UVs")
+    tex.add_argument("--size", type=int, default=2048, help="texture size in texels (default 2048)")
+    tex.add_argument(
+        "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"
+    )
+    tex.add_argument(
+        "--no-colour-consistency", action="store_true", help="blend photographs without gain/offset matching"
+    )
+    tex.set_defaults(func=_cmd_texture)
+
+    ren = sub.add_parser("render", help="render a textured mesh from a camera or a free viewpoint")
+    ren.add_argument("--mesh", required=True, help="OBJ with texture coordinates")
+    ren.add_argument("--texture", help="texture image (needed unless --view-dependent)")
+    ren.add_argument("--cameras", help="cameras@1 file (for --view and --view-dependent)")
+    ren.add_argument("--view", help="name of the camera to render from (it need not have a photograph)")
+    ren.add_argument("--azimuth", type=float, help="free viewpoint: azimuth in degrees")
+    ren.add_argument("--elevation", type=float, default=0.0, help="free viewpoint: elevation in degrees")
+    ren.add_argument("--focal", type=float, default=2000.0, help="free viewpoint: focal length in pixels")
+    ren.add_argument("--distance", type=float, default=70.0, help="free viewpoint: distance in mesh units")
+    ren.add_argument(
+        "--target", type=float, nargs=3, default=(0.0, 0.0, 0.0), help="free viewpoint: point looked at"
+    )
+    ren.add_argument("--size", type=int, default=1024, help="free viewpoint: image size")
+    ren.add_argument("--view-dependent", action="store_true", help="blend the nearest photographs (§3.3)")
+    ren.add_argument("--annotations", help="annotations listing the photographs (with --view-dependent)")
+    ren.add_argument("--neighbours", type=int, default=2, help="photographs blended per view (2 = the paper)")
+    ren.add_argument("--mesh-scale", type=float, default=1.0)
+    ren.add_argument("-o", "--output", required=True, help="image to write")
+    ren.set_defaults(func=_cmd_render)
 
     synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")
     synth.add_argument("-o", "--output", required=True, help="folder to write into")
