@@ -97,6 +97,38 @@ def test_texture_then_render_a_camera_without_photograph(
         == 0
     )
     assert psnr(load_image(vd), truth, cov > 0.99) > 25.0
+    cyl = photo_dir / "cyl.png"
+    assert (
+        main(
+            [
+                "texture",
+                "--annotations",
+                str(photo_dir / "photos.json"),
+                *common,
+                "-o",
+                str(cyl),
+                "--kind",
+                "cylindrical",
+                "--size",
+                "512",
+            ]
+        )
+        == 0
+    )
+    assert (photo_dir / "cyl.obj").is_file()
+    assert "map_Kd cyl.png" in (photo_dir / "cyl.mtl").read_text()
+    cyl_out = photo_dir / "novel_cyl.png"
+    cyl_args = [
+        "render",
+        "--mesh",
+        str(photo_dir / "cyl.obj"),
+        "--texture",
+        str(cyl),
+        "--cameras",
+        str(photo_dir / "cameras.json"),
+    ]
+    assert main([*cyl_args, "--view", "novel", "-o", str(cyl_out)]) == 0
+    assert psnr(load_image(cyl_out), truth, cov > 0.99) > 25.0
     free = photo_dir / "free.png"
     assert (
         main(

@@ -148,14 +148,25 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     photos = _load_photos(args.annotations, args.cameras)
     mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
     start = time.perf_counter()
-    atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=not args.no_colour_consistency)
+    consistency = not args.no_colour_consistency
+    note = ""
+    if args.kind == "cylindrical":
+        from facesynth.export import write_textured_obj
+        from facesynth.texture.cylinder import extract_cylindrical
+
+        atlas, cyl_mesh = extract_cylindrical(mesh, photos, size=args.size, colour_consistency=consistency)
+        obj = Path(args.output).with_suffix(".obj")
+        write_textured_obj(obj, cyl_mesh, texture_file=Path(args.output).name)
+        note = f"; the mesh with cylindrical UVs is {obj}"
+    else:
+        atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency)
     elapsed = time.perf_counter() - start
     save_image(args.output, atlas.texture)
     seen_path = Path(args.output).with_name(Path(args.output).stem + "_seen.png")
     save_image(seen_path, atlas.seen.astype(np.float64))
     print(
         f"wrote {args.output} ({args.size}x{args.size} from {len(photos)} photographs, {elapsed:.1f} s); "
-        f"{100 * atlas.unseen_fraction:.1f} % of the UV area unseen and filled, mask in {seen_path}"
+        f"{100 * atlas.unseen_fraction:.1f} % of the UV area unseen and filled, mask in {seen_path}{note}"
     )
     return 0
 
@@ -371,7 +382,13 @@ def build_parser() -> argparse.ArgumentParser:
     tex.add_argument("--cameras", required=True, help="cameras@1 file with a camera per photograph")
     tex.add_argument("--mesh", required=True, help="OBJ with texture coordinates (a fitted head or any mesh)")
     tex.add_argument("-o", "--output", required=True, help="texture PNG to write")
-    tex.add_argument("--kind", choices=["atlas"], default="atlas", help="texture layout: the mesh's own UVs")
+    tex.add_argument(
+        "--kind",
+        choices=["atlas", "cylindrical"],
+        default="atlas",
+        help="atlas: the mesh's own UVs (default); cylindrical: the paper's map (also writes an OBJ "
+        "with its UVs)",
+    )
     tex.add_argument("--size", type=int, default=2048, help="texture size in texels (default 2048)")
     tex.add_argument(
         "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"

@@ -8,6 +8,7 @@ from facesynth.images import save_image
 from facesynth.render import rasterize, render_textured
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import extract_atlas
+from facesynth.texture.cylinder import extract_cylindrical
 from facesynth.texture.metrics import psnr, seam_ratio, ssim, uv_islands
 from facesynth.texture.view_dependent import ViewDependentRenderer
 
@@ -29,10 +30,14 @@ def test_held_out_view_is_reproduced() -> None:
     atlas = extract_atlas(scene.mesh, train, size=2048)
     atlas_img, _ = render_textured(held.camera, scene.mesh, atlas.texture)
     vd_img, _ = ViewDependentRenderer(scene.mesh, train).render(held.camera)
+    cyl, cyl_mesh = extract_cylindrical(scene.mesh, train, size=1024)
+    cyl_img, _ = render_textured(held.camera, cyl_mesh, cyl.texture)
     gt = held.image
     scores = {
         "atlas PSNR dB": psnr(atlas_img, gt, face),
         "atlas SSIM": ssim(atlas_img, gt, face),
+        "cylindrical PSNR dB": psnr(cyl_img, gt, face),
+        "cylindrical SSIM": ssim(cyl_img, gt, face),
         "view-dependent PSNR dB": psnr(vd_img, gt, face),
         "view-dependent SSIM": ssim(vd_img, gt, face),
         "atlas seam ratio": seam_ratio(atlas_img, gt, frag, uv_islands(scene.mesh), face),
@@ -49,4 +54,5 @@ def test_held_out_view_is_reproduced() -> None:
     assert scores["atlas PSNR dB"] >= ATLAS_DB
     assert scores["view-dependent PSNR dB"] >= VIEW_DEPENDENT_DB
     assert scores["atlas SSIM"] > 0.9
+    assert scores["cylindrical PSNR dB"] >= ATLAS_DB  # no target given; it should match the atlas here
     assert scores["atlas seam ratio"] < 3.0

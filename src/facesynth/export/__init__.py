@@ -1,5 +1,5 @@
 """Exports: meshes in the template's topology."""
 
-from facesynth.export.obj import write_obj
+from facesynth.export.obj import write_obj, write_textured_obj
 
-__all__ = ["write_obj"]
+__all__ = ["write_obj", "write_textured_obj"]

@@ -4,15 +4,17 @@ from __future__ import annotations
 
 import io
 import os
+from pathlib import Path
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from facesynth.errors import InputError
 from facesynth.fileio import atomic_write_bytes
+from facesynth.render.mesh import TexturedMesh
 from facesynth.template import Template
 
-__all__ = ["write_obj"]
+__all__ = ["write_obj", "write_textured_obj"]
 
 
 def write_obj(
@@ -49,3 +51,26 @@ def write_obj(
         )
         out.write(f"f {corners}\n")
     atomic_write_bytes(path, out.getvalue().encode("ascii"))
+
+
+def write_textured_obj(
+    path: str | os.PathLike[str], mesh: TexturedMesh, *, texture_file: str | None = None
+) -> None:
+    """Write any triangle mesh with per-corner UVs (e.g. cylindrical ones) as OBJ, atomically.
+
+    With ``texture_file`` an MTL beside it names the texture, so Blender and three.js show it.
+    """
+    out = io.StringIO()
+    out.write("# written by facesynth\n")
+    target = Path(path)
+    if texture_file is not None:
+        mtl = target.with_suffix(".mtl")
+        atomic_write_bytes(mtl, f"newmtl skin\nKd 1 1 1\nmap_Kd {texture_file}\n".encode())
+        out.write(f"mtllib {mtl.name}\nusemtl skin\n")
+    np.savetxt(out, mesh.vertices, fmt="v %.6f %.6f %.6f")
+    np.savetxt(out, mesh.uvs, fmt="vt %.6f %.6f")
+    f = mesh.triangles + 1
+    t = mesh.triangle_uvs + 1
+    rows = np.stack([f[:, 0], t[:, 0], f[:, 1], t[:, 1], f[:, 2], t[:, 2]], axis=1)
+    np.savetxt(out, rows, fmt="f %d/%d %d/%d %d/%d")
+    atomic_write_bytes(target, out.getvalue().encode("ascii"))
