@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 
-__all__ = ["accumulate_photo", "surface_points"]
+__all__ = ["accumulate_photo", "scatter_colour", "surface_points"]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -115,3 +115,19 @@ def accumulate_photo(
             acc_c[k, c] += w * (gain[c] * col + offset[c])
             if store:
                 out_c[k, c] = col
+
+
+@numba.njit(cache=True, parallel=True)
+def scatter_colour(flat: NDArray[np.int64], acc_w: F64, acc_c: F64, n_pixels: int, background: float) -> F64:
+    """(n_pixels, 3) image: ``acc_c / acc_w`` at the pixels ``flat``, background elsewhere."""
+    out = np.empty((n_pixels, 3))
+    for k in numba.prange(n_pixels):
+        out[k, 0] = background
+        out[k, 1] = background
+        out[k, 2] = background
+    for j in numba.prange(flat.shape[0]):
+        w = acc_w[j]
+        if w > 1e-9:
+            for c in range(3):
+                out[flat[j], c] = acc_c[j, c] / w
+    return out

@@ -118,15 +118,14 @@ class ViewDependentRenderer:
                 _contribution(
                     photo, zbuf, feather, points, normals, acc=(acc_w, acc_c), view_weight=float(vk)
                 )
-        missing = acc_w <= 1e-9
-        if missing.any():
-            fw, fc = np.zeros(int(missing.sum())), np.zeros((int(missing.sum()), 3))
+        missing = np.flatnonzero(acc_w <= 1e-9)
+        if len(missing):
+            fw, fc = np.zeros(len(missing)), np.zeros((len(missing), 3))
             for photo, zbuf, feather in self._views:
                 _contribution(photo, zbuf, feather, points[missing], normals[missing], acc=(fw, fc))
             acc_w[missing], acc_c[missing] = fw, fc
-        colour = np.full((covered.size, 3), background, dtype=np.float64)
+        colour = _kernel.scatter_colour(flat, acc_w, acc_c, covered.size, float(background))
         ok = acc_w > 1e-9
-        colour[flat[ok]] = acc_c[ok] / acc_w[ok, None]
         if fallback_texture is not None and not ok.all():
             tex_colour, _ = render_textured(
                 camera, self.mesh, fallback_texture, supersample=1, fragments=frag
@@ -134,4 +133,6 @@ class ViewDependentRenderer:
             # ``render_textured`` with factor 1 on the supersampled fragments: same grid.
             colour[flat[~ok]] = tex_colour.reshape(-1, 3)[flat[~ok]]
         colour_img = colour.reshape(*covered.shape, 3)
+        if supersample == 1:
+            return colour_img, covered.astype(np.float64)
         return downsample(colour_img, supersample), downsample(covered.astype(np.float64), supersample)
