@@ -46,20 +46,31 @@ def render_textured(
     supersample: int = 2,
     background: float = 0.0,
     fragments: Fragments | None = None,
+    vertex_brightness: ArrayLike | None = None,
 ) -> tuple[F64, F64]:
     """Render the textured mesh: returns ((H, W, 3) colour, (H, W) coverage in [0, 1]).
 
     Each pixel is the mean of ``supersample``² samples, so edges and minified textures do not
     alias. Pass precomputed ``fragments`` (at ``supersample`` times the resolution) to reuse them.
+    ``vertex_brightness`` (V,) scales the colour, interpolated over the triangles (§3.4: eyes and
+    teeth darkened as lids and lips close; :func:`facesynth.texture.parts.opening_brightness`).
     """
     tex = np.asarray(texture, dtype=np.float32)
     if tex.ndim != 3 or tex.shape[2] != 3:
         raise InputError(f"texture: expected an (H, W, 3) image, got shape {tex.shape}")
     frag = fragments or rasterize(camera, mesh.vertices, mesh.triangles, scale=supersample)
-    return _sample_kernel.shade_textured(
+    colour, coverage = _sample_kernel.shade_textured(
         frag.triangle, frag.bary, np.ascontiguousarray(mesh.corner_uvs()), np.ascontiguousarray(tex),
         supersample, float(background),
     )  # fmt: skip
+    if vertex_brightness is not None:
+        b = np.asarray(vertex_brightness, dtype=np.float64).reshape(-1, 1)
+        if len(b) != len(mesh.vertices):
+            raise InputError(f"vertex_brightness: expected {len(mesh.vertices)} values, got {len(b)}")
+        scale = frag.interpolate(b, mesh.triangles)[..., 0]
+        scale = np.where(frag.mask, scale, 1.0)
+        colour = colour * downsample(scale, supersample)[..., None]
+    return colour, coverage
 
 
 def render_lambert(

@@ -2,15 +2,25 @@
 
 from facesynth.texture.atlas import AtlasTexture, Photo, extract_atlas
 from facesynth.texture.consistency import colour_corrections
+from facesynth.texture.cylinder import CylinderMap, extract_cylindrical
+from facesynth.texture.parts import frontal_photo, opening_brightness, part_photos
+from facesynth.texture.view_dependent import ViewDependentRenderer, view_weights
 from facesynth.texture.weights import PhotoWeights, cubic_ramp, feather_map, photo_weights
 
 __all__ = [
     "AtlasTexture",
+    "CylinderMap",
     "Photo",
     "PhotoWeights",
+    "ViewDependentRenderer",
     "colour_corrections",
     "cubic_ramp",
     "extract_atlas",
+    "extract_cylindrical",
     "feather_map",
+    "frontal_photo",
+    "opening_brightness",
+    "part_photos",
     "photo_weights",
+    "view_weights",
 ]

@@ -53,6 +53,8 @@ def accumulate_photo(
     image: F32,
     tolerance: float,
     view_weight: float,
+    allowed: NDArray[np.int64],
+    bit: int,
     gain: F64,
     offset: F64,
     acc_w: F64,
@@ -63,7 +65,9 @@ def accumulate_photo(
 ) -> None:
     """One photograph's contribution ``m_k = F_k P_k V_k`` to every point (§3.1-3.3).
 
-    ``view_weight`` is ``V_k`` (1 for view-independent textures).
+    ``view_weight`` is ``V_k`` (1 for view-independent textures). ``allowed`` (N,) bitmasks say
+    which photographs may texture each point (§3.4: eyes from the frontal one, ears from the
+    side ones); this photograph is bit ``bit``. An empty ``allowed`` allows all.
 
     Adds ``m_k`` to ``acc_w`` and ``m_k (gain I_k + offset)`` to ``acc_c``; with ``store`` also
     writes ``m_k`` and the uncorrected colour to ``out_w`` / ``out_c``. Visibility: the point's
@@ -80,6 +84,8 @@ def accumulate_photo(
         zc = R[2, 0] * px + R[2, 1] * py + R[2, 2] * pz + t[2]
         if store:
             out_w[k] = 0.0
+        if allowed.shape[0] > 0 and ((allowed[k] >> bit) & 1) == 0:
+            continue
         if zc <= 0.0:
             continue
         u = f * xc / zc + cx

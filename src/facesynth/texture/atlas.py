@@ -80,6 +80,8 @@ def _contribution(
     acc: tuple[F64, F64] | None = None,
     store: bool = False,
     view_weight: float = 1.0,
+    allowed: NDArray[np.int64] | None = None,
+    bit: int = 0,
 ) -> tuple[F32, F32]:
     """Run :func:`facesynth.texture._kernel.accumulate_photo` for one photograph."""
     cam = photo.camera
@@ -91,6 +93,7 @@ def _contribution(
         np.ascontiguousarray(points), np.ascontiguousarray(normals), np.ascontiguousarray(cam.R),
         np.ascontiguousarray(cam.t), cam.f, cam.cx, cam.cy, zbuf, np.ascontiguousarray(feather),
         np.ascontiguousarray(photo.image, dtype=np.float32), DEPTH_TOLERANCE, view_weight,
+        np.zeros(0, dtype=np.int64) if allowed is None else allowed, bit,
         np.ones(3) if gain is None else gain, np.zeros(3) if offset is None else offset,
         acc_w, acc_c, out_w, out_c, store,
     )  # fmt: skip
@@ -105,6 +108,7 @@ def extract_atlas(
     colour_consistency: bool = True,
     ramp_px: float = RAMP_PX,
     min_weight: float = 1e-3,
+    triangle_photos: NDArray[np.int64] | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -113,7 +117,9 @@ def extract_atlas(
     ``colour_consistency`` each photograph's colours are first corrected by the gain and offset
     that make overlapping regions agree (:func:`facesynth.texture.consistency.colour_corrections`).
     Texels no photograph sees are filled with the nearest seen texel's colour (and reported in
-    ``seen``); everything beyond the islands is padded the same way.
+    ``seen``); everything beyond the islands is padded the same way. ``triangle_photos`` (T,)
+    bitmasks restrict which photographs texture each triangle (bit k = ``photos[k]``; see
+    :func:`facesynth.texture.parts.part_photos`).
 
     Raises:
         InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
@@ -129,6 +135,12 @@ def extract_atlas(
         uv_frag.triangle[inside], uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
     )
     N = len(points)
+    allowed = None
+    if triangle_photos is not None:
+        tp = np.asarray(triangle_photos, dtype=np.int64)
+        if tp.shape != (len(mesh.triangles),):
+            raise InputError(f"triangle_photos: expected one bitmask per triangle ({len(mesh.triangles)})")
+        allowed = np.ascontiguousarray(tp[uv_frag.triangle[inside]])
     views = []
     for photo in photos:
         frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
@@ -143,15 +155,29 @@ def extract_atlas(
         sub = np.random.default_rng(0).choice(N, min(N, CONSISTENCY_SAMPLES), replace=False)
         W = np.zeros((len(photos), len(sub)))
         C = np.zeros((len(photos), len(sub), 3))
+        sub_allowed = None if allowed is None else np.ascontiguousarray(allowed[sub])
         for k, (photo, zbuf, feather) in enumerate(views):
-            w, c = _contribution(photo, zbuf, feather, points[sub], normals[sub], store=True)
+            w, c = _contribution(
+                photo, zbuf, feather, points[sub], normals[sub], store=True, allowed=sub_allowed, bit=k
+            )
             W[k], C[k] = w, c
         corrections = colour_corrections(names, W, C)
     acc_w = np.zeros(N)
     acc_c = np.zeros((N, 3))
-    for photo, zbuf, feather in views:
+    for k, (photo, zbuf, feather) in enumerate(views):
         gain, offset = corrections[photo.name]
-        _contribution(photo, zbuf, feather, points, normals, gain=gain, offset=offset, acc=(acc_w, acc_c))
+        _contribution(
+            photo,
+            zbuf,
+            feather,
+            points,
+            normals,
+            gain=gain,
+            offset=offset,
+            acc=(acc_w, acc_c),
+            allowed=allowed,
+            bit=k,
+        )
     seen_pts = acc_w > min_weight
     blended = np.zeros((N, 3))
     blended[seen_pts] = acc_c[seen_pts] / acc_w[seen_pts, None]
