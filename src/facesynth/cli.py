@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+from tqdm import tqdm
 
 from facesynth.annotations import Annotations, load_annotations
 from facesynth.camera import Camera
@@ -150,6 +151,12 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     consistency = not args.no_colour_consistency
     note = ""
+    bar = tqdm(total=2 + 2 * len(photos), desc="texture", unit="step", file=sys.stderr, leave=False)
+
+    def progress(label: str) -> None:
+        bar.set_postfix_str(label)
+        bar.update()
+
     if args.kind == "cylindrical":
         from facesynth.export import write_textured_obj
         from facesynth.texture.cylinder import extract_cylindrical
@@ -159,7 +166,8 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         write_textured_obj(obj, cyl_mesh, texture_file=Path(args.output).name)
         note = f"; the mesh with cylindrical UVs is {obj}"
     else:
-        atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency)
+        atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency, progress=progress)
+    bar.close()
     elapsed = time.perf_counter() - start
     save_image(args.output, atlas.texture)
     seen_path = Path(args.output).with_name(Path(args.output).stem + "_seen.png")

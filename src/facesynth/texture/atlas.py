@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -109,6 +109,7 @@ def extract_atlas(
     ramp_px: float = RAMP_PX,
     min_weight: float = 1e-3,
     triangle_photos: NDArray[np.int64] | None = None,
+    progress: Callable[[str], None] | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -119,7 +120,8 @@ def extract_atlas(
     Texels no photograph sees are filled with the nearest seen texel's colour (and reported in
     ``seen``); everything beyond the islands is padded the same way. ``triangle_photos`` (T,)
     bitmasks restrict which photographs texture each triangle (bit k = ``photos[k]``; see
-    :func:`facesynth.texture.parts.part_photos`).
+    :func:`facesynth.texture.parts.part_photos`). ``progress`` is called with a short label
+    after each step (for a progress bar: 2 + 2 per photograph steps).
 
     Raises:
         InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
@@ -135,6 +137,8 @@ def extract_atlas(
         uv_frag.triangle[inside], uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
     )
     N = len(points)
+    tick = progress or (lambda _label: None)
+    tick("surface points")
     allowed = None
     if triangle_photos is not None:
         tp = np.asarray(triangle_photos, dtype=np.int64)
@@ -147,6 +151,7 @@ def extract_atlas(
         if not frag.mask.any():
             raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
         views.append((photo, frag.depth, feather_map(frag, ramp_px)))
+        tick(f"weights {photo.name}")
 
     names = [p.name for p in photos]
     corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
@@ -178,6 +183,7 @@ def extract_atlas(
             allowed=allowed,
             bit=k,
         )
+        tick(f"blend {photo.name}")
     seen_pts = acc_w > min_weight
     blended = np.zeros((N, 3))
     blended[seen_pts] = acc_c[seen_pts] / acc_w[seen_pts, None]
@@ -198,6 +204,7 @@ def extract_atlas(
         dist, (iy, ix) = distance_transform_edt(~seen, return_indices=True)
         fill = ~seen & (inside | (dist <= PAD_TEXELS))
         texture[fill] = texture[iy[fill], ix[fill]]
+    tick("fill")
     return AtlasTexture(
         texture=np.clip(texture, 0.0, 1.0).astype(np.float32),
         seen=seen,
