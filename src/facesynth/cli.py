@@ -165,6 +165,25 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         obj = Path(args.output).with_suffix(".obj")
         write_textured_obj(obj, cyl_mesh, texture_file=Path(args.output).name)
         note = f"; the mesh with cylindrical UVs is {obj}"
+    elif len(mesh.texture_groups()) > 1:
+        from facesynth.fileio import atomic_write_bytes
+        from facesynth.texture.materials import extract_material_textures
+
+        textures = extract_material_textures(
+            mesh, photos, size=args.size, colour_consistency=consistency, progress=progress
+        )
+        out = Path(args.output)
+        lines = []
+        for name, tex_m in textures.items():
+            file = out.with_name(f"{out.stem}_{name}.png")
+            save_image(file, tex_m.texture)
+            lines.append(f"newmtl {name}\nKd 1 1 1\nmap_Kd {file.name}\n")
+        atomic_write_bytes(out.with_suffix(".mtl"), "\n".join(lines).encode())
+        atlas = next(iter(textures.values()))
+        note = (
+            f"; one texture per material ({len(textures)}): {out.stem}_<material>.png, listed in "
+            f"{out.with_suffix('.mtl').name}"
+        )
     else:
         atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency, progress=progress)
     bar.close()
@@ -205,7 +224,18 @@ def _cmd_render(args: argparse.Namespace) -> int:
 
     mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
     camera = _render_camera(args)
-    texture = load_image(args.texture) if args.texture else None
+    texture: object = load_image(args.texture) if args.texture else None
+    groups = mesh.texture_groups()
+    if args.texture and len(groups) > 1:
+        # One texture per material, as `facesynth texture` writes them beside the main file.
+        base = Path(args.texture)
+        per_material = {}
+        for name, _, _ in groups:
+            file = base.with_name(f"{base.stem}_{name}.png")
+            if not file.is_file():
+                raise InputError(f"--texture: the mesh has several materials; {file.name} is missing")
+            per_material[name] = load_image(file)
+        texture = per_material
     start = time.perf_counter()
     if args.view_dependent:
         if not (args.annotations and args.cameras):
@@ -213,11 +243,13 @@ def _cmd_render(args: argparse.Namespace) -> int:
         renderer = ViewDependentRenderer(
             mesh, _load_photos(args.annotations, args.cameras), neighbours=args.neighbours
         )
-        image, _ = renderer.render(camera, fallback_texture=texture)
+        if isinstance(texture, dict):
+            texture = None  # the fallback takes a single texture
+        image, _ = renderer.render(camera, fallback_texture=texture)  # type: ignore[arg-type]
     else:
         if texture is None:
             raise InputError("--texture is needed unless --view-dependent")
-        image, _ = render_textured(camera, mesh, texture)
+        image, _ = render_textured(camera, mesh, texture)  # type: ignore[arg-type]
     save_image(args.output, image)
     print(
         f"wrote {args.output} ({camera.width}x{camera.height}, {(time.perf_counter() - start) * 1e3:.0f} ms)"

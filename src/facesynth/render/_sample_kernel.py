@@ -42,9 +42,11 @@ def shade_textured(
     texture: NDArray[np.float32],
     factor: int,
     background: float,
+    tri_mask: NDArray[np.uint8],
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Per output pixel: mean over its ``factor``² fragments of the bilinear texture colour at
-    the interpolated UV (background where empty); returns (colour (H, W, 3), coverage (H, W))."""
+    the interpolated UV (background where empty); returns (colour (H, W, 3), coverage (H, W)).
+    With a non-empty ``tri_mask`` (T,), fragments of unmasked triangles count as empty."""
     Hs, Ws = tri_id.shape
     H, W = Hs // factor, Ws // factor
     th, tw = texture.shape[0], texture.shape[1]
@@ -62,6 +64,8 @@ def shade_textured(
                     py = y * factor + sy
                     px = x * factor + sx
                     t = tri_id[py, px]
+                    if t >= 0 and tri_mask.shape[0] > 0 and tri_mask[t] == 0:
+                        t = -1
                     if t < 0:
                         r += background
                         g += background

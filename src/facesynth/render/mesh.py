@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
 from pathlib import Path
@@ -17,6 +18,8 @@ from facesynth.template.obj import read_obj, triangulate
 __all__ = ["TexturedMesh"]
 
 F64 = NDArray[np.float64]
+# ICT-FaceKit's transparent overlay shells (see TexturedMesh.from_template).
+OVERLAY_MATERIALS = ("M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend")
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,26 +31,86 @@ class TexturedMesh:
         triangles: (T, 3) int64 vertex ids.
         uvs: (U, 2) float64 texture coordinates (v up), possibly empty.
         triangle_uvs: (T, 3) int64 UV id per corner, -1 where absent.
+        triangle_material: (T,) int64 index into ``materials`` (None: one material).
+        materials: material names; a mesh with several has one texture per material (ICT's eyes
+            share the face's UV square, its other parts sit in their own UDIM tiles).
     """
 
     vertices: F64
     triangles: NDArray[np.int64]
     uvs: F64
     triangle_uvs: NDArray[np.int64]
+    triangle_material: NDArray[np.int64] | None = None
+    materials: tuple[str, ...] = ()
+
+    def texture_groups(self) -> list[tuple[str, NDArray[np.int64], float]]:
+        """(material name, its triangles, u offset of its UDIM tile), largest first; one group
+        named ``""`` holding every triangle when the mesh has a single material."""
+        if self.triangle_material is None or len(set(self.triangle_material.tolist())) <= 1:
+            return [("", np.arange(len(self.triangles), dtype=np.int64), 0.0)]
+        groups = []
+        for m in np.unique(self.triangle_material):
+            tris = np.nonzero(self.triangle_material == m)[0].astype(np.int64)
+            u = self.uvs[self.triangle_uvs[tris], 0] if self.has_uvs else np.zeros(1)
+            name = self.materials[m] if 0 <= m < len(self.materials) else f"material{m}"
+            groups.append((name, tris, float(np.floor(u.min() + 1e-6))))
+        groups.sort(key=lambda g: -len(g[1]))
+        return groups
 
     @classmethod
-    def from_obj(cls, path: str | os.PathLike[str], *, scale: float = 1.0) -> TexturedMesh:
-        """Read an OBJ (polygons fan-triangulated); ``scale`` converts its units (e.g. 100 for m -> cm)."""
+    def from_obj(
+        cls,
+        path: str | os.PathLike[str],
+        *,
+        scale: float = 1.0,
+        drop_materials: Sequence[str] = OVERLAY_MATERIALS,
+    ) -> TexturedMesh:
+        """Read an OBJ (polygons fan-triangulated); ``scale`` converts its units (e.g. 100 for m -> cm).
+
+        Triangles of the ``drop_materials`` (ICT's transparent overlays, when the OBJ is a mesh in
+        the template's topology) are left out, as in :meth:`from_template`.
+        """
         mesh = read_obj(Path(path))
         tris, src, corners = triangulate(mesh.faces)
         tri_uvs = np.take_along_axis(mesh.face_uvs[src], corners, axis=1)
-        return cls(mesh.vertices * scale, tris.astype(np.int64), mesh.uvs, tri_uvs.astype(np.int64))
+        material = np.maximum(mesh.face_material[src], 0).astype(np.int64)
+        names = mesh.materials or ("default",)
+        dropped = [names.index(m) for m in drop_materials if m in names]
+        keep = ~np.isin(material, dropped)
+        return cls(
+            mesh.vertices * scale,
+            tris[keep].astype(np.int64),
+            mesh.uvs,
+            tri_uvs[keep].astype(np.int64),
+            material[keep],
+            names,
+        )
 
     @classmethod
-    def from_template(cls, template: Template, vertices: F64 | None = None) -> TexturedMesh:
+    def from_template(
+        cls,
+        template: Template,
+        vertices: F64 | None = None,
+        *,
+        drop_materials: Sequence[str] = OVERLAY_MATERIALS,
+    ) -> TexturedMesh:
+        """The template (or a fitted mesh in its topology) as a textured mesh.
+
+        ICT's eye-occlusion, lacrimal-fluid and eye-blend shells are transparent overlays for
+        real-time shading, not surfaces: drawn opaque they would hide the eyes, so they are left
+        out by default.
+        """
         v = template.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
+        material = template.face_material[template.triangle_face].astype(np.int64)
+        dropped = [template.materials.index(m) for m in drop_materials if m in template.materials]
+        keep = ~np.isin(material, dropped)
         return cls(
-            v, template.triangles.astype(np.int64), template.uvs, template.triangle_uvs.astype(np.int64)
+            v,
+            template.triangles[keep].astype(np.int64),
+            template.uvs,
+            template.triangle_uvs[keep].astype(np.int64),
+            material[keep],
+            template.materials,
         )
 
     @property

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -41,7 +43,7 @@ def downsample(image: F64, factor: int) -> F64:
 def render_textured(
     camera: Camera,
     mesh: TexturedMesh,
-    texture: ArrayLike,
+    texture: ArrayLike | Mapping[str, ArrayLike],
     *,
     supersample: int = 2,
     background: float = 0.0,
@@ -55,14 +57,30 @@ def render_textured(
     ``vertex_brightness`` (V,) scales the colour, interpolated over the triangles (§3.4: eyes and
     teeth darkened as lids and lips close; :func:`facesynth.texture.parts.opening_brightness`).
     """
-    tex = np.asarray(texture, dtype=np.float32)
-    if tex.ndim != 3 or tex.shape[2] != 3:
-        raise InputError(f"texture: expected an (H, W, 3) image, got shape {tex.shape}")
     frag = fragments or rasterize(camera, mesh.vertices, mesh.triangles, scale=supersample)
-    colour, coverage = _sample_kernel.shade_textured(
-        frag.triangle, frag.bary, np.ascontiguousarray(mesh.corner_uvs()), np.ascontiguousarray(tex),
-        supersample, float(background),
-    )  # fmt: skip
+    corner_uvs = mesh.corner_uvs()
+    if isinstance(texture, Mapping):
+        # One texture per material: shade each material's fragments with its own texture.
+        colour = np.zeros((camera.height, camera.width, 3))
+        coverage = np.zeros((camera.height, camera.width))
+        for name, tris, u_offset in mesh.texture_groups():
+            if name not in texture:
+                raise InputError(f"texture: no image for material {name!r} (have {sorted(texture)})")
+            mask = np.zeros(len(mesh.triangles), dtype=np.uint8)
+            mask[tris] = 1
+            shifted = corner_uvs - np.array([u_offset, 0.0])
+            c, cov = _sample_kernel.shade_textured(
+                frag.triangle, frag.bary, np.ascontiguousarray(shifted), _texture_array(texture[name]),
+                supersample, 0.0, mask,
+            )  # fmt: skip
+            colour += c
+            coverage += cov
+        colour += background * (1.0 - coverage)[..., None]
+    else:
+        colour, coverage = _sample_kernel.shade_textured(
+            frag.triangle, frag.bary, np.ascontiguousarray(corner_uvs), _texture_array(texture),
+            supersample, float(background), np.zeros(0, dtype=np.uint8),
+        )  # fmt: skip
     if vertex_brightness is not None:
         b = np.asarray(vertex_brightness, dtype=np.float64).reshape(-1, 1)
         if len(b) != len(mesh.vertices):
@@ -71,6 +89,13 @@ def render_textured(
         scale = np.where(frag.mask, scale, 1.0)
         colour = colour * downsample(scale, supersample)[..., None]
     return colour, coverage
+
+
+def _texture_array(texture: ArrayLike) -> F32:
+    tex = np.ascontiguousarray(texture, dtype=np.float32)
+    if tex.ndim != 3 or tex.shape[2] != 3:
+        raise InputError(f"texture: expected an (H, W, 3) image, got shape {tex.shape}")
+    return tex
 
 
 def render_lambert(

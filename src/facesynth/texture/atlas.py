@@ -100,6 +100,27 @@ def _contribution(
     return out_w, out_c
 
 
+PreparedView = tuple[Photo, F64, F64]
+
+
+def prepare_views(
+    mesh: TexturedMesh,
+    photos: Sequence[Photo],
+    ramp_px: float = RAMP_PX,
+    tick: Callable[[str], None] | None = None,
+) -> list[PreparedView]:
+    """Each photograph with its camera's z-buffer of the whole mesh and its feather map."""
+    views = []
+    for photo in photos:
+        frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
+        if not frag.mask.any():
+            raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
+        views.append((photo, frag.depth, feather_map(frag, ramp_px)))
+        if tick:
+            tick(f"weights {photo.name}")
+    return views
+
+
 def extract_atlas(
     mesh: TexturedMesh,
     photos: Sequence[Photo],
@@ -110,6 +131,10 @@ def extract_atlas(
     min_weight: float = 1e-3,
     triangle_photos: NDArray[np.int64] | None = None,
     progress: Callable[[str], None] | None = None,
+    triangles: NDArray[np.int64] | None = None,
+    uv_offset: float = 0.0,
+    views: list[PreparedView] | None = None,
+    corrections: dict[str, tuple[F64, F64]] | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -123,6 +148,11 @@ def extract_atlas(
     :func:`facesynth.texture.parts.part_photos`). ``progress`` is called with a short label
     after each step (for a progress bar: 2 + 2 per photograph steps).
 
+    For meshes whose parts have their own textures (:func:`extract_material_textures`):
+    ``triangles`` restricts the texture to a subset of triangles whose UVs are shifted by
+    ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`) and ``corrections``
+    reuse work done for another part.
+
     Raises:
         InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
     """
@@ -131,10 +161,13 @@ def extract_atlas(
     if not (isinstance(size, int) and 16 <= size <= 16384):
         raise InputError(f"size: expected a texture size between 16 and 16384, got {size!r}")
     mesh.corner_uvs()  # raises when the mesh has no UVs
-    uv_frag = rasterize_uv(mesh.uvs, mesh.triangle_uvs, (size, size))
+    subset = np.arange(len(mesh.triangles)) if triangles is None else np.asarray(triangles, dtype=np.int64)
+    shifted = mesh.uvs - np.array([uv_offset, 0.0])
+    uv_frag = rasterize_uv(shifted, mesh.triangle_uvs[subset], (size, size))
     inside = uv_frag.mask
+    texel_tri = subset[uv_frag.triangle[inside]]
     points, normals = _kernel.surface_points(
-        uv_frag.triangle[inside], uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
+        texel_tri.astype(np.int32), uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
     )
     N = len(points)
     tick = progress or (lambda _label: None)
@@ -144,18 +177,19 @@ def extract_atlas(
         tp = np.asarray(triangle_photos, dtype=np.int64)
         if tp.shape != (len(mesh.triangles),):
             raise InputError(f"triangle_photos: expected one bitmask per triangle ({len(mesh.triangles)})")
-        allowed = np.ascontiguousarray(tp[uv_frag.triangle[inside]])
-    views = []
-    for photo in photos:
-        frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
-        if not frag.mask.any():
-            raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
-        views.append((photo, frag.depth, feather_map(frag, ramp_px)))
-        tick(f"weights {photo.name}")
+        allowed = np.ascontiguousarray(tp[texel_tri])
+    if views is None:
+        views = prepare_views(mesh, photos, ramp_px, tick)
+    else:
+        for photo in photos:
+            tick(f"weights {photo.name}")
 
     names = [p.name for p in photos]
-    corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
-    if colour_consistency and len(photos) > 1:
+    if corrections is None:
+        corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
+    else:
+        colour_consistency = False  # given
+    if colour_consistency and len(photos) > 1 and N > 0:
         # Gains and offsets from a random subset of the texels: plenty for 6 numbers a photo.
         sub = np.random.default_rng(0).choice(N, min(N, CONSISTENCY_SAMPLES), replace=False)
         W = np.zeros((len(photos), len(sub)))
