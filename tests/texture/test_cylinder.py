@@ -53,8 +53,8 @@ def test_cylindrical_uvs_keep_seam_triangles_contiguous(template) -> None:
     uv = cyl_mesh.corner_uvs()
     cyl = CylinderMap.around(template.vertices)
     radius = np.hypot(template.vertices[:, 0] - cyl.x_c, template.vertices[:, 2] - cyl.z_c)
-    away_from_axis = radius[template.triangles].min(axis=1) > 1.0  # theta is undefined on the axis
+    away_from_axis = radius[mesh.triangles].min(axis=1) > 1.0  # theta is undefined on the axis
     assert np.all(np.ptp(uv[away_from_axis, :, 0], axis=1) < 0.5)
     front = template.landmark_set("pose13").vertices[6]  # nose tip
-    k = np.nonzero(template.triangles[:, 0] == front)[0][0]
+    k = np.nonzero(mesh.triangles[:, 0] == front)[0][0]
     assert uv[k, 0, 0] == pytest.approx(0.5, abs=0.02)  # the front is the middle of the map
