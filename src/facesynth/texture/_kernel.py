@@ -7,7 +7,7 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 
-__all__ = ["accumulate_photo", "scatter_colour", "surface_points"]
+__all__ = ["accumulate_photo", "push_pull", "scatter_colour", "surface_points"]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -136,4 +136,58 @@ def scatter_colour(flat: NDArray[np.int64], acc_w: F64, acc_c: F64, n_pixels: in
         if w > 1e-9:
             for c in range(3):
                 out[flat[j], c] = acc_c[j, c] / w
+    return out
+
+
+@numba.njit(cache=True, parallel=True)
+def _push(colour: F64, weight: F64) -> tuple[F64, F64]:
+    H, W = weight.shape
+    h, w = (H + 1) // 2, (W + 1) // 2
+    C = colour.shape[2]
+    out_c = np.zeros((h, w, C))
+    out_w = np.zeros((h, w))
+    for y in numba.prange(h):
+        for x in range(w):
+            total = 0.0
+            for dy in range(2):
+                for dx in range(2):
+                    yy, xx = 2 * y + dy, 2 * x + dx
+                    if yy < H and xx < W and weight[yy, xx] > 0:
+                        wt = weight[yy, xx]
+                        total += wt
+                        for c in range(C):
+                            out_c[y, x, c] += wt * colour[yy, xx, c]
+            if total > 0:
+                for c in range(C):
+                    out_c[y, x, c] /= total
+            out_w[y, x] = min(total, 1.0)
+    return out_c, out_w
+
+
+@numba.njit(cache=True, parallel=True)
+def _pull(fine_colour: F64, fine_weight: F64, coarse: F64) -> F64:
+    H, W = fine_weight.shape
+    C = fine_colour.shape[2]
+    out = np.empty((H, W, C))
+    for y in numba.prange(H):
+        for x in range(W):
+            wt = fine_weight[y, x]
+            for c in range(C):
+                out[y, x, c] = wt * fine_colour[y, x, c] + (1.0 - wt) * coarse[y // 2, x // 2, c]
+    return out
+
+
+def push_pull(image: NDArray[np.floating], known: NDArray[np.bool_]) -> F64:
+    """Push-pull fill (Gortler et al. 1996): unknown pixels from the known ones, coarse to fine."""
+    # Unknown pixels carry weight 0, so their (garbage) colour never counts, and the last pull
+    # keeps every known pixel exactly: no masked copies of the full-size image are needed.
+    levels = []
+    colour = np.ascontiguousarray(image)
+    weight = known.astype(np.float64)
+    while min(weight.shape) > 1:
+        levels.append((colour, weight))
+        colour, weight = _push(colour, weight)
+    for fine_colour, fine_weight in reversed(levels):
+        colour = _pull(fine_colour, fine_weight, colour)
+    out: F64 = colour
     return out

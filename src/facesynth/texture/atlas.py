@@ -7,7 +7,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.ndimage import distance_transform_edt
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
@@ -103,6 +102,13 @@ def _contribution(
 PreparedView = tuple[Photo, F64, F64]
 
 
+def push_pull_fill(image: NDArray[np.floating], known: NDArray[np.bool_]) -> F64:
+    """Fill the unknown pixels of an (H, W, C) image from the known ones (push-pull, Gortler et
+    al. 1996): average the known pixels down an image pyramid, then fill each unknown pixel from
+    the finest level that knows its area. Known pixels are unchanged."""
+    return _kernel.push_pull(image, known)
+
+
 def prepare_views(
     mesh: TexturedMesh,
     photos: Sequence[Photo],
@@ -191,7 +197,7 @@ def extract_atlas(
         colour_consistency = False  # given
     if colour_consistency and len(photos) > 1 and N > 0:
         # Gains and offsets from a random subset of the texels: plenty for 6 numbers a photo.
-        sub = np.random.default_rng(0).choice(N, min(N, CONSISTENCY_SAMPLES), replace=False)
+        sub = np.unique(np.random.default_rng(0).integers(0, N, min(N, CONSISTENCY_SAMPLES)))
         W = np.zeros((len(photos), len(sub)))
         C = np.zeros((len(photos), len(sub), 3))
         sub_allowed = None if allowed is None else np.ascontiguousarray(allowed[sub])
@@ -224,23 +230,22 @@ def extract_atlas(
     total = acc_w
 
     flat = np.flatnonzero(inside)
-    texture_flat = np.zeros((size * size, 3))
+    texture_flat = np.zeros((size * size, 3), dtype=np.float32)
     seen_flat = np.zeros(size * size, dtype=bool)
     weight_flat = np.zeros(size * size)
     texture_flat[flat] = blended
     seen_flat[flat] = seen_pts
     weight_flat[flat] = total
-    texture = texture_flat.reshape(size, size, 3)
     seen = seen_flat.reshape(size, size)
     weight = weight_flat.reshape(size, size)
+    texture: NDArray[np.floating] = texture_flat.reshape(size, size, 3)
     if seen.any():
-        # Unseen texels and the padding beyond the islands take the nearest seen texel's colour.
-        dist, (iy, ix) = distance_transform_edt(~seen, return_indices=True)
-        fill = ~seen & (inside | (dist <= PAD_TEXELS))
-        texture[fill] = texture[iy[fill], ix[fill]]
+        # Unseen texels, and everything beyond the islands (so lookups and mip-maps at island
+        # borders do not bleed), are filled smoothly from the seen ones.
+        texture = push_pull_fill(texture, seen)
     tick("fill")
     return AtlasTexture(
-        texture=np.clip(texture, 0.0, 1.0).astype(np.float32),
+        texture=np.clip(texture, 0.0, 1.0).astype(np.float32, copy=False),
         seen=seen,
         inside=inside,
         weight=weight,
