@@ -7,7 +7,14 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 
-__all__ = ["accumulate_photo", "push_pull", "scatter_colour", "surface_points"]
+__all__ = [
+    "accumulate_photo",
+    "gather_texels",
+    "push_pull",
+    "scatter_colour",
+    "scatter_texels",
+    "surface_points",
+]
 
 F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
@@ -177,8 +184,9 @@ def _pull(fine_colour: F64, fine_weight: F64, coarse: F64) -> F64:
     return out
 
 
-def push_pull(image: NDArray[np.floating], known: NDArray[np.bool_]) -> F64:
-    """Push-pull fill (Gortler et al. 1996): unknown pixels from the known ones, coarse to fine."""
+def push_pull(image: NDArray[np.floating], known: NDArray[np.bool_]) -> NDArray[np.floating]:
+    """Push-pull fill (Gortler et al. 1996), in place: unknown pixels from the known ones, coarse
+    to fine; returns ``image``."""
     # Unknown pixels carry weight 0, so their (garbage) colour never counts, and the last pull
     # keeps every known pixel exactly: no masked copies of the full-size image are needed.
     levels = []
@@ -187,7 +195,67 @@ def push_pull(image: NDArray[np.floating], known: NDArray[np.bool_]) -> F64:
     while min(weight.shape) > 1:
         levels.append((colour, weight))
         colour, weight = _push(colour, weight)
-    for fine_colour, fine_weight in reversed(levels):
+    for fine_colour, fine_weight in reversed(levels[1:]):
         colour = _pull(fine_colour, fine_weight, colour)
-    out: F64 = colour
-    return out
+    # The finest level is written straight into the image (known pixels stay as they are).
+    _pull_into(image, known, colour)
+    return image
+
+
+@numba.njit(cache=True, parallel=True)
+def _pull_into(image: NDArray[np.floating], known: NDArray[np.bool_], coarse: F64) -> None:
+    H, W = known.shape
+    for y in numba.prange(H):
+        for x in range(W):
+            if not known[y, x]:
+                for c in range(image.shape[2]):
+                    image[y, x, c] = coarse[y // 2, x // 2, c]
+
+
+@numba.njit(cache=True)
+def gather_texels(
+    tri_id: NDArray[np.int32], bary: F32, subset: NDArray[np.int64]
+) -> tuple[NDArray[np.int64], NDArray[np.int32], F32, NDArray[np.bool_]]:
+    """Covered texels of a UV raster in one pass: (flat indices, global triangle, barycentrics,
+    (S, S) covered mask)."""
+    H, W = tri_id.shape
+    n = 0
+    for y in range(H):
+        for x in range(W):
+            if tri_id[y, x] >= 0:
+                n += 1
+    flat = np.empty(n, dtype=np.int64)
+    tri = np.empty(n, dtype=np.int32)
+    b = np.empty((n, 3), dtype=np.float32)
+    inside = np.zeros((H, W), dtype=np.bool_)
+    k = 0
+    for y in range(H):
+        for x in range(W):
+            t = tri_id[y, x]
+            if t >= 0:
+                flat[k] = y * W + x
+                tri[k] = subset[t]
+                b[k, 0], b[k, 1], b[k, 2] = bary[y, x, 0], bary[y, x, 1], bary[y, x, 2]
+                inside[y, x] = True
+                k += 1
+    return flat, tri, b, inside
+
+
+@numba.njit(cache=True, parallel=True)
+def scatter_texels(
+    flat: NDArray[np.int64], acc_w: F64, acc_c: F64, min_weight: float, size: int
+) -> tuple[F32, NDArray[np.bool_], F64]:
+    """(S, S, 3) blended colour, (S, S) seen mask and (S, S) total weight from per-texel sums."""
+    n_pix = size * size
+    tex = np.zeros((n_pix, 3), dtype=np.float32)
+    seen = np.zeros(n_pix, dtype=np.bool_)
+    weight = np.zeros(n_pix)
+    for j in numba.prange(flat.shape[0]):
+        i = flat[j]
+        w = acc_w[j]
+        weight[i] = w
+        if w > min_weight:
+            seen[i] = True
+            for c in range(3):
+                tex[i, c] = acc_c[j, c] / w
+    return tex.reshape(size, size, 3), seen.reshape(size, size), weight.reshape(size, size)

@@ -102,10 +102,10 @@ def _contribution(
 PreparedView = tuple[Photo, F64, F64]
 
 
-def push_pull_fill(image: NDArray[np.floating], known: NDArray[np.bool_]) -> F64:
-    """Fill the unknown pixels of an (H, W, C) image from the known ones (push-pull, Gortler et
-    al. 1996): average the known pixels down an image pyramid, then fill each unknown pixel from
-    the finest level that knows its area. Known pixels are unchanged."""
+def push_pull_fill(image: NDArray[np.floating], known: NDArray[np.bool_]) -> NDArray[np.floating]:
+    """Fill the unknown pixels of an (H, W, C) image from the known ones, in place (push-pull,
+    Gortler et al. 1996): average the known pixels down an image pyramid, then fill each unknown
+    pixel from the finest level that knows its area. Known pixels are unchanged."""
     return _kernel.push_pull(image, known)
 
 
@@ -170,10 +170,9 @@ def extract_atlas(
     subset = np.arange(len(mesh.triangles)) if triangles is None else np.asarray(triangles, dtype=np.int64)
     shifted = mesh.uvs - np.array([uv_offset, 0.0])
     uv_frag = rasterize_uv(shifted, mesh.triangle_uvs[subset], (size, size))
-    inside = uv_frag.mask
-    texel_tri = subset[uv_frag.triangle[inside]]
+    flat, texel_tri, texel_bary, inside = _kernel.gather_texels(uv_frag.triangle, uv_frag.bary, subset)
     points, normals = _kernel.surface_points(
-        texel_tri.astype(np.int32), uv_frag.bary[inside], mesh.vertices, mesh.triangles, mesh.normals
+        texel_tri, texel_bary, mesh.vertices, mesh.triangles, mesh.normals
     )
     N = len(points)
     tick = progress or (lambda _label: None)
@@ -224,28 +223,15 @@ def extract_atlas(
             bit=k,
         )
         tick(f"blend {photo.name}")
-    seen_pts = acc_w > min_weight
-    blended = np.zeros((N, 3))
-    blended[seen_pts] = acc_c[seen_pts] / acc_w[seen_pts, None]
-    total = acc_w
-
-    flat = np.flatnonzero(inside)
-    texture_flat = np.zeros((size * size, 3), dtype=np.float32)
-    seen_flat = np.zeros(size * size, dtype=bool)
-    weight_flat = np.zeros(size * size)
-    texture_flat[flat] = blended
-    seen_flat[flat] = seen_pts
-    weight_flat[flat] = total
-    seen = seen_flat.reshape(size, size)
-    weight = weight_flat.reshape(size, size)
-    texture: NDArray[np.floating] = texture_flat.reshape(size, size, 3)
+    texture, seen, weight = _kernel.scatter_texels(flat, acc_w, acc_c, min_weight, size)
+    np.clip(texture, 0.0, 1.0, out=texture)
     if seen.any():
         # Unseen texels, and everything beyond the islands (so lookups and mip-maps at island
-        # borders do not bleed), are filled smoothly from the seen ones.
-        texture = push_pull_fill(texture, seen)
+        # borders do not bleed), are filled smoothly from the seen ones (in place).
+        push_pull_fill(texture, seen)
     tick("fill")
     return AtlasTexture(
-        texture=np.clip(texture, 0.0, 1.0).astype(np.float32, copy=False),
+        texture=texture,
         seen=seen,
         inside=inside,
         weight=weight,

@@ -28,7 +28,7 @@ from facesynth.errors import InputError
 from facesynth.render import TexturedMesh, rasterize
 from facesynth.render._raster_kernel import rasterize_new
 from facesynth.texture import _kernel
-from facesynth.texture.atlas import AtlasTexture, Photo, _contribution
+from facesynth.texture.atlas import AtlasTexture, Photo, _contribution, push_pull_fill
 from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.weights import RAMP_PX, feather_map
 
@@ -157,8 +157,6 @@ def extract_cylindrical(
     for photo, zbuf, feather in views:
         g, o = corrections[photo.name]
         _contribution(photo, zbuf, feather, points, normals, gain=g, offset=o, acc=(acc_w, acc_c))
-    from scipy.ndimage import distance_transform_edt
-
     texture = np.zeros((size * size, 3))
     seen = np.zeros(size * size, dtype=bool)
     weight = np.zeros(size * size)
@@ -170,9 +168,7 @@ def extract_cylindrical(
     inside[hit] = True
     tex2, seen2 = texture.reshape(size, size, 3), seen.reshape(size, size)
     if seen2.any():
-        _, (iy, ix) = distance_transform_edt(~seen2, return_indices=True)
-        fill = ~seen2
-        tex2[fill] = tex2[iy[fill], ix[fill]]
+        push_pull_fill(tex2, seen2)
     atlas = AtlasTexture(
         texture=np.clip(tex2, 0, 1).astype(np.float32),
         seen=seen2,
