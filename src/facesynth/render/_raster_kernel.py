@@ -17,7 +17,6 @@ from facesynth._numba import numba
 __all__ = ["rasterize_new", "rasterize_screen"]
 
 F64 = NDArray[np.float64]
-BANDS = 16
 
 
 @numba.njit(cache=True, parallel=True)
@@ -31,6 +30,7 @@ def rasterize_screen(
     winv: F64,
     tri_id: NDArray[np.int32],
     bary: NDArray[np.float32],
+    bands: int,
 ) -> None:
     """Fill ``winv`` (H, W; inverse depth, 0 where empty: pass zeros), ``tri_id`` (H, W; -1
     empty) and ``bary`` (H, W, 3).
@@ -41,10 +41,13 @@ def rasterize_screen(
         triangles: (T, 3) vertex ids.
         cull: 1 drops triangles of negative signed area ``(x1-x0)(y2-y0) - (x2-x0)(y1-y0)``,
             -1 those of positive area, 0 keeps both.
+        bands: horizontal bands processed in parallel. Two per thread balance a face in
+            mid-frame and keep each band's pass over all triangles cheap (4 measured fastest on
+            a 2-core machine: 37 ms against 45 ms with 16).
     """
     T = triangles.shape[0]
-    band_h = (height + BANDS - 1) // BANDS
-    for band in numba.prange(BANDS):
+    band_h = (height + bands - 1) // bands
+    for band in numba.prange(bands):
         y_lo = band * band_h
         y_hi = min(height, y_lo + band_h)
         if y_lo >= y_hi:
@@ -99,7 +102,7 @@ def rasterize_screen(
 
 @numba.njit(cache=True, parallel=True)
 def rasterize_new(
-    xy: F64, w: F64, triangles: NDArray[np.int64], width: int, height: int, cull: int
+    xy: F64, w: F64, triangles: NDArray[np.int64], width: int, height: int, cull: int, bands: int
 ) -> tuple[F64, NDArray[np.int32], NDArray[np.float32]]:
     """:func:`rasterize_screen` on fresh buffers; returns (depth (+inf empty), tri_id, bary).
 
@@ -117,7 +120,7 @@ def rasterize_new(
             bary[y, x, 0] = 0.0
             bary[y, x, 1] = 0.0
             bary[y, x, 2] = 0.0
-    rasterize_screen(xy, w, triangles, width, height, cull, winv, tri_id, bary)
+    rasterize_screen(xy, w, triangles, width, height, cull, winv, tri_id, bary, bands)
     depth = winv  # reused in place: inverse depth -> depth
     for y in numba.prange(height):
         for x in range(width):

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from facesynth._numba import numba
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.render import _raster_kernel
@@ -61,7 +62,13 @@ def _check_mesh(vertices: ArrayLike, triangles: ArrayLike) -> tuple[F64, NDArray
 
 def _run(xy: F64, w: F64, tri: NDArray[np.int64], width: int, height: int, cull: int) -> Fragments:
     depth, tri_id, bary = _raster_kernel.rasterize_new(
-        np.ascontiguousarray(xy), np.ascontiguousarray(w), tri, width, height, int(cull)
+        np.ascontiguousarray(xy),
+        np.ascontiguousarray(w),
+        tri,
+        width,
+        height,
+        int(cull),
+        2 * numba.get_num_threads(),
     )
     return Fragments(depth=depth, triangle=tri_id, bary=bary)
 

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth._numba import numba
 from facesynth.errors import InputError
 from facesynth.render import TexturedMesh, rasterize
 from facesynth.render._raster_kernel import rasterize_new
@@ -95,8 +96,9 @@ def _surface(mesh: TexturedMesh, cyl: CylinderMap, size: int) -> tuple[NDArray[n
     hi = np.where(c[wraps] >= 0.5 * size, tri[wraps] + 2 * n, tri[wraps])  # or high ones down
     tris = np.concatenate([base, lo, hi])
     source = np.concatenate([np.nonzero(~wraps)[0], extra_idx, extra_idx])
+    bands = 2 * numba.get_num_threads()
     _, tri_id, _ = rasterize_new(
-        np.ascontiguousarray(xy_all), w_all, np.ascontiguousarray(tris), size, size, 0
+        np.ascontiguousarray(xy_all), w_all, np.ascontiguousarray(tris), size, size, 0, bands
     )
     hit = np.flatnonzero(tri_id.reshape(-1) >= 0)
     t = source[tri_id.reshape(-1)[hit]]
