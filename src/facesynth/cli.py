@@ -20,6 +20,9 @@ from facesynth.errors import FacesynthError, InputError
 from facesynth.pose import PoseResult, compare_poses, recover_pose
 
 if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from facesynth.render import TexturedMesh
     from facesynth.texture import Photo
 
 __all__ = ["main"]
@@ -141,6 +144,18 @@ def _load_photos(annotations_path: str, cameras_path: str) -> list[Photo]:
     return photos
 
 
+def _part_photos_if_template(mesh: TexturedMesh, photos: list[Photo]) -> NDArray[np.int64] | None:
+    """§3.4 photo assignments (eyes and teeth frontal, ears from the side) for a mesh in the
+    template's topology; None for any other mesh."""
+    from facesynth.template import load_template
+    from facesynth.texture.parts import part_photos
+
+    template = load_template()
+    if len(mesh.vertices) != template.n_vertices:
+        return None
+    return part_photos(template, mesh.vertices, photos, triangles=mesh.triangles)
+
+
 def _cmd_texture(args: argparse.Namespace) -> int:
     from facesynth.images import save_image
     from facesynth.render import TexturedMesh
@@ -170,7 +185,12 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         from facesynth.texture.materials import extract_material_textures
 
         textures = extract_material_textures(
-            mesh, photos, size=args.size, colour_consistency=consistency, progress=progress
+            mesh,
+            photos,
+            size=args.size,
+            colour_consistency=consistency,
+            progress=progress,
+            triangle_photos=_part_photos_if_template(mesh, photos),
         )
         out = Path(args.output)
         lines = []
@@ -240,8 +260,12 @@ def _cmd_render(args: argparse.Namespace) -> int:
     if args.view_dependent:
         if not (args.annotations and args.cameras):
             raise InputError("--view-dependent needs --annotations (the photographs) and --cameras")
+        photos = _load_photos(args.annotations, args.cameras)
         renderer = ViewDependentRenderer(
-            mesh, _load_photos(args.annotations, args.cameras), neighbours=args.neighbours
+            mesh,
+            photos,
+            neighbours=args.neighbours,
+            triangle_photos=_part_photos_if_template(mesh, photos),
         )
         if isinstance(texture, dict):
             texture = None  # the fallback takes a single texture

@@ -61,3 +61,24 @@ def test_eye_and_teeth_brightness_follow_the_openings(template) -> None:
     jaw = template.vertices + (load_ict_shape("jawOpen") - template.vertices)
     teeth = template.rigid_groups["teeth_upper"]
     assert opening_brightness(template, jaw)[teeth].min() > open_[teeth].max()
+
+
+def test_view_dependent_rendering_honours_part_photos(template) -> None:
+    from facesynth.render import rasterize
+    from facesynth.texture import ViewDependentRenderer
+
+    scene = make_scene(2, n_cameras=5, sigma_px=0.0, identity_sigma=0.0)
+    photos = flat_photos(scene, [(1, 0, 0), (0.5, 0.5, 0), (0, 0, 1), (0, 0.5, 0.5), (0, 1, 0)])
+    mesh = TexturedMesh.from_template(template)
+    centre = template.vertices[:9409].mean(axis=0)
+    front = frontal_photo(photos, centre)
+    masks = part_photos(template, template.vertices, photos, triangles=mesh.triangles)
+    renderer = ViewDependentRenderer(mesh, photos, triangle_photos=masks)
+    cam = photos[1].camera  # a side view: left alone it would blend its own colour into the eyes
+    image, _ = renderer.render(cam, supersample=1)
+    frag = rasterize(cam, mesh.vertices, mesh.triangles)
+    eye_tris = np.isin(mesh.triangles, template.rigid_groups["eye_right"]).all(axis=1)
+    eye = frag.mask & eye_tris[np.maximum(frag.triangle, 0)]
+    seen = eye & (image.sum(axis=2) > 0)
+    assert seen.sum() > 10
+    np.testing.assert_allclose(np.median(image[seen], axis=0), photos[front].image[0, 0], atol=1e-3)

@@ -42,11 +42,21 @@ def frontal_photo(photos: Sequence[Photo], centre: F64) -> int:
     return int(np.argmax(_directions(photos, centre)[:, 2]))
 
 
-def part_photos(template: Template, vertices: F64, photos: Sequence[Photo]) -> NDArray[np.int64]:
-    """(T,) bitmask per template triangle of the photographs allowed to texture it (§3.4)."""
+def part_photos(
+    template: Template,
+    vertices: F64,
+    photos: Sequence[Photo],
+    triangles: NDArray[np.integer] | None = None,
+) -> NDArray[np.int64]:
+    """(T,) bitmask per triangle of the photographs allowed to texture it (§3.4).
+
+    ``triangles`` are vertex-id triples in the template's topology (default: the template's own;
+    pass a mesh's when it dropped some, e.g. :meth:`TexturedMesh.from_template`).
+    """
+    tris = template.triangles if triangles is None else np.asarray(triangles)
     if len(photos) > 62:
         raise InputError("photos: at most 62 photographs can be assigned to parts")
-    T = len(template.triangles)
+    T = len(tris)
     everything = (1 << len(photos)) - 1
     out = np.full(T, everything, dtype=np.int64)
     face = vertices[:FACE_STOP]
@@ -56,15 +66,15 @@ def part_photos(template: Template, vertices: F64, photos: Sequence[Photo]) -> N
     rigid = np.concatenate(list(template.rigid_groups.values()))
     in_rigid = np.zeros(len(vertices), dtype=bool)
     in_rigid[rigid] = True
-    out[in_rigid[template.triangles].all(axis=1)] = 1 << front
+    out[in_rigid[tris].all(axis=1)] = 1 << front
     azimuth = np.degrees(np.arctan2(dirs[:, 0], dirs[:, 2]))
     for sign in (-1.0, 1.0):
         side = [k for k in range(len(photos)) if sign * azimuth[k] >= SIDE_AZIMUTH_DEG]
         if not side:
             continue
         mask = sum(1 << k for k in side)
-        on_ear = (template.triangles.max(axis=1) < FACE_STOP) & np.all(
-            sign * template.vertices[template.triangles, 0] > EAR_MIN_ABS_X, axis=1
+        on_ear = (tris.max(axis=1) < FACE_STOP) & np.all(
+            sign * template.vertices[tris, 0] > EAR_MIN_ABS_X, axis=1
         )
         out[on_ear] = mask
     return out

@@ -70,12 +70,15 @@ class ViewDependentRenderer:
         mesh: the textured (or untextured) mesh the photographs show.
         photos: the photographs with their cameras.
         neighbours: photographs blended per view (2 = the paper).
+        triangle_photos: optional (T,) bitmasks of the photographs allowed per triangle (§3.4,
+            :func:`facesynth.texture.parts.part_photos`).
     """
 
     mesh: TexturedMesh
     photos: Sequence[Photo]
     neighbours: int = 2
     ramp_px: float = RAMP_PX
+    triangle_photos: NDArray[np.int64] | None = None
 
     def __post_init__(self) -> None:
         if not self.photos:
@@ -102,8 +105,12 @@ class ViewDependentRenderer:
         frag = rasterize(camera, self.mesh.vertices, self.mesh.triangles, scale=supersample)
         covered = frag.mask
         flat = np.flatnonzero(covered)
+        pixel_tri = frag.triangle.reshape(-1)[flat]
+        allowed = (
+            None if self.triangle_photos is None else np.ascontiguousarray(self.triangle_photos[pixel_tri])
+        )
         points, normals = _kernel.surface_points(
-            frag.triangle.reshape(-1)[flat],
+            pixel_tri,
             frag.bary.reshape(-1, 3)[flat],
             self.mesh.vertices,
             self.mesh.triangles,
@@ -113,16 +120,27 @@ class ViewDependentRenderer:
         v = view_weights(d / np.linalg.norm(d), self._dirs, self.neighbours)
         n = len(points)
         acc_w, acc_c = np.zeros(n), np.zeros((n, 3))
-        for (photo, zbuf, feather), vk in zip(self._views, v, strict=True):
+        for k, ((photo, zbuf, feather), vk) in enumerate(zip(self._views, v, strict=True)):
             if vk > 0:
                 _contribution(
-                    photo, zbuf, feather, points, normals, acc=(acc_w, acc_c), view_weight=float(vk)
-                )
+                    photo, zbuf, feather, points, normals, acc=(acc_w, acc_c), view_weight=float(vk),
+                    allowed=allowed, bit=k,
+                )  # fmt: skip
         missing = np.flatnonzero(acc_w <= 1e-9)
         if len(missing):
             fw, fc = np.zeros(len(missing)), np.zeros((len(missing), 3))
-            for photo, zbuf, feather in self._views:
-                _contribution(photo, zbuf, feather, points[missing], normals[missing], acc=(fw, fc))
+            sub_allowed = None if allowed is None else np.ascontiguousarray(allowed[missing])
+            for k, (photo, zbuf, feather) in enumerate(self._views):
+                _contribution(
+                    photo,
+                    zbuf,
+                    feather,
+                    points[missing],
+                    normals[missing],
+                    acc=(fw, fc),
+                    allowed=sub_allowed,
+                    bit=k,
+                )
             acc_w[missing], acc_c[missing] = fw, fc
         colour = _kernel.scatter_colour(flat, acc_w, acc_c, covered.size, float(background))
         ok = acc_w > 1e-9
