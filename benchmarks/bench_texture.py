@@ -115,7 +115,7 @@ def main() -> None:
     )
     cam = Camera.centred(R, -R @ centre, 2000.0, 1024, 1024)
     rasterize(cam, template.vertices, template.triangles)
-    raster = median_s(partial(rasterize, cam, template.vertices, template.triangles))
+    raster = median_s(partial(rasterize, cam, template.vertices, template.triangles), repeat=21)
     small = Camera.centred(R, -R @ centre, 2000.0 * 96 / 1024, 96, 96)
     face_tris = template.triangles[template.triangles.max(axis=1) < 9409]
     py_small = median_s(partial(python_raster, small, template.vertices, face_tris), repeat=1)
@@ -132,7 +132,7 @@ def main() -> None:
     print(f"cylindrical map 1024² from 5 photos: {cyl:.2f} s")
     vd = ViewDependentRenderer(scene.mesh, train)
     vd.render(held.camera, supersample=1)
-    t1 = median_s(partial(vd.render, held.camera, supersample=1))
+    t1 = median_s(partial(vd.render, held.camera, supersample=1), repeat=11)
     t2 = median_s(partial(vd.render, held.camera, supersample=2), repeat=3)
     small_cam = lps_camera(15.0, 2.0, 64)
     vd.render(small_cam, supersample=1)

@@ -19,7 +19,7 @@ KERNEL_CODES = {"paper": 0, "thin_plate": 1, "linear": 2, "cubic": 3, "gaussian"
 F64 = NDArray[np.float64]
 
 
-@numba.njit(cache=True, parallel=True, fastmath=True)
+@numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")
 def accumulate(points: F64, centres: F64, coeffs: F64, kernel: int, scale: float, out: F64) -> None:
     n = points.shape[0]
     m = centres.shape[0]

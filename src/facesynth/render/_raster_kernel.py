@@ -19,7 +19,7 @@ __all__ = ["rasterize_new", "rasterize_screen"]
 F64 = NDArray[np.float64]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def rasterize_screen(
     xy: F64,
     w: F64,
@@ -100,7 +100,7 @@ def rasterize_screen(
                     l1 += a1
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def rasterize_new(
     xy: F64, w: F64, triangles: NDArray[np.int64], width: int, height: int, cull: int, bands: int
 ) -> tuple[F64, NDArray[np.int32], NDArray[np.float32]]:

@@ -10,7 +10,7 @@ from facesynth._numba import numba
 __all__ = ["bilinear", "interpolate", "shade_textured"]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def bilinear(
     image: NDArray[np.float32], x: NDArray[np.float64], y: NDArray[np.float64]
 ) -> NDArray[np.float32]:
@@ -34,7 +34,7 @@ def bilinear(
     return out
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def shade_textured(
     tri_id: NDArray[np.int32],
     bary: NDArray[np.float32],
@@ -98,7 +98,7 @@ def shade_textured(
     return colour, coverage
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def interpolate(
     tri_id: NDArray[np.int32], bary: NDArray[np.float32], corners: NDArray[np.float64]
 ) -> NDArray[np.float64]:

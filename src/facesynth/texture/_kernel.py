@@ -20,7 +20,7 @@ F64 = NDArray[np.float64]
 F32 = NDArray[np.float32]
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def surface_points(
     tri: NDArray[np.int32], bary: F32, vertices: F64, triangles: NDArray[np.int64], normals: F64
 ) -> tuple[F64, F64]:
@@ -46,7 +46,7 @@ def surface_points(
     return p, nn
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def accumulate_photo(
     points: F64,
     normals: F64,
@@ -130,7 +130,7 @@ def accumulate_photo(
                 out_c[k, c] = col
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def scatter_colour(flat: NDArray[np.int64], acc_w: F64, acc_c: F64, n_pixels: int, background: float) -> F64:
     """(n_pixels, 3) image: ``acc_c / acc_w`` at the pixels ``flat``, background elsewhere."""
     out = np.empty((n_pixels, 3))
@@ -146,7 +146,7 @@ def scatter_colour(flat: NDArray[np.int64], acc_w: F64, acc_c: F64, n_pixels: in
     return out
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _push(colour: F64, weight: F64) -> tuple[F64, F64]:
     H, W = weight.shape
     h, w = (H + 1) // 2, (W + 1) // 2
@@ -171,7 +171,7 @@ def _push(colour: F64, weight: F64) -> tuple[F64, F64]:
     return out_c, out_w
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _pull(fine_colour: F64, fine_weight: F64, coarse: F64) -> F64:
     H, W = fine_weight.shape
     C = fine_colour.shape[2]
@@ -202,7 +202,7 @@ def push_pull(image: NDArray[np.floating], known: NDArray[np.bool_]) -> NDArray[
     return image
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def _pull_into(image: NDArray[np.floating], known: NDArray[np.bool_], coarse: F64) -> None:
     H, W = known.shape
     for y in numba.prange(H):
@@ -241,7 +241,7 @@ def gather_texels(
     return flat, tri, b, inside
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True, parallel=True, error_model="numpy")
 def scatter_texels(
     flat: NDArray[np.int64], acc_w: F64, acc_c: F64, min_weight: float, size: int
 ) -> tuple[F32, NDArray[np.bool_], F64]:
