@@ -127,6 +127,60 @@ def prepare_views(
     return views
 
 
+def blend_points(
+    points: F64,
+    normals: F64,
+    views: Sequence[PreparedView],
+    *,
+    colour_consistency: bool = True,
+    corrections: dict[str, tuple[F64, F64]] | None = None,
+    allowed: NDArray[np.int64] | None = None,
+    tick: Callable[[str], None] | None = None,
+) -> tuple[F64, F64, dict[str, tuple[F64, F64]]]:
+    """Sums ``sum m_k`` (N,) and ``sum m_k (g_k I_k + o_k)`` (N, 3) over the photographs, for
+    surface points with unit normals, and the colour corrections used (estimated from a random
+    subset of the points unless given)."""
+    N = len(points)
+    names = [view[0].name for view in views]
+    if corrections is None:
+        corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
+        if colour_consistency and len(views) > 1 and N > 0:
+            # Gains and offsets from a random subset of the points: plenty for 6 numbers a photo.
+            sub = np.unique(np.random.default_rng(0).integers(0, N, min(N, CONSISTENCY_SAMPLES)))
+            W = np.zeros((len(views), len(sub)))
+            C = np.zeros((len(views), len(sub), 3))
+            sub_allowed = None if allowed is None else np.ascontiguousarray(allowed[sub])
+            for k, (photo, zbuf, feather) in enumerate(views):
+                W[k], C[k] = _contribution(
+                    photo, zbuf, feather, points[sub], normals[sub], store=True, allowed=sub_allowed, bit=k
+                )
+            corrections = colour_corrections(names, W, C)
+    acc_w = np.zeros(N)
+    acc_c = np.zeros((N, 3))
+    for k, (photo, zbuf, feather) in enumerate(views):
+        gain, offset = corrections[photo.name]
+        _contribution(
+            photo, zbuf, feather, points, normals, gain=gain, offset=offset, acc=(acc_w, acc_c),
+            allowed=allowed, bit=k,
+        )  # fmt: skip
+        if tick:
+            tick(f"blend {photo.name}")
+    return acc_w, acc_c, corrections
+
+
+def finish_texture(
+    flat: NDArray[np.int64], acc_w: F64, acc_c: F64, size: int, min_weight: float = 1e-3
+) -> tuple[F32, NDArray[np.bool_], F64]:
+    """(S, S, 3) texture, seen mask and weight from per-texel sums at flat indices ``flat``, with
+    unseen texels and everything beyond the islands filled by push-pull (so lookups and mip-maps
+    at island borders do not bleed)."""
+    texture, seen, weight = _kernel.scatter_texels(flat, acc_w, acc_c, min_weight, size)
+    np.clip(texture, 0.0, 1.0, out=texture)
+    if seen.any():
+        push_pull_fill(texture, seen)
+    return texture, seen, weight
+
+
 def extract_atlas(
     mesh: TexturedMesh,
     photos: Sequence[Photo],
@@ -174,7 +228,6 @@ def extract_atlas(
     points, normals = _kernel.surface_points(
         texel_tri, texel_bary, mesh.vertices, mesh.triangles, mesh.normals
     )
-    N = len(points)
     tick = progress or (lambda _label: None)
     tick("surface points")
     allowed = None
@@ -189,46 +242,11 @@ def extract_atlas(
         for photo in photos:
             tick(f"weights {photo.name}")
 
-    names = [p.name for p in photos]
-    if corrections is None:
-        corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
-    else:
-        colour_consistency = False  # given
-    if colour_consistency and len(photos) > 1 and N > 0:
-        # Gains and offsets from a random subset of the texels: plenty for 6 numbers a photo.
-        sub = np.unique(np.random.default_rng(0).integers(0, N, min(N, CONSISTENCY_SAMPLES)))
-        W = np.zeros((len(photos), len(sub)))
-        C = np.zeros((len(photos), len(sub), 3))
-        sub_allowed = None if allowed is None else np.ascontiguousarray(allowed[sub])
-        for k, (photo, zbuf, feather) in enumerate(views):
-            w, c = _contribution(
-                photo, zbuf, feather, points[sub], normals[sub], store=True, allowed=sub_allowed, bit=k
-            )
-            W[k], C[k] = w, c
-        corrections = colour_corrections(names, W, C)
-    acc_w = np.zeros(N)
-    acc_c = np.zeros((N, 3))
-    for k, (photo, zbuf, feather) in enumerate(views):
-        gain, offset = corrections[photo.name]
-        _contribution(
-            photo,
-            zbuf,
-            feather,
-            points,
-            normals,
-            gain=gain,
-            offset=offset,
-            acc=(acc_w, acc_c),
-            allowed=allowed,
-            bit=k,
-        )
-        tick(f"blend {photo.name}")
-    texture, seen, weight = _kernel.scatter_texels(flat, acc_w, acc_c, min_weight, size)
-    np.clip(texture, 0.0, 1.0, out=texture)
-    if seen.any():
-        # Unseen texels, and everything beyond the islands (so lookups and mip-maps at island
-        # borders do not bleed), are filled smoothly from the seen ones (in place).
-        push_pull_fill(texture, seen)
+    acc_w, acc_c, corrections = blend_points(
+        points, normals, views, colour_consistency=colour_consistency, corrections=corrections,
+        allowed=allowed, tick=tick,
+    )  # fmt: skip
+    texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)
     tick("fill")
     return AtlasTexture(
         texture=texture,

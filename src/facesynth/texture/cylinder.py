@@ -26,12 +26,11 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 from facesynth.errors import InputError
-from facesynth.render import TexturedMesh, rasterize
+from facesynth.render import TexturedMesh
 from facesynth.render._raster_kernel import rasterize_new
 from facesynth.texture import _kernel
-from facesynth.texture.atlas import AtlasTexture, Photo, _contribution, push_pull_fill
-from facesynth.texture.consistency import colour_corrections
-from facesynth.texture.weights import RAMP_PX, feather_map
+from facesynth.texture.atlas import AtlasTexture, Photo, blend_points, finish_texture, prepare_views
+from facesynth.texture.weights import RAMP_PX
 
 __all__ = ["CylinderMap", "cylindrical_uvs", "extract_cylindrical"]
 
@@ -140,42 +139,12 @@ def extract_cylindrical(
         raise InputError("photos: need at least one photograph")
     cyl = cylinder or CylinderMap.around(mesh.vertices)
     hit, points, normals = _surface(mesh, cyl, size)
-    views = []
-    for photo in photos:
-        frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
-        if not frag.mask.any():
-            raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
-        views.append((photo, frag.depth, feather_map(frag, ramp_px)))
-    names = [p.name for p in photos]
-    corrections = {n: (np.ones(3), np.zeros(3)) for n in names}
-    if colour_consistency and len(photos) > 1:
-        sub = np.random.default_rng(0).choice(len(points), min(len(points), 60000), replace=False)
-        W = np.zeros((len(photos), len(sub)))
-        C = np.zeros((len(photos), len(sub), 3))
-        for k, (photo, zbuf, feather) in enumerate(views):
-            W[k], C[k] = _contribution(photo, zbuf, feather, points[sub], normals[sub], store=True)
-        corrections = colour_corrections(names, W, C)
-    acc_w, acc_c = np.zeros(len(points)), np.zeros((len(points), 3))
-    for photo, zbuf, feather in views:
-        g, o = corrections[photo.name]
-        _contribution(photo, zbuf, feather, points, normals, gain=g, offset=o, acc=(acc_w, acc_c))
-    texture = np.zeros((size * size, 3))
-    seen = np.zeros(size * size, dtype=bool)
-    weight = np.zeros(size * size)
-    ok = acc_w > 1e-3
-    texture[hit[ok]] = acc_c[ok] / acc_w[ok, None]
-    seen[hit[ok]] = True
-    weight[hit] = acc_w
+    views = prepare_views(mesh, photos, ramp_px)
+    acc_w, acc_c, corrections = blend_points(points, normals, views, colour_consistency=colour_consistency)
+    texture, seen, weight = finish_texture(hit, acc_w, acc_c, size)
     inside = np.zeros(size * size, dtype=bool)
     inside[hit] = True
-    tex2, seen2 = texture.reshape(size, size, 3), seen.reshape(size, size)
-    if seen2.any():
-        push_pull_fill(tex2, seen2)
     atlas = AtlasTexture(
-        texture=np.clip(tex2, 0, 1).astype(np.float32),
-        seen=seen2,
-        inside=inside.reshape(size, size),
-        weight=weight.reshape(size, size),
-        corrections=corrections,
+        texture=texture, seen=seen, inside=inside.reshape(size, size), weight=weight, corrections=corrections
     )
     return atlas, cylindrical_uvs(mesh, cyl)
