@@ -11,9 +11,12 @@ Run: ``.venv/bin/python benchmarks/bench_fit.py [--repeat R]``
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 import argparse
-import statistics
-import time
 from collections.abc import Callable
 from functools import partial
 
@@ -22,17 +25,14 @@ from scipy.interpolate import RBFInterpolator
 from scipy.spatial.distance import cdist
 
 import facesynth  # noqa: F401  (applies the BLAS thread policy before numpy work)
+from _timing import median_seconds
 from facesynth.fit import KERNELS, RBFInterpolant, fit_rbf
 from facesynth.template import load_template
 
 
 def median_ms(fn: Callable[[], object], repeat: int) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    """Median wall time of ``repeat`` calls, in milliseconds."""
+    return 1e3 * median_seconds(fn, repeat)
 
 
 def naive_eval(f: RBFInterpolant, points: np.ndarray) -> np.ndarray:

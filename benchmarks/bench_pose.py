@@ -19,6 +19,11 @@ Run: ``.venv/bin/python benchmarks/bench_pose.py [--scenes N] [--repeat R]``
 
 from __future__ import annotations
 
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 import argparse
 import statistics
 import time
@@ -28,6 +33,7 @@ from functools import partial
 import cv2
 import numpy as np
 
+from _timing import median_seconds
 from facesynth.pose import build_problem, recover_pose
 from facesynth.pose.init import initial_state
 from facesynth.pose.paper import solve_paper
@@ -37,12 +43,7 @@ from facesynth.template import load_template
 
 def best_of(fn: Callable[[], object], repeat: int) -> float:
     """Median wall time of ``repeat`` calls, in milliseconds."""
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return 1e3 * statistics.median(times)
+    return 1e3 * median_seconds(fn, repeat)
 
 
 def opencv_pnp(scene: SyntheticScene) -> None:

@@ -11,13 +11,17 @@ Run: ``.venv/bin/python benchmarks/bench_texture.py``
 
 from __future__ import annotations
 
-import statistics
-import time
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
 from collections.abc import Callable
 from functools import partial
 
 import numpy as np
 
+from _timing import median_seconds
 from facesynth.camera import Camera
 from facesynth.render import rasterize
 from facesynth.rotation import view_rotation
@@ -29,12 +33,7 @@ from facesynth.texture.view_dependent import ViewDependentRenderer
 
 
 def median_s(fn: Callable[[], object], repeat: int = 5) -> float:
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return statistics.median(times)
+    return median_seconds(fn, repeat)
 
 
 def python_raster(camera: Camera, vertices: np.ndarray, triangles: np.ndarray) -> np.ndarray:
