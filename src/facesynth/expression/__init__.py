@@ -1,0 +1,22 @@
+"""Expressions (§4): subjects, global and localized blends, painting."""
+
+from facesynth.expression.blend import blend_vertices, global_weights, weight_column
+from facesynth.expression.model import Expression, Subject
+from facesynth.expression.paint import Brush, PaintCanvas
+from facesynth.expression.regions import REGIONS, region_memberships, regional_weights
+from facesynth.expression.synthetic import EXPRESSION_RECIPES, synthetic_subject
+
+__all__ = [
+    "EXPRESSION_RECIPES",
+    "REGIONS",
+    "Brush",
+    "Expression",
+    "PaintCanvas",
+    "Subject",
+    "blend_vertices",
+    "global_weights",
+    "region_memberships",
+    "regional_weights",
+    "synthetic_subject",
+    "weight_column",
+]
