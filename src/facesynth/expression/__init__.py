@@ -4,6 +4,7 @@ from facesynth.expression.blend import blend_vertices, global_weights, weight_co
 from facesynth.expression.model import Expression, Subject
 from facesynth.expression.paint import Brush, PaintCanvas
 from facesynth.expression.regions import REGIONS, region_memberships, regional_weights
+from facesynth.expression.render_blend import gaze_vertices, render_blend
 from facesynth.expression.synthetic import EXPRESSION_RECIPES, synthetic_subject
 
 __all__ = [
@@ -14,9 +15,11 @@ __all__ = [
     "PaintCanvas",
     "Subject",
     "blend_vertices",
+    "gaze_vertices",
     "global_weights",
     "region_memberships",
     "regional_weights",
+    "render_blend",
     "synthetic_subject",
     "weight_column",
 ]

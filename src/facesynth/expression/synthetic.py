@@ -4,6 +4,7 @@ identity modes, in the paper's eight expressions composed from ICT-FaceKit's ARK
 from __future__ import annotations
 
 import numpy as np
+from numpy.typing import NDArray
 
 from facesynth.expression.model import Expression, Subject
 from facesynth.synth.scene import make_subject
@@ -31,15 +32,30 @@ EXPRESSION_RECIPES: dict[str, dict[str, float]] = {
 }  # fmt: skip
 
 
-def synthetic_subject(seed: int = 0, *, name: str | None = None, template: Template | None = None) -> Subject:
+def synthetic_subject(
+    seed: int = 0,
+    *,
+    name: str | None = None,
+    template: Template | None = None,
+    textures: bool = False,
+    texture_size: int = 512,
+) -> Subject:
     """A random person (identity modes ~ N(0, 1)) in the eight expressions of
-    :data:`EXPRESSION_RECIPES` (geometry only; textures come with the texture stage)."""
+    :data:`EXPRESSION_RECIPES`; with ``textures``, each wears the procedural skin of
+    :func:`facesynth.expression.skin.procedural_skin` (one texture per ICT material)."""
     tmpl = load_template() if template is None else template
     identity, _ = make_subject(np.random.default_rng(seed), tmpl)
+    skin: dict[str, NDArray[np.float32]] = {}
+    if textures:
+        from facesynth.expression.skin import procedural_skin
+        from facesynth.render import TexturedMesh
+
+        mesh = TexturedMesh.from_template(tmpl, identity)
+        skin = procedural_skin(mesh, dict(tmpl.polylines), texture_size, seed)
     expressions = {}
     for expr, recipe in EXPRESSION_RECIPES.items():
         v = identity.copy()
         for shape, weight in recipe.items():
             v += weight * (load_ict_shape(shape) - tmpl.vertices)
-        expressions[expr] = Expression(expr, v)
+        expressions[expr] = Expression(expr, v, skin)
     return Subject(name or f"synthetic-{seed}", expressions, neutral="neutral")
