@@ -63,12 +63,20 @@ def render_blend(
     blended = dataclasses.replace(mesh, vertices=vertices)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
     acc = np.zeros((*frag.triangle.shape, 3))
+    # Expressions that share their textures (as a synthetic subject's do) are shaded once, with
+    # their weights summed: the same sum, fewer passes.
+    groups: dict[int, tuple[str, F64]] = {}
     for e, name in enumerate(subject.names):
         if not np.any(W[e] != 0):
             continue
         textures = subject.expressions[name].textures
         if not textures:
             raise InputError(f"expression {name!r} has no texture to render with")
+        key = id(textures)
+        first, total = groups.get(key, (name, np.zeros(W.shape[1])))
+        groups[key] = (first, total + W[e])
+    for name, w_vertex in groups.values():
+        textures = subject.expressions[name].textures
         big = dataclasses.replace(
             camera, width=camera.width * supersample, height=camera.height * supersample
         )
@@ -79,7 +87,7 @@ def render_blend(
             supersample=1,
             fragments=frag,
         )
-        w = frag.interpolate(W[e][:, None], mesh.triangles)
+        w = frag.interpolate(w_vertex[:, None], mesh.triangles)
         acc += w * colour
     acc = np.where(frag.mask[..., None], acc, background)
     out: F64 = np.clip(downsample(acc, supersample), 0.0, 1.0)
