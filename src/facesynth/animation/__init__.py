@@ -1,0 +1,24 @@
+"""Animation (§5): Bézier timing, keyframed timelines."""
+
+from facesynth.animation.easing import EASE, EASE_IN_OUT, LINEAR, Bezier
+from facesynth.animation.timeline import (
+    TIMELINE_FORMAT,
+    FrameState,
+    Keyframe,
+    Timeline,
+    load_timeline,
+    save_timeline,
+)
+
+__all__ = [
+    "EASE",
+    "EASE_IN_OUT",
+    "LINEAR",
+    "TIMELINE_FORMAT",
+    "Bezier",
+    "FrameState",
+    "Keyframe",
+    "Timeline",
+    "load_timeline",
+    "save_timeline",
+]

@@ -1,0 +1,209 @@
+"""Timelines (§5): keyframes for blends, head pose and gaze, sampled at any frame rate.
+
+``facesynth/timeline@1``::
+
+    {"format": "facesynth/timeline@1", "duration": 4.0, "fps": 30,
+     "tracks": {
+       "blend": [{"time": 0, "value": {"neutral": 1}},
+                 {"time": 2, "value": {"happy": 1}, "easing": [0.42, 0, 0.58, 1]}],
+       "pose":  [{"time": 0, "value": {"rotation_deg": [0, 0, 0], "translation": [0, 0, 0]}}],
+       "gaze":  [{"time": 0, "value": [0, 0]}, {"time": 3, "value": [15, 5]}]}}
+
+A keyframe's ``easing`` times the segment that *arrives* at it (default linear). Between
+keyframes values are interpolated with the eased progress; before the first and after the last
+they hold. Blend weights are per expression name, missing names counting as 0 (the neutral
+then takes the remainder, :func:`facesynth.expression.weight_column`).
+"""
+
+from __future__ import annotations
+
+import itertools
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.animation.easing import LINEAR, Bezier
+from facesynth.errors import FormatError, InputError
+from facesynth.fileio import atomic_write_json, check_format, read_versioned_json
+
+__all__ = ["TIMELINE_FORMAT", "FrameState", "Keyframe", "Timeline", "load_timeline", "save_timeline"]
+
+F64 = NDArray[np.float64]
+TIMELINE_FORMAT = "facesynth/timeline@1"
+TRACKS = ("blend", "pose", "gaze")
+
+
+@dataclass(frozen=True)
+class Keyframe:
+    """A value at a time. ``value``: dict name -> weight (blend), (6,) rotation_deg + translation
+    (pose), (2,) yaw, pitch in degrees (gaze). ``easing`` times the segment arriving here."""
+
+    time: float
+    value: Any
+    easing: Bezier = LINEAR
+
+
+@dataclass(frozen=True)
+class FrameState:
+    """Everything a frame needs: blend weights by name, head pose, gaze."""
+
+    time: float
+    weights: dict[str, float]
+    rotation_deg: F64
+    translation: F64
+    gaze_deg: F64
+
+
+def _vector(track: str, value: Any, where: str) -> F64:
+    if track == "pose":
+        if not isinstance(value, Mapping):
+            raise InputError(f"{where}: a pose value is {{'rotation_deg': [3], 'translation': [3]}}")
+        v = np.concatenate(
+            [
+                np.asarray(value.get("rotation_deg", [0, 0, 0]), float),
+                np.asarray(value.get("translation", [0, 0, 0]), float),
+            ]
+        )
+        if v.shape != (6,):
+            raise InputError(f"{where}: rotation_deg and translation need 3 numbers each")
+    else:
+        v = np.asarray(value, dtype=np.float64).reshape(-1)
+        if v.shape != (2,):
+            raise InputError(f"{where}: a gaze value is [yaw_deg, pitch_deg]")
+    if not np.all(np.isfinite(v)):
+        raise InputError(f"{where}: values must be finite")
+    return v
+
+
+@dataclass(frozen=True, eq=False)
+class Timeline:
+    """Keyframed tracks over ``duration`` seconds; validated on construction."""
+
+    duration: float
+    tracks: Mapping[str, Sequence[Keyframe]] = field(default_factory=dict)
+    fps: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.duration) and self.duration > 0):
+            raise InputError(f"duration: expected a positive number of seconds, got {self.duration}")
+        if not (np.isfinite(self.fps) and self.fps > 0):
+            raise InputError(f"fps: expected a positive frame rate, got {self.fps}")
+        for name, keys in self.tracks.items():
+            if name not in TRACKS:
+                raise InputError(f"tracks: unknown track {name!r}; tracks are {list(TRACKS)}")
+            times = [k.time for k in keys]
+            if any(not (0.0 <= t <= self.duration) for t in times):
+                raise InputError(f"tracks.{name}: keyframe times must lie in [0, {self.duration}]")
+            if any(b <= a for a, b in itertools.pairwise(times)):
+                raise InputError(f"tracks.{name}: keyframe times must increase strictly, got {times}")
+            for i, k in enumerate(keys):
+                where = f"tracks.{name}[{i}]"
+                if name == "blend":
+                    if not isinstance(k.value, Mapping) or not all(
+                        isinstance(n, str) and np.isfinite(w) for n, w in k.value.items()
+                    ):
+                        raise InputError(f"{where}: a blend value maps expression names to finite weights")
+                else:
+                    _vector(name, k.value, where)
+
+    def expression_names(self) -> list[str]:
+        """Every expression the blend track mentions."""
+        names: dict[str, None] = {}
+        for k in self.tracks.get("blend", ()):
+            names.update(dict.fromkeys(k.value))
+        return list(names)
+
+    def _segment(self, keys: Sequence[Keyframe], t: float) -> tuple[int, float]:
+        """Index of the keyframe at or before ``t`` and the eased progress toward the next."""
+        times = [k.time for k in keys]
+        j = int(np.searchsorted(times, t, side="right")) - 1
+        if j < 0:
+            return 0, 0.0
+        if j >= len(keys) - 1:
+            return len(keys) - 1, 0.0
+        u = (t - times[j]) / (times[j + 1] - times[j])
+        return j, float(keys[j + 1].easing(u))
+
+    def sample(self, t: float) -> FrameState:
+        """The state at time ``t`` seconds."""
+        weights: dict[str, float] = {}
+        blend = self.tracks.get("blend", ())
+        if blend:
+            j, p = self._segment(blend, t)
+            a = blend[j].value
+            b = blend[j + 1].value if p and j + 1 < len(blend) else a
+            for name in set(a) | set(b):
+                weights[name] = (1 - p) * float(a.get(name, 0.0)) + p * float(b.get(name, 0.0))
+        pose = np.zeros(6)
+        if self.tracks.get("pose"):
+            pose = self._vector_at("pose", t)
+        gaze = self._vector_at("gaze", t) if self.tracks.get("gaze") else np.zeros(2)
+        return FrameState(t, weights, pose[:3], pose[3:], gaze)
+
+    def _vector_at(self, track: str, t: float) -> F64:
+        keys = self.tracks[track]
+        j, p = self._segment(keys, t)
+        a = _vector(track, keys[j].value, track)
+        if not p or j + 1 >= len(keys):
+            return a
+        out: F64 = (1 - p) * a + p * _vector(track, keys[j + 1].value, track)
+        return out
+
+    def frame_times(self, fps: float | None = None) -> F64:
+        """Times of every frame from 0 to the duration at ``fps`` (default the timeline's)."""
+        rate = self.fps if fps is None else fps
+        if not rate > 0:
+            raise InputError(f"fps: expected a positive frame rate, got {rate}")
+        out: F64 = np.arange(int(np.floor(self.duration * rate + 1e-9)) + 1) / rate
+        return out
+
+    def to_json(self) -> dict[str, Any]:
+        tracks: dict[str, Any] = {}
+        for name, keys in self.tracks.items():
+            entries = []
+            for k in keys:
+                value = k.value
+                if name == "gaze":
+                    value = [float(x) for x in np.asarray(value).reshape(-1)]
+                entry: dict[str, Any] = {"time": k.time, "value": value}
+                if k.easing != LINEAR:
+                    entry["easing"] = k.easing.to_json()
+                entries.append(entry)
+            tracks[name] = entries
+        return {"format": TIMELINE_FORMAT, "duration": self.duration, "fps": self.fps, "tracks": tracks}
+
+    @classmethod
+    def from_json(cls, doc: object, where: str = "timeline") -> Timeline:
+        check_format(doc, TIMELINE_FORMAT, where)
+        assert isinstance(doc, dict)
+        try:
+            tracks: dict[str, list[Keyframe]] = {}
+            for name, entries in (doc.get("tracks") or {}).items():
+                keys = []
+                for e in entries:
+                    easing = e.get("easing")
+                    keys.append(
+                        Keyframe(
+                            time=float(e["time"]),
+                            value=e["value"],
+                            easing=LINEAR if easing is None else Bezier(*[float(c) for c in easing]),
+                        )
+                    )
+                tracks[str(name)] = keys
+            return cls(duration=float(doc["duration"]), tracks=tracks, fps=float(doc.get("fps", 30.0)))
+        except (KeyError, TypeError, ValueError) as exc:
+            if isinstance(exc, InputError):
+                raise InputError(f"{where}: {exc}") from None
+            raise FormatError(f"{where}: malformed timeline ({exc})") from None
+
+
+def load_timeline(path: str | os.PathLike[str]) -> Timeline:
+    return Timeline.from_json(read_versioned_json(path, TIMELINE_FORMAT), where=str(path))
+
+
+def save_timeline(path: str | os.PathLike[str], timeline: Timeline) -> None:
+    atomic_write_json(path, timeline.to_json())
