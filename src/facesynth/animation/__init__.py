@@ -1,6 +1,7 @@
 """Animation (§5): Bézier timing, keyframed timelines."""
 
 from facesynth.animation.easing import EASE, EASE_IN_OUT, LINEAR, Bezier
+from facesynth.animation.render import default_camera, render_frames, write_animation
 from facesynth.animation.timeline import (
     TIMELINE_FORMAT,
     FrameState,
@@ -19,6 +20,9 @@ __all__ = [
     "FrameState",
     "Keyframe",
     "Timeline",
+    "default_camera",
     "load_timeline",
+    "render_frames",
     "save_timeline",
+    "write_animation",
 ]

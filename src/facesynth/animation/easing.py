@@ -53,7 +53,10 @@ class Bezier:
             below = self._coord(mid, self.x1, self.x2) < x
             lo = np.where(below, mid, lo)
             hi = np.where(below, hi, mid)
-        return self._coord(0.5 * (lo + hi), self.y1, self.y2)
+        y = self._coord(0.5 * (lo + hi), self.y1, self.y2)
+        # The ends are exact: where x is flat at an end, bisection alone would miss by ~1e-5.
+        out: F64 = np.where(x <= 0.0, 0.0, np.where(x >= 1.0, 1.0, y))
+        return out
 
     def to_json(self) -> list[float]:
         return [self.x1, self.y1, self.x2, self.y2]

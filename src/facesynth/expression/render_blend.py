@@ -43,6 +43,7 @@ def render_blend(
     rigid_groups: dict[str, NDArray[np.int64]] | None = None,
     supersample: int = 2,
     background: float = 0.0,
+    head_pose: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> F64:
     """(H, W, 3) image of the blend ``weights`` ((E,) or (E, V)) of ``subject``.
 
@@ -50,7 +51,8 @@ def render_blend(
     Each expression with weight anywhere is shaded with its own textures on the blended
     geometry and added in proportion to its interpolated weight (the paper renders the blended
     geometry once per expression texture and blends the images: the same sum); the result is
-    clipped to [0, 1], which keeps extrapolated blends in gamut.
+    clipped to [0, 1], which keeps extrapolated blends in gamut. ``head_pose`` = (rotation_deg
+    (3,) as yaw, pitch, roll; translation (3,)) moves the head about the centre of its face.
     """
     W = np.asarray(weights, dtype=np.float64)
     if W.ndim == 1:
@@ -60,19 +62,24 @@ def render_blend(
         if rigid_groups is None:
             raise InputError("gaze: needs the template's rigid groups (eyeballs)")
         vertices = gaze_vertices(vertices, rigid_groups, *gaze_deg)
+    if head_pose is not None:
+        yaw, pitch, roll = np.radians(np.asarray(head_pose[0], dtype=np.float64))
+        R = rodrigues([0.0, yaw, 0.0]) @ rodrigues([-pitch, 0.0, 0.0]) @ rodrigues([0.0, 0.0, roll])
+        centre = vertices[: min(len(vertices), 9409)].mean(axis=0)
+        vertices = (vertices - centre) @ R.T + centre + np.asarray(head_pose[1], dtype=np.float64)
     blended = dataclasses.replace(mesh, vertices=vertices)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
     acc = np.zeros((*frag.triangle.shape, 3))
     # Expressions that share their textures (as a synthetic subject's do) are shaded once, with
     # their weights summed: the same sum, fewer passes.
-    groups: dict[int, tuple[str, F64]] = {}
+    groups: dict[tuple[tuple[str, int], ...], tuple[str, F64]] = {}
     for e, name in enumerate(subject.names):
         if not np.any(W[e] != 0):
             continue
         textures = subject.expressions[name].textures
         if not textures:
             raise InputError(f"expression {name!r} has no texture to render with")
-        key = id(textures)
+        key = tuple(sorted((m, id(a)) for m, a in textures.items()))
         first, total = groups.get(key, (name, np.zeros(W.shape[1])))
         groups[key] = (first, total + W[e])
     for name, w_vertex in groups.values():

@@ -57,5 +57,5 @@ def synthetic_subject(
         v = identity.copy()
         for shape, weight in recipe.items():
             v += weight * (load_ict_shape(shape) - tmpl.vertices)
-        expressions[expr] = Expression(expr, v, skin)
+        expressions[expr] = Expression(expr, v, skin)  # one skin object: shaded once per frame
     return Subject(name or f"synthetic-{seed}", expressions, neutral="neutral")

@@ -1,0 +1,122 @@
+"""Rendering a timeline to frames, a GIF or a video (§5, §6: any subject with the names)."""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.animation.timeline import Timeline
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.expression.blend import weight_column
+from facesynth.expression.model import Subject
+from facesynth.expression.render_blend import render_blend
+from facesynth.render import TexturedMesh
+from facesynth.rotation import view_direction, view_rotation
+from facesynth.template import Template
+
+__all__ = ["default_camera", "render_frames", "write_animation"]
+
+F64 = NDArray[np.float64]
+
+
+def default_camera(
+    subject: Subject, size: int, azimuth_deg: float = 15.0, elevation_deg: float = 5.0
+) -> Camera:
+    """A portrait camera framing the subject's face from the given view."""
+    neutral = subject.expressions[subject.neutral].vertices
+    face = neutral[: min(len(neutral), 9409)]
+    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    R = view_rotation(azimuth_deg, elevation_deg)
+    eye = centre + 60.0 * view_direction(azimuth_deg, elevation_deg)
+    return Camera.centred(R, -R @ eye, 1700.0 * size / 512, size, size)
+
+
+def render_frames(
+    timeline: Timeline,
+    subject: Subject,
+    template: Template,
+    *,
+    size: int = 512,
+    fps: float | None = None,
+    camera: Camera | None = None,
+    supersample: int = 1,
+) -> Iterator[F64]:
+    """Yield (size, size, 3) frames of ``timeline`` played by ``subject``.
+
+    Raises:
+        InputError: the subject lacks an expression the timeline uses (listed).
+    """
+    subject.require(timeline.expression_names())
+    cam = camera or default_camera(subject, size)
+    mesh = TexturedMesh.from_template(template)
+    groups = dict(template.rigid_groups)
+    for t in timeline.frame_times(fps):
+        state = timeline.sample(float(t))
+        yield render_blend(
+            cam,
+            subject,
+            weight_column(subject, state.weights),
+            mesh,
+            gaze_deg=(float(state.gaze_deg[0]), float(state.gaze_deg[1])),
+            rigid_groups=groups,
+            supersample=supersample,
+            head_pose=(state.rotation_deg, state.translation),
+        )
+
+
+def write_animation(
+    path: str | os.PathLike[str],
+    frames: Iterator[F64],
+    fps: float,
+    progress: Callable[[], None] | None = None,
+) -> int:
+    """Write frames as ``.mp4`` (H.264 through imageio-ffmpeg's bundled ffmpeg), ``.gif``, or PNG
+    files in a folder (a path without one of those suffixes). Returns the frame count."""
+    out = Path(path)
+    suffix = out.suffix.lower()
+    count = 0
+    if suffix == ".mp4":
+        import imageio.v2 as imageio
+
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_name(f".{out.name}.tmp.mp4")
+        with imageio.get_writer(tmp, fps=fps, codec="libx264", quality=8, macro_block_size=16) as writer:
+            for frame in frames:
+                writer.append_data(_u8(frame))  # type: ignore[attr-defined]
+                count += 1
+                if progress:
+                    progress()
+        os.replace(tmp, out)
+    elif suffix == ".gif":
+        from PIL import Image
+
+        images = []
+        for frame in frames:
+            images.append(Image.fromarray(_u8(frame)))
+            count += 1
+            if progress:
+                progress()
+        if not images:
+            raise InputError("animation: no frames")
+        tmp = out.with_name(f".{out.name}.tmp.gif")
+        images[0].save(tmp, save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
+        os.replace(tmp, out)
+    else:
+        from facesynth.images import save_image
+
+        out.mkdir(parents=True, exist_ok=True)
+        for frame in frames:
+            save_image(out / f"frame_{count:05d}.png", frame)
+            count += 1
+            if progress:
+                progress()
+    return count
+
+
+def _u8(frame: F64) -> NDArray[np.uint8]:
+    return np.clip(np.round(frame * 255.0), 0, 255).astype(np.uint8)
