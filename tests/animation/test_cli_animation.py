@@ -98,8 +98,7 @@ def test_animate_to_gif_frames_and_mp4(subject_dir: Path, tmp_path: Path) -> Non
     mp4 = tmp_path / "a.mp4"
     assert main([*run, "-o", str(mp4)]) == 0
     assert mp4.stat().st_size > 1000
-    import imageio.v2 as imageio
+    import imageio_ffmpeg
 
-    reader = imageio.get_reader(mp4)
-    assert sum(1 for _ in reader) == 7
-    reader.close()
+    frames_in_video, _ = imageio_ffmpeg.count_frames_and_secs(str(mp4))
+    assert frames_in_video == 7
