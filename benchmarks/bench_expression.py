@@ -2,7 +2,8 @@
 
 * a blend of 8 expressions with per-vertex weights on 26,719 vertices (target <= 2 ms), against
   the plain numpy expression ``einsum("ev,evc->vc")``;
-* one 512² frame of a blend of 8 textured expressions (target <= 150 ms).
+* one 512² frame of a blend of 8 textured expressions (target <= 150 ms);
+* with ``--video``: a 10 s, 30 fps, 512² MP4 of an 8-expression timeline (target <= 90 s).
 
 Run: ``.venv/bin/python benchmarks/bench_expression.py``
 """
@@ -44,6 +45,23 @@ def main() -> None:
     print(f"one 512² frame, 8 textured expressions (2x2 supersampled): {1e3 * frame:.0f} ms (target 150)")
     frame1 = median_seconds(partial(render_blend, cam, subject, W, mesh, supersample=1), repeat=5)
     print(f"  without supersampling: {1e3 * frame1:.0f} ms")
+    if "--video" in sys.argv:
+        import tempfile
+        import time
+
+        from facesynth.animation import EASE_IN_OUT, Keyframe, Timeline, render_frames, write_animation
+
+        names = subject.names[1:]
+        keys = [Keyframe(1.25 * k, {names[k % len(names)]: 1.0}, EASE_IN_OUT) for k in range(9)]
+        gaze = [Keyframe(0.0, [0.0, 0.0]), Keyframe(5.0, [20.0, 5.0]), Keyframe(10.0, [-15.0, 0.0])]
+        timeline = Timeline(10.0, {"blend": keys, "gaze": gaze}, fps=30.0)
+        with tempfile.TemporaryDirectory() as tmp:
+            start = time.perf_counter()
+            n = write_animation(
+                Path(tmp) / "a.mp4", render_frames(timeline, subject, template, size=512), 30.0
+            )
+            elapsed = time.perf_counter() - start
+        print(f"10 s at 30 fps, 512² MP4 ({n} frames): {elapsed:.1f} s (target 90)")
 
 
 if __name__ == "__main__":
