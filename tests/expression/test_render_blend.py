@@ -77,3 +77,34 @@ def test_pictures_of_blends(textured_subject, template) -> None:
     assert diff_fake[: 384 // 3].max() < 0.05
     assert diff_fake[2 * 384 // 3 :].max() > 0.2
     assert np.abs(painted - neutral).max() > 0.2
+
+
+def test_the_papers_morph_and_the_per_fragment_blend_agree(textured_subject, template) -> None:
+    """§4: render the blended geometry with each expression's texture and blend the images, or
+    blend the textures per fragment: for a global blend the two are the same image."""
+    from facesynth.expression import Expression, Subject
+
+    s = textured_subject
+    tinted = {
+        k: np.clip(v * np.array([1.0, 0.8, 0.7], dtype=np.float32), 0, 1)
+        for k, v in s.expressions["sad"].textures.items()
+    }
+    exprs = dict(s.expressions)
+    exprs["sad"] = Expression("sad", s.expressions["sad"].vertices, tinted)
+    subject = Subject("two-skins", exprs)
+    mesh = TexturedMesh.from_template(template)
+    cam = camera()
+    t = 0.3
+    col = np.array([{"happy": 1 - t, "sad": t}.get(n, 0.0) for n in subject.names])
+    ours = render_blend(cam, subject, col, mesh)
+    from facesynth.expression import blend_vertices
+
+    geometry = TexturedMesh.from_template(template, blend_vertices(subject, col))
+    a, _ = render_textured(cam, geometry, dict(subject.expressions["happy"].textures))
+    b, _ = render_textured(cam, geometry, dict(subject.expressions["sad"].textures))
+    np.testing.assert_allclose(ours, np.clip((1 - t) * a + t * b, 0, 1), atol=1e-9)
+    # Extrapolation (t = 1.6) keeps colours in gamut.
+    far = np.array([{"happy": -0.6, "sad": 1.6}.get(n, 0.0) for n in subject.names])
+    out = render_blend(cam, subject, far, mesh)
+    assert out.min() >= 0.0
+    assert out.max() <= 1.0
