@@ -114,3 +114,22 @@ def test_one_timeline_retargets_to_two_subjects_with_the_same_weights() -> None:
 def test_linear_is_the_identity() -> None:
     u = np.linspace(0, 1, 11)
     np.testing.assert_allclose(LINEAR(u), u, atol=1e-12)
+
+
+def test_camera_keyframes_move_the_view() -> None:
+    tl = Timeline(
+        duration=2.0,
+        tracks={
+            "camera": [
+                Keyframe(0.0, {"azimuth_deg": -30.0}),
+                Keyframe(2.0, {"azimuth_deg": 30.0, "distance": 80.0}),
+            ]
+        },
+    )
+    np.testing.assert_allclose(tl.sample(1.0).camera, [0.0, 5.0, 70.0, 1700.0], atol=1e-9)
+    assert tl.sample(0.0).camera is not None
+    assert Timeline(1.0).sample(0.5).camera is None
+    with pytest.raises(InputError, match="camera value has fields"):
+        Timeline(1.0, {"camera": [Keyframe(0.0, {"zoom": 2.0})]})
+    with pytest.raises(InputError, match="must be positive"):
+        Timeline(1.0, {"camera": [Keyframe(0.0, {"distance": -1.0})]})

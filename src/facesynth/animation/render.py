@@ -25,15 +25,21 @@ F64 = NDArray[np.float64]
 
 
 def default_camera(
-    subject: Subject, size: int, azimuth_deg: float = 15.0, elevation_deg: float = 5.0
+    subject: Subject,
+    size: int,
+    azimuth_deg: float = 15.0,
+    elevation_deg: float = 5.0,
+    distance: float = 60.0,
+    focal_px: float = 1700.0,
 ) -> Camera:
-    """A portrait camera framing the subject's face from the given view."""
+    """A portrait camera looking at the subject's face from the given view (``focal_px`` is
+    for a 512² image and scales with ``size``)."""
     neutral = subject.expressions[subject.neutral].vertices
     face = neutral[: min(len(neutral), 9409)]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
     R = view_rotation(azimuth_deg, elevation_deg)
-    eye = centre + 60.0 * view_direction(azimuth_deg, elevation_deg)
-    return Camera.centred(R, -R @ eye, 1700.0 * size / 512, size, size)
+    eye = centre + distance * view_direction(azimuth_deg, elevation_deg)
+    return Camera.centred(R, -R @ eye, focal_px * size / 512, size, size)
 
 
 def render_frames(
@@ -57,8 +63,13 @@ def render_frames(
     groups = dict(template.rigid_groups)
     for t in timeline.frame_times(fps):
         state = timeline.sample(float(t))
+        frame_cam = (
+            cam
+            if state.camera is None or camera is not None
+            else default_camera(subject, size, *state.camera)
+        )
         yield render_blend(
-            cam,
+            frame_cam,
             subject,
             weight_column(subject, state.weights),
             mesh,

@@ -7,7 +7,8 @@
        "blend": [{"time": 0, "value": {"neutral": 1}},
                  {"time": 2, "value": {"happy": 1}, "easing": [0.42, 0, 0.58, 1]}],
        "pose":  [{"time": 0, "value": {"rotation_deg": [0, 0, 0], "translation": [0, 0, 0]}}],
-       "gaze":  [{"time": 0, "value": [0, 0]}, {"time": 3, "value": [15, 5]}]}}
+       "gaze":  [{"time": 0, "value": [0, 0]}, {"time": 3, "value": [15, 5]}],
+       "camera": [{"time": 0, "value": {"azimuth_deg": -20, "distance": 60, "focal_px": 1700}}]}}
 
 A keyframe's ``easing`` times the segment that *arrives* at it (default linear). Between
 keyframes values are interpolated with the eased progress; before the first and after the last
@@ -34,7 +35,9 @@ __all__ = ["TIMELINE_FORMAT", "FrameState", "Keyframe", "Timeline", "load_timeli
 
 F64 = NDArray[np.float64]
 TIMELINE_FORMAT = "facesynth/timeline@1"
-TRACKS = ("blend", "pose", "gaze")
+TRACKS = ("blend", "pose", "gaze", "camera")
+# A camera keyframe's fields and their defaults (degrees, world units, pixels at 512²).
+CAMERA_FIELDS = {"azimuth_deg": 15.0, "elevation_deg": 5.0, "distance": 60.0, "focal_px": 1700.0}
 
 
 @dataclass(frozen=True)
@@ -49,13 +52,15 @@ class Keyframe:
 
 @dataclass(frozen=True)
 class FrameState:
-    """Everything a frame needs: blend weights by name, head pose, gaze."""
+    """Everything a frame needs: blend weights by name, head pose, gaze, and the camera
+    (azimuth_deg, elevation_deg, distance, focal_px) when the timeline has a camera track."""
 
     time: float
     weights: dict[str, float]
     rotation_deg: F64
     translation: F64
     gaze_deg: F64
+    camera: F64 | None = None
 
 
 def _vector(track: str, value: Any, where: str) -> F64:
@@ -70,6 +75,12 @@ def _vector(track: str, value: Any, where: str) -> F64:
         )
         if v.shape != (6,):
             raise InputError(f"{where}: rotation_deg and translation need 3 numbers each")
+    elif track == "camera":
+        if not isinstance(value, Mapping) or set(value) - set(CAMERA_FIELDS):
+            raise InputError(f"{where}: a camera value has fields {list(CAMERA_FIELDS)}")
+        v = np.array([float(value.get(k, d)) for k, d in CAMERA_FIELDS.items()])
+        if not (v[2] > 0 and v[3] > 0):
+            raise InputError(f"{where}: distance and focal_px must be positive")
     else:
         v = np.asarray(value, dtype=np.float64).reshape(-1)
         if v.shape != (2,):
@@ -142,7 +153,8 @@ class Timeline:
         if self.tracks.get("pose"):
             pose = self._vector_at("pose", t)
         gaze = self._vector_at("gaze", t) if self.tracks.get("gaze") else np.zeros(2)
-        return FrameState(t, weights, pose[:3], pose[3:], gaze)
+        camera = self._vector_at("camera", t) if self.tracks.get("camera") else None
+        return FrameState(t, weights, pose[:3], pose[3:], gaze, camera)
 
     def _vector_at(self, track: str, t: float) -> F64:
         keys = self.tracks[track]
