@@ -45,6 +45,19 @@ def main() -> None:
     print(f"one 512² frame, 8 textured expressions (2x2 supersampled): {1e3 * frame:.0f} ms (target 150)")
     frame1 = median_seconds(partial(render_blend, cam, subject, W, mesh, supersample=1), repeat=5)
     print(f"  without supersampling: {1e3 * frame1:.0f} ms")
+    # Eight distinct texture sets, as photographed expressions have.
+    from facesynth.expression import Expression, Subject
+
+    distinct = Subject(
+        "distinct",
+        {
+            n: Expression(n, e.vertices, {k: v.copy() for k, v in e.textures.items()})
+            for n, e in subject.expressions.items()
+        },
+    )
+    render_blend(cam, distinct, W, mesh)
+    frame8 = median_seconds(partial(render_blend, cam, distinct, W, mesh), repeat=5)
+    print(f"  with 8 distinct texture sets (2x2 supersampled): {1e3 * frame8:.0f} ms")
     if "--video" in sys.argv:
         import tempfile
         import time

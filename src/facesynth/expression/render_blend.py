@@ -3,16 +3,17 @@ per fragment with the interpolated per-vertex weights (Gouraud), eyes turned for
 
 from __future__ import annotations
 
-import dataclasses
+import weakref
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
+from facesynth.expression import _kernel
 from facesynth.expression.blend import blend_vertices
 from facesynth.expression.model import Subject
-from facesynth.render import TexturedMesh, downsample, rasterize, render_textured
+from facesynth.render import TexturedMesh, rasterize
 from facesynth.rotation import rodrigues
 
 __all__ = ["gaze_vertices", "render_blend"]
@@ -67,35 +68,61 @@ def render_blend(
         R = rodrigues([0.0, yaw, 0.0]) @ rodrigues([-pitch, 0.0, 0.0]) @ rodrigues([0.0, 0.0, roll])
         centre = vertices[: min(len(vertices), 9409)].mean(axis=0)
         vertices = (vertices - centre) @ R.T + centre + np.asarray(head_pose[1], dtype=np.float64)
-    blended = dataclasses.replace(mesh, vertices=vertices)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
-    acc = np.zeros((*frag.triangle.shape, 3))
-    # Expressions that share their textures (as a synthetic subject's do) are shaded once, with
-    # their weights summed: the same sum, fewer passes.
-    groups: dict[tuple[tuple[str, int], ...], tuple[str, F64]] = {}
-    for e, name in enumerate(subject.names):
-        if not np.any(W[e] != 0):
-            continue
-        textures = subject.expressions[name].textures
-        if not textures:
-            raise InputError(f"expression {name!r} has no texture to render with")
-        key = tuple(sorted((m, id(a)) for m, a in textures.items()))
-        first, total = groups.get(key, (name, np.zeros(W.shape[1])))
-        groups[key] = (first, total + W[e])
-    for name, w_vertex in groups.values():
-        textures = subject.expressions[name].textures
-        big = dataclasses.replace(
-            camera, width=camera.width * supersample, height=camera.height * supersample
-        )
-        colour, _ = render_textured(
-            big,
-            blended,
-            dict(textures) if len(textures) > 1 else next(iter(textures.values())),
-            supersample=1,
-            fragments=frag,
-        )
-        w = frag.interpolate(w_vertex[:, None], mesh.triangles)
-        acc += w * colour
-    acc = np.where(frag.mask[..., None], acc, background)
-    out: F64 = np.clip(downsample(acc, supersample), 0.0, 1.0)
+    texels, offset, shape, tri_group, corner_uvs = _packed(subject, mesh)
+    out: F64 = _kernel.shade_blend(
+        frag.triangle, frag.bary, np.ascontiguousarray(mesh.triangles), corner_uvs, tri_group,
+        np.ascontiguousarray(W), texels, offset, shape, supersample, float(background),
+    )  # fmt: skip
     return out
+
+
+_PACKED: weakref.WeakKeyDictionary[
+    Subject,
+    dict[int, tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], F64]],
+] = weakref.WeakKeyDictionary()
+
+
+def _packed(
+    subject: Subject, mesh: TexturedMesh
+) -> tuple[NDArray[np.float32], NDArray[np.int64], NDArray[np.int64], NDArray[np.int64], F64]:
+    """The subject's textures in one flat buffer for :func:`_kernel.shade_blend` (cached).
+
+    Returns (texels, offset (G, E), shape (G, E, 2), triangle -> texture group (T,), corner UVs
+    shifted into each group's [0, 1] tile). Identical arrays shared by several expressions are
+    stored once.
+    """
+    per_mesh = _PACKED.setdefault(subject, {})
+    key = id(mesh)
+    if key in per_mesh:
+        return per_mesh[key]
+    groups = mesh.texture_groups()
+    E = len(subject.names)
+    offset = np.full((len(groups), E), -1, dtype=np.int64)
+    shape = np.zeros((len(groups), E, 2), dtype=np.int64)
+    tri_group = np.zeros(len(mesh.triangles), dtype=np.int64)
+    corner_uvs = mesh.corner_uvs().copy()
+    chunks: list[NDArray[np.float32]] = []
+    placed: dict[int, int] = {}
+    size = 0
+    for g, (name, tris, u_offset) in enumerate(groups):
+        tri_group[tris] = g
+        corner_uvs[tris, :, 0] -= u_offset
+        for e, expr_name in enumerate(subject.names):
+            textures = subject.expressions[expr_name].textures
+            if not textures:
+                raise InputError(f"expression {expr_name!r} has no texture to render with")
+            image = textures.get(name) if len(textures) > 1 else next(iter(textures.values()))
+            if image is None:
+                continue
+            if id(image) not in placed:
+                arr = np.ascontiguousarray(image, dtype=np.float32)
+                placed[id(image)] = size
+                chunks.append(arr.reshape(-1))
+                size += arr.size
+            offset[g, e] = placed[id(image)]
+            shape[g, e] = image.shape[:2]
+    texels = np.concatenate(chunks) if chunks else np.zeros(3, dtype=np.float32)
+    packed = (texels, offset, shape, tri_group, np.ascontiguousarray(corner_uvs))
+    per_mesh[key] = packed
+    return packed
