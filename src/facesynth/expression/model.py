@@ -5,11 +5,16 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.camera_file import CameraSet
 from facesynth.errors import InputError
+
+if TYPE_CHECKING:
+    from facesynth.texture.atlas import Photo
 
 __all__ = ["Expression", "Subject"]
 
@@ -24,11 +29,15 @@ class Expression:
         name: e.g. ``"happy"``.
         vertices: (V, 3) float64 the fitted mesh (template topology).
         textures: material name -> (H, W, 3) float32 texture (``""`` for a single texture).
+        cameras: the recovered cameras of its photographs, when it was built from photographs.
+        photos: those photographs (for view-dependent rendering), when available.
     """
 
     name: str
     vertices: F64
     textures: Mapping[str, NDArray[np.float32]] = field(default_factory=dict)
+    cameras: CameraSet | None = None
+    photos: tuple[Photo, ...] = ()
 
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
