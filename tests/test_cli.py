@@ -106,6 +106,7 @@ def test_synth_and_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     capsys.readouterr()
     assert main(["demo", "-o", str(tmp_path / "d")]) == 0
     text = capsys.readouterr().out
+    assert (tmp_path / "d" / "blend_worried.png").is_file()
     assert "paper's method (§2.1)" in text
     assert "bundle adjustment" in text
     assert text.count("view") >= 10

@@ -413,7 +413,34 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if cameras is None:
         return 2
     _demo_fit(annotations, cameras, scene.truth.subject_vertices, out)
+    _demo_expressions(out)
     return 0
+
+
+def _demo_expressions(out: Path) -> None:
+    from facesynth.animation import default_camera
+    from facesynth.expression import regional_weights, render_blend, synthetic_subject, weight_column
+    from facesynth.images import save_image
+    from facesynth.render import TexturedMesh
+    from facesynth.template import load_template
+
+    template = load_template()
+    subject = synthetic_subject(7, textures=True)
+    mesh = TexturedMesh.from_template(template)
+    camera = default_camera(subject, 384)
+    lower = {"lower_face_left": {"happy": 1.0}, "lower_face_right": {"happy": 1.0}}
+    blends = {
+        "neutral": weight_column(subject, {}),
+        "worried": weight_column(subject, {"surprised": 0.5, "sad": 0.5}),
+        "fake_smile": regional_weights(subject, template, lower),
+    }
+    print("\nBlending a synthetic subject's expressions (§4):")
+    for name, weights in blends.items():
+        start = time.perf_counter()
+        image = render_blend(camera, subject, weights, mesh)
+        path = out / f"blend_{name}.png"
+        save_image(path, image)
+        print(f"  {name:<12} {path}  ({(time.perf_counter() - start) * 1e3:.0f} ms)")
 
 
 def _demo_fit(annotations: Annotations, cameras: CameraSet, truth: np.ndarray, out: Path) -> None:
