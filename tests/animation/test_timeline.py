@@ -126,7 +126,7 @@ def test_camera_keyframes_move_the_view() -> None:
             ]
         },
     )
-    np.testing.assert_allclose(tl.sample(1.0).camera, [0.0, 5.0, 70.0, 1700.0], atol=1e-9)
+    np.testing.assert_allclose(tl.sample(1.0).camera, [0.0, 5.0, 70.0, 1200.0], atol=1e-9)
     assert tl.sample(0.0).camera is not None
     assert Timeline(1.0).sample(0.5).camera is None
     with pytest.raises(InputError, match="camera value has fields"):

@@ -30,7 +30,7 @@ def default_camera(
     azimuth_deg: float = 15.0,
     elevation_deg: float = 5.0,
     distance: float = 60.0,
-    focal_px: float = 1700.0,
+    focal_px: float = 1200.0,
 ) -> Camera:
     """A portrait camera looking at the subject's face from the given view (``focal_px`` is
     for a 512² image and scales with ``size``)."""

@@ -8,7 +8,7 @@
                  {"time": 2, "value": {"happy": 1}, "easing": [0.42, 0, 0.58, 1]}],
        "pose":  [{"time": 0, "value": {"rotation_deg": [0, 0, 0], "translation": [0, 0, 0]}}],
        "gaze":  [{"time": 0, "value": [0, 0]}, {"time": 3, "value": [15, 5]}],
-       "camera": [{"time": 0, "value": {"azimuth_deg": -20, "distance": 60, "focal_px": 1700}}]}}
+       "camera": [{"time": 0, "value": {"azimuth_deg": -20, "distance": 60, "focal_px": 1200}}]}}
 
 A keyframe's ``easing`` times the segment that *arrives* at it (default linear). Between
 keyframes values are interpolated with the eased progress; before the first and after the last
@@ -37,7 +37,7 @@ F64 = NDArray[np.float64]
 TIMELINE_FORMAT = "facesynth/timeline@1"
 TRACKS = ("blend", "pose", "gaze", "camera")
 # A camera keyframe's fields and their defaults (degrees, world units, pixels at 512²).
-CAMERA_FIELDS = {"azimuth_deg": 15.0, "elevation_deg": 5.0, "distance": 60.0, "focal_px": 1700.0}
+CAMERA_FIELDS = {"azimuth_deg": 15.0, "elevation_deg": 5.0, "distance": 60.0, "focal_px": 1200.0}
 
 
 @dataclass(frozen=True)
