@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth._numba import numba
+from facesynth.render._sample_kernel import texel_cell
 
 __all__ = ["blend", "shade_blend"]
 
@@ -78,12 +79,8 @@ def shade_blend(
                             continue
                         th, tw = shape[m, e, 0], shape[m, e, 1]
                         base = offset[m, e]
-                        fx = min(max(u * (tw - 1), 0.0), tw - 1.0)
-                        fy = min(max((1.0 - v) * (th - 1), 0.0), th - 1.0)
-                        xa = min(int(fx), tw - 2)
-                        ya = min(int(fy), th - 2)
-                        ax = fx - xa
-                        ay = fy - ya
+                        xa, ax = texel_cell(u * (tw - 1), tw)
+                        ya, ay = texel_cell((1.0 - v) * (th - 1), th)
                         k00 = base + (ya * tw + xa) * 3
                         k01 = k00 + 3
                         k10 = k00 + tw * 3

@@ -7,7 +7,19 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 
-__all__ = ["bilinear", "interpolate", "shade_textured"]
+__all__ = ["bilinear", "interpolate", "shade_textured", "texel_cell"]
+
+
+@numba.njit(cache=True, inline="always")
+def texel_cell(f: float, n: int) -> tuple[int, float]:
+    """The bilinear cell of coordinate ``f`` along an axis of ``n`` samples (centres at
+    integers): ``f`` clamped to [0, n - 1], then (lower index ``i``, weight ``a`` of ``i + 1``).
+
+    The lower index is at most ``n - 2`` so ``i + 1`` is a valid sample; for ``n == 1`` it is
+    -1 with ``a == 1``, so the wrapped sample -1 gets weight 0."""
+    fc = min(max(f, 0.0), n - 1.0)
+    i = min(int(fc), n - 2)
+    return i, fc - i
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
@@ -19,12 +31,8 @@ def bilinear(
     n = x.shape[0]
     out = np.empty((n, C), dtype=np.float32)
     for k in numba.prange(n):
-        fx = min(max(x[k], 0.0), W - 1.0)
-        fy = min(max(y[k], 0.0), H - 1.0)
-        x0 = min(int(fx), W - 2) if W > 1 else 0
-        y0 = min(int(fy), H - 2) if H > 1 else 0
-        ax = fx - x0
-        ay = fy - y0
+        x0, ax = texel_cell(x[k], W)
+        y0, ay = texel_cell(y[k], H)
         x1 = min(x0 + 1, W - 1)
         y1 = min(y0 + 1, H - 1)
         for c in range(C):
@@ -75,12 +83,8 @@ def shade_textured(
                     b0, b1, b2 = bary[py, px, 0], bary[py, px, 1], bary[py, px, 2]
                     u = b0 * corner_uvs[t, 0, 0] + b1 * corner_uvs[t, 1, 0] + b2 * corner_uvs[t, 2, 0]
                     v = b0 * corner_uvs[t, 0, 1] + b1 * corner_uvs[t, 1, 1] + b2 * corner_uvs[t, 2, 1]
-                    fx = min(max(u * (tw - 1), 0.0), tw - 1.0)
-                    fy = min(max((1.0 - v) * (th - 1), 0.0), th - 1.0)
-                    x0 = min(int(fx), tw - 2)
-                    y0 = min(int(fy), th - 2)
-                    ax = fx - x0
-                    ay = fy - y0
+                    x0, ax = texel_cell(u * (tw - 1), tw)
+                    y0, ay = texel_cell((1.0 - v) * (th - 1), th)
                     for c in range(3):
                         top = texture[y0, x0, c] * (1.0 - ax) + texture[y0, x0 + 1, c] * ax
                         bot = texture[y0 + 1, x0, c] * (1.0 - ax) + texture[y0 + 1, x0 + 1, c] * ax

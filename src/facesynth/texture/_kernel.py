@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth._numba import numba
+from facesynth.render._sample_kernel import texel_cell
 
 __all__ = [
     "accumulate_photo",
@@ -112,12 +113,8 @@ def accumulate_photo(
         if w <= 0.0:
             continue
         # Bilinear colour at (u, v).
-        fx = min(max(u, 0.0), W - 1.0)
-        fy = min(max(v, 0.0), H - 1.0)
-        x0 = min(int(fx), W - 2)
-        y0 = min(int(fy), H - 2)
-        ax = fx - x0
-        ay = fy - y0
+        x0, ax = texel_cell(u, W)
+        y0, ay = texel_cell(v, H)
         acc_w[k] += w
         if store:
             out_w[k] = w
