@@ -622,6 +622,10 @@ def build_parser() -> argparse.ArgumentParser:
     demo.add_argument("--sigma", type=float, default=0.5)
     demo.add_argument("-o", "--output", help="folder for the scene's files (default: a new temporary folder)")
     demo.set_defaults(func=_cmd_demo)
+
+    from facesynth.cli_project import add_project_commands
+
+    add_project_commands(sub)
     return parser
 
 

@@ -12,10 +12,12 @@ __all__ = [
     "CameraError",
     "DataRootError",
     "DegenerateDataError",
+    "DetectionError",
     "FacesynthError",
     "FormatError",
     "InputError",
     "InsufficientDataError",
+    "ProjectError",
     "TemplateError",
 ]
 
@@ -54,3 +56,11 @@ class TemplateError(FacesynthError):
 
 class DataRootError(FacesynthError):
     """The shared data root (``FACESYNTH_SHARED``) does not hold the expected files."""
+
+
+class DetectionError(InputError):
+    """Automatic landmark detection cannot give one face in a photograph (none, or several)."""
+
+
+class ProjectError(InputError):
+    """A project directory is missing, malformed, or written by a newer facesynth."""

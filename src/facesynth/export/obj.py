@@ -18,13 +18,19 @@ __all__ = ["write_obj", "write_textured_obj"]
 
 
 def write_obj(
-    path: str | os.PathLike[str], template: Template, vertices: ArrayLike, *, comment: str = ""
+    path: str | os.PathLike[str],
+    template: Template,
+    vertices: ArrayLike,
+    *,
+    comment: str = "",
+    mtllib: str | None = None,
 ) -> None:
     """Write ``vertices`` with ``template``'s polygons, UVs and material groups, atomically.
 
     The vertex count and order are the template's, so any two written meshes compare vertex by
     vertex. Polygons are written as in the template (quads stay quads); materials are named with
-    ``usemtl`` (no ``mtllib``: textures come with the texture stage).
+    ``usemtl``, and ``mtllib`` names the material library beside it when given (the texture
+    stage writes it).
     """
     v = np.asarray(vertices, dtype=np.float64)
     if v.shape != template.vertices.shape:
@@ -35,6 +41,8 @@ def write_obj(
     out.write("# written by facesynth\n")
     for line in comment.splitlines():
         out.write(f"# {line}\n")
+    if mtllib is not None:
+        out.write(f"mtllib {mtllib}\n")
     np.savetxt(out, v, fmt="v %.6f %.6f %.6f")
     np.savetxt(out, template.uvs, fmt="vt %.6f %.6f")
     faces = template.faces + 1

@@ -99,6 +99,7 @@ class _Model:
         mode: FocalMode,
         prior_sigma: float,
         prior_points: F64,
+        shape_sigma: float | None = None,
     ) -> None:
         K, P, M = problem.n_cameras, problem.n_points, problem.n_obs
         self.K, self.P, self.M, self.mode = K, P, M, mode
@@ -139,8 +140,14 @@ class _Model:
         cols = [np.repeat(obs_cols, 2, axis=0).ravel(), np.tile(self.n_cam + np.arange(3 * P), 7)]
         rows.append(2 * M + 7 + np.repeat(np.arange(n_single), 3))
         cols.append((self.n_cam + 3 * self.single[:, None] + np.arange(3)).ravel())
+        self.shape_sigma = shape_sigma
+        n_shape = 3 * P if shape_sigma is not None else 0
+        if n_shape:
+            rows.append(2 * M + 7 + n_single + np.arange(n_shape))
+            cols.append(self.n_cam + np.arange(n_shape))
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
-        self.n_res = 2 * M + 7 + n_single
+        self.n_res = 2 * M + 7 + n_single + n_shape
+        self.n_single = n_single
 
     def x0(self, start: PoseState) -> F64:
         x = np.zeros(self.n)
@@ -183,7 +190,10 @@ class _Model:
         out[1 : 2 * M : 2] = s[c] * q[:, 1] / den - self.xy[:, 1]
         out[2 * M : 2 * M + 7] = self.gauge_rows @ (pts.ravel() - self.p0)
         diff = pts[self.single] - self.prior[self.single]
-        out[2 * M + 7 :] = np.einsum("ij,ij->i", self.rays, diff) / self.prior_sigma
+        end = 2 * M + 7 + self.n_single
+        out[2 * M + 7 : end] = np.einsum("ij,ij->i", self.rays, diff) / self.prior_sigma
+        if self.shape_sigma is not None:
+            out[end:] = (pts - self.prior).ravel() / self.shape_sigma
         return out
 
     def jacobian(self, x: F64) -> scipy.sparse.csr_matrix:
@@ -218,6 +228,7 @@ class _Model:
                 np.concatenate(blocks, axis=2).ravel(),
                 self.gauge_rows.ravel(),
                 (self.rays / self.prior_sigma).ravel(),
+                np.full(3 * self.P if self.shape_sigma is not None else 0, 1.0 / (self.shape_sigma or 1.0)),
             ]
         )
         return scipy.sparse.csr_matrix((vals, (self.rows, self.cols)), shape=(self.n_res, self.n))
@@ -230,6 +241,7 @@ def bundle_adjust(
     focal_mode: FocalMode = "per-camera",
     prior_sigma: float = DEFAULT_PRIOR_SIGMA,
     prior_points: F64 | None = None,
+    shape_sigma: float | None = None,
     loss: RobustLoss = "linear",
     loss_scale_px: float = 1.0,
     max_evaluations: int = 200,
@@ -246,6 +258,12 @@ def bundle_adjust(
         prior_sigma: standard deviation of the depth prior on single-view points, world units.
         prior_points: (P, 3) positions that prior pulls toward (default: the problem's template
             positions).
+        shape_sigma: with a value, every point (not only single-view ones) is also pulled toward
+            its prior position with this standard deviation (world units). Beyond the paper: with
+            few, narrowly spaced views (a ±20° rig) and noisy detected landmarks, the depth of the
+            structure trades off against the angles between the views (the bas-relief ambiguity,
+            Szeliski & Kang 1997); a known face shape within about a centimetre settles it.
+            ``None`` leaves the shape to the photographs alone.
         loss: robust loss on the pixel residuals (scipy's names); ``"linear"`` is least squares.
         loss_scale_px: residual size in pixels beyond which a robust loss down-weights.
         max_evaluations: cap on residual evaluations.
@@ -255,8 +273,10 @@ def bundle_adjust(
         raise InputError(f"prior_sigma: expected a positive length, got {prior_sigma}")
     if not loss_scale_px > 0:
         raise InputError(f"loss_scale_px: expected a positive number of pixels, got {loss_scale_px}")
+    if shape_sigma is not None and not shape_sigma > 0:
+        raise InputError(f"shape_sigma: expected a positive length or None, got {shape_sigma}")
     prior = problem.initial_points if prior_points is None else np.asarray(prior_points, dtype=np.float64)
-    model = _Model(problem, start, focal_mode, prior_sigma, prior)
+    model = _Model(problem, start, focal_mode, prior_sigma, prior, shape_sigma)
     dense = model.n <= DENSE_LIMIT
 
     def jac(x: F64) -> F64 | scipy.sparse.csr_matrix:

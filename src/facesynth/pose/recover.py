@@ -56,6 +56,7 @@ def recover_pose(
     loss: RobustLoss = "linear",
     loss_scale_px: float = 1.0,
     prior_sigma: float = DEFAULT_PRIOR_SIGMA,
+    shape_sigma: float | None = None,
     max_iterations: int = 3000,
     rtol: float = 1e-7,
     acceleration: int = DEFAULT_ACCELERATION,
@@ -78,7 +79,10 @@ def recover_pose(
             from ``known_focal_px`` or the annotations' ``focal_px``).
         known_focal_px: image name -> focal length in pixels; overrides the annotations.
         loss, loss_scale_px: robust loss of the bundle adjustment (``method="lm"``).
-        prior_sigma: gauge prior of the bundle adjustment, world units.
+        prior_sigma: depth prior of single-view points in the bundle adjustment, world units.
+        shape_sigma: with a value, the bundle adjustment also holds every point within about
+            this distance of the template (:func:`facesynth.pose.bundle.bundle_adjust`); use it
+            for detected landmarks in narrowly spaced views.
         max_iterations: cap on the paper's sweeps.
         rtol: the paper's iteration stops when the RMS changes by less than ``rtol * RMS``.
         acceleration: Anderson history of the paper's iteration; 0 runs it unaccelerated.
@@ -154,6 +158,7 @@ def recover_pose(
             state,
             focal_mode=focal_mode,
             prior_sigma=prior_sigma,
+            shape_sigma=shape_sigma,
             loss=loss,
             loss_scale_px=loss_scale_px,
         )

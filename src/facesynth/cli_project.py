@@ -1,0 +1,123 @@
+"""``facesynth init | add | build | calibrate``: the project commands of the command line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+from facesynth.errors import InputError
+
+__all__ = ["add_project_commands"]
+
+
+def _hints(values: list[str] | None, flag: str) -> dict[str, float]:
+    out = {}
+    for item in values or []:
+        view, sep, deg = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[view] = float(deg)
+        except ValueError:
+            raise InputError(f"{flag}: expected VIEW=DEGREES, got {item!r}") from None
+    return out
+
+
+def _cmd_init(args: argparse.Namespace) -> int:
+    from facesynth.project import init_project
+
+    project = init_project(args.project, subject=args.subject, calibration=args.calibration)
+    print(f"created {project.file} (subject {project.subject!r})")
+    return 0
+
+
+def _cmd_add(args: argparse.Namespace) -> int:
+    from facesynth.project import add_photos
+
+    project = add_photos(
+        args.project,
+        args.expression,
+        args.photos,
+        azimuth_deg=_hints(args.azimuth, "--azimuth"),
+        elevation_deg=_hints(args.elevation, "--elevation"),
+    )
+    views = ", ".join(project.expressions[args.expression].photos)
+    print(f"{args.project}: expression {args.expression!r} has views {views}")
+    return 0
+
+
+def _cmd_build(args: argparse.Namespace) -> int:
+    from facesynth.project import build_project
+
+    report = build_project(args.project, only=args.only, echo=print, progress=not args.quiet)
+    for name, why in report.failed.items():
+        print(f"facesynth build: {name}: {why}", file=sys.stderr)
+    if report.subject_dir is not None:
+        print(f"subject: {report.subject_dir / 'subject.json'}")
+    print(f"log: {Path(args.project) / 'build.log'}")
+    return 0 if report.ok else 2
+
+
+def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from facesynth.lens import calibrate_checkerboard, save_calibration
+
+    frames: dict[str, list[Path]] = {}
+    for folder in args.folders:
+        p = Path(folder)
+        files = sorted(
+            f for f in p.iterdir() if f.suffix.lower() in (".jpg", ".jpeg", ".png", ".tif", ".tiff")
+        )
+        if not files:
+            raise InputError(f"{p}: holds no images")
+        frames[p.name] = files
+    pattern = None
+    if args.pattern:
+        cols, _, rows = args.pattern.partition("x")
+        try:
+            pattern = (int(cols), int(rows))
+        except ValueError:
+            raise InputError(f"--pattern: expected COLSxROWS inner corners, got {args.pattern!r}") from None
+    result = calibrate_checkerboard(frames, pattern=pattern, square_size=args.square)
+    save_calibration(args.output, result.calibration)
+    print(f"board: {result.pattern[0]} x {result.pattern[1]} inner corners")
+    for name, intr in result.calibration.cameras.items():
+        rig = f", rig RMS {result.rig_rms_px[name]:.2f} px" if name in result.rig_rms_px else ""
+        print(
+            f"{name:>10}: f={intr.f:8.1f} px  centre=({intr.cx:6.1f}, {intr.cy:6.1f})  "
+            f"k1={intr.distortion[0]:+.3f} k2={intr.distortion[1]:+.3f}  "
+            f"{len(result.frames_used[name])} frames, RMS {result.per_camera_rms_px[name]:.2f} px{rig}"
+        )
+    print(f"wrote {args.output}")
+    return 0
+
+
+def add_project_commands(sub: Any) -> None:
+    """Register the project commands on the ``facesynth`` parser's subparsers."""
+    init = sub.add_parser("init", help="create a project folder (project.json)")
+    init.add_argument("project", help="folder to create the project in")
+    init.add_argument("--subject", help="the person's name (default: the folder's name)")
+    init.add_argument("--calibration", help="facesynth/calibration@1 file of the cameras (copied in)")
+    init.set_defaults(func=_cmd_init)
+
+    add = sub.add_parser("add", help="add photographs of one expression to a project")
+    add.add_argument("project")
+    add.add_argument("--expression", required=True, help="the expression's name, e.g. neutral")
+    add.add_argument("photos", nargs="+", help="photographs; each view is named after its file's stem")
+    add.add_argument("--azimuth", action="append", metavar="VIEW=DEG", help="view hint (optional)")
+    add.add_argument("--elevation", action="append", metavar="VIEW=DEG", help="view hint (optional)")
+    add.set_defaults(func=_cmd_add)
+
+    build = sub.add_parser("build", help="landmarks, pose, fit and texture for every expression")
+    build.add_argument("project")
+    build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
+    build.add_argument("--quiet", action="store_true", help="no progress bar")
+    build.set_defaults(func=_cmd_build)
+
+    cal = sub.add_parser("calibrate", help="calibrate cameras from checkerboard frames (OpenCV)")
+    cal.add_argument("folders", nargs="+", help="one folder of frames per camera (named after the camera)")
+    cal.add_argument("-o", "--output", required=True, help="facesynth/calibration@1 file to write")
+    cal.add_argument("--pattern", help="inner corners COLSxROWS (default: try common boards)")
+    cal.add_argument("--square", type=float, default=1.0, help="square side (default 1.0)")
+    cal.set_defaults(func=_cmd_calibrate)

@@ -1,0 +1,26 @@
+"""Automatic landmarks: detection, consistency across views, transfer between expressions."""
+
+from facesynth.landmarks.annotate import (
+    ViewConsistency,
+    consistent_views,
+    landmark_annotations,
+    reference_view,
+    scaled_window,
+)
+from facesynth.landmarks.detect import FaceDetection, detect_faces, detect_landmarks, landmark_model_path
+from facesynth.landmarks.ncc import PointMatches, match_points, to_gray
+
+__all__ = [
+    "FaceDetection",
+    "PointMatches",
+    "ViewConsistency",
+    "consistent_views",
+    "detect_faces",
+    "detect_landmarks",
+    "landmark_annotations",
+    "landmark_model_path",
+    "match_points",
+    "reference_view",
+    "scaled_window",
+    "to_gray",
+]

@@ -1,0 +1,163 @@
+"""Automatic annotations of one expression from detected landmarks in each of its photographs.
+
+Detected points are noisy in ways marked ones are not: the detector places each view's points
+independently and draws them toward a frontal face, so one landmark is not quite the same
+physical point in two views, and pose recovery (§2.1) then underestimates the angles between
+the cameras (measured on the UTwente rig: 18° recovered against 19.8° true with known focal
+lengths; 14–17° with unknown ones). So the points of the most frontal view are taken as the
+reference and found again in every other view by correlation (:mod:`facesynth.landmarks.ncc`);
+a match replaces the detection only when its correlation is high.
+
+Which points do what (iBUG-68 numbering): the jawline (0–16) follows the face's silhouette as
+the head turns, so it is no fixed surface point: it is used as ``refine`` points of the most
+frontal view only (each then lies on its ray, nearest the fitted mesh; §2.3). The inner lip
+contour (60–67) changes with the expression more than the template can follow, so it is
+``refine`` too. The other 43 are ``pose`` points.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, PointUse
+from facesynth.errors import InputError
+from facesynth.landmarks.ncc import match_points
+from facesynth.template import Template
+
+__all__ = [
+    "IBUG_JAW",
+    "IBUG_REFINE",
+    "MIN_VIEW_SCORE",
+    "ViewConsistency",
+    "consistent_views",
+    "landmark_annotations",
+    "reference_view",
+    "scaled_window",
+]
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+
+IBUG_JAW = tuple(range(17))
+IBUG_REFINE = IBUG_JAW + tuple(range(60, 68))
+# A correlation peak at least this high replaces a detected point by the matched one.
+MIN_VIEW_SCORE = 0.75
+
+
+@dataclass(frozen=True)
+class ViewConsistency:
+    """Result of :func:`consistent_views`.
+
+    Attributes:
+        reference: the view whose detections were kept.
+        points: view -> (68, 2) float64 points after matching.
+        score: view -> (68,) float64 correlation of each matched point (1 in the reference, -1
+            where not matched: jawline points, or a patch at the border or featureless).
+        replaced: view -> (68,) bool, where a match replaced the detection.
+        moved_px: view -> (68,) float64 how far each replaced point moved (0 elsewhere).
+    """
+
+    reference: str
+    points: Mapping[str, F64]
+    score: Mapping[str, F64]
+    replaced: Mapping[str, NDArray[np.bool_]]
+    moved_px: Mapping[str, F64]
+
+
+def reference_view(images: Mapping[str, ImageInfo]) -> str:
+    """The most frontal view by its hint (smallest azimuth and elevation); the first on ties."""
+    if not images:
+        raise InputError("images: expected at least one image")
+    return min(images, key=lambda n: abs(images[n].azimuth_deg) + abs(images[n].elevation_deg))
+
+
+def consistent_views(
+    grays: Mapping[str, F32],
+    detected: Mapping[str, F64],
+    reference: str,
+    *,
+    half_size: int = 10,
+    search_px: int = 12,
+    min_score: float = MIN_VIEW_SCORE,
+) -> ViewConsistency:
+    """Find the reference view's non-jaw landmarks again in every other view by correlation.
+
+    Args:
+        grays: view -> (H, W) float32 grey photograph (:func:`facesynth.landmarks.ncc.to_gray`).
+        detected: view -> (68, 2) detected points.
+        reference: the view whose points are kept.
+        half_size, search_px: correlation patch half size and search radius, pixels (sized for
+            faces about 400 px wide; :func:`scaled_window` adapts them).
+        min_score: correlation above which a match replaces the detection.
+    """
+    if reference not in detected:
+        raise InputError(f"reference: no detections for view {reference!r}")
+    missing = [v for v in detected if v not in grays]
+    if missing:
+        raise InputError(f"grays: no image for view(s) {missing}")
+    ids = np.array([i for i in range(68) if i not in IBUG_JAW])
+    points, score, replaced, moved = {}, {}, {}, {}
+    for view, pts in detected.items():
+        pts = np.asarray(pts, dtype=np.float64)
+        if pts.shape != (68, 2):
+            raise InputError(f"detected[{view!r}]: expected (68, 2) points, got {pts.shape}")
+        sc = np.full(68, -1.0)
+        rep = np.zeros(68, dtype=bool)
+        out = pts.copy()
+        if view == reference:
+            sc[ids] = 1.0
+        else:
+            m = match_points(
+                grays[reference],
+                np.asarray(detected[reference])[ids],
+                grays[view],
+                pts[ids],
+                half_size=half_size,
+                search_px=search_px,
+            )
+            sc[ids] = m.score
+            good = m.score >= min_score
+            out[ids[good]] = m.xy[good]
+            rep[ids[good]] = True
+        points[view], score[view], replaced[view] = out, sc, rep
+        moved[view] = np.where(rep, np.linalg.norm(out - pts, axis=1), 0.0)
+    return ViewConsistency(reference, points, score, replaced, moved)
+
+
+def scaled_window(face_width_px: float) -> tuple[int, int]:
+    """(half_size, search_px) for a face this wide: 1/40 and 1/32 of its width, at least 5 and 6."""
+    return max(5, round(face_width_px / 40)), max(6, round(face_width_px / 32))
+
+
+def landmark_annotations(
+    expression: str,
+    images: Mapping[str, ImageInfo],
+    points: Mapping[str, F64],
+    template: Template,
+    *,
+    reference: str | None = None,
+) -> Annotations:
+    """Annotations of one expression from each view's 68 landmarks (iBUG order).
+
+    The pose points are the 43 that are neither jawline nor inner lip, in every view; the inner
+    lip's 8 are refine points in every view; the jawline's 17 are refine points of the reference
+    view (default: :func:`reference_view`) only, since in the other views they mark other
+    surface points (the silhouette moves over the face as it turns).
+    """
+    if set(points) != set(images):
+        raise InputError(f"points: expected the views {sorted(images)}, got {sorted(points)}")
+    ref = reference_view(images) if reference is None else reference
+    if ref not in images:
+        raise InputError(f"reference: unknown view {ref!r}")
+    ids = template.landmarks68
+    marks = []
+    for i in range(68):
+        views = [ref] if i in IBUG_JAW else list(images)
+        at = {v: np.asarray(points[v][i], dtype=np.float64) for v in views}
+        use: PointUse = "refine" if i in IBUG_REFINE else "pose"
+        marks.append(PointAnnotation(vertex=int(ids[i]), at=at, use=use, label=f"ibug{i}"))
+    return Annotations(expression=expression, images=dict(images), points=tuple(marks))

@@ -1,0 +1,178 @@
+"""Automatic facial landmarks: dlib's HOG face detector and its 68-point shape predictor.
+
+The paper marks feature points by hand and names automatic modelling as future work (§7). Here
+the 68 points of the iBUG / Multi-PIE markup come from dlib's ensemble-of-regression-trees
+predictor (Kazemi & Sullivan, "One millisecond face alignment with an ensemble of regression
+trees", CVPR 2014), whose model file ships in the PyPI package ``face_recognition_models``; nothing
+is downloaded at run time. The 68 points map one-to-one onto the template's ``landmarks68``.
+
+Coordinates follow DESIGN.md: ``(0, 0)`` is the centre of the top-left pixel (dlib reports
+integer pixel indices in that same convention).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from functools import lru_cache
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.errors import DetectionError, InputError
+
+__all__ = [
+    "DETECTION_MAX_SIDE",
+    "FaceDetection",
+    "FaceSelect",
+    "detect_faces",
+    "detect_landmarks",
+    "landmark_model_path",
+]
+
+F64 = NDArray[np.float64]
+FaceSelect = Literal["dominant", "largest", "only"]
+
+# Faces are searched for on a copy whose longer side is at most this (pixels); the shape
+# predictor then runs on the full-resolution photograph. dlib's detector finds faces down to
+# about 80 px at its default scale, and with one upsampling step about 40 px, so a face must
+# cover about 1/20 of the longer side of the picture.
+DETECTION_MAX_SIDE = 800
+# With ``select="dominant"`` a second face at least this fraction of the largest one's width
+# makes the photograph ambiguous.
+AMBIGUOUS_WIDTH_RATIO = 0.6
+
+
+@dataclass(frozen=True)
+class FaceDetection:
+    """One detected face.
+
+    Attributes:
+        box: (4,) float64 ``x0, y0, x1, y1`` of the detector's square, pixels.
+        score: the detector's confidence (larger is surer; 0 is its default threshold).
+        points: (68, 2) float64 landmark positions, iBUG-68 order, pixels.
+    """
+
+    box: F64
+    score: float
+    points: F64
+
+    @property
+    def width(self) -> float:
+        return float(self.box[2] - self.box[0])
+
+    @property
+    def interocular(self) -> float:
+        """Distance between the outer eye corners (iBUG 36 and 45), pixels."""
+        return float(np.linalg.norm(self.points[36] - self.points[45]))
+
+
+def landmark_model_path() -> Path:
+    """The 68-point shape predictor's file, from the installed ``face_recognition_models``."""
+    override = os.environ.get("FACESYNTH_LANDMARK_MODEL")
+    if override:
+        path = Path(override)
+        if not path.is_file():
+            raise InputError(f"FACESYNTH_LANDMARK_MODEL: no such file {path}")
+        return path
+    try:
+        import face_recognition_models
+    except ImportError:  # pragma: no cover - a dependency of the package
+        raise InputError(
+            "automatic landmarks need the package face_recognition_models (pip install "
+            "face_recognition_models==0.3.0), or FACESYNTH_LANDMARK_MODEL naming "
+            "shape_predictor_68_face_landmarks.dat"
+        ) from None
+    return Path(face_recognition_models.pose_predictor_model_location())
+
+
+@lru_cache(maxsize=2)
+def _models(model_path: str) -> tuple[Any, Any]:
+    import dlib
+
+    return dlib.get_frontal_face_detector(), dlib.shape_predictor(model_path)
+
+
+def _as_uint8(image: NDArray[Any], name: str) -> NDArray[np.uint8]:
+    a = np.asarray(image)
+    if a.ndim != 3 or a.shape[2] != 3 or a.shape[0] < 8 or a.shape[1] < 8:
+        raise InputError(f"{name}: expected an (H, W, 3) RGB image, got shape {a.shape}")
+    if a.dtype == np.uint8:
+        return np.ascontiguousarray(a)
+    f = np.asarray(a, dtype=np.float64)
+    if not np.all(np.isfinite(f)):
+        raise InputError(f"{name}: the image holds NaN or infinite values")
+    return np.ascontiguousarray(np.clip(np.round(f * 255.0), 0, 255).astype(np.uint8))
+
+
+def detect_faces(image: NDArray[Any], *, name: str = "image", upsample: int = 1) -> list[FaceDetection]:
+    """Every face dlib finds in ``image``, largest first, each with its 68 landmarks.
+
+    Args:
+        image: (H, W, 3) RGB, float in [0, 1] (:func:`facesynth.images.load_image`) or uint8.
+        name: how messages call the image.
+        upsample: the detector's upsampling steps on the reduced copy (finds smaller faces, costs
+            about 4x per step).
+    """
+    rgb = _as_uint8(image, name)
+    detector, predictor = _models(str(landmark_model_path()))
+    import dlib
+
+    h, w = rgb.shape[:2]
+    scale = min(1.0, DETECTION_MAX_SIDE / max(h, w))
+    small = rgb
+    if scale < 1.0:
+        import cv2
+
+        size = (round(w * scale), round(h * scale))
+        small = np.asarray(cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
+    rects, scores, _ = detector.run(small, upsample, 0.0)
+    out = []
+    for rect, score in zip(rects, scores, strict=True):
+        corners = [rect.left(), rect.top(), rect.right() + 1, rect.bottom() + 1]
+        box = np.array(corners, dtype=np.float64) / scale
+        full = dlib.rectangle(*(round(v) for v in (box[0], box[1], box[2] - 1, box[3] - 1)))
+        shape = predictor(rgb, full)
+        pts = np.array([[p.x, p.y] for p in shape.parts()], dtype=np.float64)
+        out.append(FaceDetection(box=box, score=float(score), points=pts))
+    out.sort(key=lambda d: -d.width)
+    return out
+
+
+def detect_landmarks(
+    image: NDArray[Any], *, name: str = "image", select: FaceSelect = "dominant", upsample: int = 1
+) -> FaceDetection:
+    """The one face of a photograph, with its 68 landmarks.
+
+    Args:
+        image: as for :func:`detect_faces`.
+        name: how messages call the image (e.g. its file name).
+        select: which face when there are several: ``"only"`` refuses any photograph with more
+            than one; ``"dominant"`` (default) takes the largest unless another is nearly as
+            large (:data:`AMBIGUOUS_WIDTH_RATIO`), the usual case of a bystander in the
+            background; ``"largest"`` always takes the largest.
+
+    Raises:
+        DetectionError: no face, or several faces the selection rule cannot choose between.
+    """
+    if select not in ("dominant", "largest", "only"):
+        raise InputError(f"select: expected 'dominant', 'largest' or 'only', got {select!r}")
+    faces = detect_faces(image, name=name, upsample=upsample)
+    if not faces:
+        raise DetectionError(
+            f"{name}: no face found (dlib's detector needs a roughly frontal face, up to about 45 "
+            "degrees turned, at least 1/20 of the picture wide); mark its points by hand instead"
+        )
+    if len(faces) > 1:
+        boxes = ", ".join(f"{f.width:.0f} px wide at ({f.box[0]:.0f}, {f.box[1]:.0f})" for f in faces)
+        ambiguous = select == "only" or (
+            select == "dominant" and faces[1].width >= AMBIGUOUS_WIDTH_RATIO * faces[0].width
+        )
+        if ambiguous:
+            raise DetectionError(
+                f"{name}: {len(faces)} faces found ({boxes}); crop the photograph to one person, "
+                "or choose the largest face with select='largest'"
+            )
+    return faces[0]

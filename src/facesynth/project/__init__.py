@@ -1,0 +1,32 @@
+"""Projects on disk and ``facesynth build``: photographs to a textured, animatable Subject."""
+
+from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project, hint_from_landmarks
+from facesynth.project.model import (
+    PROJECT_FILE,
+    PROJECT_FORMAT,
+    BuildSettings,
+    ExpressionEntry,
+    PhotoEntry,
+    Project,
+    load_project,
+    save_project,
+)
+from facesynth.project.setup import add_photos, init_project
+
+__all__ = [
+    "PROJECT_FILE",
+    "PROJECT_FORMAT",
+    "STAGES",
+    "BuildReport",
+    "BuildSettings",
+    "ExpressionEntry",
+    "PhotoEntry",
+    "Project",
+    "StageOutcome",
+    "add_photos",
+    "build_project",
+    "hint_from_landmarks",
+    "init_project",
+    "load_project",
+    "save_project",
+]

@@ -1,0 +1,560 @@
+"""``facesynth build``: photographs to a textured Subject, every stage inspectable and resumable.
+
+Per expression, in order (each writes DESIGN.md's formats into ``PROJECT/expressions/EXPR/``):
+
+1. **landmarks** -> ``annotations.json`` (+ ``landmarks.json``: raw detections and match
+   scores). Automatic (:mod:`facesynth.landmarks`) unless the folder already holds an
+   ``annotations.json`` the build did not write: a user's (hand-made or corrected) annotations
+   are used as given and never overwritten. With a calibration the photographs are undistorted
+   first (``undistorted/VIEW.png``) and the annotations refer to those.
+2. **pose** (§2.1) -> ``cameras.json``; marks reprojecting far worse than the rest are dropped
+   and the pose recovered again (detected landmarks have outliers).
+3. **fit** (§2.2–2.3) -> ``mesh.obj`` (template topology).
+4. **texture** (§3) -> ``texture.png`` (skin) and ``texture_MATERIAL.png`` (eyes, teeth, ...),
+   ``mesh.mtl`` naming them.
+
+Then every built expression goes into ``PROJECT/subject/`` (``facesynth/subject@1``), which the
+``blend`` and ``animate`` commands take.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.annotations import Annotations, ImageInfo, load_annotations
+from facesynth.camera_file import load_cameras, save_cameras
+from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
+from facesynth.fileio import atomic_write_bytes, atomic_write_json
+from facesynth.images import load_image, save_image
+from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image, undistort_points
+from facesynth.project.model import ExpressionEntry, Project, load_project
+from facesynth.project.state import BuildState, digest_files, file_digest
+from facesynth.template import Template, load_template
+
+__all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project", "hint_from_landmarks"]
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+STAGES = ("landmarks", "pose", "fit", "texture")
+# Marks reprojecting worse than max(OUTLIER_MIN_PX, OUTLIER_RMS_FACTOR x RMS) after the first
+# pose recovery are dropped before the second.
+OUTLIER_MIN_PX = 3.0
+OUTLIER_RMS_FACTOR = 3.0
+ASSUMED_FOCAL_FACTOR = 1.2  # focal ~ 1.2 x the longer image side when guessing a view hint
+
+
+@dataclass(frozen=True)
+class StageOutcome:
+    """One stage of one expression: ``status`` is ``"done"``, ``"up to date"``, ``"kept"``
+    (a user's annotations) or ``"failed"``; ``message`` says what it found or why it failed."""
+
+    expression: str
+    stage: str
+    status: str
+    seconds: float
+    message: str = ""
+
+
+@dataclass(frozen=True)
+class BuildReport:
+    """What a build did. ``failed`` maps each expression that could not be built to why."""
+
+    outcomes: tuple[StageOutcome, ...]
+    failed: Mapping[str, str]
+    subject_dir: Path | None
+    seconds: float
+
+    @property
+    def ok(self) -> bool:
+        return not self.failed
+
+
+class _Log:
+    def __init__(self, path: Path, echo: Callable[[str], None] | None) -> None:
+        self.path, self.echo = path, echo
+
+    def __call__(self, line: str) -> None:
+        stamp = time.strftime("%Y-%m-%d %H:%M:%S")
+        with open(self.path, "a", encoding="utf-8") as fh:
+            fh.write(f"{stamp}  {line}\n")
+        if self.echo is not None:
+            self.echo(line)
+
+
+def _first_guess_reference(entry: ExpressionEntry) -> str:
+    """The view correlation matching starts from: the most frontal given hint, else the first
+    view (every view then is matched to it; any one works, a frontal one best)."""
+    given = {v: p for v, p in entry.photos.items() if p.azimuth_deg is not None}
+    if given:
+        return min(given, key=lambda v: abs(given[v].azimuth_deg or 0.0) + abs(given[v].elevation_deg or 0.0))
+    return _middle_view(entry)
+
+
+def _middle_view(entry: ExpressionEntry) -> str:
+    names = list(entry.photos)
+    for preferred in ("middle", "centre", "center", "front", "frontal"):
+        if preferred in names:
+            return preferred
+    return names[len(names) // 2]
+
+
+def hint_from_landmarks(
+    points68: F64, template: Template, width: int, height: int, focal_px: float | None = None
+) -> tuple[float, float]:
+    """(azimuth_deg, elevation_deg) of a photograph's camera from its 68 landmarks alone.
+
+    A resection against the template (``cv2.solvePnP``: EPnP, then iterative refinement) with
+    the principal point at the image centre and ``focal_px`` (default 1.2 x the longer side);
+    the paper's solver only needs the rough direction (§2.1 starts from such a guess).
+    """
+    import cv2
+
+    from facesynth.landmarks.annotate import IBUG_REFINE
+
+    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    obj = template.vertices[template.landmarks68[ids]].astype(np.float64)
+    img = np.asarray(points68, dtype=np.float64)[ids]
+    f = ASSUMED_FOCAL_FACTOR * max(width, height) if focal_px is None else focal_px
+    K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
+    ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_EPNP)
+    if ok:
+        ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, rvec, tvec, True, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        return 0.0, 0.0
+    R, _ = cv2.Rodrigues(rvec)
+    centre = -R.T @ np.asarray(tvec, dtype=np.float64).ravel()
+    d = centre - obj.mean(axis=0)
+    d /= np.linalg.norm(d)
+    return float(np.degrees(np.arctan2(d[0], d[2]))), float(np.degrees(np.arcsin(np.clip(d[1], -1.0, 1.0))))
+
+
+class _Builder:
+    def __init__(self, project: Project, log: _Log, template: Template) -> None:
+        self.project, self.log, self.template = project, log, template
+        self.calibration: Calibration | None = None
+        self.calibration_digest: str | None = None
+        if project.calibration is not None:
+            path = project.root / project.calibration
+            self.calibration = load_calibration(path)
+            self.calibration_digest = file_digest(path)
+
+    # --- helpers -------------------------------------------------------------------------
+    def intrinsics(self, view: str) -> Intrinsics | None:
+        if self.calibration is None:
+            return None
+        if view not in self.calibration.cameras:
+            raise ProjectError(
+                f"calibration: no camera {view!r} (it has {sorted(self.calibration.cameras)}); name each "
+                "photograph after its calibrated camera"
+            )
+        return self.calibration.cameras[view]
+
+    def photo_files(self, entry: ExpressionEntry) -> list[Path]:
+        return [self.project.photo_path(p) for p in entry.photos.values()]
+
+    # --- stages --------------------------------------------------------------------------
+    def landmarks(self, entry: ExpressionEntry, folder: Path) -> str:
+        from facesynth.landmarks import (
+            consistent_views,
+            detect_landmarks,
+            landmark_annotations,
+            scaled_window,
+            to_gray,
+        )
+
+        images: dict[str, ImageInfo] = {}
+        detected: dict[str, F64] = {}
+        grays: dict[str, F32] = {}
+        raw: dict[str, Any] = {}
+        select = self.project.settings.face_select
+        for view, photo in entry.photos.items():
+            path = self.project.photo_path(photo)
+            image = load_image(path)
+            h, w = image.shape[:2]
+            face = detect_landmarks(image, name=f"{entry.name}/{path.name}", select=select)  # type: ignore[arg-type]
+            pts = face.points
+            intr = self.intrinsics(view)
+            rel = Path(photo.path)
+            ref_path = Path("..") / ".." / rel
+            if intr is not None:
+                image = undistort_image(image, intr)
+                pts = undistort_points(pts, intr)
+                save_image(folder / "undistorted" / f"{view}.png", image)
+                ref_path = Path("undistorted") / f"{view}.png"
+            images[view] = ImageInfo(
+                name=view,
+                width=w,
+                height=h,
+                path=ref_path.as_posix(),
+                focal_px=None if intr is None else intr.f,
+            )
+            detected[view] = pts
+            grays[view] = to_gray(image)
+            raw[view] = {
+                "box": face.box.tolist(),
+                "score": face.score,
+                "points": pts.tolist(),
+            }
+        # View hints: given ones as they are; missing ones from a resection of each view's
+        # landmarks (after the correlation matching below, which removes most of the detector's
+        # pull toward a frontal face).
+        ref = _first_guess_reference(entry)
+        half, search = scaled_window(float(np.median([d["box"][2] - d["box"][0] for d in raw.values()])))
+        views = consistent_views(grays, detected, ref, half_size=half, search_px=search)
+        for view, photo in entry.photos.items():
+            az, el = photo.azimuth_deg, photo.elevation_deg
+            guessed = az is None or el is None
+            if guessed:
+                info = images[view]
+                f_guess = info.focal_px or ASSUMED_FOCAL_FACTOR * max(info.width, info.height)
+                gaz, gel = hint_from_landmarks(
+                    views.points[view], self.template, info.width, info.height, f_guess
+                )
+                az = gaz if az is None else az
+                el = gel if el is None else el
+            assert az is not None
+            assert el is not None
+            images[view] = replace(
+                images[view], azimuth_deg=round(float(az), 2), elevation_deg=round(float(el), 2)
+            )
+            raw[view]["hint"] = "estimated from landmarks" if guessed else "given"
+        ann = landmark_annotations(entry.name, images, views.points, self.template, reference=ref)
+        for view in images:
+            raw[view]["match_score"] = views.score[view].tolist()
+            raw[view]["replaced"] = views.replaced[view].tolist()
+        atomic_write_json(
+            folder / "landmarks.json", {"format": "facesynth/landmarks@1", "reference": ref, "views": raw}
+        )
+        atomic_write_json(folder / "annotations.json", ann.to_json())
+        moved = [
+            float(np.median(views.moved_px[v][views.replaced[v]])) for v in images if views.replaced[v].any()
+        ]
+        n_rep = sum(int(views.replaced[v].sum()) for v in images if v != ref)
+        return (
+            f"68 landmarks in {len(images)} views; {n_rep} side-view points re-matched to {ref!r} "
+            "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "")
+        )
+
+    def pose(self, entry: ExpressionEntry, folder: Path) -> str:
+        from facesynth.pose import recover_pose
+
+        ann = load_annotations(folder / "annotations.json")
+        known = None
+        mode = self.project.settings.focal_mode
+        if self.calibration is not None:
+            known = {v: self.intrinsics(v).f for v in ann.images}  # type: ignore[union-attr]
+            mode = "fixed"
+        kwargs: dict[str, Any] = {
+            "focal_mode": mode,
+            "known_focal_px": known,
+            "loss": "huber",
+            "loss_scale_px": 2.0,
+            "max_rms_px": 20.0,
+        }
+        result = recover_pose(ann, self.template, **kwargs)
+        dropped = 0
+        if result.ok:
+            ann2, dropped = _drop_outliers(ann, result.cameras, result.points, result.rms_px)
+            if dropped:
+                second = recover_pose(ann2, self.template, **kwargs)
+                if second.ok:
+                    result, ann = second, ann2
+                else:
+                    dropped = 0
+        if not result.ok:
+            assert result.failure is not None
+            raise InsufficientDataError(
+                f"pose recovery failed ({result.failure.reason}): {result.failure.message}"
+            )
+        cams = result.to_camera_set()
+        save_cameras(folder / "cameras.json", cams)
+        focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras.items())
+        return f"RMS {result.rms_px:.2f} px, {dropped} outlier mark(s) dropped, focal lengths {focal} px"
+
+    def fit(self, entry: ExpressionEntry, folder: Path) -> str:
+        from facesynth.export import write_obj
+        from facesynth.fit import fit_annotations
+
+        ann = load_annotations(folder / "annotations.json")
+        cams = load_cameras(folder / "cameras.json")
+        s = self.project.settings
+        result = fit_annotations(
+            ann, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=2
+        )
+        write_obj(
+            folder / "mesh.obj",
+            self.template,
+            result.vertices,
+            comment=f"{self.project.subject}: {entry.name}",
+            mtllib="mesh.mtl",
+        )
+        last = result.stages[-1]
+        return f"{last.constraints} constraints, marks reproject at {last.reprojection_rms_px:.2f} px RMS"
+
+    def texture(self, entry: ExpressionEntry, folder: Path) -> str:
+        from facesynth.render import TexturedMesh
+        from facesynth.template.obj import read_obj_vertices
+        from facesynth.texture import Photo
+        from facesynth.texture.materials import extract_material_textures
+        from facesynth.texture.parts import part_photos
+
+        ann = load_annotations(folder / "annotations.json")
+        cams = load_cameras(folder / "cameras.json").cameras
+        vertices = read_obj_vertices(folder / "mesh.obj")
+        mesh = TexturedMesh.from_template(self.template, vertices)
+        photos = []
+        for view in ann.images:
+            path = ann.image_path(view)
+            assert path is not None
+            photos.append(Photo(name=view, camera=cams[view], image=load_image(path)))
+        textures = extract_material_textures(
+            mesh,
+            photos,
+            size=self.project.settings.texture_size,
+            triangle_photos=part_photos(self.template, vertices, photos, triangles=mesh.triangles),
+        )
+        lines = []
+        for k, (name, tex) in enumerate(textures.items()):
+            file = "texture.png" if k == 0 else f"texture_{name}.png"
+            save_image(folder / file, tex.texture)
+            lines.append(f"newmtl {name}\nKd 1 1 1\nmap_Kd {file}\n")
+        for name in self.template.materials:
+            if name not in textures:  # transparent overlay shells (eye occlusion, tear film)
+                lines.append(f"newmtl {name}\nKd 1 1 1\nd 0\n")
+        atomic_write_bytes(folder / "mesh.mtl", "\n".join(lines).encode())
+        first = next(iter(textures.values()))
+        return f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area unseen"
+
+
+def _drop_outliers(
+    ann: Annotations, cameras: Mapping[str, Any], points: Mapping[int, F64], rms: float
+) -> tuple[Annotations, int]:
+    from dataclasses import replace
+
+    limit = max(OUTLIER_MIN_PX, OUTLIER_RMS_FACTOR * rms)
+    kept, dropped = [], 0
+    for p in ann.points:
+        if p.use != "pose" or p.vertex not in points:
+            kept.append(p)
+            continue
+        at = {}
+        for view, xy in p.at.items():
+            err = float(np.linalg.norm(cameras[view].project(points[p.vertex][None])[0] - xy))
+            if err <= limit:
+                at[view] = xy
+            else:
+                dropped += 1
+        if len(at) >= 2:
+            kept.append(replace(p, at=at))
+        else:
+            dropped += len(at)
+    return replace(ann, points=tuple(kept)), dropped
+
+
+def _check_expression(project: Project, entry: ExpressionEntry) -> None:
+    if len(entry.photos) < 2:
+        raise InsufficientDataError(
+            f"expression {entry.name!r} has {len(entry.photos)} photograph(s); building a model needs at "
+            "least 2 views of it (add more with facesynth add), or use facesynth locate for a single "
+            "photograph of an expression already built"
+        )
+    for photo in entry.photos.values():
+        if not project.photo_path(photo).is_file():
+            raise ProjectError(
+                f"expression {entry.name!r}: photograph {photo.path} is missing from the project"
+            )
+
+
+def build_project(
+    root: str | Path,
+    *,
+    only: Sequence[str] | None = None,
+    echo: Callable[[str], None] | None = None,
+    progress: bool = False,
+    template: Template | None = None,
+) -> BuildReport:
+    """Build every expression of a project (or those in ``only``), then its Subject.
+
+    Stages already done with the same inputs are skipped; an expression that fails is reported
+    in :attr:`BuildReport.failed` with the reason and the others still build. Nothing already
+    saved is lost: each file is replaced atomically, user-made annotations are never
+    overwritten.
+    """
+    start = time.perf_counter()
+    project = load_project(root)
+    names = list(project.expressions) if not only else list(only)
+    for n in names:
+        project.require(n)
+    if not names:
+        raise ProjectError(
+            f"{project.root}: the project has no expressions yet (add photographs with facesynth add)"
+        )
+    tmpl = load_template() if template is None else template
+    (project.root / "expressions").mkdir(parents=True, exist_ok=True)
+    log = _Log(project.root / "build.log", echo)
+    builder = _Builder(project, log, tmpl)
+    settings = project.settings.to_json()
+    outcomes: list[StageOutcome] = []
+    failed: dict[str, str] = {}
+    bar = None
+    if progress:
+        import sys
+
+        from tqdm import tqdm
+
+        bar = tqdm(total=len(names) * len(STAGES), desc="build", unit="stage", file=sys.stderr, leave=False)
+    log(f"build of {project.subject!r}: {', '.join(names)}")
+    for name in names:
+        entry = project.expressions[name]
+        folder = project.expression_dir(name)
+        folder.mkdir(parents=True, exist_ok=True)
+        state = BuildState(folder / "build.json")
+        ann_path = folder / "annotations.json"
+        try:
+            _check_expression(project, entry)
+            photos = builder.photo_files(entry)
+            hints = {v: [p.azimuth_deg, p.elevation_deg] for v, p in entry.photos.items()}
+            ann_digest = file_digest(ann_path)
+            user_annotations = ann_digest is not None and ann_digest != state.recorded_output(
+                "landmarks", "annotations.json"
+            )
+            plan: list[tuple[str, str, list[str], Callable[[ExpressionEntry, Path], str]]] = [
+                (
+                    "landmarks",
+                    digest_files(photos, [hints, builder.calibration_digest, settings["face_select"]]),
+                    ["annotations.json", "landmarks.json"],
+                    builder.landmarks,
+                ),
+                (
+                    "pose",
+                    digest_files([ann_path], [settings["focal_mode"], builder.calibration_digest]),
+                    ["cameras.json"],
+                    builder.pose,
+                ),
+            ]
+            for stage, inputs, outputs, run in plan:
+                _run_stage(
+                    stage, name, inputs, outputs, run, entry, folder, state, log, outcomes, user_annotations
+                )
+                if bar is not None:
+                    bar.update()
+            fit_inputs = digest_files(
+                [ann_path, folder / "cameras.json"], [settings["prior"], settings["smoothing"]]
+            )
+            _run_stage(
+                "fit", name, fit_inputs, ["mesh.obj"], builder.fit, entry, folder, state, log, outcomes, False
+            )
+            if bar is not None:
+                bar.update()
+            tex_inputs = digest_files(
+                [ann_path, folder / "cameras.json", folder / "mesh.obj", *photos], [settings["texture_size"]]
+            )
+            _run_stage(
+                "texture", name, tex_inputs, None, builder.texture, entry, folder, state, log, outcomes, False
+            )
+            if bar is not None:
+                bar.update()
+        except FacesynthError as exc:
+            failed[name] = str(exc)
+            log(f"{name}: FAILED: {exc}")
+            outcomes.append(StageOutcome(name, "build", "failed", 0.0, str(exc)))
+    if bar is not None:
+        bar.close()
+    subject_dir = _write_subject(project, tmpl, log)
+    elapsed = time.perf_counter() - start
+    log(f"build finished in {elapsed:.1f} s" + (f"; failed: {sorted(failed)}" if failed else ""))
+    return BuildReport(tuple(outcomes), failed, subject_dir, elapsed)
+
+
+def _run_stage(
+    stage: str,
+    name: str,
+    inputs: str,
+    outputs: list[str] | None,
+    run: Callable[[ExpressionEntry, Path], str],
+    entry: ExpressionEntry,
+    folder: Path,
+    state: BuildState,
+    log: _Log,
+    outcomes: list[StageOutcome],
+    user_annotations: bool,
+) -> None:
+    if stage == "landmarks" and user_annotations:
+        msg = "using annotations.json as given (not written by the build; it is never overwritten)"
+        state.forget("landmarks")
+        outcomes.append(StageOutcome(name, stage, "kept", 0.0, msg))
+        log(f"{name}/{stage}: {msg}")
+        return
+    if state.up_to_date(stage, inputs):
+        outcomes.append(StageOutcome(name, stage, "up to date", 0.0))
+        log(f"{name}/{stage}: up to date")
+        return
+    t0 = time.perf_counter()
+    try:
+        msg = run(entry, folder)
+    except FacesynthError as exc:
+        state.forget(stage)
+        raise type(exc)(f"{stage}: {exc}") from exc
+    dt = time.perf_counter() - t0
+    files = outputs
+    if files is None:  # the texture stage: its files depend on the mesh's materials
+        files = ["mesh.mtl"] + [
+            ln.split(None, 1)[1]
+            for ln in (folder / "mesh.mtl").read_text().splitlines()
+            if ln.startswith("map_Kd ")
+        ]
+    state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
+    outcomes.append(StageOutcome(name, stage, "done", dt, msg))
+    log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
+
+
+def _write_subject(project: Project, template: Template, log: _Log) -> Path | None:
+    """Gather every expression whose texture stage is recorded into ``PROJECT/subject/``."""
+    from facesynth.expression.io import SUBJECT_FORMAT
+
+    built = []
+    for name in project.expressions:
+        folder = project.expression_dir(name)
+        state = BuildState(folder / "build.json")
+        if "texture" in state.stages and (folder / "mesh.obj").is_file():
+            built.append(name)
+    if project.neutral not in built:
+        log(f"subject: not written (the neutral {project.neutral!r} is not built yet)")
+        return None
+    out = project.root / "subject"
+    out.mkdir(parents=True, exist_ok=True)
+    entries: dict[str, Any] = {}
+    for name in built:
+        src = project.expression_dir(name)
+        files: dict[str, str] = {}
+        for line in (src / "mesh.mtl").read_text().splitlines():
+            if line.startswith("newmtl "):
+                material = line.split(None, 1)[1]
+            elif line.startswith("map_Kd "):
+                file = line.split(None, 1)[1]
+                dest = f"{name}_{file}"
+                atomic_write_bytes(out / dest, (src / file).read_bytes())
+                files[material] = dest
+        atomic_write_bytes(out / f"{name}.obj", (src / "mesh.obj").read_bytes())
+        atomic_write_bytes(out / f"{name}_cameras.json", (src / "cameras.json").read_bytes())
+        entries[name] = {"mesh": f"{name}.obj", "textures": files, "cameras": f"{name}_cameras.json"}
+    doc = {
+        "format": SUBJECT_FORMAT,
+        "name": project.subject,
+        "neutral": project.neutral,
+        "expressions": entries,
+    }
+    atomic_write_json(out / "subject.json", doc)
+    # Validate what was written by reading it back the way the other commands will.
+    from facesynth.expression.io import load_subject
+
+    load_subject(out)
+    log(f"subject: {len(built)} expression(s) in {out}")
+    return out

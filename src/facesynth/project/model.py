@@ -1,0 +1,320 @@
+"""On-disk projects: ``PROJECT/project.json`` (``facesynth/project@1``) and the files beside it.
+
+Layout::
+
+    PROJECT/project.json                  this document
+    PROJECT/photos/EXPR/STEM.jpg          the photographs, copied in by ``facesynth add``
+    PROJECT/calibration.json              optional known intrinsics and distortion
+    PROJECT/expressions/EXPR/             what ``facesynth build`` writes, one folder per
+        annotations.json cameras.json     expression, in DESIGN.md's formats, plus its
+        mesh.obj mesh.mtl texture*.png    build state (build.json) and log
+    PROJECT/subject/                      the Subject (``facesynth/subject@1``) of all of them
+
+Document::
+
+    {"format": "facesynth/project@1", "subject": "subject1", "template": "ict-facekit",
+     "neutral": "neutral", "calibration": "calibration.json",
+     "settings": {"focal_mode": "per-camera", "texture_size": 1024, ...},
+     "expressions": {"neutral": {"photos": {"left": {"path": "photos/neutral/left.jpg",
+                                                     "azimuth_deg": -20}}}}}
+
+Every save is atomic; loading validates every field and names what is wrong; a document of a
+later version is refused with a message saying so.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from pathlib import Path
+from typing import Any, get_args
+
+from facesynth.errors import ProjectError
+from facesynth.fileio import atomic_write_json
+from facesynth.pose.problem import FocalMode
+
+__all__ = [
+    "PROJECT_FILE",
+    "PROJECT_FORMAT",
+    "BuildSettings",
+    "ExpressionEntry",
+    "PhotoEntry",
+    "Project",
+    "load_project",
+    "save_project",
+]
+
+PROJECT_FORMAT = "facesynth/project@1"
+PROJECT_VERSION = 1
+PROJECT_FILE = "project.json"
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
+
+
+def check_name(name: str, what: str) -> str:
+    """``name`` if it is usable as a folder and JSON key (letters, digits, ``_ . -``)."""
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise ProjectError(
+            f"{what}: {name!r} is not a usable name (letters, digits, '_', '.', '-'; at most 64, "
+            "starting with a letter or digit)"
+        )
+    return name
+
+
+@dataclass(frozen=True)
+class PhotoEntry:
+    """One photograph of an expression.
+
+    Attributes:
+        name: the view's name (the file's stem); photographs of the same camera in different
+            expressions share it.
+        path: the file, relative to the project folder.
+        azimuth_deg, elevation_deg: the view hint (DESIGN.md), or None to estimate it from the
+            photograph's landmarks (a resection against the template).
+    """
+
+    name: str
+    path: str
+    azimuth_deg: float | None = None
+    elevation_deg: float | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        doc: dict[str, Any] = {"path": self.path}
+        if self.azimuth_deg is not None:
+            doc["azimuth_deg"] = self.azimuth_deg
+        if self.elevation_deg is not None:
+            doc["elevation_deg"] = self.elevation_deg
+        return doc
+
+
+@dataclass(frozen=True)
+class ExpressionEntry:
+    """An expression's photographs, by view name."""
+
+    name: str
+    photos: Mapping[str, PhotoEntry] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class BuildSettings:
+    """How ``facesynth build`` runs.
+
+    Attributes:
+        focal_mode: pose recovery's focal lengths (``"per-camera"``, ``"shared"``; with a
+            calibration they are known and this is ignored).
+        texture_size: side of each texture, pixels.
+        prior: shape modes the fit uses (``("identity",)``, ``()`` for the paper's bare RBF).
+        smoothing: RBF smoothing of the fit (0 interpolates exactly, as the paper does).
+        face_select: which face of a photograph with several (see
+            :func:`facesynth.landmarks.detect_landmarks`).
+    """
+
+    focal_mode: FocalMode = "per-camera"
+    texture_size: int = 1024
+    prior: tuple[str, ...] = ("identity",)
+    smoothing: float = 0.003
+    face_select: str = "dominant"
+
+    def __post_init__(self) -> None:
+        if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
+            raise ProjectError(
+                f"settings.focal_mode: expected 'per-camera' or 'shared', got {self.focal_mode!r}"
+            )
+        if not (isinstance(self.texture_size, int) and 64 <= self.texture_size <= 8192):
+            raise ProjectError(f"settings.texture_size: expected 64..8192 pixels, got {self.texture_size!r}")
+        if any(p not in ("identity", "expression") for p in self.prior):
+            raise ProjectError(
+                f"settings.prior: expected modes among 'identity', 'expression', got {self.prior}"
+            )
+        if not (
+            isinstance(self.smoothing, (int, float)) and math.isfinite(self.smoothing) and self.smoothing >= 0
+        ):
+            raise ProjectError(f"settings.smoothing: expected a number >= 0, got {self.smoothing!r}")
+        if self.face_select not in ("dominant", "largest", "only"):
+            raise ProjectError(
+                f"settings.face_select: expected 'dominant', 'largest' or 'only', got {self.face_select!r}"
+            )
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "focal_mode": self.focal_mode,
+            "texture_size": self.texture_size,
+            "prior": list(self.prior),
+            "smoothing": self.smoothing,
+            "face_select": self.face_select,
+        }
+
+
+@dataclass(frozen=True)
+class Project:
+    """A project folder and its document.
+
+    Attributes:
+        root: the folder.
+        subject: the person's name.
+        expressions: name -> entry, in the order they were added.
+        neutral: the expression blends start from.
+        calibration: a ``facesynth/calibration@1`` file relative to ``root``, or None.
+        settings: build settings.
+        template: the generic head (only ``"ict-facekit"``).
+    """
+
+    root: Path
+    subject: str
+    expressions: Mapping[str, ExpressionEntry] = field(default_factory=dict)
+    neutral: str = "neutral"
+    calibration: str | None = None
+    settings: BuildSettings = field(default_factory=BuildSettings)
+    template: str = "ict-facekit"
+
+    @property
+    def file(self) -> Path:
+        return self.root / PROJECT_FILE
+
+    def expression_dir(self, name: str) -> Path:
+        return self.root / "expressions" / check_name(name, "expression")
+
+    def photo_path(self, photo: PhotoEntry) -> Path:
+        return self.root / photo.path
+
+    def require(self, name: str) -> ExpressionEntry:
+        if name not in self.expressions:
+            raise ProjectError(f"expression {name!r}: not in the project (it has {sorted(self.expressions)})")
+        return self.expressions[name]
+
+    def with_expression(self, entry: ExpressionEntry) -> Project:
+        exprs = dict(self.expressions)
+        exprs[entry.name] = entry
+        return replace(self, expressions=exprs)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": PROJECT_FORMAT,
+            "subject": self.subject,
+            "template": self.template,
+            "neutral": self.neutral,
+            "calibration": self.calibration,
+            "settings": self.settings.to_json(),
+            "expressions": {
+                name: {"photos": {v: p.to_json() for v, p in e.photos.items()}}
+                for name, e in self.expressions.items()
+            },
+        }
+
+
+def _opt_number(value: object, where: str) -> float | None:
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ProjectError(f"{where}: expected a number, got {value!r}")
+    return float(value)
+
+
+def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
+    subject = doc.get("subject")
+    if not isinstance(subject, str) or not subject:
+        raise ProjectError(f"{where}: 'subject' must be a non-empty string")
+    template = doc.get("template", "ict-facekit")
+    if template != "ict-facekit":
+        raise ProjectError(f"{where}: template {template!r} is unknown (this facesynth has 'ict-facekit')")
+    calibration = doc.get("calibration")
+    if calibration is not None and not isinstance(calibration, str):
+        raise ProjectError(f"{where}: 'calibration' must be a file name or null")
+    s = doc.get("settings") or {}
+    if not isinstance(s, dict):
+        raise ProjectError(f"{where}: 'settings' must be an object")
+    unknown = set(s) - {"focal_mode", "texture_size", "prior", "smoothing", "face_select"}
+    if unknown:
+        raise ProjectError(f"{where}: settings: unknown field(s) {sorted(unknown)}")
+    defaults = BuildSettings()
+    prior = s.get("prior", list(defaults.prior))
+    if not isinstance(prior, list) or not all(isinstance(p, str) for p in prior):
+        raise ProjectError(f"{where}: settings.prior: expected a list of mode names")
+    settings = BuildSettings(
+        focal_mode=s.get("focal_mode", defaults.focal_mode),
+        texture_size=s.get("texture_size", defaults.texture_size),
+        prior=tuple(prior),
+        smoothing=s.get("smoothing", defaults.smoothing),
+        face_select=s.get("face_select", defaults.face_select),
+    )
+    exprs_doc = doc.get("expressions") or {}
+    if not isinstance(exprs_doc, dict):
+        raise ProjectError(f"{where}: 'expressions' must be an object")
+    expressions = {}
+    for name, entry in exprs_doc.items():
+        check_name(name, f"{where}: expressions")
+        photos_doc = entry.get("photos") if isinstance(entry, dict) else None
+        if not isinstance(photos_doc, dict):
+            raise ProjectError(f"{where}: expressions.{name}: expected an object with 'photos'")
+        photos = {}
+        for view, p in photos_doc.items():
+            here = f"{where}: expressions.{name}.photos.{view}"
+            check_name(view, here)
+            if not isinstance(p, dict) or not isinstance(p.get("path"), str):
+                raise ProjectError(f"{here}: expected an object with a 'path'")
+            photos[view] = PhotoEntry(
+                name=view,
+                path=p["path"],
+                azimuth_deg=_opt_number(p.get("azimuth_deg"), f"{here}.azimuth_deg"),
+                elevation_deg=_opt_number(p.get("elevation_deg"), f"{here}.elevation_deg"),
+            )
+        expressions[name] = ExpressionEntry(name=name, photos=photos)
+    neutral = doc.get("neutral", "neutral")
+    if not isinstance(neutral, str):
+        raise ProjectError(f"{where}: 'neutral' must be an expression name")
+    return Project(
+        root=root,
+        subject=subject,
+        expressions=expressions,
+        neutral=neutral,
+        calibration=calibration,
+        settings=settings,
+        template=template,
+    )
+
+
+def load_project(root: str | os.PathLike[str]) -> Project:
+    """Read and validate ``root/project.json``.
+
+    Raises:
+        ProjectError: no project there, a malformed document (the message names the field), or
+            one written by a newer facesynth.
+    """
+    folder = Path(root)
+    path = folder / PROJECT_FILE if folder.is_dir() or not folder.suffix else folder
+    if not path.is_file():
+        raise ProjectError(
+            f"{folder}: not a facesynth project (no {PROJECT_FILE}; create one with facesynth init)"
+        )
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ProjectError(f"{path}: cannot read ({exc})") from None
+    except json.JSONDecodeError as exc:
+        raise ProjectError(f"{path}: not valid JSON ({exc.msg} at line {exc.lineno})") from None
+    if not isinstance(doc, dict):
+        raise ProjectError(f"{path}: expected a JSON object")
+    fmt = doc.get("format")
+    name, _, version = str(fmt).partition("@")
+    if name != "facesynth/project":
+        raise ProjectError(f"{path}: format is {fmt!r}, expected {PROJECT_FORMAT!r}")
+    if not version.isdigit():
+        raise ProjectError(f"{path}: format version {version!r} is not a number")
+    if int(version) > PROJECT_VERSION:
+        raise ProjectError(
+            f"{path}: written by a newer facesynth (format {fmt}; this version reads up to "
+            f"{PROJECT_FORMAT}). Upgrade facesynth to open it; the file was not changed."
+        )
+    if int(version) < 1:
+        raise ProjectError(f"{path}: unknown format version {fmt!r}")
+    return _parse(doc, path.parent, str(path))
+
+
+def save_project(project: Project) -> Path:
+    """Write ``project.json`` atomically; returns its path."""
+    project.root.mkdir(parents=True, exist_ok=True)
+    atomic_write_json(project.file, project.to_json())
+    return project.file

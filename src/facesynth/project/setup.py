@@ -1,0 +1,102 @@
+"""Creating a project and adding photographs to it (``facesynth init`` / ``facesynth add``)."""
+
+from __future__ import annotations
+
+import os
+import shutil
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+from facesynth.errors import ProjectError
+from facesynth.fileio import atomic_write_bytes
+from facesynth.images import image_size
+from facesynth.lens import load_calibration
+from facesynth.project.model import (
+    PROJECT_FILE,
+    BuildSettings,
+    ExpressionEntry,
+    PhotoEntry,
+    Project,
+    check_name,
+    load_project,
+    save_project,
+)
+
+__all__ = ["add_photos", "init_project"]
+
+
+def init_project(
+    root: str | os.PathLike[str],
+    *,
+    subject: str | None = None,
+    calibration: str | os.PathLike[str] | None = None,
+    settings: BuildSettings | None = None,
+) -> Project:
+    """Create ``root/project.json`` (refusing to overwrite an existing project).
+
+    A calibration file (``facesynth/calibration@1``) is validated and copied in.
+    """
+    folder = Path(root)
+    if (folder / PROJECT_FILE).exists():
+        raise ProjectError(f"{folder}: already a project ({PROJECT_FILE} exists); nothing was changed")
+    name = subject or folder.resolve().name
+    calib_name = None
+    if calibration is not None:
+        load_calibration(calibration)  # validate before anything is written
+        calib_name = "calibration.json"
+        atomic_write_bytes(folder / calib_name, Path(calibration).read_bytes())
+    project = Project(root=folder, subject=name, calibration=calib_name, settings=settings or BuildSettings())
+    save_project(project)
+    return project
+
+
+def add_photos(
+    root: str | os.PathLike[str],
+    expression: str,
+    photos: Sequence[str | os.PathLike[str]],
+    *,
+    azimuth_deg: Mapping[str, float] | None = None,
+    elevation_deg: Mapping[str, float] | None = None,
+) -> Project:
+    """Copy photographs into the project as the views of ``expression`` (each named after its
+    file's stem) and save the project. Adding a view that exists replaces its photograph.
+
+    Every file is checked to be a readable image first, so a bad one changes nothing.
+    """
+    project = load_project(root)
+    check_name(expression, "expression")
+    if not photos:
+        raise ProjectError("photos: expected at least one photograph")
+    hints_a = dict(azimuth_deg or {})
+    hints_e = dict(elevation_deg or {})
+    sources: dict[str, Path] = {}
+    for p in photos:
+        path = Path(p)
+        view = check_name(path.stem, f"photograph {path}")
+        if view in sources:
+            raise ProjectError(f"photographs {sources[view]} and {path} both give the view name {view!r}")
+        image_size(path)  # readable, not absurdly large
+        sources[view] = path
+    unknown = (set(hints_a) | set(hints_e)) - set(sources)
+    if unknown:
+        raise ProjectError(f"view hints name unknown view(s) {sorted(unknown)} (views: {sorted(sources)})")
+    old = project.expressions.get(expression, ExpressionEntry(expression))
+    entries = dict(old.photos)
+    for view, src in sources.items():
+        rel = Path("photos") / expression / f"{view}{src.suffix.lower()}"
+        dest = project.root / rel
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        if src.resolve() != dest.resolve():
+            tmp = dest.with_name(f".{dest.name}.tmp")
+            shutil.copyfile(src, tmp)
+            os.replace(tmp, dest)
+        prev = entries.get(view)
+        entries[view] = PhotoEntry(
+            name=view,
+            path=rel.as_posix(),
+            azimuth_deg=hints_a.get(view, prev.azimuth_deg if prev else None),
+            elevation_deg=hints_e.get(view, prev.elevation_deg if prev else None),
+        )
+    project = project.with_expression(ExpressionEntry(expression, entries))
+    save_project(project)
+    return project

@@ -1,0 +1,91 @@
+"""Build state: what each stage was computed from, so an interrupted build resumes.
+
+``PROJECT/expressions/EXPR/build.json`` records, per finished stage, a digest of its inputs
+(photograph bytes, settings, the files of earlier stages) and of each file it wrote. A stage is
+up to date when its inputs digest is unchanged and every output still has its recorded digest;
+anything else (a new photograph, a changed setting, an edited or deleted file, a stage that was
+killed before it recorded itself) makes it run again. Outputs are written atomically before the
+state records them, so a kill at any moment leaves either the old or the new, never half.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+from facesynth.fileio import atomic_write_json
+
+__all__ = ["BuildState", "digest_files", "digest_json", "file_digest"]
+
+STATE_FORMAT = "facesynth/build-state@1"
+# Bumped when a stage's algorithm changes in a way that should redo old builds.
+PIPELINE_VERSION = "1"
+
+
+def file_digest(path: Path) -> str | None:
+    """SHA-256 of a file's bytes, or None when it does not exist."""
+    try:
+        h = hashlib.sha256()
+        with open(path, "rb") as fh:
+            for chunk in iter(lambda: fh.read(1 << 20), b""):
+                h.update(chunk)
+        return h.hexdigest()
+    except FileNotFoundError:
+        return None
+
+
+def digest_json(value: Any) -> str:
+    return hashlib.sha256(json.dumps(value, sort_keys=True, default=str).encode()).hexdigest()
+
+
+def digest_files(paths: Iterable[Path], extra: Any = None) -> str:
+    return digest_json(
+        {"files": [file_digest(p) for p in paths], "extra": extra, "version": PIPELINE_VERSION}
+    )
+
+
+class BuildState:
+    """The stages recorded in one expression's ``build.json`` (a small mutable ledger)."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.stages: dict[str, dict[str, Any]] = {}
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            if (
+                isinstance(doc, dict)
+                and doc.get("format") == STATE_FORMAT
+                and isinstance(doc.get("stages"), dict)
+            ):
+                self.stages = doc["stages"]
+        except (OSError, ValueError):
+            pass  # no state, or a damaged one: every stage is redone
+
+    def up_to_date(self, stage: str, inputs: str) -> bool:
+        rec = self.stages.get(stage)
+        if not rec or rec.get("inputs") != inputs:
+            return False
+        outputs = rec.get("outputs") or {}
+        return all(file_digest(self.path.parent / name) == d for name, d in outputs.items())
+
+    def recorded_output(self, stage: str, name: str) -> str | None:
+        rec = self.stages.get(stage) or {}
+        out = (rec.get("outputs") or {}).get(name)
+        return out if isinstance(out, str) else None
+
+    def record(
+        self, stage: str, inputs: str, outputs: Iterable[str], info: Mapping[str, Any] | None = None
+    ) -> None:
+        self.stages[stage] = {
+            "inputs": inputs,
+            "outputs": {name: file_digest(self.path.parent / name) for name in outputs},
+            **dict(info or {}),
+        }
+        atomic_write_json(self.path, {"format": STATE_FORMAT, "stages": self.stages})
+
+    def forget(self, stage: str) -> None:
+        if self.stages.pop(stage, None) is not None:
+            atomic_write_json(self.path, {"format": STATE_FORMAT, "stages": self.stages})
