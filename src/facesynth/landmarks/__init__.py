@@ -7,7 +7,13 @@ from facesynth.landmarks.annotate import (
     reference_view,
     scaled_window,
 )
-from facesynth.landmarks.detect import FaceDetection, detect_faces, detect_landmarks, landmark_model_path
+from facesynth.landmarks.detect import (
+    FaceDetection,
+    detect_faces,
+    detect_landmarks,
+    landmark_model_path,
+    landmarks_in_box,
+)
 from facesynth.landmarks.ncc import PointMatches, match_points, to_gray
 
 __all__ = [
@@ -19,6 +25,7 @@ __all__ = [
     "detect_landmarks",
     "landmark_annotations",
     "landmark_model_path",
+    "landmarks_in_box",
     "match_points",
     "reference_view",
     "scaled_window",

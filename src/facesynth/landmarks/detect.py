@@ -30,6 +30,7 @@ __all__ = [
     "detect_faces",
     "detect_landmarks",
     "landmark_model_path",
+    "landmarks_in_box",
 ]
 
 F64 = NDArray[np.float64]
@@ -38,8 +39,8 @@ FaceSelect = Literal["dominant", "largest", "only"]
 # Faces are searched for on a copy whose longer side is at most this (pixels); the shape
 # predictor then runs on the full-resolution photograph. dlib's detector finds faces down to
 # about 80 px at its default scale, and with one upsampling step about 40 px, so a face must
-# cover about 1/20 of the longer side of the picture.
-DETECTION_MAX_SIDE = 800
+# cover about 1/30 of the longer side of the picture.
+DETECTION_MAX_SIDE = 1280
 # With ``select="dominant"`` a second face at least this fraction of the largest one's width
 # makes the photograph ambiguous.
 AMBIGUOUS_WIDTH_RATIO = 0.6
@@ -107,7 +108,14 @@ def _as_uint8(image: NDArray[Any], name: str) -> NDArray[np.uint8]:
     return np.ascontiguousarray(np.clip(np.round(f * 255.0), 0, 255).astype(np.uint8))
 
 
-def detect_faces(image: NDArray[Any], *, name: str = "image", upsample: int = 1) -> list[FaceDetection]:
+def detect_faces(
+    image: NDArray[Any],
+    *,
+    name: str = "image",
+    upsample: int = 1,
+    threshold: float = 0.0,
+    max_side: int = DETECTION_MAX_SIDE,
+) -> list[FaceDetection]:
     """Every face dlib finds in ``image``, largest first, each with its 68 landmarks.
 
     Args:
@@ -115,20 +123,23 @@ def detect_faces(image: NDArray[Any], *, name: str = "image", upsample: int = 1)
         name: how messages call the image.
         upsample: the detector's upsampling steps on the reduced copy (finds smaller faces, costs
             about 4x per step).
+        threshold: the detector's score threshold; below 0 it finds harder faces (tilted, small,
+            in a crowd) at the price of false ones.
+        max_side: faces are searched on a copy reduced to at most this longer side.
     """
     rgb = _as_uint8(image, name)
     detector, predictor = _models(str(landmark_model_path()))
     import dlib
 
     h, w = rgb.shape[:2]
-    scale = min(1.0, DETECTION_MAX_SIDE / max(h, w))
+    scale = min(1.0, max_side / max(h, w))
     small = rgb
     if scale < 1.0:
         import cv2
 
         size = (round(w * scale), round(h * scale))
         small = np.asarray(cv2.resize(rgb, size, interpolation=cv2.INTER_AREA), dtype=np.uint8)
-    rects, scores, _ = detector.run(small, upsample, 0.0)
+    rects, scores, _ = detector.run(small, upsample, float(threshold))
     out = []
     for rect, score in zip(rects, scores, strict=True):
         corners = [rect.left(), rect.top(), rect.right() + 1, rect.bottom() + 1]
@@ -139,6 +150,21 @@ def detect_faces(image: NDArray[Any], *, name: str = "image", upsample: int = 1)
         out.append(FaceDetection(box=box, score=float(score), points=pts))
     out.sort(key=lambda d: -d.width)
     return out
+
+
+def landmarks_in_box(image: NDArray[Any], box: F64, *, name: str = "image") -> FaceDetection:
+    """The 68 landmarks of the face inside ``box`` (``x0, y0, x1, y1``), skipping detection
+    (for a face the detector misses, given by hand or by a previous photograph)."""
+    rgb = _as_uint8(image, name)
+    b = np.asarray(box, dtype=np.float64).ravel()
+    if b.shape != (4,) or not np.all(np.isfinite(b)) or not (b[2] > b[0] and b[3] > b[1]):
+        raise InputError(f"box: expected x0, y0, x1, y1 with x1 > x0 and y1 > y0, got {b.tolist()}")
+    _, predictor = _models(str(landmark_model_path()))
+    import dlib
+
+    shape = predictor(rgb, dlib.rectangle(*(round(v) for v in (b[0], b[1], b[2] - 1, b[3] - 1))))
+    pts = np.array([[p.x, p.y] for p in shape.parts()], dtype=np.float64)
+    return FaceDetection(box=b, score=float("nan"), points=pts)
 
 
 def detect_landmarks(

@@ -22,6 +22,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -425,42 +426,50 @@ def build_project(
             user_annotations = ann_digest is not None and ann_digest != state.recorded_output(
                 "landmarks", "annotations.json"
             )
-            plan: list[tuple[str, str, list[str], Callable[[ExpressionEntry, Path], str]]] = [
+            # Each stage's inputs are digested just before it runs, after the stages before it.
+            plan: list[
+                tuple[str, Callable[[], str], list[str] | None, Callable[[ExpressionEntry, Path], str]]
+            ] = [
                 (
                     "landmarks",
-                    digest_files(photos, [hints, builder.calibration_digest, settings["face_select"]]),
+                    partial(
+                        digest_files, photos, [hints, builder.calibration_digest, settings["face_select"]]
+                    ),
                     ["annotations.json", "landmarks.json"],
                     builder.landmarks,
                 ),
                 (
                     "pose",
-                    digest_files([ann_path], [settings["focal_mode"], builder.calibration_digest]),
+                    partial(digest_files, [ann_path], [settings["focal_mode"], builder.calibration_digest]),
                     ["cameras.json"],
                     builder.pose,
                 ),
+                (
+                    "fit",
+                    partial(
+                        digest_files,
+                        [ann_path, folder / "cameras.json"],
+                        [settings["prior"], settings["smoothing"]],
+                    ),
+                    ["mesh.obj"],
+                    builder.fit,
+                ),
+                (
+                    "texture",
+                    partial(
+                        digest_files,
+                        [ann_path, folder / "cameras.json", folder / "mesh.obj", *photos],
+                        [settings["texture_size"]],
+                    ),
+                    None,
+                    builder.texture,
+                ),
             ]
             for stage, inputs, outputs, run in plan:
-                _run_stage(
-                    stage, name, inputs, outputs, run, entry, folder, state, log, outcomes, user_annotations
-                )
+                keep = stage == "landmarks" and user_annotations
+                _run_stage(stage, name, inputs(), outputs, run, entry, folder, state, log, outcomes, keep)
                 if bar is not None:
                     bar.update()
-            fit_inputs = digest_files(
-                [ann_path, folder / "cameras.json"], [settings["prior"], settings["smoothing"]]
-            )
-            _run_stage(
-                "fit", name, fit_inputs, ["mesh.obj"], builder.fit, entry, folder, state, log, outcomes, False
-            )
-            if bar is not None:
-                bar.update()
-            tex_inputs = digest_files(
-                [ann_path, folder / "cameras.json", folder / "mesh.obj", *photos], [settings["texture_size"]]
-            )
-            _run_stage(
-                "texture", name, tex_inputs, None, builder.texture, entry, folder, state, log, outcomes, False
-            )
-            if bar is not None:
-                bar.update()
         except FacesynthError as exc:
             failed[name] = str(exc)
             log(f"{name}: FAILED: {exc}")

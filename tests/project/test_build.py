@@ -1,0 +1,145 @@
+"""``facesynth build`` on the real UTwente photographs: outputs, rig accuracy, resuming, failures."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from facesynth.annotations import load_annotations
+from facesynth.camera_file import load_cameras
+from facesynth.expression.io import load_subject
+from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
+from facesynth.paths import data_root
+from facesynth.project import BuildReport, add_photos, build_project, init_project
+from facesynth.project import build as build_module
+from facesynth.rotation import rotation_angle_deg
+from facesynth.template.obj import read_obj_vertices
+
+pytestmark = pytest.mark.slow
+
+UT = data_root() / "data" / "utwente-3cam"
+VIEWS = ("left", "middle", "right")
+# Relative rotation of the side cameras to the middle one, recovered from automatic landmarks
+# with the calibrated focal lengths, against the checkerboard rig (issue 6 target: 2 deg).
+MAX_RELATIVE_ROTATION_ERR_DEG = 2.0
+
+
+@dataclass
+class Built:
+    root: Path
+    calibration: Calibration
+    interrupted: BuildReport | None
+    first_stages: dict[str, str]
+    resumed: BuildReport
+    again: BuildReport
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
+    tmp = tmp_path_factory.mktemp("build")
+    frames = {cam: sorted((UT / "calibration1" / cam).glob("*.jpg")) for cam in ("middle", "left", "right")}
+    calibration = calibrate_checkerboard(frames).calibration
+    save_calibration(tmp / "calibration.json", calibration)
+    root = tmp / "subject1"
+    init_project(root, subject="subject1", calibration=tmp / "calibration.json")
+    add_photos(root, "neutral", [UT / "subject1" / "neutral" / f"{v}.jpg" for v in VIEWS])
+
+    # Killed halfway: the fit stage is interrupted (as by Ctrl-C) after landmarks and pose.
+    real_fit = build_module._Builder.fit
+
+    def killed(self: object, *args: object) -> str:
+        raise KeyboardInterrupt
+
+    build_module._Builder.fit = killed  # type: ignore[method-assign]
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            build_project(root)
+    finally:
+        build_module._Builder.fit = real_fit  # type: ignore[method-assign]
+    state = json.loads((root / "expressions" / "neutral" / "build.json").read_text())
+    first = {k: v["inputs"] for k, v in state["stages"].items()}
+    resumed = build_project(root)
+    again = build_project(root)
+    return Built(root, calibration, None, first, resumed, again)
+
+
+def test_build_writes_every_stage_in_its_format(built: Built) -> None:
+    folder = built.root / "expressions" / "neutral"
+    ann = load_annotations(folder / "annotations.json")
+    assert set(ann.images) == set(VIEWS)
+    assert len(ann.points_for("pose")) == 43
+    cams = load_cameras(folder / "cameras.json")
+    assert set(cams.cameras) == set(VIEWS)
+    assert cams.rms_px is not None
+    assert cams.rms_px < 2.0
+    v = read_obj_vertices(folder / "mesh.obj")
+    assert v.shape == (26719, 3)
+    assert np.all(np.isfinite(v))
+    assert (folder / "texture.png").is_file()
+    assert "map_Kd texture.png" in (folder / "mesh.mtl").read_text()
+    subject = load_subject(built.root / "subject")
+    assert subject.names == ["neutral"]
+    assert "M_Face" in subject.expressions["neutral"].textures
+
+
+def test_relative_rotations_match_the_checkerboard_rig(built: Built) -> None:
+    cams = load_cameras(built.root / "expressions" / "neutral" / "cameras.json").cameras
+    for side in ("left", "right"):
+        truth = built.calibration.cameras[side].R_cam_rig @ built.calibration.cameras["middle"].R_cam_rig.T  # type: ignore[operator, union-attr]
+        found = cams[side].R @ cams["middle"].R.T
+        err = float(rotation_angle_deg(found, truth))
+        assert err <= MAX_RELATIVE_ROTATION_ERR_DEG, f"{side}: {err:.2f} deg"
+
+
+def test_an_interrupted_build_resumes_where_it_stopped(built: Built) -> None:
+    assert set(built.first_stages) == {"landmarks", "pose"}
+    status = {(o.stage): o.status for o in built.resumed.outcomes}
+    assert status == {"landmarks": "up to date", "pose": "up to date", "fit": "done", "texture": "done"}
+    assert all(o.status == "up to date" for o in built.again.outcomes)
+    assert built.again.ok
+
+
+def test_failures_are_reported_and_lose_nothing(built: Built, tmp_path: Path) -> None:
+    root = tmp_path / "copy"
+    shutil.copytree(built.root, root)
+    before = {p: p.read_bytes() for p in (root / "expressions" / "neutral").iterdir() if p.is_file()}
+    add_photos(root, "one", [UT / "subject1" / "smile" / "middle.jpg"])
+    blank = tmp_path / "left.png"
+    from facesynth.images import save_image
+
+    save_image(blank, np.full((300, 300, 3), 0.5))
+    add_photos(root, "noface", [blank, UT / "subject1" / "smile" / "middle.jpg"])
+    corrupt = tmp_path / "right.jpg"
+    corrupt.write_bytes((UT / "subject1" / "smile" / "right.jpg").read_bytes()[:3000])
+    add_photos(root, "corrupt", [corrupt, UT / "subject1" / "smile" / "middle.jpg"])
+    report = build_project(root)
+    assert "at least 2 views" in report.failed["one"]
+    assert "no face found" in report.failed["noface"]
+    assert "not a readable image" in report.failed["corrupt"]
+    assert "neutral" not in report.failed
+    after = {
+        p: p.read_bytes()
+        for p in (root / "expressions" / "neutral").iterdir()
+        if p.is_file() and p.name != "build.json"
+    }
+    assert all(before[p] == data for p, data in after.items())
+    assert (root / "subject" / "subject.json").is_file()
+
+
+def test_user_annotations_are_kept(built: Built, tmp_path: Path) -> None:
+    root = tmp_path / "copy"
+    shutil.copytree(built.root, root)
+    path = root / "expressions" / "neutral" / "annotations.json"
+    doc = json.loads(path.read_text())
+    doc["points"] = [p for p in doc["points"] if p["label"] != "ibug30"]  # the user removed one
+    path.write_text(json.dumps(doc))
+    report = build_project(root)
+    status = {o.stage: o.status for o in report.outcomes}
+    assert status["landmarks"] == "kept"
+    assert status["pose"] == "done"
+    assert json.loads(path.read_text()) == doc
