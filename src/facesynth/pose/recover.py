@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations
+from facesynth.camera import Camera
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.geometry import similarity_align
 from facesynth.pose.bundle import (
@@ -61,6 +62,7 @@ def recover_pose(
     rtol: float = 1e-7,
     acceleration: int = DEFAULT_ACCELERATION,
     max_rms_px: float = DEFAULT_MAX_RMS_PX,
+    start_cameras: Mapping[str, Camera] | None = None,
 ) -> PoseResult:
     """Recover every camera's pose and focal length and the 3D marked points.
 
@@ -87,6 +89,9 @@ def recover_pose(
         rtol: the paper's iteration stops when the RMS changes by less than ``rtol * RMS``.
         acceleration: Anderson history of the paper's iteration; 0 runs it unaccelerated.
         max_rms_px: a camera reprojecting worse than this is reported as a ``poor_fit`` failure.
+        start_cameras: image name -> starting camera in the template's frame (e.g. from
+            :func:`facesynth.pose.resection.resect_cameras`), used instead of the view hints
+            for the images it names (their focal lengths start the unknown ones).
 
     Returns:
         A :class:`PoseResult`. Ill-conditioned or inconsistent data yields a result whose
@@ -109,6 +114,8 @@ def recover_pose(
     problem = _with_known_focal(problem, annotations, focal_mode, known_focal_px)
 
     state = initial_state(problem, focal_mode)
+    if start_cameras is not None:
+        _apply_start(state, problem, start_cameras, focal_mode)
     names = problem.image_names
     bad = [names[k] for k in range(problem.n_cameras) if not state.s[k] > 0]
     if bad:
@@ -182,6 +189,27 @@ def recover_pose(
         focal_std,
         failure,
     )
+
+
+def _apply_start(
+    state: PoseState, problem: PoseProblem, cameras: Mapping[str, Camera], focal_mode: FocalMode
+) -> None:
+    """Overwrite the hint-based start of the named images with the given cameras."""
+    for k, name in enumerate(problem.image_names):
+        cam = cameras.get(name)
+        if cam is None:
+            continue
+        if not cam.t[2] > 0:
+            raise InputError(f"start_cameras[{name!r}]: the camera must look at the head (t_z > 0)")
+        f = cam.f if focal_mode != "fixed" else float(problem.focal_known[k])
+        state.R[k] = cam.R
+        state.tx[k], state.ty[k] = cam.t[0], cam.t[1]
+        state.eta[k] = 1.0 / cam.t[2]
+        state.s[k] = f * state.eta[k]
+    if focal_mode == "shared":
+        # One focal length for all: the geometric mean of the starting ones.
+        f_all = float(np.exp(np.mean(np.log(state.s / state.eta))))
+        state.s[:] = f_all * state.eta
 
 
 def _check_conditioning(

@@ -49,6 +49,17 @@ STAGES = ("landmarks", "pose", "fit", "texture")
 OUTLIER_MIN_PX = 3.0
 OUTLIER_RMS_FACTOR = 3.0
 ASSUMED_FOCAL_FACTOR = 1.2  # focal ~ 1.2 x the longer image side when guessing a view hint
+# Focal lengths (x the longer image side) pose recovery is started from when none is known:
+# from a wide-angle phone lens (about 0.8) to a portrait telephoto (about 3).
+START_FOCAL_FACTORS = (0.9, 1.5, 2.5)
+# The bundle adjustment holds each point within about this distance (cm) of the template
+# (:func:`facesynth.pose.bundle.bundle_adjust`'s ``shape_sigma``): narrowly spaced views and
+# detected landmarks leave the depth of the face trading off against the angles between the
+# views. Measured on the UTwente rig (benchmarks/accuracy_rig.py): worst relative-rotation error
+# over five expressions 3.97 deg without it, 1.82 deg at 0.5 cm (focal lengths unknown); with
+# known focal lengths the depth is better determined and 1.0 cm is best (1.67 deg).
+SHAPE_SIGMA_CM = 0.5
+SHAPE_SIGMA_KNOWN_FOCAL_CM = 1.0
 
 
 @dataclass(frozen=True)
@@ -244,40 +255,26 @@ class _Builder:
         )
 
     def pose(self, entry: ExpressionEntry, folder: Path) -> str:
-        from facesynth.pose import recover_pose
-
         ann = load_annotations(folder / "annotations.json")
         known = None
         mode = self.project.settings.focal_mode
         if self.calibration is not None:
             known = {v: self.intrinsics(v).f for v in ann.images}  # type: ignore[union-attr]
             mode = "fixed"
-        kwargs: dict[str, Any] = {
-            "focal_mode": mode,
-            "known_focal_px": known,
-            "loss": "huber",
-            "loss_scale_px": 2.0,
-            "max_rms_px": 20.0,
-        }
-        result = recover_pose(ann, self.template, **kwargs)
-        dropped = 0
-        if result.ok:
-            ann2, dropped = _drop_outliers(ann, result.cameras, result.points, result.rms_px)
-            if dropped:
-                second = recover_pose(ann2, self.template, **kwargs)
-                if second.ok:
-                    result, ann = second, ann2
-                else:
-                    dropped = 0
-        if not result.ok:
-            assert result.failure is not None
-            raise InsufficientDataError(
-                f"pose recovery failed ({result.failure.reason}): {result.failure.message}"
-            )
-        cams = result.to_camera_set()
-        save_cameras(folder / "cameras.json", cams)
+        result, start = _robust_pose(ann, self.template, mode, known)
+        ann2, dropped = _drop_outliers(ann, result.cameras, result.points, result.rms_px)
+        if dropped:
+            second, _ = _robust_pose(ann2, self.template, mode, known, first=dict(result.cameras))
+            if second.ok:
+                result = second
+            else:
+                dropped = 0
+        save_cameras(folder / "cameras.json", result.to_camera_set())
         focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras.items())
-        return f"RMS {result.rms_px:.2f} px, {dropped} outlier mark(s) dropped, focal lengths {focal} px"
+        return (
+            f"RMS {result.rms_px:.2f} px (start: {start}), {dropped} outlier mark(s) dropped, "
+            f"focal lengths {focal} px"
+        )
 
     def fit(self, entry: ExpressionEntry, folder: Path) -> str:
         from facesynth.export import write_obj
@@ -332,6 +329,61 @@ class _Builder:
         atomic_write_bytes(folder / "mesh.mtl", "\n".join(lines).encode())
         first = next(iter(textures.values()))
         return f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area unseen"
+
+
+def _robust_pose(
+    ann: Annotations,
+    template: Template,
+    mode: str,
+    known: Mapping[str, float] | None,
+    first: Mapping[str, Any] | None = None,
+) -> tuple[Any, str]:
+    """Pose recovery (§2.1 + bundle adjustment) from several starts; the best that succeeds.
+
+    Detected landmarks in narrowly spaced views leave the focal lengths and the depth of the
+    face weakly determined, and the paper's iteration, started far off, can settle in a wrong
+    basin (a face 10 cm from the lens). So it is started from the view hints and from each
+    photograph's resection against the template at a few focal lengths (or the known ones), and
+    the solution reprojecting best is kept (a Huber loss of 2 px keeps stray marks from
+    deciding). The points are held near the template's shape (:data:`SHAPE_SIGMA_CM`).
+    """
+    from facesynth.errors import InputError as _InputError
+    from facesynth.pose import recover_pose
+    from facesynth.pose.resection import resect_cameras
+
+    kwargs: dict[str, Any] = {
+        "focal_mode": mode,
+        "known_focal_px": known,
+        "loss": "huber",
+        "loss_scale_px": 2.0,
+        "max_rms_px": 20.0,
+    }
+    kwargs["shape_sigma"] = SHAPE_SIGMA_KNOWN_FOCAL_CM if known else SHAPE_SIGMA_CM
+    side = {v: max(i.width, i.height) for v, i in ann.images.items()}
+    starts: list[tuple[str, Mapping[str, Any] | None]] = []
+    if first is not None:
+        starts.append(("previous solution", first))
+    starts.append(("view hints", None))
+    factors = (1.0,) if known else START_FOCAL_FACTORS
+    for k in factors:
+        focal = dict(known) if known else {v: k * s for v, s in side.items()}
+        try:
+            label = "resection" if known else f"resection, f = {k:g} x image size"
+            starts.append((label, resect_cameras(ann, template.vertices, focal)))
+        except _InputError:
+            continue
+    best, best_label, failures = None, "", []
+    for label, cams in starts:
+        result = recover_pose(ann, template, start_cameras=cams, **kwargs)
+        if not result.ok:
+            assert result.failure is not None
+            failures.append(f"from {label}: {result.failure.reason} ({result.failure.message})")
+            continue
+        if best is None or result.rms_px < best.rms_px - 1e-9:
+            best, best_label = result, label
+    if best is None:
+        raise InsufficientDataError("pose recovery failed from every start: " + "; ".join(failures))
+    return best, best_label
 
 
 def _drop_outliers(

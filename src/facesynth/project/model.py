@@ -103,8 +103,10 @@ class BuildSettings:
     """How ``facesynth build`` runs.
 
     Attributes:
-        focal_mode: pose recovery's focal lengths (``"per-camera"``, ``"shared"``; with a
-            calibration they are known and this is ignored).
+        focal_mode: pose recovery's focal lengths: ``"shared"`` (default: one camera moved
+            around the person, or a rig of identical cameras) or ``"per-camera"`` (the paper's
+            setting; weaker, since each focal length is then determined by one photograph's
+            perspective alone). With a calibration they are known and this is ignored.
         texture_size: side of each texture, pixels.
         prior: shape modes the fit uses (``("identity",)``, ``()`` for the paper's bare RBF).
         smoothing: RBF smoothing of the fit (0 interpolates exactly, as the paper does).
@@ -112,7 +114,7 @@ class BuildSettings:
             :func:`facesynth.landmarks.detect_landmarks`).
     """
 
-    focal_mode: FocalMode = "per-camera"
+    focal_mode: FocalMode = "shared"
     texture_size: int = 1024
     prior: tuple[str, ...] = ("identity",)
     smoothing: float = 0.003
