@@ -112,7 +112,7 @@ def test_failures_are_reported_and_lose_nothing(built: Built, tmp_path: Path) ->
     blank = tmp_path / "left.png"
     from facesynth.images import save_image
 
-    save_image(blank, np.full((300, 300, 3), 0.5))
+    save_image(blank, np.full((1024, 1024, 3), 0.5))
     add_photos(root, "noface", [blank, UT / "subject1" / "smile" / "middle.jpg"])
     corrupt = tmp_path / "right.jpg"
     corrupt.write_bytes((UT / "subject1" / "smile" / "right.jpg").read_bytes()[:3000])
@@ -138,8 +138,17 @@ def test_user_annotations_are_kept(built: Built, tmp_path: Path) -> None:
     doc = json.loads(path.read_text())
     doc["points"] = [p for p in doc["points"] if p["label"] != "ibug30"]  # the user removed one
     path.write_text(json.dumps(doc))
+    add_photos(root, "smile", [UT / "subject1" / "smile" / f"{v}.jpg" for v in VIEWS])
     report = build_project(root)
-    status = {o.stage: o.status for o in report.outcomes}
-    assert status["landmarks"] == "kept"
-    assert status["pose"] == "done"
+    status = {(o.expression, o.stage): o.status for o in report.outcomes}
+    assert status["neutral", "landmarks"] == "kept"
+    assert status["neutral", "pose"] == "done"
     assert json.loads(path.read_text()) == doc
+    # The other expression starts from the hand-made marks (§5), not from the detector.
+    assert status["smile", "texture"] == "done"
+    smile = root / "expressions" / "smile"
+    review = json.loads((smile / "transfer.json").read_text())
+    assert review["source"] == "neutral"
+    labels = {p.label for p in load_annotations(smile / "annotations.json").points}
+    assert "ibug30" not in labels
+    assert len(labels) > 50

@@ -15,10 +15,13 @@ from facesynth.landmarks.detect import (
     landmarks_in_box,
 )
 from facesynth.landmarks.ncc import PointMatches, match_points, to_gray
+from facesynth.landmarks.transfer import TransferredMark, TransferResult, transfer_annotations
 
 __all__ = [
     "FaceDetection",
     "PointMatches",
+    "TransferResult",
+    "TransferredMark",
     "ViewConsistency",
     "consistent_views",
     "detect_faces",
@@ -30,4 +33,5 @@ __all__ = [
     "reference_view",
     "scaled_window",
     "to_gray",
+    "transfer_annotations",
 ]

@@ -34,7 +34,7 @@ from facesynth.camera_file import load_cameras, save_cameras
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.images import load_image, save_image
-from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image, undistort_points
+from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
 from facesynth.project.model import ExpressionEntry, Project, load_project
 from facesynth.project.state import BuildState, digest_files, file_digest
 from facesynth.template import Template, load_template
@@ -151,6 +151,8 @@ class _Builder:
     def __init__(self, project: Project, log: _Log, template: Template) -> None:
         self.project, self.log, self.template = project, log, template
         self.calibration: Calibration | None = None
+        # An expression the user annotated by hand: the others start from its marks (§5).
+        self.transfer_source: str | None = None
         self.calibration_digest: str | None = None
         if project.calibration is not None:
             path = project.root / project.calibration
@@ -172,6 +174,33 @@ class _Builder:
         return [self.project.photo_path(p) for p in entry.photos.values()]
 
     # --- stages --------------------------------------------------------------------------
+    def views(self, entry: ExpressionEntry, folder: Path) -> tuple[dict[str, ImageInfo], dict[str, F32]]:
+        """The expression's photographs (undistorted when calibrated, written beside the
+        annotations), and their image entries (paths relative to the annotations file)."""
+        infos: dict[str, ImageInfo] = {}
+        images: dict[str, F32] = {}
+        for view, photo in entry.photos.items():
+            image = load_image(self.project.photo_path(photo))
+            h, w = image.shape[:2]
+            intr = self.intrinsics(view)
+            ref_path = Path("..") / ".." / Path(photo.path)
+            if intr is not None:
+                intr.check_size(w, h, f"{entry.name}/{Path(photo.path).name}")
+                image = undistort_image(image, intr)
+                save_image(folder / "undistorted" / f"{view}.png", image)
+                ref_path = Path("undistorted") / f"{view}.png"
+            infos[view] = ImageInfo(
+                name=view,
+                width=w,
+                height=h,
+                azimuth_deg=photo.azimuth_deg or 0.0,
+                elevation_deg=photo.elevation_deg or 0.0,
+                path=ref_path.as_posix(),
+                focal_px=None if intr is None else intr.f,
+            )
+            images[view] = image
+        return infos, images
+
     def landmarks(self, entry: ExpressionEntry, folder: Path) -> str:
         from facesynth.landmarks import (
             consistent_views,
@@ -181,32 +210,17 @@ class _Builder:
             to_gray,
         )
 
-        images: dict[str, ImageInfo] = {}
+        if self.transfer_source is not None and self.transfer_source != entry.name:
+            return self.transfer(entry, folder, self.transfer_source)
+        images, photos = self.views(entry, folder)
         detected: dict[str, F64] = {}
         grays: dict[str, F32] = {}
         raw: dict[str, Any] = {}
         select = self.project.settings.face_select
-        for view, photo in entry.photos.items():
-            path = self.project.photo_path(photo)
-            image = load_image(path)
-            h, w = image.shape[:2]
-            face = detect_landmarks(image, name=f"{entry.name}/{path.name}", select=select)  # type: ignore[arg-type]
+        for view, image in photos.items():
+            name = f"{entry.name}/{Path(entry.photos[view].path).name}"
+            face = detect_landmarks(image, name=name, select=select)  # type: ignore[arg-type]
             pts = face.points
-            intr = self.intrinsics(view)
-            rel = Path(photo.path)
-            ref_path = Path("..") / ".." / rel
-            if intr is not None:
-                image = undistort_image(image, intr)
-                pts = undistort_points(pts, intr)
-                save_image(folder / "undistorted" / f"{view}.png", image)
-                ref_path = Path("undistorted") / f"{view}.png"
-            images[view] = ImageInfo(
-                name=view,
-                width=w,
-                height=h,
-                path=ref_path.as_posix(),
-                focal_px=None if intr is None else intr.f,
-            )
             detected[view] = pts
             grays[view] = to_gray(image)
             raw[view] = {
@@ -214,9 +228,6 @@ class _Builder:
                 "score": face.score,
                 "points": pts.tolist(),
             }
-        # View hints: given ones as they are; missing ones from a resection of each view's
-        # landmarks (after the correlation matching below, which removes most of the detector's
-        # pull toward a frontal face).
         ref = _first_guess_reference(entry)
         half, search = scaled_window(float(np.median([d["box"][2] - d["box"][0] for d in raw.values()])))
         views = consistent_views(grays, detected, ref, half_size=half, search_px=search)
@@ -252,6 +263,56 @@ class _Builder:
         return (
             f"68 landmarks in {len(images)} views; {n_rep} side-view points re-matched to {ref!r} "
             "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "")
+        )
+
+    def transfer(self, entry: ExpressionEntry, folder: Path, source_name: str) -> str:
+        """§5: the user's annotations of ``source_name`` carried over by correlation search."""
+        from facesynth.landmarks import to_gray, transfer_annotations
+
+        src_path = self.project.expression_dir(source_name) / "annotations.json"
+        source = load_annotations(src_path)
+        images, photos = self.views(entry, folder)
+        if set(source.images) != set(images):
+            raise ProjectError(
+                f"annotation transfer from {source_name!r}: its views {sorted(source.images)} differ from "
+                f"{entry.name!r}'s {sorted(images)}"
+            )
+        src_grays = {}
+        for v in source.images:
+            path = source.image_path(v)
+            if path is None:
+                raise ProjectError(f"{src_path}: image {v!r} has no file path")
+            src_grays[v] = to_gray(load_image(path))
+        images = {
+            v: replace(
+                i, azimuth_deg=source.images[v].azimuth_deg, elevation_deg=source.images[v].elevation_deg
+            )
+            for v, i in images.items()
+        }
+        side = max(max(i.width, i.height) for i in images.values())
+        result = transfer_annotations(
+            source,
+            src_grays,
+            {v: to_gray(p) for v, p in photos.items()},
+            expression=entry.name,
+            target_images=images,
+            half_size=max(6, round(side / 85)),
+            search_px=max(8, round(side / 40)),
+        )
+        atomic_write_json(
+            folder / "transfer.json",
+            {
+                "format": "facesynth/transfer@1",
+                "source": source_name,
+                "flagged": result.review(),
+                "marks": len(result.marks),
+            },
+        )
+        atomic_write_json(folder / "annotations.json", result.annotations.to_json())
+        conf = np.median([m.confidence for m in result.marks]) if result.marks else float("nan")
+        return (
+            f"transferred {len(result.marks)} marks from {source_name!r} (median confidence {conf:.2f}); "
+            f"{len(result.flagged)} flagged for review in transfer.json and left out"
         )
 
     def pose(self, entry: ExpressionEntry, folder: Path) -> str:
@@ -411,6 +472,19 @@ def _drop_outliers(
     return replace(ann, points=tuple(kept)), dropped
 
 
+def _user_annotated(project: Project) -> list[str]:
+    """Expressions whose ``annotations.json`` the build did not write (made or edited by hand)."""
+    out = []
+    for name in project.expressions:
+        folder = project.expression_dir(name)
+        digest = file_digest(folder / "annotations.json")
+        if digest is not None and digest != BuildState(folder / "build.json").recorded_output(
+            "landmarks", "annotations.json"
+        ):
+            out.append(name)
+    return out
+
+
 def _check_expression(project: Project, entry: ExpressionEntry) -> None:
     if len(entry.photos) < 2:
         raise InsufficientDataError(
@@ -453,6 +527,18 @@ def build_project(
     (project.root / "expressions").mkdir(parents=True, exist_ok=True)
     log = _Log(project.root / "build.log", echo)
     builder = _Builder(project, log, tmpl)
+    annotated = _user_annotated(project)
+    if annotated:
+        builder.transfer_source = project.neutral if project.neutral in annotated else annotated[0]
+        log(
+            f"annotations by hand: {', '.join(annotated)}; the others start from "
+            f"{builder.transfer_source!r}'s (§5)"
+        )
+    source_digest = (
+        file_digest(project.expression_dir(builder.transfer_source) / "annotations.json")
+        if builder.transfer_source
+        else None
+    )
     settings = project.settings.to_json()
     outcomes: list[StageOutcome] = []
     failed: dict[str, str] = {}
@@ -474,10 +560,9 @@ def build_project(
             _check_expression(project, entry)
             photos = builder.photo_files(entry)
             hints = {v: [p.azimuth_deg, p.elevation_deg] for v, p in entry.photos.items()}
-            ann_digest = file_digest(ann_path)
-            user_annotations = ann_digest is not None and ann_digest != state.recorded_output(
-                "landmarks", "annotations.json"
-            )
+            user_annotations = name in annotated
+            transferring = builder.transfer_source is not None and not user_annotations
+            source = [source_digest] if transferring else []
             # Each stage's inputs are digested just before it runs, after the stages before it.
             plan: list[
                 tuple[str, Callable[[], str], list[str] | None, Callable[[ExpressionEntry, Path], str]]
@@ -485,9 +570,11 @@ def build_project(
                 (
                     "landmarks",
                     partial(
-                        digest_files, photos, [hints, builder.calibration_digest, settings["face_select"]]
+                        digest_files,
+                        photos,
+                        [hints, builder.calibration_digest, settings["face_select"], *source],
                     ),
-                    ["annotations.json", "landmarks.json"],
+                    ["annotations.json", "transfer.json" if transferring else "landmarks.json"],
                     builder.landmarks,
                 ),
                 (
