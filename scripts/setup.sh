@@ -22,3 +22,20 @@ if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! .venv/bin/python -
     .venv/bin/python -m pip install --quiet -e ".[dev]"
     echo "$want" > "$stamp"
 fi
+
+# The Khronos glTF validator (npm), used by the tests of the .glb export.
+if ! command -v npm >/dev/null 2>&1; then
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/dev/null
+    else
+        echo "facesynth: npm not found; install Node.js (for the glTF validator the tests use)" >&2
+        exit 1
+    fi
+fi
+validator=tools/gltf-validator
+vstamp=$validator/node_modules/.facesynth-installed
+vwant=$(sha256sum $validator/package-lock.json | cut -d' ' -f1)
+if [ ! -f "$vstamp" ] || [ "$(cat "$vstamp")" != "$vwant" ]; then
+    npm ci --prefix $validator --no-audit --no-fund --silent
+    echo "$vwant" > "$vstamp"
+fi

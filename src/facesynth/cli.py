@@ -250,8 +250,10 @@ def _cmd_render(args: argparse.Namespace) -> int:
         # One texture per material, as `facesynth texture` writes them beside the main file.
         base = Path(args.texture)
         per_material = {}
-        for name, _, _ in groups:
+        for k, (name, _, _) in enumerate(groups):
             file = base.with_name(f"{base.stem}_{name}.png")
+            if k == 0 and not file.is_file():
+                file = base  # `facesynth build` names the largest material's texture plainly
             if not file.is_file():
                 raise InputError(f"--texture: the mesh has several materials; {file.name} is missing")
             per_material[name] = load_image(file)

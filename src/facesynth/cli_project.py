@@ -93,6 +93,68 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_locate(args: argparse.Namespace) -> int:
+    from facesynth.camera_file import save_cameras
+    from facesynth.project.locate import locate_photo
+
+    focal: str | float = args.focal
+    if args.focal not in ("auto", "free"):
+        try:
+            focal = float(args.focal)
+        except ValueError:
+            raise InputError(f"--focal: expected pixels, 'auto' or 'free', got {args.focal!r}") from None
+    located = locate_photo(args.project, args.expression, args.photo, focal=focal)
+    save_cameras(args.output, located.camera_set())
+    cam = located.result.camera
+    print(
+        f"{located.name}: f={cam.f:.1f} px ({located.focal_source}), RMS {located.result.rms_px:.2f} px over "
+        f"{int(located.result.inliers.sum())} of {len(located.result.inliers)} landmarks; wrote {args.output}"
+    )
+    return 0
+
+
+def _cmd_export(args: argparse.Namespace) -> int:
+    import shutil
+
+    from facesynth.export import timeline_weights, write_glb
+    from facesynth.expression.io import load_subject
+    from facesynth.project import load_project
+    from facesynth.template import load_template
+
+    project = load_project(args.project)
+    subject_dir = project.root / "subject"
+    if not (subject_dir / "subject.json").is_file():
+        raise InputError(f"{args.project}: no subject yet (run facesynth build first)")
+    subject = load_subject(subject_dir)
+    animation = None
+    if args.timeline:
+        from facesynth.animation import load_timeline
+
+        animation = timeline_weights(load_timeline(args.timeline), subject, fps=args.fps)
+    summary = write_glb(args.output, subject, load_template(), weights_over_time=animation)
+    print(
+        f"wrote {args.output}: {summary.vertices} vertices, {summary.primitives} materials, morph targets "
+        f"{', '.join(summary.targets) or '(none)'}"
+        + (f", animation of {summary.animation_frames} frames" if summary.animation_frames else "")
+        + f" ({summary.bytes / 1e6:.1f} MB)"
+    )
+    if args.obj_dir:
+        out = Path(args.obj_dir)
+        for name in subject.names:
+            src = project.expression_dir(name)
+            dest = out / name
+            dest.mkdir(parents=True, exist_ok=True)
+            files = ["mesh.obj", "mesh.mtl"] + [
+                ln.split(None, 1)[1]
+                for ln in (src / "mesh.mtl").read_text().splitlines()
+                if ln.startswith("map_Kd ")
+            ]
+            for f in files:
+                shutil.copyfile(src / f, dest / f)
+        print(f"wrote OBJ + MTL + PNG per expression under {out}/")
+    return 0
+
+
 def add_project_commands(sub: Any) -> None:
     """Register the project commands on the ``facesynth`` parser's subparsers."""
     init = sub.add_parser("init", help="create a project folder (project.json)")
@@ -114,6 +176,26 @@ def add_project_commands(sub: Any) -> None:
     build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.set_defaults(func=_cmd_build)
+
+    loc = sub.add_parser("locate", help="recover the camera of a new photograph of a built expression")
+    loc.add_argument("project")
+    loc.add_argument("--expression", required=True)
+    loc.add_argument("photo")
+    loc.add_argument(
+        "-o", "--output", required=True, help="cameras@1 file to write (camera named after the stem)"
+    )
+    loc.add_argument(
+        "--focal", default="auto", help="pixels, 'free' or 'auto' (default: the expression's cameras')"
+    )
+    loc.set_defaults(func=_cmd_locate)
+
+    exp = sub.add_parser("export", help="write the subject as glTF 2.0 (.glb) with morph targets")
+    exp.add_argument("project")
+    exp.add_argument("-o", "--output", required=True, help=".glb file to write")
+    exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
+    exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
+    exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
+    exp.set_defaults(func=_cmd_export)
 
     cal = sub.add_parser("calibrate", help="calibrate cameras from checkerboard frames (OpenCV)")
     cal.add_argument("folders", nargs="+", help="one folder of frames per camera (named after the camera)")

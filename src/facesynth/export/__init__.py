@@ -1,5 +1,6 @@
-"""Exports: meshes in the template's topology."""
+"""Exports: meshes in the template's topology (OBJ), and whole subjects as glTF 2.0 binaries."""
 
+from facesynth.export.gltf import GlbSummary, timeline_weights, write_glb
 from facesynth.export.obj import write_obj, write_textured_obj
 
-__all__ = ["write_obj", "write_textured_obj"]
+__all__ = ["GlbSummary", "timeline_weights", "write_glb", "write_obj", "write_textured_obj"]

@@ -434,14 +434,23 @@ def _robust_pose(
         except _InputError:
             continue
     best, best_label, failures = None, "", []
+    weak = None  # a solution whose focal length only the template's shape determines
     for label, cams in starts:
         result = recover_pose(ann, template, start_cameras=cams, **kwargs)
         if not result.ok:
             assert result.failure is not None
             failures.append(f"from {label}: {result.failure.reason} ({result.failure.message})")
+            usable = result.failure.reason == "ill_conditioned" and bool(result.cameras)
+            if usable and (weak is None or result.rms_px < weak[0].rms_px):
+                weak = (result, label)
             continue
         if best is None or result.rms_px < best.rms_px - 1e-9:
             best, best_label = result, label
+    if best is None and weak is not None:
+        # Two views whose axes meet cannot fix a focal length (Hartley & Zisserman 2003, §19.4);
+        # the shape prior still gives one, from the template's depth. Kept, and said.
+        best = replace(weak[0], failure=None)
+        best_label = f"{weak[1]}; the focal length is set by the template's shape, not the photographs"
     if best is None:
         raise InsufficientDataError("pose recovery failed from every start: " + "; ".join(failures))
     return best, best_label

@@ -1,0 +1,270 @@
+"""glTF 2.0 binary (``.glb``) export of a Subject: the neutral as the base mesh, every other
+expression as a named morph target, the textures, and optionally a timeline as an animation of
+the morph weights.
+
+What viewers get (glTF 2.0 specification, Khronos 2017, §3.7.2.2 morph targets, §3.11
+animations):
+
+* one mesh with one primitive per material (skin, back of the head, teeth, gums and tongue, eyes,
+  lashes), each with its texture embedded as PNG; ICT's transparent overlay shells are left out;
+* vertices split where the template's UVs have seams (glTF attributes are per vertex), so the
+  written vertex count exceeds the template's; ``extras.template_vertex`` is not written (it
+  would double the file), but the split is deterministic: the first occurrence order of
+  (vertex, uv) pairs over the template's triangles;
+* a morph target per non-neutral expression holding ``POSITION`` and ``NORMAL`` offsets from the
+  neutral; its name in ``mesh.extras.targetNames`` (read by three.js, Blender, Babylon.js);
+* a blend of the paper (§4) with weights ``w`` over expressions is the neutral plus
+  ``sum_i w_i (E_i - N)`` when the weights sum to 1, exactly what morph weights ``w_i`` produce;
+* one texture set (the neutral's): a morph target cannot change a texture, so the expressions'
+  own textures are not used (wrinkles that appear only in one expression's photographs are lost).
+
+Coordinates: the template's centimetres are scaled to metres (glTF's unit); +y up and the face
+looking toward +z are glTF's conventions already. Texture coordinates: glTF's v runs down, so
+``v_gltf = 1 - v``; ICT's UDIM tiles are shifted back to [0, 1] per material.
+"""
+
+from __future__ import annotations
+
+import io
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+from PIL import Image
+
+from facesynth.errors import InputError
+from facesynth.expression import Subject
+from facesynth.fileio import atomic_write_bytes
+from facesynth.render import TexturedMesh
+from facesynth.template import Template, vertex_normals
+
+__all__ = ["CM_TO_M", "GlbSummary", "timeline_weights", "write_glb"]
+
+F32 = NDArray[np.float32]
+F64 = NDArray[np.float64]
+CM_TO_M = 0.01
+
+
+@dataclass(frozen=True)
+class GlbSummary:
+    """What was written: vertex count after seam splitting, primitives, morph targets, frames."""
+
+    path: str
+    vertices: int
+    primitives: int
+    targets: tuple[str, ...]
+    animation_frames: int
+    bytes: int
+
+
+def _png(image: NDArray[np.floating]) -> bytes:
+    u8 = np.clip(np.round(np.asarray(image, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
+    buf = io.BytesIO()
+    Image.fromarray(u8).save(buf, format="PNG")
+    return buf.getvalue()
+
+
+def write_glb(
+    path: str | os.PathLike[str],
+    subject: Subject,
+    template: Template,
+    *,
+    weights_over_time: tuple[F64, Mapping[str, F64]] | None = None,
+) -> GlbSummary:
+    """Write ``subject`` as a ``.glb`` (atomically).
+
+    Args:
+        path: the file to write.
+        subject: expressions in the template's topology; the neutral's textures are used
+            (material name -> image; a single ``""`` texture serves every material).
+        template: their topology, UVs and materials.
+        weights_over_time: optional ``(times (F,) seconds, expression -> (F,) weights)``: an
+            animation of the morph weights (e.g. :func:`timeline_weights`); linear between
+            samples. Weights of the neutral are implied (one minus the others' share).
+    """
+    import pygltflib as g
+
+    neutral = subject.expressions[subject.neutral]
+    if neutral.vertices.shape != template.vertices.shape:
+        raise InputError(
+            f"subject: expressions have {neutral.vertices.shape[0]} vertices, "
+            f"the template {template.n_vertices}"
+        )
+    others = [n for n in subject.names if n != subject.neutral]
+    mesh = TexturedMesh.from_template(template, neutral.vertices)
+    groups = mesh.texture_groups()
+    tex = neutral.textures
+    # Seam split: one glTF vertex per distinct (vertex, uv) corner pair.
+    corner_v = mesh.triangles.reshape(-1)
+    corner_uv = mesh.triangle_uvs.reshape(-1)
+    pairs = corner_v.astype(np.int64) * (len(mesh.uvs) + 1) + corner_uv
+    _, first, inverse = np.unique(pairs, return_index=True, return_inverse=True)
+    order = np.argsort(first)  # first-occurrence order, deterministic
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    split_index = rank[inverse].reshape(-1, 3)
+    split_v = corner_v[first[order]]
+    split_uv = corner_uv[first[order]]
+    uvs = mesh.uvs[split_uv].copy()
+    # Per-material UDIM offsets (the u tile each material's texture covers).
+    u_shift = np.zeros(len(split_v))
+    for _, tris, u_offset in groups:
+        u_shift[split_index[tris].ravel()] = u_offset
+    uv_gltf = np.stack([uvs[:, 0] - u_shift, 1.0 - uvs[:, 1]], axis=1).astype(np.float32)
+
+    base_n = vertex_normals(neutral.vertices, template.triangles.astype(np.int32))
+    positions = (neutral.vertices[split_v] * CM_TO_M).astype(np.float32)
+    normals = base_n[split_v].astype(np.float32)
+    blobs: list[bytes] = []
+    views: list[g.BufferView] = []
+    accessors: list[g.Accessor] = []
+    offset = 0
+
+    def add(data: bytes, target: int | None = None) -> int:
+        nonlocal offset
+        pad = (-offset) % 4
+        if pad:
+            blobs.append(b"\0" * pad)
+            offset += pad
+        blobs.append(data)
+        views.append(g.BufferView(buffer=0, byteOffset=offset, byteLength=len(data), target=target))
+        offset += len(data)
+        return len(views) - 1
+
+    def accessor(
+        a: NDArray[Any], kind: str, *, target: int | None = g.ARRAY_BUFFER, bounds: bool = False
+    ) -> int:
+        ctype = {np.dtype(np.float32): g.FLOAT, np.dtype(np.uint32): g.UNSIGNED_INT}[a.dtype]
+        view = add(np.ascontiguousarray(a).tobytes(), target)
+        acc = g.Accessor(bufferView=view, componentType=ctype, count=len(a), type=kind)
+        if bounds:
+            acc.min = np.asarray(a.min(axis=0), dtype=float).reshape(-1).tolist()
+            acc.max = np.asarray(a.max(axis=0), dtype=float).reshape(-1).tolist()
+        accessors.append(acc)
+        return len(accessors) - 1
+
+    pos_acc = accessor(positions, g.VEC3, bounds=True)
+    nrm_acc = accessor(normals, g.VEC3)
+    uv_acc = accessor(uv_gltf, g.VEC2)
+    target_accs = []
+    for name in others:
+        ex = subject.expressions[name]
+        d_pos = ((ex.vertices - neutral.vertices)[split_v] * CM_TO_M).astype(np.float32)
+        n_ex = vertex_normals(ex.vertices, template.triangles.astype(np.int32))
+        d_nrm = (n_ex - base_n)[split_v].astype(np.float32)
+        target_accs.append(
+            {"POSITION": accessor(d_pos, g.VEC3, bounds=True), "NORMAL": accessor(d_nrm, g.VEC3)}
+        )
+
+    images, textures, materials, primitives = [], [], [], []
+    image_of: dict[int, int] = {}
+    for name, tris, _ in groups:
+        picture = tex.get(name, tex.get(""))
+        material = g.Material(name=name, doubleSided=False)
+        material.pbrMetallicRoughness = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
+        if picture is not None:
+            key = id(picture)
+            if key not in image_of:
+                images.append(
+                    g.Image(bufferView=add(_png(picture)), mimeType="image/png", name=f"{name}.png")
+                )
+                textures.append(g.Texture(source=len(images) - 1, sampler=0))
+                image_of[key] = len(textures) - 1
+            material.pbrMetallicRoughness.baseColorTexture = g.TextureInfo(index=image_of[key])
+        materials.append(material)
+        idx = split_index[tris].astype(np.uint32).reshape(-1)
+        idx_acc = accessor(idx, g.SCALAR, target=g.ELEMENT_ARRAY_BUFFER)
+        primitives.append(
+            g.Primitive(
+                attributes=g.Attributes(POSITION=pos_acc, NORMAL=nrm_acc, TEXCOORD_0=uv_acc),
+                indices=idx_acc,
+                material=len(materials) - 1,
+                targets=[g.Attributes(**t) for t in target_accs] if target_accs else None,
+            )
+        )
+    gmesh = g.Mesh(name=subject.name, primitives=primitives, weights=[0.0] * len(others) if others else None)
+    if others:
+        gmesh.extras = {"targetNames": others}
+    animations = []
+    frames = 0
+    if weights_over_time is not None:
+        times, w = weights_over_time
+        t = np.asarray(times, dtype=np.float32)
+        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
+            raise InputError("weights_over_time: times must be 2 or more increasing seconds")
+        unknown = set(w) - set(subject.names)
+        if unknown:
+            raise InputError(f"weights_over_time: unknown expression(s) {sorted(unknown)}")
+        if not others:
+            raise InputError(
+                "weights_over_time: the subject has no expression besides the neutral to animate"
+            )
+        matrix = np.zeros((len(t), len(others)), dtype=np.float32)
+        for j, name in enumerate(others):
+            if name in w:
+                col = np.asarray(w[name], dtype=np.float32)
+                if col.shape != t.shape:
+                    raise InputError(f"weights_over_time[{name!r}]: expected {len(t)} weights")
+                matrix[:, j] = col
+        t_acc = accessor(t, g.SCALAR, target=None, bounds=True)
+        w_acc = accessor(matrix.reshape(-1), g.SCALAR, target=None)
+        sampler = g.AnimationSampler(input=t_acc, output=w_acc, interpolation="LINEAR")
+        channel = g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))
+        animations.append(g.Animation(name="timeline", samplers=[sampler], channels=[channel]))
+        frames = len(t)
+    blob = b"".join(blobs)
+    blob += b"\0" * ((-len(blob)) % 4)
+    gltf = g.GLTF2(
+        asset=g.Asset(version="2.0", generator="facesynth"),
+        scene=0,
+        scenes=[g.Scene(nodes=[0])],
+        nodes=[g.Node(mesh=0, name=subject.name)],
+        meshes=[gmesh],
+        materials=materials,
+        textures=textures,
+        images=images,
+        samplers=[
+            g.Sampler(
+                magFilter=g.LINEAR,
+                minFilter=g.LINEAR_MIPMAP_LINEAR,
+                wrapS=g.CLAMP_TO_EDGE,
+                wrapT=g.CLAMP_TO_EDGE,
+            )
+        ],
+        accessors=accessors,
+        bufferViews=views,
+        buffers=[g.Buffer(byteLength=len(blob))],
+        animations=animations,
+    )
+    gltf.set_binary_blob(blob)
+    data = b"".join(gltf.save_to_bytes())
+    atomic_write_bytes(path, data)
+    return GlbSummary(str(path), len(split_v), len(primitives), tuple(others), frames, len(data))
+
+
+def timeline_weights(
+    timeline: object, subject: Subject, fps: float | None = None
+) -> tuple[F64, dict[str, F64]]:
+    """Sample a :class:`facesynth.animation.Timeline`'s blend track as morph weights over time.
+
+    Each frame's blend weights are normalised to sum to 1 (the paper's blends are affine); the
+    neutral's share is implied by the others'.
+    """
+    from facesynth.animation.timeline import Timeline
+
+    if not isinstance(timeline, Timeline):
+        raise InputError("timeline: expected a facesynth Timeline")
+    times = timeline.frame_times(fps)
+    names = [n for n in subject.names if n != subject.neutral]
+    out = {n: np.zeros(len(times)) for n in names}
+    for k, t in enumerate(times):
+        w = timeline.sample(float(t)).weights
+        total = sum(w.values())
+        if not total:
+            continue
+        for n in names:
+            out[n][k] = w.get(n, 0.0) / total
+    return times, out

@@ -1,0 +1,170 @@
+"""Leave-one-view-out check of a built expression: render the model into a photograph that took
+no part in building it and compare over the face.
+
+The held-out photograph's camera comes from its landmarks alone (:func:`locate_photo`); the
+face region is the polygon of its detected jawline and eyebrows (iBUG 0-26), so the region
+does not depend on the model being judged. Compared: PSNR and SSIM (:mod:`facesynth.texture
+.metrics`) of the render against the photograph there; where the model does not cover a pixel
+of the region, the render is black there, which counts against it.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.errors import InputError
+from facesynth.texture.metrics import psnr, ssim
+
+__all__ = [
+    "HoldoutResult",
+    "HoldoutScore",
+    "face_region",
+    "holdout_check",
+    "save_side_by_side",
+    "score_render",
+]
+
+F64 = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class HoldoutScore:
+    """PSNR (dB) and SSIM over ``pixels`` pixels of the face region; ``coverage``: the share of
+    the region the model covered."""
+
+    psnr_db: float
+    ssim: float
+    pixels: int
+    coverage: float
+
+
+def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
+    """(H, W) mask inside the polygon of the jawline (iBUG 0-16) and eyebrows (26 down to 17)."""
+    import cv2
+
+    p = np.asarray(points68, dtype=np.float64)
+    if p.shape != (68, 2):
+        raise InputError(f"points68: expected (68, 2), got {p.shape}")
+    outline = np.concatenate([p[0:17], p[26:16:-1]])
+    mask = np.zeros((height, width), dtype=np.uint8)
+    cv2.fillPoly(mask, [np.round(outline).astype(np.int32)], 1)
+    out: NDArray[np.bool_] = mask.astype(bool)
+    return out
+
+
+def score_render(render: F64, coverage: F64, photo: F64, region: NDArray[np.bool_]) -> HoldoutScore:
+    """Compare a render with the photograph over ``region``."""
+    if render.shape != photo.shape or region.shape != photo.shape[:2]:
+        raise InputError(
+            f"render, photo, region: shapes differ ({render.shape}, {photo.shape}, {region.shape})"
+        )
+    return HoldoutScore(
+        psnr_db=psnr(render, photo, region),
+        ssim=ssim(render, photo, region),
+        pixels=int(region.sum()),
+        coverage=float(np.mean(coverage[region] > 0.5)),
+    )
+
+
+def save_side_by_side(
+    path: str | os.PathLike[str], photo: F64, renders: dict[str, F64], region: NDArray[np.bool_]
+) -> None:
+    """Photograph | each render, cropped to the face region's box, with the region outlined."""
+    from facesynth.images import save_image
+
+    ys, xs = np.nonzero(region)
+    pad = 20
+    y0, y1 = max(0, ys.min() - pad), min(region.shape[0], ys.max() + pad)
+    x0, x1 = max(0, xs.min() - pad), min(region.shape[1], xs.max() + pad)
+    import cv2
+
+    edge = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+    panels = []
+    for img in [photo, *renders.values()]:
+        p = np.array(img, dtype=np.float64)
+        p[edge] = (0.0, 1.0, 0.0)
+        panels.append(p[y0:y1, x0:x1])
+    save_image(Path(path), np.concatenate(panels, axis=1))
+
+
+@dataclass(frozen=True)
+class HoldoutResult:
+    """The held-out photograph, its face region, and per model (``"fit"``, ``"template"``) the
+    render, the located camera and the score."""
+
+    photo: F64
+    region: NDArray[np.bool_]
+    renders: dict[str, F64]
+    scores: dict[str, HoldoutScore]
+    focal_px: dict[str, float]
+
+
+def holdout_check(
+    root: str | os.PathLike[str],
+    expression: str,
+    photo_path: str | os.PathLike[str],
+    *,
+    texture_size: int = 1024,
+) -> HoldoutResult:
+    """Render the built ``expression`` and, for comparison, the untouched template textured the
+    same way (same cameras, same photographs) into a held-out photograph; score both.
+
+    Each model locates the held-out camera from the photograph's landmarks against its own
+    landmark vertices (``facesynth locate``), so a model whose shape is wrong is also placed
+    worse, as it would be in use.
+    """
+    from facesynth.annotations import load_annotations
+    from facesynth.camera_file import load_cameras
+    from facesynth.images import load_image
+    from facesynth.landmarks import detect_landmarks
+    from facesynth.landmarks.annotate import IBUG_REFINE
+    from facesynth.pose.locate import locate_camera
+    from facesynth.project.model import load_project
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.template import load_template
+    from facesynth.template.obj import read_obj_vertices
+    from facesynth.texture import Photo
+    from facesynth.texture.materials import extract_material_textures
+    from facesynth.texture.parts import part_photos
+
+    project = load_project(root)
+    folder = project.expression_dir(expression)
+    template = load_template()
+    ann = load_annotations(folder / "annotations.json")
+    cams = load_cameras(folder / "cameras.json").cameras
+    photos = []
+    for view in ann.images:
+        path = ann.image_path(view)
+        assert path is not None
+        photos.append(Photo(name=view, camera=cams[view], image=load_image(path)))
+    image = np.asarray(load_image(photo_path), dtype=np.float64)
+    h, w = image.shape[:2]
+    face = detect_landmarks(image, name=Path(photo_path).name)
+    region = face_region(face.points, w, h)
+    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    shared_f = float(np.median([c.f for c in cams.values()]))
+    models = {"fit": read_obj_vertices(folder / "mesh.obj"), "template": template.vertices}
+    renders, scores, focal = {}, {}, {}
+    for label, vertices in models.items():
+        mesh = TexturedMesh.from_template(template, vertices)
+        textures = extract_material_textures(
+            mesh,
+            photos,
+            size=texture_size,
+            triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
+        )
+        located = locate_camera(
+            vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
+        )
+        render, coverage = render_textured(
+            located.camera, mesh, {name: t.texture for name, t in textures.items()}
+        )
+        renders[label] = render
+        scores[label] = score_render(render, coverage, image, region)
+        focal[label] = located.camera.f
+    return HoldoutResult(photo=image, region=region, renders=renders, scores=scores, focal_px=focal)

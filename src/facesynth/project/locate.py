@@ -1,0 +1,87 @@
+"""``facesynth locate``: the camera of a new photograph of a built expression (model fixed)."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from facesynth.camera_file import CameraSet, load_cameras
+from facesynth.errors import ProjectError
+from facesynth.images import load_image
+from facesynth.lens import load_calibration, undistort_image
+from facesynth.pose.locate import LocateResult, locate_camera
+from facesynth.project.model import check_name, load_project
+from facesynth.template import Template, load_template
+from facesynth.template.obj import read_obj_vertices
+
+__all__ = ["Located", "locate_photo"]
+
+
+@dataclass(frozen=True)
+class Located:
+    """The located camera under the photograph's stem, with how its focal length was chosen."""
+
+    name: str
+    result: LocateResult
+    focal_source: str
+
+    def camera_set(self) -> CameraSet:
+        return CameraSet(cameras={self.name: self.result.camera}, rms_px=self.result.rms_px)
+
+
+def locate_photo(
+    root: str | os.PathLike[str],
+    expression: str,
+    photo: str | os.PathLike[str],
+    *,
+    focal: str | float = "auto",
+    template: Template | None = None,
+) -> Located:
+    """Place ``photo`` relative to the built model of ``expression``.
+
+    ``focal``: a number of pixels; ``"free"`` (estimated from this photograph alone: weakly
+    determined); ``"auto"`` (default): the calibration's for a calibrated camera of that name,
+    else the expression's own cameras' focal length when the photograph has their size (the same
+    camera), else free.
+    """
+    from facesynth.landmarks import detect_landmarks
+    from facesynth.landmarks.annotate import IBUG_REFINE
+
+    project = load_project(root)
+    project.require(expression)
+    folder = project.expression_dir(expression)
+    if not (folder / "mesh.obj").is_file() or not (folder / "cameras.json").is_file():
+        raise ProjectError(f"expression {expression!r} is not built yet (run facesynth build first)")
+    tmpl = load_template() if template is None else template
+    vertices = read_obj_vertices(folder / "mesh.obj")
+    cams = load_cameras(folder / "cameras.json").cameras
+    path = Path(photo)
+    name = check_name(path.stem, f"photograph {path}")
+    image = load_image(path)
+    h, w = image.shape[:2]
+    known: float | None = None
+    source = "estimated from this photograph"
+    if project.calibration is not None:
+        calib = load_calibration(project.root / project.calibration)
+        if name in calib.cameras:
+            image = undistort_image(image, calib.cameras[name])
+            known, source = calib.cameras[name].f, "calibration"
+    if isinstance(focal, (int, float)):
+        known, source = float(focal), "given"
+    elif focal == "auto" and known is None:
+        same = [c.f for c in cams.values() if (c.width, c.height) == (w, h)]
+        if same:
+            known, source = float(np.median(same)), f"the {expression!r} cameras' (same image size)"
+    elif focal not in ("auto", "free"):
+        raise ProjectError(f"focal: expected a number of pixels, 'auto' or 'free', got {focal!r}")
+    elif focal == "free":
+        known, source = None, "estimated from this photograph"
+    face = detect_landmarks(image, name=path.name, select=project.settings.face_select)  # type: ignore[arg-type]
+    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    result = locate_camera(
+        vertices[tmpl.landmarks68[ids]], face.points[ids], w, h, focal_px=known, name=path.name
+    )
+    return Located(name=name, result=result, focal_source=source)

@@ -1,0 +1,129 @@
+"""glTF export: the Khronos validator accepts the file, and re-importing it gives the subject."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pygltflib
+import pytest
+
+from facesynth.animation import Keyframe, Timeline
+from facesynth.errors import InputError
+from facesynth.export import timeline_weights, write_glb
+from facesynth.export.gltf import CM_TO_M
+from facesynth.expression import Subject, blend_vertices, synthetic_subject
+from facesynth.template import Template
+
+VALIDATOR = Path(__file__).resolve().parents[2] / "tools" / "gltf-validator"
+POSITION_TOL_M = 1e-6  # float32 of positions of tens of centimetres
+
+
+@pytest.fixture(scope="module")
+def subject(template: Template) -> Subject:
+    return synthetic_subject(3, template=template, textures=True, texture_size=128)
+
+
+def _validate(path: Path) -> dict:
+    node = shutil.which("node")
+    assert node is not None, "node is needed for the glTF validator (scripts/setup.sh installs it)"
+    assert (VALIDATOR / "node_modules" / "gltf-validator").is_dir(), "run scripts/setup.sh (npm ci)"
+    out = subprocess.run(
+        [node, str(VALIDATOR / "validate.mjs"), str(path)],
+        check=True,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    return json.loads(out.stdout)
+
+
+def _read(path: Path) -> tuple[pygltflib.GLTF2, bytes]:
+    gltf = pygltflib.GLTF2().load_binary(str(path))
+    return gltf, gltf.binary_blob()
+
+
+def _array(gltf: pygltflib.GLTF2, blob: bytes, index: int) -> np.ndarray:
+    acc = gltf.accessors[index]
+    view = gltf.bufferViews[acc.bufferView]
+    dtype = {pygltflib.FLOAT: np.float32, pygltflib.UNSIGNED_INT: np.uint32}[acc.componentType]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc.type]
+    a = np.frombuffer(
+        blob, dtype=dtype, count=acc.count * width, offset=view.byteOffset + (acc.byteOffset or 0)
+    )
+    return a.reshape(acc.count, width) if width > 1 else a
+
+
+def test_glb_is_valid_and_reimports_to_the_subject(
+    tmp_path: Path, subject: Subject, template: Template
+) -> None:
+    names = [n for n in subject.names if n != subject.neutral]
+    timeline = Timeline(
+        duration=2.0,
+        tracks={
+            "blend": [
+                Keyframe(0.0, {"neutral": 1.0}),
+                Keyframe(1.0, {names[0]: 1.0}),
+                Keyframe(2.0, {names[1]: 0.5, "neutral": 0.5}),
+            ]
+        },
+        fps=10.0,
+    )
+    path = tmp_path / "subject.glb"
+    summary = write_glb(path, subject, template, weights_over_time=timeline_weights(timeline, subject))
+    report = _validate(path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:5]
+    assert report["info"]["hasMorphTargets"]
+    assert report["info"]["animationCount"] == 1
+
+    gltf, blob = _read(path)
+    mesh = gltf.meshes[0]
+    assert mesh.extras["targetNames"] == names
+    assert summary.targets == tuple(names)
+    prim = mesh.primitives[0]
+    pos = _array(gltf, blob, prim.attributes.POSITION).astype(np.float64)
+    # Map the split vertices back to template vertices through the face indices.
+    from facesynth.render import TexturedMesh
+
+    tm = TexturedMesh.from_template(template, subject.expressions[subject.neutral].vertices)
+    groups = tm.texture_groups()
+    split_to_vertex = np.full(len(pos), -1)
+    for (_, tris, _), p in zip(groups, mesh.primitives, strict=True):
+        idx = _array(gltf, blob, p.indices).reshape(-1, 3)
+        split_to_vertex[idx.ravel()] = tm.triangles[tris].ravel()
+    assert np.all(split_to_vertex >= 0)
+    neutral = subject.expressions[subject.neutral].vertices
+    np.testing.assert_allclose(pos, neutral[split_to_vertex] * CM_TO_M, atol=POSITION_TOL_M)
+    for k, name in enumerate(names):
+        target = prim.targets[k]
+        index = target["POSITION"] if isinstance(target, dict) else target.POSITION
+        delta = _array(gltf, blob, index).astype(np.float64)
+        expected = subject.expressions[name].vertices[split_to_vertex] * CM_TO_M
+        np.testing.assert_allclose(pos + delta, expected, atol=POSITION_TOL_M)
+    # The animation at t = 1.5 s is halfway between names[0] and the 50 % blend of names[1].
+    anim = gltf.animations[0]
+    t = _array(gltf, blob, anim.samplers[0].input)
+    w = _array(gltf, blob, anim.samplers[0].output).reshape(len(t), len(names))
+    k = int(np.argmin(np.abs(t - 1.5)))
+    morph = neutral + sum(w[k, j] * (subject.expressions[n].vertices - neutral) for j, n in enumerate(names))
+    state = timeline.sample(float(t[k]))
+    total = sum(state.weights.values())
+    ref = blend_vertices(subject, np.array([state.weights.get(n, 0.0) / total for n in subject.names]))
+    np.testing.assert_allclose(morph, ref, atol=1e-4)
+
+
+def test_bad_animation_input(tmp_path: Path, subject: Subject, template: Template) -> None:
+    with pytest.raises(InputError, match="unknown expression"):
+        write_glb(
+            tmp_path / "x.glb",
+            subject,
+            template,
+            weights_over_time=(np.array([0.0, 1.0]), {"nobody": np.zeros(2)}),
+        )
+    with pytest.raises(InputError, match="increasing"):
+        write_glb(tmp_path / "x.glb", subject, template, weights_over_time=(np.array([1.0, 0.0]), {}))
+    assert not (tmp_path / "x.glb").exists()
