@@ -11,8 +11,9 @@ a match replaces the detection only when its correlation is high.
 Which points do what (iBUG-68 numbering): the jawline (0–16) follows the face's silhouette as
 the head turns, so it is no fixed surface point: it is used as ``refine`` points of the most
 frontal view only (each then lies on its ray, nearest the fitted mesh; §2.3). The inner lip
-contour (60–67) changes with the expression more than the template can follow, so it is
-``refine`` too. The other 43 are ``pose`` points.
+contour (60–67) and the eyelids (37, 38, 40, 41, 43, 44, 46, 47) change with the expression
+(and the eyelids with every blink) more than the template can follow, and a detector guesses
+them on closed eyes, so they are ``refine`` too. The other 35 are ``pose`` points.
 """
 
 from __future__ import annotations
@@ -43,7 +44,8 @@ F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 
 IBUG_JAW = tuple(range(17))
-IBUG_REFINE = IBUG_JAW + tuple(range(60, 68))
+IBUG_EYELIDS = (37, 38, 40, 41, 43, 44, 46, 47)
+IBUG_REFINE = IBUG_JAW + IBUG_EYELIDS + tuple(range(60, 68))
 # A correlation peak at least this high replaces a detected point by the matched one.
 MIN_VIEW_SCORE = 0.75
 
@@ -75,56 +77,100 @@ def reference_view(images: Mapping[str, ImageInfo]) -> str:
     return min(images, key=lambda n: abs(images[n].azimuth_deg) + abs(images[n].elevation_deg))
 
 
+def _chain(views: list[str], reference: str, azimuth_deg: Mapping[str, float] | None) -> dict[str, str]:
+    """view -> the view it is matched from: its neighbour toward the reference in azimuth order
+    (every view straight from the reference when no azimuths are given)."""
+    if azimuth_deg is None:
+        return {v: reference for v in views if v != reference}
+    order = sorted(views, key=lambda v: azimuth_deg[v])
+    r = order.index(reference)
+    parent = {}
+    for k, v in enumerate(order):
+        if k < r:
+            parent[v] = order[k + 1]
+        elif k > r:
+            parent[v] = order[k - 1]
+    return parent
+
+
 def consistent_views(
     grays: Mapping[str, F32],
     detected: Mapping[str, F64],
     reference: str,
     *,
+    azimuth_deg: Mapping[str, float] | None = None,
     half_size: int = 10,
     search_px: int = 12,
     min_score: float = MIN_VIEW_SCORE,
 ) -> ViewConsistency:
     """Find the reference view's non-jaw landmarks again in every other view by correlation.
 
+    With ``azimuth_deg`` (rough view directions, e.g. resections of the detections) the views
+    are matched in a chain, each from its neighbour toward the reference, so that each match
+    spans the smallest change of viewpoint (a patch seen 35 degrees apart no longer looks like
+    itself on a nose or a closed eyelid). A point whose match fails (correlation below
+    ``min_score``) is left out of that view and of the views beyond it in the chain: a detection
+    that disagrees with the other views is worse than none. Left-out points are NaN.
+
     Args:
         grays: view -> (H, W) float32 grey photograph (:func:`facesynth.landmarks.ncc.to_gray`).
         detected: view -> (68, 2) detected points.
         reference: the view whose points are kept.
+        azimuth_deg: view -> rough azimuth, for the matching order.
         half_size, search_px: correlation patch half size and search radius, pixels (sized for
             faces about 400 px wide; :func:`scaled_window` adapts them).
-        min_score: correlation above which a match replaces the detection.
+        min_score: correlation a match needs.
     """
     if reference not in detected:
         raise InputError(f"reference: no detections for view {reference!r}")
     missing = [v for v in detected if v not in grays]
     if missing:
         raise InputError(f"grays: no image for view(s) {missing}")
-    ids = np.array([i for i in range(68) if i not in IBUG_JAW])
-    points, score, replaced, moved = {}, {}, {}, {}
     for view, pts in detected.items():
-        pts = np.asarray(pts, dtype=np.float64)
-        if pts.shape != (68, 2):
-            raise InputError(f"detected[{view!r}]: expected (68, 2) points, got {pts.shape}")
-        sc = np.full(68, -1.0)
-        rep = np.zeros(68, dtype=bool)
+        if np.asarray(pts).shape != (68, 2):
+            raise InputError(f"detected[{view!r}]: expected (68, 2) points, got {np.asarray(pts).shape}")
+    if azimuth_deg is not None and set(azimuth_deg) != set(detected):
+        raise InputError("azimuth_deg: expected one azimuth per view")
+    ids = np.array([i for i in range(68) if i not in IBUG_JAW])
+    parent = _chain(list(detected), reference, azimuth_deg)
+    points: dict[str, F64] = {}
+    score: dict[str, F64] = {}
+    replaced: dict[str, NDArray[np.bool_]] = {}
+    moved: dict[str, F64] = {}
+    ref_pts = np.asarray(detected[reference], dtype=np.float64)
+    points[reference] = ref_pts.copy()
+    score[reference] = np.where(np.isin(np.arange(68), ids), 1.0, -1.0)
+    replaced[reference] = np.zeros(68, dtype=bool)
+    moved[reference] = np.zeros(68)
+
+    def resolve(view: str) -> None:
+        if view in points:
+            return
+        src = parent[view]
+        resolve(src)
+        pts = np.asarray(detected[view], dtype=np.float64)
         out = pts.copy()
-        if view == reference:
-            sc[ids] = 1.0
-        else:
+        out[ids] = np.nan
+        sc = np.full(68, -1.0)
+        known = ids[np.all(np.isfinite(points[src][ids]), axis=1)]
+        if len(known):
             m = match_points(
-                grays[reference],
-                np.asarray(detected[reference])[ids],
+                grays[src],
+                points[src][known],
                 grays[view],
-                pts[ids],
+                pts[known],
                 half_size=half_size,
                 search_px=search_px,
             )
-            sc[ids] = m.score
+            sc[known] = m.score
             good = m.score >= min_score
-            out[ids[good]] = m.xy[good]
-            rep[ids[good]] = True
+            out[known[good]] = m.xy[good]
+        rep = np.isfinite(out[:, 0]) & np.isin(np.arange(68), ids)
         points[view], score[view], replaced[view] = out, sc, rep
-        moved[view] = np.where(rep, np.linalg.norm(out - pts, axis=1), 0.0)
+        moved[view] = np.where(rep, np.linalg.norm(np.nan_to_num(out - pts), axis=1), 0.0)
+
+    for view in detected:
+        resolve(view)
     return ViewConsistency(reference, points, score, replaced, moved)
 
 
@@ -143,10 +189,11 @@ def landmark_annotations(
 ) -> Annotations:
     """Annotations of one expression from each view's 68 landmarks (iBUG order).
 
-    The pose points are the 43 that are neither jawline nor inner lip, in every view; the inner
-    lip's 8 are refine points in every view; the jawline's 17 are refine points of the reference
-    view (default: :func:`reference_view`) only, since in the other views they mark other
-    surface points (the silhouette moves over the face as it turns).
+    The pose points are the 35 that are neither jawline, eyelid nor inner lip, in every view
+    where they are finite (NaN: left out by :func:`consistent_views`; a pose point needs two
+    views); the eyelids' and inner lip's 16 are refine points; the jawline's 17 are refine points
+    of the reference view (default: :func:`reference_view`) only, since in the other views they
+    mark other surface points (the silhouette moves over the face as it turns).
     """
     if set(points) != set(images):
         raise InputError(f"points: expected the views {sorted(images)}, got {sorted(points)}")
@@ -158,6 +205,9 @@ def landmark_annotations(
     for i in range(68):
         views = [ref] if i in IBUG_JAW else list(images)
         at = {v: np.asarray(points[v][i], dtype=np.float64) for v in views}
+        at = {v: xy for v, xy in at.items() if np.all(np.isfinite(xy))}  # left out by matching
         use: PointUse = "refine" if i in IBUG_REFINE else "pose"
+        if not at or (use == "pose" and len(at) < 2):
+            continue
         marks.append(PointAnnotation(vertex=int(ids[i]), at=at, use=use, label=f"ibug{i}"))
     return Annotations(expression=expression, images=dict(images), points=tuple(marks))

@@ -189,7 +189,7 @@ def detect_landmarks(
     if not faces:
         raise DetectionError(
             f"{name}: no face found (dlib's detector needs a roughly frontal face, up to about 45 "
-            "degrees turned, at least 1/20 of the picture wide); mark its points by hand instead"
+            "degrees turned, at least 1/30 of the picture wide); mark its points by hand instead"
         )
     if len(faces) > 1:
         boxes = ", ".join(f"{f.width:.0f} px wide at ({f.box[0]:.0f}, {f.box[1]:.0f})" for f in faces)

@@ -29,9 +29,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.annotations import Annotations, ImageInfo, load_annotations
+from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, load_annotations
 from facesynth.camera_file import load_cameras, save_cameras
-from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
+from facesynth.errors import DetectionError, FacesynthError, InsufficientDataError, ProjectError
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
@@ -44,10 +44,11 @@ __all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project", "hint_from_
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
 STAGES = ("landmarks", "pose", "fit", "texture")
-# Marks reprojecting worse than max(OUTLIER_MIN_PX, OUTLIER_RMS_FACTOR x RMS) after the first
-# pose recovery are dropped before the second.
+# Marks reprojecting worse than max(OUTLIER_MIN_PX, OUTLIER_MEDIAN_FACTOR x the median
+# residual) after the first pose recovery are dropped before the second (for Gaussian noise the
+# median 2D residual is about 1.18 sigma, so the factor 3 cuts at about 3.5 sigma).
 OUTLIER_MIN_PX = 3.0
-OUTLIER_RMS_FACTOR = 3.0
+OUTLIER_MEDIAN_FACTOR = 3.0
 ASSUMED_FOCAL_FACTOR = 1.2  # focal ~ 1.2 x the longer image side when guessing a view hint
 # Focal lengths (x the longer image side) pose recovery is started from when none is known:
 # from a wide-angle phone lens (about 0.8) to a portrait telephoto (about 3).
@@ -59,6 +60,28 @@ START_FOCAL_FACTORS = (0.9, 1.5, 2.5)
 # over five expressions 3.97 deg without it, 1.82 deg at 0.5 cm (focal lengths unknown); with
 # known focal lengths the depth is better determined and 1.0 cm is best (1.67 deg).
 SHAPE_SIGMA_CM = 0.5
+# Detector score threshold of the second look at a view where no face was found while the other
+# views of the expression have one (dlib's default is 0).
+RETRY_THRESHOLD = -0.8
+# Model-based stereo in the fit stage (facesynth.fit.stereo), tuned on the LPS scan rendered from
+# five views (benchmarks/accuracy_scan_build.py): per-view correlation needed, triangulation
+# RMS allowed, rounds of matching against the improving fit.
+STEREO_MIN_SCORE = 0.8
+STEREO_MAX_TRIANGULATION_PX = 2.0
+STEREO_ROUNDS = 2
+JAW_LABELS = frozenset(f"ibug{i}" for i in range(17))
+
+
+def _stereo_sample(n: int) -> NDArray[np.int64]:
+    """``n`` vertices of the narrow face (ICT 0-6705), the same every time."""
+    from facesynth.fit.evaluate import NARROW_FACE
+
+    face = np.asarray(NARROW_FACE, dtype=np.int64)
+    rng = np.random.default_rng(0)
+    out: NDArray[np.int64] = np.sort(rng.choice(face, size=min(n, len(face)), replace=False))
+    return out
+
+
 SHAPE_SIGMA_KNOWN_FOCAL_CM = 1.0
 
 
@@ -131,8 +154,12 @@ def hint_from_landmarks(
     from facesynth.landmarks.annotate import IBUG_REFINE
 
     ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    pts = np.asarray(points68, dtype=np.float64)
+    ids = ids[np.all(np.isfinite(pts[ids]), axis=1)]  # points left out by matching are NaN
+    if len(ids) < 6:
+        return 0.0, 0.0
     obj = template.vertices[template.landmarks68[ids]].astype(np.float64)
-    img = np.asarray(points68, dtype=np.float64)[ids]
+    img = pts[ids]
     f = ASSUMED_FOCAL_FACTOR * max(width, height) if focal_px is None else focal_px
     K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
     ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_EPNP)
@@ -203,7 +230,9 @@ class _Builder:
 
     def landmarks(self, entry: ExpressionEntry, folder: Path) -> str:
         from facesynth.landmarks import (
+            FaceDetection,
             consistent_views,
+            detect_faces,
             detect_landmarks,
             landmark_annotations,
             scaled_window,
@@ -217,20 +246,53 @@ class _Builder:
         grays: dict[str, F32] = {}
         raw: dict[str, Any] = {}
         select = self.project.settings.face_select
+        faces: dict[str, FaceDetection] = {}
+        missed: dict[str, DetectionError] = {}
         for view, image in photos.items():
             name = f"{entry.name}/{Path(entry.photos[view].path).name}"
-            face = detect_landmarks(image, name=name, select=select)  # type: ignore[arg-type]
-            pts = face.points
-            detected[view] = pts
+            try:
+                faces[view] = detect_landmarks(image, name=name, select=select)  # type: ignore[arg-type]
+            except DetectionError as error:
+                if "no face found" not in str(error):
+                    raise
+                missed[view] = error
+        for view, exc in missed.items():
+            # The same face at the same distance is in the other views: look again with the
+            # detector's threshold lowered (turned or closed-eyed faces score low), accepting only
+            # a face of about the size found elsewhere.
+            if not faces:
+                raise exc
+            width = float(np.median([f.width for f in faces.values()]))
+            near = [
+                f
+                for f in detect_faces(photos[view], threshold=RETRY_THRESHOLD)
+                if 0.7 * width <= f.width <= 1.4 * width
+            ]
+            if not near:
+                raise exc
+            faces[view] = max(near, key=lambda f: f.score)
+        for view, image in photos.items():
+            face = faces[view]
+            detected[view] = face.points
             grays[view] = to_gray(image)
             raw[view] = {
                 "box": face.box.tolist(),
                 "score": face.score,
-                "points": pts.tolist(),
+                "points": face.points.tolist(),
+                "second_look": view in missed,
             }
         ref = _first_guess_reference(entry)
         half, search = scaled_window(float(np.median([d["box"][2] - d["box"][0] for d in raw.values()])))
-        views = consistent_views(grays, detected, ref, half_size=half, search_px=search)
+        rough = {}
+        for view, info in images.items():
+            given = entry.photos[view].azimuth_deg
+            f_guess = info.focal_px or ASSUMED_FOCAL_FACTOR * max(info.width, info.height)
+            rough[view] = (
+                given
+                if given is not None
+                else hint_from_landmarks(detected[view], self.template, info.width, info.height, f_guess)[0]
+            )
+        views = consistent_views(grays, detected, ref, azimuth_deg=rough, half_size=half, search_px=search)
         for view, photo in entry.photos.items():
             az, el = photo.azimuth_deg, photo.elevation_deg
             guessed = az is None or el is None
@@ -340,6 +402,8 @@ class _Builder:
     def fit(self, entry: ExpressionEntry, folder: Path) -> str:
         from facesynth.export import write_obj
         from facesynth.fit import fit_annotations
+        from facesynth.fit.stereo import stereo_points
+        from facesynth.landmarks import reference_view, to_gray
 
         ann = load_annotations(folder / "annotations.json")
         cams = load_cameras(folder / "cameras.json")
@@ -347,6 +411,45 @@ class _Builder:
         result = fit_annotations(
             ann, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=2
         )
+        n_stereo = 0
+        if s.stereo_points and len(ann.images) >= 2:
+            # §2.3 refinement with points found between the photographs (model-based stereo).
+            # The detected jawline is dropped then: it follows the silhouette, and on a face
+            # the detector reads poorly (a bald head, closed eyes) it wanders onto the ears,
+            # while the stereo points cover the cheeks and chin where they really are.
+            grays = {}
+            for v in ann.images:
+                path = ann.image_path(v)
+                assert path is not None
+                grays[v] = to_gray(load_image(path))
+            base_points = tuple(p for p in ann.points if p.label not in JAW_LABELS)
+            used = {p.vertex for p in base_points}
+            sample = _stereo_sample(s.stereo_points)
+            ref = reference_view(ann.images)
+            side = max(max(i.width, i.height) for i in ann.images.values())
+            for _ in range(STEREO_ROUNDS):
+                found = stereo_points(
+                    self.template,
+                    result.vertices,
+                    cams.cameras,
+                    grays,
+                    ref,
+                    sample,
+                    half_size=max(4, round(7 * side / 1024)),
+                    search_px=max(6, round(12 * side / 1024)),
+                    min_score=STEREO_MIN_SCORE,
+                    max_triangulation_px=STEREO_MAX_TRIANGULATION_PX,
+                )
+                extra = tuple(
+                    PointAnnotation(vertex=v, at=dict(at), use="refine", label=f"stereo{v}")
+                    for v, at in found.at.items()
+                    if v not in used
+                )
+                n_stereo = len(extra)
+                refined = replace(ann, points=base_points + extra)
+                result = fit_annotations(
+                    refined, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=1
+                )
         write_obj(
             folder / "mesh.obj",
             self.template,
@@ -355,7 +458,10 @@ class _Builder:
             mtllib="mesh.mtl",
         )
         last = result.stages[-1]
-        return f"{last.constraints} constraints, marks reproject at {last.reprojection_rms_px:.2f} px RMS"
+        return (
+            f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
+            f"reproject at {last.reprojection_rms_px:.2f} px RMS"
+        )
 
     def texture(self, entry: ExpressionEntry, folder: Path) -> str:
         from facesynth.render import TexturedMesh
@@ -461,7 +567,15 @@ def _drop_outliers(
 ) -> tuple[Annotations, int]:
     from dataclasses import replace
 
-    limit = max(OUTLIER_MIN_PX, OUTLIER_RMS_FACTOR * rms)
+    residuals = [
+        float(np.linalg.norm(cameras[v].project(points[p.vertex][None])[0] - xy))
+        for p in ann.points
+        if p.use == "pose" and p.vertex in points
+        for v, xy in p.at.items()
+    ]
+    # A robust scale: a few stray marks must not raise the bar that is to catch them.
+    limit = max(OUTLIER_MIN_PX, OUTLIER_MEDIAN_FACTOR * float(np.median(residuals))) if residuals else np.inf
+    del rms
     kept, dropped = [], 0
     for p in ann.points:
         if p.use != "pose" or p.vertex not in points:
@@ -534,6 +648,11 @@ def build_project(
         )
     tmpl = load_template() if template is None else template
     (project.root / "expressions").mkdir(parents=True, exist_ok=True)
+    if progress and echo is not None:
+        from tqdm import tqdm as _tqdm
+
+        echo = _tqdm.write  # lines go above the progress bar, not through it
+
     log = _Log(project.root / "build.log", echo)
     builder = _Builder(project, log, tmpl)
     annotated = _user_annotated(project)
@@ -596,8 +715,8 @@ def build_project(
                     "fit",
                     partial(
                         digest_files,
-                        [ann_path, folder / "cameras.json"],
-                        [settings["prior"], settings["smoothing"]],
+                        [ann_path, folder / "cameras.json", *photos],
+                        [settings["prior"], settings["smoothing"], settings["stereo_points"]],
                     ),
                     ["mesh.obj"],
                     builder.fit,

@@ -112,13 +112,16 @@ class BuildSettings:
         smoothing: RBF smoothing of the fit (0 interpolates exactly, as the paper does).
         face_select: which face of a photograph with several (see
             :func:`facesynth.landmarks.detect_landmarks`).
+        stereo_points: face vertices tried as refine points found by correlation between the
+            photographs (:mod:`facesynth.fit.stereo`); 0 turns it off.
     """
 
     focal_mode: FocalMode = "shared"
     texture_size: int = 1024
     prior: tuple[str, ...] = ("identity",)
-    smoothing: float = 0.003
+    smoothing: float = 0.01
     face_select: str = "dominant"
+    stereo_points: int = 4000
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -135,6 +138,10 @@ class BuildSettings:
             isinstance(self.smoothing, (int, float)) and math.isfinite(self.smoothing) and self.smoothing >= 0
         ):
             raise ProjectError(f"settings.smoothing: expected a number >= 0, got {self.smoothing!r}")
+        if not (isinstance(self.stereo_points, int) and 0 <= self.stereo_points <= 100_000):
+            raise ProjectError(
+                f"settings.stereo_points: expected 0..100000 vertices, got {self.stereo_points!r}"
+            )
         if self.face_select not in ("dominant", "largest", "only"):
             raise ProjectError(
                 f"settings.face_select: expected 'dominant', 'largest' or 'only', got {self.face_select!r}"
@@ -147,6 +154,7 @@ class BuildSettings:
             "prior": list(self.prior),
             "smoothing": self.smoothing,
             "face_select": self.face_select,
+            "stereo_points": self.stereo_points,
         }
 
 
@@ -228,7 +236,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
     s = doc.get("settings") or {}
     if not isinstance(s, dict):
         raise ProjectError(f"{where}: 'settings' must be an object")
-    unknown = set(s) - {"focal_mode", "texture_size", "prior", "smoothing", "face_select"}
+    unknown = set(s) - {"focal_mode", "texture_size", "prior", "smoothing", "face_select", "stereo_points"}
     if unknown:
         raise ProjectError(f"{where}: settings: unknown field(s) {sorted(unknown)}")
     defaults = BuildSettings()
@@ -241,6 +249,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         prior=tuple(prior),
         smoothing=s.get("smoothing", defaults.smoothing),
         face_select=s.get("face_select", defaults.face_select),
+        stereo_points=s.get("stereo_points", defaults.stereo_points),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

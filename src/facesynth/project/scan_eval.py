@@ -1,0 +1,43 @@
+"""Distance from a fitted face to the LPS head scan's surface (the geometry check of issue 6)."""
+
+from __future__ import annotations
+
+from functools import cache
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.fit.evaluate import NARROW_FACE
+from facesynth.fit.surface import closest_points_on_mesh, icp_similarity
+from facesynth.geometry import Similarity
+from facesynth.paths import data_root
+from facesynth.template import Template
+from facesynth.template.obj import read_obj, triangulate
+
+__all__ = ["SCAN_VIEWS", "narrow_face_to_scan_mm"]
+
+F64 = NDArray[np.float64]
+# (azimuth, elevation) of the renders the build runs on: five views within 35 degrees of frontal.
+SCAN_VIEWS = ((-35.0, 5.0), (-15.0, -4.0), (0.0, 6.0), (15.0, -3.0), (35.0, 4.0))
+ICP_ITERATIONS = 30
+
+
+@cache
+def _scan() -> tuple[F64, NDArray[np.int32]]:
+    mesh = read_obj(data_root() / "data" / "lps-head" / "head.obj")
+    tris, _, _ = triangulate(mesh.faces)
+    return mesh.vertices * 100.0, tris
+
+
+def narrow_face_to_scan_mm(vertices: F64, template: Template) -> float:
+    """Mean distance (mm) from the narrow face (ICT 0-6705) of ``vertices`` to the scan surface
+    after a similarity alignment (ICP started by matching the nose tip to the scan's frontmost
+    point), measured in the face's own frame, as ``benchmarks/accuracy_fit.py`` does."""
+    S, tris = _scan()
+    face = np.asarray(NARROW_FACE)
+    nose = template.landmark_set("pose13").vertices[6]
+    v = np.asarray(vertices, dtype=np.float64)
+    start = Similarity(1.0, np.eye(3), S[np.argmax(S[:, 2])] - v[nose])
+    sim = icp_similarity(v[face], S, tris, start, iterations=ICP_ITERATIONS)
+    S_t = (S - sim.t) @ sim.R / sim.scale
+    return float(10.0 * closest_points_on_mesh(v[face], S_t, tris).distances.mean())
