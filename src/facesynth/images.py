@@ -14,7 +14,7 @@ from PIL import Image, ImageOps
 from facesynth.errors import InputError
 from facesynth.fileio import atomic_write_bytes
 
-__all__ = ["MAX_IMAGE_PIXELS", "image_size", "load_image", "save_image"]
+__all__ = ["MAX_IMAGE_PIXELS", "exif_focal_px", "image_size", "load_image", "save_image"]
 
 F32 = NDArray[np.float32]
 
@@ -58,6 +58,46 @@ def image_size(path: str | os.PathLike[str], *, apply_exif: bool = True) -> tupl
         if apply_exif and opened.getexif().get(0x0112, 1) in (5, 6, 7, 8):
             w, h = h, w
     return w, h
+
+
+# EXIF tags (Exif IFD 0x8769): FocalLength, FocalLengthIn35mmFilm, FocalPlaneXResolution,
+# FocalPlaneResolutionUnit (2: inch, 3: cm, 4: mm).
+_EXIF_IFD, _FOCAL, _FOCAL_35, _PLANE_XRES, _PLANE_UNIT = 0x8769, 0x920A, 0xA405, 0xA20E, 0xA210
+_UNIT_MM = {2: 25.4, 3: 10.0, 4: 1.0}
+FULL_FRAME_DIAGONAL_MM = 43.2666  # 36 x 24 mm
+
+
+def exif_focal_px(path: str | os.PathLike[str]) -> float | None:
+    """The focal length in pixels the photograph's EXIF implies, or None when it has none.
+
+    From ``FocalLengthIn35mmFilm`` (the 35 mm-equivalent focal length, relative to the full-frame
+    diagonal: ``f_px = f35 * diagonal_px / 43.27``), else from ``FocalLength`` and the sensor's
+    ``FocalPlaneXResolution``. Both are as the camera wrote them: a prior, not a calibration
+    (phones report the lens's nominal value; crops and digital zoom change it).
+    """
+    p = Path(path)
+    opened = _open_checked(p)
+    with opened:
+        w, h = opened.size
+        exif = opened.getexif()
+        if exif.get(0x0112, 1) in (5, 6, 7, 8):
+            w, h = h, w
+        try:
+            sub = exif.get_ifd(_EXIF_IFD)
+        except (KeyError, ValueError, OSError):
+            return None
+    try:
+        f35 = float(sub.get(_FOCAL_35, 0) or 0)
+        if f35 > 0:
+            return f35 * float(np.hypot(w, h)) / FULL_FRAME_DIAGONAL_MM
+        f_mm = float(sub.get(_FOCAL, 0) or 0)
+        xres = float(sub.get(_PLANE_XRES, 0) or 0)
+        unit = _UNIT_MM.get(int(sub.get(_PLANE_UNIT, 2) or 2))
+        if f_mm > 0 and xres > 0 and unit:
+            return f_mm * xres / unit
+    except (TypeError, ValueError, ZeroDivisionError):
+        return None
+    return None
 
 
 def load_image(path: str | os.PathLike[str], *, apply_exif: bool = True) -> F32:

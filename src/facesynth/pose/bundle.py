@@ -100,6 +100,8 @@ class _Model:
         prior_sigma: float,
         prior_points: F64,
         shape_sigma: float | None = None,
+        focal_prior: F64 | None = None,
+        focal_prior_sigma: float = 0.1,
     ) -> None:
         K, P, M = problem.n_cameras, problem.n_points, problem.n_obs
         self.K, self.P, self.M, self.mode = K, P, M, mode
@@ -145,9 +147,26 @@ class _Model:
         if n_shape:
             rows.append(2 * M + 7 + n_single + np.arange(n_shape))
             cols.append(self.n_cam + np.arange(n_shape))
+        # Focal-length prior rows (EXIF): (log f - log f_prior) / sigma, per camera with a prior.
+        self.focal_prior = focal_prior
+        self.focal_prior_sigma = focal_prior_sigma
+        self.prior_cams = np.zeros(0, dtype=np.int64)
+        if focal_prior is not None and mode != "fixed":
+            self.prior_cams = np.nonzero(np.isfinite(focal_prior))[0]
+        n_fp = len(self.prior_cams)
+        start_fp = 2 * M + 7 + n_single + n_shape
+        if n_fp:
+            k = self.prior_cams
+            if mode == "per-camera":
+                rows.append(start_fp + np.repeat(np.arange(n_fp), 2))
+                cols.append(np.stack([k * self.per_cam + 5, k * self.per_cam + 6], axis=1).ravel())
+            else:
+                rows.append(start_fp + np.arange(n_fp))
+                cols.append(np.full(n_fp, self.n_cam - 1))
         self.rows, self.cols = np.concatenate(rows), np.concatenate(cols)
-        self.n_res = 2 * M + 7 + n_single + n_shape
+        self.n_res = start_fp + n_fp
         self.n_single = n_single
+        self.start_fp = start_fp
 
     def x0(self, start: PoseState) -> F64:
         x = np.zeros(self.n)
@@ -178,9 +197,20 @@ class _Model:
         _, R, tx, ty, eta, s, _, pts = self.unpack(x)
         return PoseState(R=R, tx=tx.copy(), ty=ty.copy(), eta=eta.copy(), s=s.copy(), points=pts.copy())
 
+    def _focal_prior_values(self, eta: F64, s: F64, focal: F64) -> F64:
+        """Jacobian entries of the focal-prior rows, in the order of their sparsity pattern."""
+        k = self.prior_cams
+        if not len(k):
+            return np.zeros(0)
+        w = 1.0 / self.focal_prior_sigma
+        if self.mode == "per-camera":  # log f = log s - log eta
+            out: F64 = np.stack([-w / eta[k], w / s[k]], axis=1).ravel()
+            return out
+        return np.full(len(k), w / focal[k[0]])
+
     def residuals(self, x: F64) -> F64:
         c, i, M = self.c, self.i, self.M
-        _, R, tx, ty, eta, s, _, pts = self.unpack(x)
+        _, R, tx, ty, eta, s, focal, pts = self.unpack(x)
         q = np.einsum("mij,mj->mi", R[c], pts[i])
         q[:, 0] += tx[c]
         q[:, 1] += ty[c]
@@ -193,7 +223,11 @@ class _Model:
         end = 2 * M + 7 + self.n_single
         out[2 * M + 7 : end] = np.einsum("ij,ij->i", self.rays, diff) / self.prior_sigma
         if self.shape_sigma is not None:
-            out[end:] = (pts - self.prior).ravel() / self.shape_sigma
+            out[end : self.start_fp] = (pts - self.prior).ravel() / self.shape_sigma
+        if len(self.prior_cams):
+            assert self.focal_prior is not None
+            k = self.prior_cams
+            out[self.start_fp :] = (np.log(focal[k]) - np.log(self.focal_prior[k])) / self.focal_prior_sigma
         return out
 
     def jacobian(self, x: F64) -> scipy.sparse.csr_matrix:
@@ -229,6 +263,7 @@ class _Model:
                 self.gauge_rows.ravel(),
                 (self.rays / self.prior_sigma).ravel(),
                 np.full(3 * self.P if self.shape_sigma is not None else 0, 1.0 / (self.shape_sigma or 1.0)),
+                self._focal_prior_values(eta, s, focal),
             ]
         )
         return scipy.sparse.csr_matrix((vals, (self.rows, self.cols)), shape=(self.n_res, self.n))
@@ -242,6 +277,8 @@ def bundle_adjust(
     prior_sigma: float = DEFAULT_PRIOR_SIGMA,
     prior_points: F64 | None = None,
     shape_sigma: float | None = None,
+    focal_prior_px: F64 | None = None,
+    focal_prior_sigma: float = 0.1,
     loss: RobustLoss = "linear",
     loss_scale_px: float = 1.0,
     max_evaluations: int = 200,
@@ -264,6 +301,8 @@ def bundle_adjust(
             structure trades off against the angles between the views (the bas-relief ambiguity,
             Szeliski & Kang 1997); a known face shape within about a centimetre settles it.
             ``None`` leaves the shape to the photographs alone.
+        focal_prior_px: (K,) prior focal lengths (e.g. from EXIF), NaN where none; each adds
+            ``(log f - log f_prior) / focal_prior_sigma`` (``0.1``: a 10 % standard deviation).
         loss: robust loss on the pixel residuals (scipy's names); ``"linear"`` is least squares.
         loss_scale_px: residual size in pixels beyond which a robust loss down-weights.
         max_evaluations: cap on residual evaluations.
@@ -276,7 +315,12 @@ def bundle_adjust(
     if shape_sigma is not None and not shape_sigma > 0:
         raise InputError(f"shape_sigma: expected a positive length or None, got {shape_sigma}")
     prior = problem.initial_points if prior_points is None else np.asarray(prior_points, dtype=np.float64)
-    model = _Model(problem, start, focal_mode, prior_sigma, prior, shape_sigma)
+    fp = None if focal_prior_px is None else np.asarray(focal_prior_px, dtype=np.float64)
+    if fp is not None and (fp.shape != (problem.n_cameras,) or np.any(fp[np.isfinite(fp)] <= 0)):
+        raise InputError(f"focal_prior_px: expected {problem.n_cameras} positive focal lengths or NaN")
+    if not focal_prior_sigma > 0:
+        raise InputError(f"focal_prior_sigma: expected a positive number, got {focal_prior_sigma}")
+    model = _Model(problem, start, focal_mode, prior_sigma, prior, shape_sigma, fp, focal_prior_sigma)
     dense = model.n <= DENSE_LIMIT
 
     def jac(x: F64) -> F64 | scipy.sparse.csr_matrix:

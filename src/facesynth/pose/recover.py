@@ -63,6 +63,7 @@ def recover_pose(
     acceleration: int = DEFAULT_ACCELERATION,
     max_rms_px: float = DEFAULT_MAX_RMS_PX,
     start_cameras: Mapping[str, Camera] | None = None,
+    focal_prior_px: Mapping[str, float] | None = None,
 ) -> PoseResult:
     """Recover every camera's pose and focal length and the 3D marked points.
 
@@ -92,6 +93,9 @@ def recover_pose(
         start_cameras: image name -> starting camera in the template's frame (e.g. from
             :func:`facesynth.pose.resection.resect_cameras`), used instead of the view hints
             for the images it names (their focal lengths start the unknown ones).
+        focal_prior_px: image name -> a prior focal length (e.g. from EXIF): the bundle
+            adjustment holds the unknown focal lengths within about 10 % of it (beyond the paper;
+            a photograph's perspective alone determines its focal length poorly).
 
     Returns:
         A :class:`PoseResult`. Ill-conditioned or inconsistent data yields a result whose
@@ -166,6 +170,9 @@ def recover_pose(
             focal_mode=focal_mode,
             prior_sigma=prior_sigma,
             shape_sigma=shape_sigma,
+            focal_prior_px=None
+            if focal_prior_px is None
+            else np.array([focal_prior_px.get(n, np.nan) for n in problem.image_names], dtype=np.float64),
             loss=loss,
             loss_scale_px=loss_scale_px,
         )

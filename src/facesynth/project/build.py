@@ -384,10 +384,16 @@ class _Builder:
         if self.calibration is not None:
             known = {v: self.intrinsics(v).f for v in ann.images}  # type: ignore[union-attr]
             mode = "fixed"
-        result, start = _robust_pose(ann, self.template, mode, known)
+        exif = None
+        if known is None:
+            from facesynth.images import exif_focal_px
+
+            found = {v: exif_focal_px(self.project.photo_path(entry.photos[v])) for v in ann.images}
+            exif = {v: f for v, f in found.items() if f is not None} or None
+        result, start = _robust_pose(ann, self.template, mode, known, exif=exif)
         ann2, dropped = _drop_outliers(ann, result.cameras, result.points, result.rms_px)
         if dropped:
-            second, _ = _robust_pose(ann2, self.template, mode, known, first=dict(result.cameras))
+            second, _ = _robust_pose(ann2, self.template, mode, known, first=dict(result.cameras), exif=exif)
             if second.ok:
                 result = second
             else:
@@ -504,6 +510,7 @@ def _robust_pose(
     mode: str,
     known: Mapping[str, float] | None,
     first: Mapping[str, Any] | None = None,
+    exif: Mapping[str, float] | None = None,
 ) -> tuple[Any, str]:
     """Pose recovery (§2.1 + bundle adjustment) from several starts; the best that succeeds.
 
@@ -512,7 +519,8 @@ def _robust_pose(
     basin (a face 10 cm from the lens). So it is started from the view hints and from each
     photograph's resection against the template at a few focal lengths (or the known ones), and
     the solution reprojecting best is kept (a Huber loss of 2 px keeps stray marks from
-    deciding). The points are held near the template's shape (:data:`SHAPE_SIGMA_CM`).
+    deciding). The points are held near the template's shape (:data:`SHAPE_SIGMA_CM`); EXIF
+    focal lengths, where the photographs have them, are a prior (10 %) and one more start.
     """
     from facesynth.errors import InputError as _InputError
     from facesynth.pose import recover_pose
@@ -526,16 +534,25 @@ def _robust_pose(
         "max_rms_px": 20.0,
     }
     kwargs["shape_sigma"] = SHAPE_SIGMA_KNOWN_FOCAL_CM if known else SHAPE_SIGMA_CM
+    if exif:
+        kwargs["focal_prior_px"] = dict(exif)
     side = {v: max(i.width, i.height) for v, i in ann.images.items()}
     starts: list[tuple[str, Mapping[str, Any] | None]] = []
     if first is not None:
         starts.append(("previous solution", first))
     starts.append(("view hints", None))
-    factors = (1.0,) if known else START_FOCAL_FACTORS
-    for k in factors:
-        focal = dict(known) if known else {v: k * s for v, s in side.items()}
+    candidates: list[tuple[str, dict[str, float]]] = []
+    if known:
+        candidates.append(("resection", dict(known)))
+    else:
+        if exif and set(exif) == set(side):
+            candidates.append(("resection, EXIF focal lengths", dict(exif)))
+        candidates += [
+            (f"resection, f = {k:g} x image size", {v: k * s for v, s in side.items()})
+            for k in START_FOCAL_FACTORS
+        ]
+    for label, focal in candidates:
         try:
-            label = "resection" if known else f"resection, f = {k:g} x image size"
             starts.append((label, resect_cameras(ann, template.vertices, focal)))
         except _InputError:
             continue
@@ -707,7 +724,11 @@ def build_project(
                 ),
                 (
                     "pose",
-                    partial(digest_files, [ann_path], [settings["focal_mode"], builder.calibration_digest]),
+                    partial(
+                        digest_files,
+                        [ann_path, *photos],
+                        [settings["focal_mode"], builder.calibration_digest],
+                    ),
                     ["cameras.json"],
                     builder.pose,
                 ),

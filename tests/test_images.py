@@ -1,0 +1,46 @@
+"""Image loading: size limits, unreadable files, EXIF focal lengths."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from facesynth.errors import InputError
+from facesynth.images import exif_focal_px, image_size, load_image
+from facesynth.paths import data_root
+
+
+def _jpeg(path: Path, tags: dict[int, object]) -> Path:
+    exif = Image.Exif()
+    ifd = exif.get_ifd(0x8769)
+    for k, v in tags.items():
+        ifd[k] = v
+    Image.fromarray(np.zeros((300, 400, 3), np.uint8)).save(path, exif=exif)
+    return path
+
+
+def test_exif_focal_from_the_35mm_equivalent(tmp_path: Path) -> None:
+    # 50 mm on full frame: the diagonal (500 px here) spans 43.27 mm.
+    f = exif_focal_px(_jpeg(tmp_path / "a.jpg", {0xA405: 50}))
+    assert f == pytest.approx(50 * 500 / 43.2666, rel=1e-4)
+
+
+def test_exif_focal_from_the_sensor_resolution(tmp_path: Path) -> None:
+    f = exif_focal_px(_jpeg(tmp_path / "b.jpg", {0x920A: 4.2, 0xA20E: 1000.0, 0xA210: 4}))
+    assert f == pytest.approx(4200.0)
+
+
+def test_no_exif_no_focal() -> None:
+    assert exif_focal_px(data_root() / "data" / "utwente-3cam" / "subject1" / "neutral" / "left.jpg") is None
+
+
+def test_truncated_jpeg_fails_on_load_not_on_size(tmp_path: Path) -> None:
+    src = data_root() / "data" / "utwente-3cam" / "subject1" / "neutral" / "left.jpg"
+    cut = tmp_path / "cut.jpg"
+    cut.write_bytes(src.read_bytes()[:5000])
+    assert image_size(cut) == (1024, 1024)
+    with pytest.raises(InputError, match="not a readable image"):
+        load_image(cut)
