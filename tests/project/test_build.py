@@ -72,7 +72,8 @@ def test_build_writes_every_stage_in_its_format(built: Built) -> None:
     folder = built.root / "expressions" / "neutral"
     ann = load_annotations(folder / "annotations.json")
     assert set(ann.images) == set(VIEWS)
-    assert len(ann.points_for("pose")) == 43
+    # 35 pose landmarks (no jawline, eyelids or inner lip); a few may fail the matching between views.
+    assert 28 <= len(ann.points_for("pose")) <= 35
     cams = load_cameras(folder / "cameras.json")
     assert set(cams.cameras) == set(VIEWS)
     assert cams.rms_px is not None
@@ -152,3 +153,18 @@ def test_user_annotations_are_kept(built: Built, tmp_path: Path) -> None:
     labels = {p.label for p in load_annotations(smile / "annotations.json").points}
     assert "ibug30" not in labels
     assert len(labels) > 50
+
+
+def test_uncalibrated_rotations_match_the_rig(built: Built, tmp_path: Path) -> None:
+    """Nothing known about the cameras (no hints, no intrinsics, distortion ignored): the
+    relative rotations still come within the target; the focal length is reported only."""
+    root = tmp_path / "uncal"
+    init_project(root, subject="subject1")
+    add_photos(root, "neutral", [UT / "subject1" / "neutral" / f"{v}.jpg" for v in VIEWS])
+    report = build_project(root, only=["neutral"])
+    assert report.ok, report.failed
+    cams = load_cameras(root / "expressions" / "neutral" / "cameras.json").cameras
+    for side in ("left", "right"):
+        truth = built.calibration.cameras[side].R_cam_rig @ built.calibration.cameras["middle"].R_cam_rig.T  # type: ignore[operator, union-attr]
+        err = float(rotation_angle_deg(cams[side].R @ cams["middle"].R.T, truth))
+        assert err <= MAX_RELATIVE_ROTATION_ERR_DEG, f"{side}: {err:.2f} deg"
