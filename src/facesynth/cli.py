@@ -59,6 +59,7 @@ def _cmd_pose(args: argparse.Namespace) -> int:
         known_focal_px=known,
         loss=args.loss,
         loss_scale_px=args.loss_scale,
+        estimate_k1=args.estimate_k1,
     )
     elapsed = time.perf_counter() - start
     if not result.ok:
@@ -75,6 +76,10 @@ def _cmd_pose(args: argparse.Namespace) -> int:
         f"{len(result.points)} points ({args.method}, focal {args.focal}, {result.iterations} "
         f"iterations, {elapsed * 1e3:.0f} ms)"
     )
+    if args.estimate_k1:
+        print(
+            f"radial distortion k1 = {result.k1:+.4f} (the cameras are pinholes for marks undistorted by it)"
+        )
     save_cameras(args.output, result.to_camera_set())
     return 0
 
@@ -497,6 +502,11 @@ def build_parser() -> argparse.ArgumentParser:
     pose.add_argument(
         "--intrinsics",
         help="cameras@1 file whose focal lengths are the known ones (with --focal fixed)",
+    )
+    pose.add_argument(
+        "--estimate-k1",
+        action="store_true",
+        help="also estimate one radial distortion coefficient k1 for all photographs (with --method lm)",
     )
     pose.add_argument(
         "--loss",

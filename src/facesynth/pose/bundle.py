@@ -34,7 +34,7 @@ from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import rodrigues, skew, so3_left_jacobian
 
-__all__ = ["BundleInfo", "RobustLoss", "bundle_adjust", "focal_uncertainty"]
+__all__ = ["BundleInfo", "RobustLoss", "bundle_adjust", "focal_uncertainty", "undistort_k1"]
 
 F64 = NDArray[np.float64]
 RobustLoss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
@@ -58,6 +58,7 @@ class BundleInfo:
         converged: scipy's ``status > 0``.
         message: scipy's message.
         cost: final value of the (robust) objective ``0.5 sum rho(r^2)``.
+        k1: the radial distortion estimated with ``estimate_k1`` (0 otherwise).
     """
 
     iterations: int
@@ -65,6 +66,7 @@ class BundleInfo:
     converged: bool
     message: str
     cost: float
+    k1: float = 0.0
 
 
 def _gauge_basis(points: F64) -> F64:
@@ -269,6 +271,41 @@ class _Model:
         return scipy.sparse.csr_matrix((vals, (self.rows, self.cols)), shape=(self.n_res, self.n))
 
 
+class _K1Model:
+    """:class:`_Model` plus one radial distortion coefficient shared by all cameras (cameras of
+    one model): a predicted centred pixel ``p`` is seen at ``p (1 + k1 |p|^2 / f^2)`` (Brown's
+    first radial term, OpenCV's ``k1``). Its Jacobian is taken by finite differences over the
+    same sparsity pattern (plus the ``k1`` column for every pixel row)."""
+
+    def __init__(self, model: _Model) -> None:
+        self.m = model
+        rows = np.concatenate([model.rows, np.arange(2 * model.M)])
+        cols = np.concatenate([model.cols, np.full(2 * model.M, model.n)])
+        self.sparsity = scipy.sparse.csr_matrix(
+            (np.ones(len(rows)), (rows, cols)), shape=(model.n_res, model.n + 1)
+        )
+
+    def residuals(self, xe: F64) -> F64:
+        m = self.m
+        x, k1 = xe[:-1], float(xe[-1])
+        out = m.residuals(x)
+        focal = m.unpack(x)[6][m.c]
+        pred = out[: 2 * m.M].reshape(m.M, 2) + m.xy
+        r2 = np.sum(pred * pred, axis=1) / focal**2
+        out[: 2 * m.M] = (pred * (1.0 + k1 * r2)[:, None] - m.xy).ravel()
+        return out
+
+
+def undistort_k1(xy_centred: F64, k1: float, focal: F64) -> F64:
+    """Invert ``p_d = p (1 + k1 |p|^2 / f^2)`` for (M, 2) centred pixels (fixed-point iteration;
+    converges for the moderate distortion of camera lenses, ``|k1| r^2 < 0.3``)."""
+    p = np.array(xy_centred, dtype=np.float64)
+    f2 = np.asarray(focal, dtype=np.float64) ** 2
+    for _ in range(20):
+        p = xy_centred / (1.0 + k1 * np.sum(p * p, axis=1) / f2)[:, None]
+    return p
+
+
 def bundle_adjust(
     problem: PoseProblem,
     start: PoseState,
@@ -283,6 +320,7 @@ def bundle_adjust(
     loss_scale_px: float = 1.0,
     max_evaluations: int = 200,
     tolerance: float = 1e-8,
+    estimate_k1: bool = False,
 ) -> tuple[PoseState, BundleInfo]:
     """Refine all cameras and points jointly from ``start``; returns the new state.
 
@@ -307,6 +345,9 @@ def bundle_adjust(
         loss_scale_px: residual size in pixels beyond which a robust loss down-weights.
         max_evaluations: cap on residual evaluations.
         tolerance: scipy's ``ftol`` and ``xtol`` (relative change of cost and of unknowns).
+        estimate_k1: also estimate one radial distortion coefficient for all cameras (beyond
+            the paper; :class:`_K1Model`); it is returned in :attr:`BundleInfo.k1` and the state's
+            cameras are then pinholes for the undistorted marks (:func:`undistort_k1`).
     """
     if not prior_sigma > 0:
         raise InputError(f"prior_sigma: expected a positive length, got {prior_sigma}")
@@ -327,6 +368,32 @@ def bundle_adjust(
         J = model.jacobian(x)
         return J.toarray() if dense else J
 
+    if estimate_k1:
+        wrapped = _K1Model(model)
+        res_k1 = least_squares(
+            wrapped.residuals,
+            np.concatenate([model.x0(start), [0.0]]),
+            jac="2-point",
+            jac_sparsity=wrapped.sparsity,
+            method="trf",
+            x_scale="jac",
+            loss=loss,
+            f_scale=loss_scale_px,
+            ftol=tolerance,
+            xtol=tolerance,
+            gtol=1e-12,
+            max_nfev=max_evaluations,
+            tr_solver="lsmr",
+        )
+        info_k1 = BundleInfo(
+            iterations=int(res_k1.njev or 0),
+            function_evals=int(res_k1.nfev),
+            converged=bool(res_k1.status > 0),
+            message=str(res_k1.message),
+            cost=float(res_k1.cost),
+            k1=float(res_k1.x[-1]),
+        )
+        return model.state(res_k1.x[:-1]), info_k1
     result = least_squares(
         model.residuals,
         model.x0(start),

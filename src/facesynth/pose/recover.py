@@ -19,6 +19,7 @@ from facesynth.pose.bundle import (
     RobustLoss,
     bundle_adjust,
     focal_uncertainty,
+    undistort_k1,
 )
 from facesynth.pose.init import hint_consistency, initial_state
 from facesynth.pose.paper import PaperSolveInfo, solve_paper
@@ -64,6 +65,7 @@ def recover_pose(
     max_rms_px: float = DEFAULT_MAX_RMS_PX,
     start_cameras: Mapping[str, Camera] | None = None,
     focal_prior_px: Mapping[str, float] | None = None,
+    estimate_k1: bool = False,
 ) -> PoseResult:
     """Recover every camera's pose and focal length and the 3D marked points.
 
@@ -96,6 +98,10 @@ def recover_pose(
         focal_prior_px: image name -> a prior focal length (e.g. from EXIF): the bundle
             adjustment holds the unknown focal lengths within about 10 % of it (beyond the paper;
             a photograph's perspective alone determines its focal length poorly).
+        estimate_k1: with ``method="lm"``, also estimate one radial distortion coefficient for
+            all photographs (``result.k1``; OpenCV's ``k1``, principal point at the centre). The
+            cameras returned are then pinholes for the marks undistorted by it, and the RMS
+            figures are measured there.
 
     Returns:
         A :class:`PoseResult`. Ill-conditioned or inconsistent data yields a result whose
@@ -175,9 +181,15 @@ def recover_pose(
             else np.array([focal_prior_px.get(n, np.nan) for n in problem.image_names], dtype=np.float64),
             loss=loss,
             loss_scale_px=loss_scale_px,
+            estimate_k1=estimate_k1,
         )
         if refined.is_finite() and np.all(refined.eta > 0) and np.all(refined.s > 0):
             state = refined
+            if estimate_k1 and bundle_info.k1:
+                focal = (state.s / state.eta)[problem.obs_cam]
+                centre = np.stack([problem.cx[problem.obs_cam], problem.cy[problem.obs_cam]], axis=1)
+                problem = replace(problem, obs_xy=undistort_k1(xy, bundle_info.k1, focal) + centre)
+                xy = problem.centred_xy()
     failure = _check(state, problem, tmpl, xy, max_rms_px)
     if failure is not None:
         failure = _blame_hint(problem, failure)

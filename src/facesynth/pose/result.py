@@ -86,6 +86,11 @@ class PoseResult:
     failure: PoseFailure | None = None
 
     @property
+    def k1(self) -> float:
+        """Radial distortion estimated with ``estimate_k1`` (0 when not estimated)."""
+        return self.bundle.k1 if self.bundle is not None else 0.0
+
+    @property
     def ok(self) -> bool:
         return self.failure is None
 
@@ -100,9 +105,11 @@ class PoseResult:
 
     def to_camera_set(self) -> CameraSet:
         """The result as a ``facesynth/cameras@1`` document."""
-        extra = {
+        extra: dict[str, object] = {
             "method": self.method,
             "focal_mode": self.focal_mode,
             "iterations": self.iterations,
         }
+        if self.k1:
+            extra["k1"] = self.k1  # the cameras are pinholes for marks undistorted by it
         return CameraSet(cameras=self.cameras, points=self.points, rms_px=self.rms_px, extra=extra)
