@@ -112,15 +112,15 @@ def main() -> None:
 
 def _pose_only(root: Path) -> dict[str, str]:
     """Run the build's landmark and pose stages; returns the failures."""
-    import facesynth.project.build as build_module
+    import facesynth.project.stages as stages_module
 
-    real_fit, real_tex = build_module._Builder.fit, build_module._Builder.texture
-    build_module._Builder.fit = _Skip.run  # type: ignore[method-assign,assignment]
-    build_module._Builder.texture = _Skip.run  # type: ignore[method-assign,assignment]
+    real_fit, real_tex = stages_module.Builder.fit, stages_module.Builder.texture
+    stages_module.Builder.fit = _Skip.run  # type: ignore[method-assign,assignment]
+    stages_module.Builder.texture = _Skip.run  # type: ignore[method-assign,assignment]
     try:
         report = build_project(root)
     finally:
-        build_module._Builder.fit, build_module._Builder.texture = real_fit, real_tex  # type: ignore[method-assign]
+        stages_module.Builder.fit, stages_module.Builder.texture = real_fit, real_tex  # type: ignore[method-assign]
     return dict(report.failed)
 
 

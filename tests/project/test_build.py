@@ -16,7 +16,7 @@ from facesynth.expression.io import load_subject
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.paths import data_root
 from facesynth.project import BuildReport, add_photos, build_project, init_project
-from facesynth.project import build as build_module
+from facesynth.project import stages as stages_module
 from facesynth.rotation import rotation_angle_deg
 from facesynth.template.obj import read_obj_vertices
 
@@ -50,17 +50,17 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
     add_photos(root, "neutral", [UT / "subject1" / "neutral" / f"{v}.jpg" for v in VIEWS])
 
     # Killed halfway: the fit stage is interrupted (as by Ctrl-C) after landmarks and pose.
-    real_fit = build_module._Builder.fit
+    real_fit = stages_module.Builder.fit
 
     def killed(self: object, *args: object) -> str:
         raise KeyboardInterrupt
 
-    build_module._Builder.fit = killed  # type: ignore[method-assign]
+    stages_module.Builder.fit = killed  # type: ignore[method-assign]
     try:
         with pytest.raises(KeyboardInterrupt):
             build_project(root)
     finally:
-        build_module._Builder.fit = real_fit  # type: ignore[method-assign]
+        stages_module.Builder.fit = real_fit  # type: ignore[method-assign]
     state = json.loads((root / "expressions" / "neutral" / "build.json").read_text())
     first = {k: v["inputs"] for k, v in state["stages"].items()}
     resumed = build_project(root)
