@@ -309,11 +309,21 @@ class Builder:
                 result = second
             else:
                 dropped = 0
-        save_cameras(folder / "cameras.json", result.to_camera_set())
-        focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras.items())
+        cams = result.to_camera_set()
+        std = {v: float(x) for v, x in result.focal_std_px.items() if np.isfinite(x)}
+        if std and known is None:
+            cams = replace(cams, extra={**cams.extra, "focal_std_px": std})
+        save_cameras(folder / "cameras.json", cams)
+        focal = ", ".join(
+            f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std and known is None else "")
+            for v, c in result.cameras.items()
+        )
+        # The +- is the marks' scatter propagated (first order); detected landmarks also err
+        # systematically, by more (benchmarks/accuracy_rig.py: 13-44 % on the UTwente rig).
+        focal += " px (known)" if known is not None else " px (+- from the marks' scatter only)"
         return (
             f"RMS {result.rms_px:.2f} px (start: {start}), {dropped} outlier mark(s) dropped, "
-            f"focal lengths {focal} px"
+            f"focal lengths {focal}"
         )
 
     def fit(self, entry: ExpressionEntry, folder: Path) -> str:
