@@ -155,6 +155,35 @@ def _cmd_export(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_studio(args: argparse.Namespace) -> int:
+    import ipaddress
+    import socket
+    import webbrowser
+
+    import uvicorn
+
+    from facesynth.studio import create_app
+
+    try:
+        loopback = ipaddress.ip_address(args.host).is_loopback
+    except ValueError:
+        loopback = args.host == "localhost"
+    if not loopback and not args.allow_remote:
+        raise InputError(f"--host {args.host}: not this computer; add --allow-remote to serve other machines")
+    app = create_app(args.project, allow_remote=args.allow_remote)
+    port = args.port
+    if port == 0:  # a free port, chosen by the system
+        with socket.socket() as s:
+            s.bind((args.host, 0))
+            port = int(s.getsockname()[1])
+    url = f"http://{args.host}:{port}/api/project"
+    print(f"facesynth studio: serving {args.project} at {url} (Ctrl-C to stop)")
+    if not args.no_browser:
+        webbrowser.open(url)
+    uvicorn.run(app, host=args.host, port=port, log_level="warning")
+    return 0
+
+
 def add_project_commands(sub: Any) -> None:
     """Register the project commands on the ``facesynth`` parser's subparsers."""
     init = sub.add_parser("init", help="create a project folder (project.json)")
@@ -196,6 +225,18 @@ def add_project_commands(sub: Any) -> None:
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
     exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
     exp.set_defaults(func=_cmd_export)
+
+    studio = sub.add_parser(
+        "studio", help="serve the project to the studio (a local web API; front end to come)"
+    )
+    studio.add_argument("project")
+    studio.add_argument(
+        "--host", default="127.0.0.1", help="address to listen on (default: this computer only)"
+    )
+    studio.add_argument("--port", type=int, default=0, help="port (default: a free one)")
+    studio.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    studio.add_argument("--allow-remote", action="store_true", help="serve clients on other machines too")
+    studio.set_defaults(func=_cmd_studio)
 
     cal = sub.add_parser("calibrate", help="calibrate cameras from checkerboard frames (OpenCV)")
     cal.add_argument("folders", nargs="+", help="one folder of frames per camera (named after the camera)")

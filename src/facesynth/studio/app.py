@@ -1,0 +1,228 @@
+"""The studio's JSON API over one project (FastAPI; issue 7, the paper's interactive tool, §5).
+
+Every route works through the library (``facesynth.project``, ``facesynth.annotations``); the
+browser only renders. Edits are saved at once and atomically (no "save" button to forget) and can
+be undone and redone. Long stages (the build) run in a background thread; clients poll
+``/api/jobs/ID`` or follow ``/api/jobs/ID/events`` (server-sent events).
+
+Safety: only loopback clients are served unless the app is created with ``allow_remote=True``;
+every name in a URL must be a plain project name (no ``/``, no ``..``), so no path leaves the
+project folder; uploads are limited to :data:`MAX_UPLOAD_BYTES` and must decode as images;
+malformed JSON and invalid annotations get a 4xx with a message, and nothing is written then.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import ipaddress
+import json
+import os
+import tempfile
+from collections.abc import AsyncIterator, Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI, Request, UploadFile
+from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
+
+from facesynth.annotations import Annotations
+from facesynth.errors import FacesynthError, InputError, ProjectError
+from facesynth.fileio import atomic_write_bytes
+from facesynth.project import add_photos, load_project
+from facesynth.project.model import check_name
+from facesynth.project.state import BuildState
+from facesynth.studio.history import EditHistory
+from facesynth.studio.jobs import JobRunner
+
+__all__ = ["MAX_UPLOAD_BYTES", "create_app"]
+
+MAX_UPLOAD_BYTES = 40 * 1024 * 1024  # a 100 MP JPEG is about 30 MB
+MAX_JSON_BYTES = 8 * 1024 * 1024
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
+
+
+def _error(status: int, message: str) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+def _is_loopback(host: str | None) -> bool:
+    if host is None:
+        return False
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"
+
+
+def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = False) -> FastAPI:
+    """The studio's API for the project at ``project_root`` (which must exist)."""
+    root = Path(project_root)
+    load_project(root)  # fail now, with the project's own message, if it is not one
+    app = FastAPI(title="facesynth studio", docs_url=None, redoc_url=None)
+    history = EditHistory()
+    jobs = JobRunner(root)
+    app.state.jobs = jobs
+
+    @app.middleware("http")
+    async def loopback_only(
+        request: Request, call_next: Callable[[Request], Awaitable[Response]]
+    ) -> Response:
+        client = request.client.host if request.client else None
+        if not allow_remote and not _is_loopback(client):
+            return _error(403, "facesynth studio serves this computer only (start it with --allow-remote)")
+        return await call_next(request)
+
+    @app.exception_handler(FacesynthError)
+    async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:
+        return _error(404 if "not in the project" in str(exc) else 400, str(exc))
+
+    def expr_dir(name: str) -> Path:
+        project = load_project(root)
+        project.require(check_name(name, "expression"))
+        return project.expression_dir(name)
+
+    @app.get("/api/project")
+    def get_project() -> dict[str, Any]:
+        project = load_project(root)
+        doc = project.to_json()
+        doc["built"] = {
+            name: sorted(BuildState(project.expression_dir(name) / "build.json").stages)
+            for name in project.expressions
+        }
+        doc["subject_ready"] = (root / "subject" / "subject.json").is_file()
+        return doc
+
+    @app.get("/api/expressions/{expression}/photos/{view}")
+    def get_photo(expression: str, view: str) -> Response:
+        project = load_project(root)
+        entry = project.require(check_name(expression, "expression"))
+        check_name(view, "view")
+        if view not in entry.photos:
+            return _error(404, f"expression {expression!r} has no view {view!r}")
+        path = (root / entry.photos[view].path).resolve()
+        if root.resolve() not in path.parents:
+            return _error(400, "photo path leaves the project")  # a hand-edited project.json
+        return FileResponse(path)
+
+    @app.get("/api/expressions/{expression}/annotations")
+    def get_annotations(expression: str) -> Response:
+        path = expr_dir(expression) / "annotations.json"
+        if not path.is_file():
+            return _error(404, f"expression {expression!r} has no annotations yet")
+        return Response(path.read_bytes(), media_type="application/json")
+
+    @app.put("/api/expressions/{expression}/annotations")
+    async def put_annotations(expression: str, request: Request) -> Response:
+        folder = expr_dir(expression)
+        body = await request.body()
+        if len(body) > MAX_JSON_BYTES:
+            return _error(413, f"annotations: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
+        try:
+            doc = json.loads(body)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            return _error(400, f"annotations: not valid JSON ({exc})")
+        ann = Annotations.from_json(doc, where="annotations", base_dir=folder)  # raises a 400 if bad
+        if ann.expression != expression:
+            raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
+        path = folder / "annotations.json"
+        before = path.read_bytes() if path.is_file() else None
+        data = (json.dumps(ann.to_json(), indent=2) + "\n").encode()
+        atomic_write_bytes(path, data)
+        history.record(expression, before)
+        undo, redo = history.depth(expression)
+        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+
+    def _restore(expression: str, which: str) -> Response:
+        path = expr_dir(expression) / "annotations.json"
+        current = path.read_bytes() if path.is_file() else None
+        ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
+        if not ok:
+            return _error(409, f"nothing to {which} for {expression!r}")
+        if contents is None:
+            path.unlink(missing_ok=True)
+        else:
+            atomic_write_bytes(path, contents)
+        undo, redo = history.depth(expression)
+        return JSONResponse({which: True, "undo": undo, "redo": redo})
+
+    @app.post("/api/expressions/{expression}/annotations/undo")
+    def undo(expression: str) -> Response:
+        return _restore(expression, "undo")
+
+    @app.post("/api/expressions/{expression}/annotations/redo")
+    def redo(expression: str) -> Response:
+        return _restore(expression, "redo")
+
+    @app.post("/api/expressions/{expression}/photos")
+    async def upload_photo(expression: str, file: UploadFile) -> Response:
+        check_name(expression, "expression")
+        name = Path(file.filename or "").name
+        stem, suffix = Path(name).stem, Path(name).suffix.lower()
+        check_name(stem, "photo name")
+        if suffix not in PHOTO_SUFFIXES:
+            return _error(400, f"photo: {name!r} is not a photograph ({', '.join(PHOTO_SUFFIXES)})")
+        with tempfile.TemporaryDirectory() as tmp:
+            dest = Path(tmp) / f"{stem}{suffix}"
+            size = 0
+            with open(dest, "wb") as fh:
+                while chunk := await file.read(1 << 20):
+                    size += len(chunk)
+                    if size > MAX_UPLOAD_BYTES:
+                        return _error(413, f"photo: larger than {MAX_UPLOAD_BYTES // (1024 * 1024)} MB")
+                    fh.write(chunk)
+            from facesynth.images import load_image
+
+            load_image(dest)  # decodes: a truncated or fake image is refused before the project changes
+            project = add_photos(root, expression, [dest])
+        return JSONResponse({"views": list(project.expressions[expression].photos)})
+
+    @app.post("/api/build")
+    async def start_build(request: Request) -> Response:
+        body = await request.body()
+        try:
+            doc = json.loads(body) if body.strip() else {}
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            return _error(400, f"build: not valid JSON ({exc})")
+        only = doc.get("only", []) if isinstance(doc, dict) else None
+        if not isinstance(only, list) or not all(isinstance(n, str) for n in only):
+            return _error(400, "build: 'only' must be a list of expression names")
+        project = load_project(root)
+        for n in only:
+            project.require(check_name(n, "expression"))
+        job = jobs.start(only)
+        if job is None:
+            return _error(409, "a build is already running")
+        return JSONResponse({"job": job.id}, status_code=202)
+
+    @app.get("/api/jobs/{job_id}")
+    def get_job(job_id: str, since: int = 0) -> Response:
+        job = jobs.jobs.get(job_id)
+        if job is None:
+            return _error(404, f"no job {job_id!r}")
+        return JSONResponse(job.to_json(max(0, since)))
+
+    @app.get("/api/jobs/{job_id}/events")
+    async def job_events(job_id: str) -> Response:
+        job = jobs.jobs.get(job_id)
+        if job is None:
+            return _error(404, f"no job {job_id!r}")
+
+        async def stream() -> AsyncIterator[str]:
+            sent = 0
+            while True:
+                lines = job.lines[sent:]
+                for line in lines:
+                    yield f"data: {json.dumps({'line': line})}\n\n"
+                sent += len(lines)
+                if job.status != "running" and sent >= len(job.lines):
+                    yield f"event: end\ndata: {json.dumps(job.to_json(len(job.lines)))}\n\n"
+                    return
+                await asyncio.sleep(0.2)
+
+        return StreamingResponse(stream(), media_type="text/event-stream")
+
+    @app.exception_handler(ProjectError)
+    async def project_error(request: Request, exc: ProjectError) -> JSONResponse:
+        return _error(404 if "not in the project" in str(exc) else 400, str(exc))
+
+    return app

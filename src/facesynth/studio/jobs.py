@@ -1,0 +1,90 @@
+"""Long stages off the request thread: one build at a time per project, its log kept for clients."""
+
+from __future__ import annotations
+
+import threading
+import time
+import uuid
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+__all__ = ["Job", "JobRunner"]
+
+
+@dataclass
+class Job:
+    """A running or finished build. ``lines``: its log so far; ``status``: ``"running"``,
+    ``"done"`` or ``"failed"``; ``failed``: expression -> why (as the build reports it)."""
+
+    id: str
+    only: tuple[str, ...]
+    status: str = "running"
+    lines: list[str] = field(default_factory=list)
+    failed: dict[str, str] = field(default_factory=dict)
+    started: float = field(default_factory=time.time)
+    finished: float | None = None
+
+    def to_json(self, since: int = 0) -> dict[str, object]:
+        return {
+            "id": self.id,
+            "only": list(self.only),
+            "status": self.status,
+            "lines": self.lines[since:],
+            "next": len(self.lines),
+            "failed": dict(self.failed),
+            "seconds": round((self.finished or time.time()) - self.started, 2),
+        }
+
+
+class JobRunner:
+    """Runs builds in a background thread, one at a time (a second start while one runs is
+    refused: the stages write the same files)."""
+
+    def __init__(self, root: Path, build: Callable[..., object] | None = None) -> None:
+        from facesynth.project import build_project
+
+        self.root = root
+        self._build = build or build_project
+        self._lock = threading.Lock()
+        self.jobs: dict[str, Job] = {}
+        self._current: Job | None = None
+
+    @property
+    def busy(self) -> bool:
+        return self._current is not None and self._current.status == "running"
+
+    def start(self, only: Sequence[str] = ()) -> Job | None:
+        """A new job, or None when one is already running."""
+        with self._lock:
+            if self.busy:
+                return None
+            job = Job(id=uuid.uuid4().hex[:12], only=tuple(only))
+            self.jobs[job.id] = job
+            self._current = job
+        threading.Thread(target=self._run, args=(job,), daemon=True, name=f"build-{job.id}").start()
+        return job
+
+    def _run(self, job: Job) -> None:
+        from facesynth.errors import FacesynthError
+
+        try:
+            report = self._build(self.root, only=list(job.only) or None, echo=job.lines.append)
+            job.failed = dict(getattr(report, "failed", {}))
+            job.status = "failed" if job.failed else "done"
+        except FacesynthError as exc:
+            job.lines.append(f"error: {exc}")
+            job.status = "failed"
+        except Exception as exc:  # a bug: keep the server alive and say what happened
+            job.lines.append(f"internal error: {type(exc).__name__}: {exc}")
+            job.status = "failed"
+        finally:
+            job.finished = time.time()
+
+    def wait(self, job_id: str, timeout: float = 600.0) -> Job:
+        """Block until the job ends (for tests and scripts)."""
+        job = self.jobs[job_id]
+        end = time.time() + timeout
+        while job.status == "running" and time.time() < end:
+            time.sleep(0.05)
+        return job

@@ -1,0 +1,182 @@
+"""The studio's API with the framework's test client: loopback only, safe names, atomic edits
+with undo/redo, bounded uploads, a build in the background."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from facesynth.paths import data_root
+from facesynth.project import add_photos, init_project
+from facesynth.studio import create_app
+from facesynth.studio.jobs import JobRunner
+
+SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
+LOCAL = ("127.0.0.1", 50000)
+
+
+@pytest.fixture
+def project(tmp_path: Path) -> Path:
+    root = tmp_path / "p"
+    init_project(root, subject="s1")
+    add_photos(root, "neutral", [SUBJECT / "neutral" / "left.jpg", SUBJECT / "neutral" / "middle.jpg"])
+    return root
+
+
+def _annotations(expression: str = "neutral") -> dict:
+    return {
+        "format": "facesynth/annotations@1",
+        "expression": expression,
+        "images": {"left": {"width": 1024, "height": 1024}, "middle": {"width": 1024, "height": 1024}},
+        "points": [{"vertex": 1225, "use": "pose", "at": {"left": [400.0, 600.0], "middle": [420.5, 610.0]}}],
+    }
+
+
+def test_remote_clients_are_refused(project: Path) -> None:
+    remote = TestClient(create_app(project), client=("192.168.1.7", 40000))
+    r = remote.get("/api/project")
+    assert r.status_code == 403
+    assert "allow-remote" in r.json()["error"]
+    allowed = TestClient(create_app(project, allow_remote=True), client=("192.168.1.7", 40000))
+    assert allowed.get("/api/project").status_code == 200
+
+
+def test_project_and_photos(project: Path) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    doc = c.get("/api/project").json()
+    assert doc["subject"] == "s1"
+    assert list(doc["expressions"]["neutral"]["photos"]) == ["left", "middle"]
+    r = c.get("/api/expressions/neutral/photos/left")
+    assert r.status_code == 200
+    assert r.content == (SUBJECT / "neutral" / "left.jpg").read_bytes()
+    assert c.get("/api/expressions/neutral/photos/right").status_code == 404
+    assert c.get("/api/expressions/smile/photos/left").status_code == 404
+
+
+@pytest.mark.parametrize("bad", ["..%2F..%2Fetc", "..", "a%2Fb", ".hidden"])
+def test_path_traversal_is_refused(project: Path, bad: str) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    r = c.get(f"/api/expressions/neutral/photos/{bad}")
+    assert r.status_code in (400, 404)
+    r = c.get(f"/api/expressions/{bad}/annotations")
+    assert r.status_code in (400, 404)
+
+
+def test_edits_are_saved_at_once_and_undone(project: Path) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    path = project / "expressions" / "neutral" / "annotations.json"
+    first = _annotations()
+    assert c.put("/api/expressions/neutral/annotations", json=first).json()["undo"] == 1
+    assert json.loads(path.read_text())["points"][0]["at"]["left"] == [400.0, 600.0]
+    second = _annotations()
+    second["points"][0]["at"]["left"] = [410.0, 605.0]
+    c.put("/api/expressions/neutral/annotations", json=second)
+    assert json.loads(path.read_text())["points"][0]["at"]["left"] == [410.0, 605.0]
+    assert c.post("/api/expressions/neutral/annotations/undo").status_code == 200
+    assert json.loads(path.read_text())["points"][0]["at"]["left"] == [400.0, 600.0]
+    assert c.post("/api/expressions/neutral/annotations/redo").json()["redo"] == 0
+    assert json.loads(path.read_text())["points"][0]["at"]["left"] == [410.0, 605.0]
+    c.post("/api/expressions/neutral/annotations/undo")
+    c.post("/api/expressions/neutral/annotations/undo")
+    assert not path.exists()  # back to before the first edit
+    assert c.post("/api/expressions/neutral/annotations/undo").status_code == 409
+
+
+def test_bad_annotations_get_4xx_and_write_nothing(project: Path) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    path = project / "expressions" / "neutral" / "annotations.json"
+    c.put("/api/expressions/neutral/annotations", json=_annotations())
+    saved = path.read_bytes()
+    r = c.put(
+        "/api/expressions/neutral/annotations",
+        content=b"{not json",
+        headers={"content-type": "application/json"},
+    )
+    assert r.status_code == 400
+    assert "not valid JSON" in r.json()["error"]
+    bad = _annotations()
+    bad["points"][0]["at"]["nowhere"] = [1.0, 2.0]
+    r = c.put("/api/expressions/neutral/annotations", json=bad)
+    assert r.status_code == 400
+    assert "nowhere" in r.json()["error"]
+    r = c.put("/api/expressions/neutral/annotations", json=_annotations("smile"))
+    assert r.status_code == 400
+    assert path.read_bytes() == saved
+
+
+def test_uploads_are_checked(project: Path, tmp_path: Path) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    good = (SUBJECT / "neutral" / "right.jpg").read_bytes()
+    r = c.post("/api/expressions/neutral/photos", files={"file": ("right.jpg", good, "image/jpeg")})
+    assert r.status_code == 200
+    assert r.json()["views"] == ["left", "middle", "right"]
+    before = (project / "project.json").read_bytes()
+    r = c.post(
+        "/api/expressions/neutral/photos", files={"file": ("fake.jpg", b"GIF89a not really", "image/jpeg")}
+    )
+    assert r.status_code == 400
+    r = c.post("/api/expressions/neutral/photos", files={"file": ("cut.jpg", good[:4000], "image/jpeg")})
+    assert r.status_code == 400
+    r = c.post("/api/expressions/neutral/photos", files={"file": ("notes.txt", b"hello", "text/plain")})
+    assert r.status_code == 400
+    r = c.post("/api/expressions/neutral/photos", files={"file": ("../../evil.jpg", good, "image/jpeg")})
+    assert r.status_code in (200, 400)  # the directory part is dropped: never written outside
+    assert not (project.parent / "evil.jpg").exists()
+    assert (project / "project.json").read_bytes() != before or r.status_code == 400
+
+
+def test_upload_size_limit(project: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import facesynth.studio.app as app_module
+
+    monkeypatch.setattr(app_module, "MAX_UPLOAD_BYTES", 10_000)
+    c = TestClient(create_app(project), client=LOCAL)
+    big = (SUBJECT / "neutral" / "right.jpg").read_bytes()
+    r = c.post("/api/expressions/neutral/photos", files={"file": ("right.jpg", big, "image/jpeg")})
+    assert r.status_code == 413
+
+
+def test_build_runs_in_the_background(project: Path) -> None:
+    calls = []
+
+    def fake_build(root: Path, *, only: list[str] | None, echo) -> object:  # type: ignore[no-untyped-def]
+        calls.append(only)
+        echo("neutral/landmarks: done")
+        return type("Report", (), {"failed": {}})()
+
+    app = create_app(project)
+    app.state.jobs.__init__(project, build=fake_build)  # type: ignore[misc]
+    c = TestClient(app, client=LOCAL)
+    r = c.post("/api/build", json={"only": ["neutral"]})
+    assert r.status_code == 202
+    job = app.state.jobs.wait(r.json()["job"])
+    assert job.status == "done"
+    doc = c.get(f"/api/jobs/{job.id}").json()
+    assert doc["lines"] == ["neutral/landmarks: done"]
+    events = c.get(f"/api/jobs/{job.id}/events").text
+    assert "neutral/landmarks: done" in events
+    assert "event: end" in events
+    assert calls == [["neutral"]]
+    assert c.post("/api/build", json={"only": ["nobody"]}).status_code == 404
+    assert (
+        c.post("/api/build", content=b"[1,", headers={"content-type": "application/json"}).status_code == 400
+    )
+    assert isinstance(app.state.jobs, JobRunner)
+    shutil.rmtree(project / "expressions", ignore_errors=True)
+
+
+def test_studio_command_refuses_a_public_address(project: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from facesynth.cli import main
+
+    assert main(["studio", str(project), "--host", "0.0.0.0", "--no-browser"]) == 1
+    assert "--allow-remote" in capsys.readouterr().err
+
+
+def test_studio_needs_a_project(tmp_path: Path) -> None:
+    from facesynth.errors import ProjectError
+
+    with pytest.raises(ProjectError, match="not a facesynth project"):
+        create_app(tmp_path)
