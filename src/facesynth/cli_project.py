@@ -51,7 +51,9 @@ def _cmd_add(args: argparse.Namespace) -> int:
 def _cmd_build(args: argparse.Namespace) -> int:
     from facesynth.project import build_project
 
-    report = build_project(args.project, only=args.only, echo=print, progress=not args.quiet)
+    report = build_project(
+        args.project, only=args.only, echo=print, progress=not args.quiet, until=args.until
+    )
     for name, why in report.failed.items():
         print(f"facesynth build: {name}: {why}", file=sys.stderr)
     if report.subject_dir is not None:
@@ -204,6 +206,12 @@ def add_project_commands(sub: Any) -> None:
     build.add_argument("project")
     build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
     build.add_argument("--quiet", action="store_true", help="no progress bar")
+    build.add_argument(
+        "--until",
+        choices=["landmarks", "pose", "fit", "texture"],
+        default="texture",
+        help="stop after this stage",
+    )
     build.set_defaults(func=_cmd_build)
 
     loc = sub.add_parser("locate", help="recover the camera of a new photograph of a built expression")

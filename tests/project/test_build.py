@@ -12,6 +12,7 @@ import pytest
 
 from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
+from facesynth.errors import ProjectError
 from facesynth.expression.io import load_subject
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.paths import data_root
@@ -168,3 +169,17 @@ def test_uncalibrated_rotations_match_the_rig(built: Built, tmp_path: Path) -> N
         truth = built.calibration.cameras[side].R_cam_rig @ built.calibration.cameras["middle"].R_cam_rig.T  # type: ignore[operator, union-attr]
         err = float(rotation_angle_deg(cams[side].R @ cams["middle"].R.T, truth))
         assert err <= MAX_RELATIVE_ROTATION_ERR_DEG, f"{side}: {err:.2f} deg"
+
+
+def test_build_until_a_stage(tmp_path: Path) -> None:
+    root = tmp_path / "p"
+    init_project(root, subject="s1")
+    add_photos(root, "neutral", [UT / "subject1" / "neutral" / f"{v}.jpg" for v in ("left", "middle")])
+    report = build_project(root, until="landmarks")
+    assert [(o.stage, o.status) for o in report.outcomes] == [("landmarks", "done")]
+    folder = root / "expressions" / "neutral"
+    assert (folder / "annotations.json").is_file()
+    assert not (folder / "cameras.json").exists()
+    assert report.subject_dir is None
+    with pytest.raises(ProjectError, match="until"):
+        build_project(root, until="paint")

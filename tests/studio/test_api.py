@@ -142,15 +142,15 @@ def test_upload_size_limit(project: Path, monkeypatch: pytest.MonkeyPatch) -> No
 def test_build_runs_in_the_background(project: Path) -> None:
     calls = []
 
-    def fake_build(root: Path, *, only: list[str] | None, echo) -> object:  # type: ignore[no-untyped-def]
-        calls.append(only)
+    def fake_build(root: Path, *, only: list[str] | None, echo, until: str) -> object:  # type: ignore[no-untyped-def]
+        calls.append((only, until))
         echo("neutral/landmarks: done")
         return type("Report", (), {"failed": {}})()
 
     app = create_app(project)
     app.state.jobs.__init__(project, build=fake_build)  # type: ignore[misc]
     c = TestClient(app, client=LOCAL)
-    r = c.post("/api/build", json={"only": ["neutral"]})
+    r = c.post("/api/build", json={"only": ["neutral"], "until": "pose"})
     assert r.status_code == 202
     job = app.state.jobs.wait(r.json()["job"])
     assert job.status == "done"
@@ -159,7 +159,8 @@ def test_build_runs_in_the_background(project: Path) -> None:
     events = c.get(f"/api/jobs/{job.id}/events").text
     assert "neutral/landmarks: done" in events
     assert "event: end" in events
-    assert calls == [["neutral"]]
+    assert calls == [(["neutral"], "pose")]
+    assert c.post("/api/build", json={"until": "paint"}).status_code == 400
     assert c.post("/api/build", json={"only": ["nobody"]}).status_code == 404
     assert (
         c.post("/api/build", content=b"[1,", headers={"content-type": "application/json"}).status_code == 400
@@ -180,3 +181,26 @@ def test_studio_needs_a_project(tmp_path: Path) -> None:
 
     with pytest.raises(ProjectError, match="not a facesynth project"):
         create_app(tmp_path)
+
+
+def test_thumbnails_render_built_expressions(project: Path, template) -> None:  # type: ignore[no-untyped-def]
+    import numpy as np
+
+    from facesynth.export import write_obj
+    from facesynth.images import load_image, save_image
+
+    c = TestClient(create_app(project), client=LOCAL)
+    assert c.get("/api/expressions/neutral/thumbnail").status_code == 404  # not built yet
+    folder = project / "expressions" / "neutral"
+    write_obj(folder / "mesh.obj", template, template.vertices, mtllib="mesh.mtl")
+    save_image(folder / "texture.png", np.full((64, 64, 3), (0.8, 0.5, 0.3)))
+    (folder / "mesh.mtl").write_text("newmtl M_Face\nKd 1 1 1\nmap_Kd texture.png\n")
+    r = c.get("/api/expressions/neutral/thumbnail?size=128")
+    assert r.status_code == 200
+    assert r.headers["content-type"] == "image/png"
+    image = load_image(folder / "thumbnail_128.png")
+    assert image.shape == (128, 128, 3)
+    skin = np.all(np.abs(image - (0.8, 0.5, 0.3)) < 0.1, axis=2)
+    assert skin.mean() > 0.1  # the face, in its texture's colour, fills part of the picture
+    assert c.get("/api/expressions/neutral/thumbnail?size=128").content == r.content  # cached
+    assert c.get("/api/expressions/neutral/thumbnail?size=5000").status_code == 400

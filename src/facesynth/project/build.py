@@ -98,14 +98,21 @@ def build_project(
     echo: Callable[[str], None] | None = None,
     progress: bool = False,
     template: Template | None = None,
+    until: str = "texture",
 ) -> BuildReport:
     """Build every expression of a project (or those in ``only``), then its Subject.
+
+    ``until`` stops each expression after that stage (``"landmarks"``, ``"pose"``, ``"fit"``;
+    default all four), e.g. to look at the landmarks before the rest runs.
 
     Stages already done with the same inputs are skipped; an expression that fails is reported
     in :attr:`BuildReport.failed` with the reason and the others still build. Nothing already
     saved is lost: each file is replaced atomically, user-made annotations are never
     overwritten.
     """
+    if until not in STAGES:
+        raise ProjectError(f"until: expected one of {STAGES}, got {until!r}")
+    last = STAGES.index(until)
     start = time.perf_counter()
     project = load_project(root)
     names = list(project.expressions) if not only else list(only)
@@ -145,7 +152,7 @@ def build_project(
 
         from tqdm import tqdm
 
-        bar = tqdm(total=len(names) * len(STAGES), desc="build", unit="stage", file=sys.stderr, leave=False)
+        bar = tqdm(total=len(names) * (last + 1), desc="build", unit="stage", file=sys.stderr, leave=False)
     log(f"build of {project.subject!r}: {', '.join(names)}")
     for name in names:
         entry = project.expressions[name]
@@ -205,7 +212,7 @@ def build_project(
                     builder.texture,
                 ),
             ]
-            for stage, inputs, outputs, run in plan:
+            for stage, inputs, outputs, run in plan[: last + 1]:
                 keep = stage == "landmarks" and user_annotations
                 _run_stage(stage, name, inputs(), outputs, run, entry, folder, state, log, outcomes, keep)
                 if bar is not None:

@@ -28,7 +28,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response, StreamingRes
 from facesynth.annotations import Annotations
 from facesynth.errors import FacesynthError, InputError, ProjectError
 from facesynth.fileio import atomic_write_bytes
-from facesynth.project import add_photos, load_project
+from facesynth.project import STAGES, add_photos, load_project
 from facesynth.project.model import check_name
 from facesynth.project.state import BuildState
 from facesynth.studio.history import EditHistory
@@ -111,6 +111,17 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
             return _error(404, f"expression {expression!r} has no annotations yet")
         return Response(path.read_bytes(), media_type="application/json")
 
+    @app.get("/api/expressions/{expression}/thumbnail")
+    def get_thumbnail(expression: str, size: int = 256) -> Response:
+        from facesynth.project.thumbnail import expression_thumbnail
+
+        check_name(expression, "expression")
+        try:
+            path = expression_thumbnail(root, expression, size=size)
+        except ProjectError as exc:
+            return _error(404, str(exc))
+        return FileResponse(path, media_type="image/png")
+
     @app.put("/api/expressions/{expression}/annotations")
     async def put_annotations(expression: str, request: Request) -> Response:
         folder = expr_dir(expression)
@@ -186,10 +197,13 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         only = doc.get("only", []) if isinstance(doc, dict) else None
         if not isinstance(only, list) or not all(isinstance(n, str) for n in only):
             return _error(400, "build: 'only' must be a list of expression names")
+        until = doc.get("until", "texture")
+        if until not in STAGES:
+            return _error(400, f"build: 'until' must be one of {list(STAGES)}")
         project = load_project(root)
         for n in only:
             project.require(check_name(n, "expression"))
-        job = jobs.start(only)
+        job = jobs.start(only, until)
         if job is None:
             return _error(409, "a build is already running")
         return JSONResponse({"job": job.id}, status_code=202)

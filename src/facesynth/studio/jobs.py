@@ -19,6 +19,7 @@ class Job:
 
     id: str
     only: tuple[str, ...]
+    until: str = "texture"
     status: str = "running"
     lines: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
@@ -29,6 +30,7 @@ class Job:
         return {
             "id": self.id,
             "only": list(self.only),
+            "until": self.until,
             "status": self.status,
             "lines": self.lines[since:],
             "next": len(self.lines),
@@ -54,12 +56,12 @@ class JobRunner:
     def busy(self) -> bool:
         return self._current is not None and self._current.status == "running"
 
-    def start(self, only: Sequence[str] = ()) -> Job | None:
-        """A new job, or None when one is already running."""
+    def start(self, only: Sequence[str] = (), until: str = "texture") -> Job | None:
+        """A new job (the stages up to ``until``), or None when one is already running."""
         with self._lock:
             if self.busy:
                 return None
-            job = Job(id=uuid.uuid4().hex[:12], only=tuple(only))
+            job = Job(id=uuid.uuid4().hex[:12], only=tuple(only), until=until)
             self.jobs[job.id] = job
             self._current = job
         threading.Thread(target=self._run, args=(job,), daemon=True, name=f"build-{job.id}").start()
@@ -69,7 +71,9 @@ class JobRunner:
         from facesynth.errors import FacesynthError
 
         try:
-            report = self._build(self.root, only=list(job.only) or None, echo=job.lines.append)
+            report = self._build(
+                self.root, only=list(job.only) or None, echo=job.lines.append, until=job.until
+            )
             job.failed = dict(getattr(report, "failed", {}))
             job.status = "failed" if job.failed else "done"
         except FacesynthError as exc:

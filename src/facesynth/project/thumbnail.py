@@ -1,0 +1,82 @@
+"""Rendered thumbnails of built expressions (the studio's gallery, §5), cached beside them."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError, ProjectError
+from facesynth.fileio import atomic_write_json
+from facesynth.project.model import load_project
+from facesynth.project.state import digest_files
+from facesynth.rotation import view_direction, view_rotation
+
+__all__ = ["expression_thumbnail"]
+
+THUMB_AZIMUTH_DEG = 15.0
+THUMB_ELEVATION_DEG = 5.0
+THUMB_DISTANCE = 60.0  # cm, the template's units
+THUMB_FOCAL_PER_512 = 1200.0
+
+
+def _textures(folder: Path) -> tuple[list[Path], dict[str, Path]]:
+    files, by_material = [], {}
+    material = ""
+    for line in (folder / "mesh.mtl").read_text().splitlines():
+        if line.startswith("newmtl "):
+            material = line.split(None, 1)[1].strip()
+        elif line.startswith("map_Kd "):
+            path = folder / line.split(None, 1)[1].strip()
+            files.append(path)
+            by_material[material] = path
+    return files, by_material
+
+
+def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size: int = 256) -> Path:
+    """``PROJECT/expressions/E/thumbnail_SIZE.png``: the textured mesh from a three-quarter view,
+    re-rendered only when the mesh or a texture changed.
+
+    Raises:
+        ProjectError: the expression is unknown or not built up to its texture yet.
+    """
+    from facesynth.images import load_image, save_image
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.template import load_template
+    from facesynth.template.obj import read_obj_vertices
+
+    if not (isinstance(size, int) and 32 <= size <= 1024):
+        raise InputError(f"size: expected 32..1024 pixels, got {size!r}")
+    project = load_project(root)
+    project.require(expression)
+    folder = project.expression_dir(expression)
+    if not ((folder / "mesh.obj").is_file() and (folder / "mesh.mtl").is_file()):
+        raise ProjectError(f"expression {expression!r} is not built yet (no textured mesh)")
+    files, by_material = _textures(folder)
+    digest = digest_files([folder / "mesh.obj", folder / "mesh.mtl", *files], [size])
+    out = folder / f"thumbnail_{size}.png"
+    stamp = folder / f"thumbnail_{size}.json"
+    try:
+        if out.is_file() and json.loads(stamp.read_text()).get("digest") == digest:
+            return out
+    except (OSError, ValueError):
+        pass
+    template = load_template()
+    vertices = read_obj_vertices(folder / "mesh.obj")
+    mesh = TexturedMesh.from_template(template, vertices)
+    face = vertices[:9409]
+    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    R = view_rotation(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)
+    eye = centre + THUMB_DISTANCE * view_direction(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)
+    camera = Camera.centred(R, -R @ eye, THUMB_FOCAL_PER_512 * size / 512, size, size)
+    textures = {name: load_image(path) for name, path in by_material.items()}
+    for name, _, _ in mesh.texture_groups():  # a hand-made MTL may leave parts untextured
+        textures.setdefault(name, np.full((4, 4, 3), 0.5, dtype=np.float32))
+    image, coverage = render_textured(camera, mesh, textures)
+    background = np.full_like(image, 0.2)
+    save_image(out, image * coverage[..., None] + background * (1.0 - coverage[..., None]))
+    atomic_write_json(stamp, {"digest": digest})
+    return out
