@@ -204,3 +204,59 @@ def test_thumbnails_render_built_expressions(project: Path, template) -> None:  
     assert skin.mean() > 0.1  # the face, in its texture's colour, fills part of the picture
     assert c.get("/api/expressions/neutral/thumbnail?size=128").content == r.content  # cached
     assert c.get("/api/expressions/neutral/thumbnail?size=5000").status_code == 400
+
+
+def test_timeline_is_validated_saved_and_undone(project: Path) -> None:
+    c = TestClient(create_app(project), client=LOCAL)
+    assert c.get("/api/timeline").status_code == 404
+    doc = {
+        "format": "facesynth/timeline@1",
+        "duration": 2.0,
+        "fps": 24,
+        "tracks": {
+            "blend": [{"time": 0.0, "value": {"neutral": 1.0}}, {"time": 2.0, "value": {"smile": 1.0}}]
+        },
+    }
+    assert c.put("/api/timeline", json=doc).status_code == 200
+    assert json.loads((project / "timeline.json").read_text())["duration"] == 2.0
+    bad = dict(doc, duration=-1)
+    r = c.put("/api/timeline", json=bad)
+    assert r.status_code == 400
+    assert "duration" in r.json()["error"]
+    assert json.loads((project / "timeline.json").read_text())["duration"] == 2.0
+    assert c.post("/api/timeline/undo").status_code == 200
+    assert not (project / "timeline.json").exists()
+    assert c.post("/api/timeline/redo").status_code == 200
+    assert c.get("/api/timeline").json()["fps"] == 24
+
+
+def test_blend_render(tmp_path: Path, template) -> None:  # type: ignore[no-untyped-def]
+    import io
+
+    from PIL import Image
+
+    from facesynth.expression import synthetic_subject
+    from facesynth.expression.io import save_subject
+
+    root = tmp_path / "p"
+    init_project(root)
+    c = TestClient(create_app(root), client=LOCAL)
+    assert c.post("/api/render/blend", json={"weights": {}}).status_code == 400  # no subject yet
+    save_subject(
+        root / "subject", synthetic_subject(1, template=template, textures=True, texture_size=64), template
+    )
+    r = c.post("/api/render/blend", json={"weights": {"happy": 0.5}, "size": 96})
+    assert r.status_code == 200
+    img = Image.open(io.BytesIO(r.content))
+    assert img.size == (96, 96)
+    import numpy as np
+
+    pixels = np.asarray(img.convert("RGB"), dtype=float) / 255.0
+    assert pixels.std() > 0.05  # a rendered face, not a blank canvas
+    assert (pixels.max(axis=2) > 0.05).mean() > 0.2
+    assert c.post("/api/render/blend", json={"weights": {"nobody": 1.0}}).status_code == 400
+    assert c.post("/api/render/blend", json={"weights": {"happy": "lots"}}).status_code == 400
+    assert (
+        c.post("/api/render/blend", content=b"{", headers={"content-type": "application/json"}).status_code
+        == 400
+    )

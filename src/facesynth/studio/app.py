@@ -39,6 +39,8 @@ __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 MAX_UPLOAD_BYTES = 40 * 1024 * 1024  # a 100 MP JPEG is about 30 MB
 MAX_JSON_BYTES = 8 * 1024 * 1024
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
+TIMELINE_FILE = "timeline.json"
+TIMELINE_KEY = ":timeline"  # not a valid expression name, so it cannot collide with one
 
 
 def _error(status: int, message: str) -> JSONResponse:
@@ -52,6 +54,43 @@ def _is_loopback(host: str | None) -> bool:
         return ipaddress.ip_address(host).is_loopback
     except ValueError:
         return host == "localhost"
+
+
+def _render_blend(root: Path, weights: dict[str, Any], size: int, azimuth: Any, elevation: Any) -> bytes:
+    """PNG bytes of a global blend of ``root``'s subject (§4)."""
+    import io as _io
+
+    import numpy as np
+    from PIL import Image
+
+    from facesynth.animation import default_camera
+    from facesynth.expression import render_blend, weight_column
+    from facesynth.expression.io import load_subject
+    from facesynth.render import TexturedMesh
+    from facesynth.template import load_template
+
+    if not (root / "subject" / "subject.json").is_file():
+        raise ProjectError("the project has no subject yet (build its neutral first)")
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in weights.values()):
+        raise InputError("blend: weights must be numbers")
+    if not all(isinstance(v, (int, float)) for v in (azimuth, elevation)):
+        raise InputError("blend: azimuth_deg and elevation_deg must be numbers")
+    subject = load_subject(root / "subject")
+    unknown = sorted(set(weights) - set(subject.names))
+    if unknown:
+        raise InputError(f"blend: unknown expression(s) {unknown} (the subject has {subject.names})")
+    template = load_template()
+    camera = default_camera(subject, size, float(azimuth), float(elevation))
+    image = render_blend(
+        camera,
+        subject,
+        weight_column(subject, {k: float(v) for k, v in weights.items()}),
+        TexturedMesh.from_template(template),
+        rigid_groups=dict(template.rigid_groups),
+    )
+    buf = _io.BytesIO()
+    Image.fromarray(np.clip(np.round(image * 255), 0, 255).astype(np.uint8)).save(buf, format="PNG")
+    return buf.getvalue()
 
 
 def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = False) -> FastAPI:
@@ -144,7 +183,11 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         return JSONResponse({"saved": True, "undo": undo, "redo": redo})
 
     def _restore(expression: str, which: str) -> Response:
-        path = expr_dir(expression) / "annotations.json"
+        path = (
+            (root / TIMELINE_FILE)
+            if expression == TIMELINE_KEY
+            else expr_dir(expression) / "annotations.json"
+        )
         current = path.read_bytes() if path.is_file() else None
         ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
         if not ok:
@@ -163,6 +206,14 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
     @app.post("/api/expressions/{expression}/annotations/redo")
     def redo(expression: str) -> Response:
         return _restore(expression, "redo")
+
+    @app.post("/api/timeline/undo")
+    def undo_timeline() -> Response:
+        return _restore(TIMELINE_KEY, "undo")
+
+    @app.post("/api/timeline/redo")
+    def redo_timeline() -> Response:
+        return _restore(TIMELINE_KEY, "redo")
 
     @app.post("/api/expressions/{expression}/photos")
     async def upload_photo(expression: str, file: UploadFile) -> Response:
@@ -186,6 +237,51 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
             load_image(dest)  # decodes: a truncated or fake image is refused before the project changes
             project = add_photos(root, expression, [dest])
         return JSONResponse({"views": list(project.expressions[expression].photos)})
+
+    @app.get("/api/timeline")
+    def get_timeline() -> Response:
+        path = root / TIMELINE_FILE
+        if not path.is_file():
+            return _error(404, "the project has no timeline yet")
+        return Response(path.read_bytes(), media_type="application/json")
+
+    @app.put("/api/timeline")
+    async def put_timeline(request: Request) -> Response:
+        from facesynth.animation.timeline import Timeline
+
+        body = await request.body()
+        if len(body) > MAX_JSON_BYTES:
+            return _error(413, f"timeline: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
+        try:
+            doc = json.loads(body)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            return _error(400, f"timeline: not valid JSON ({exc})")
+        timeline = Timeline.from_json(doc, where="timeline")  # a 400 naming the field if bad
+        path = root / TIMELINE_FILE
+        before = path.read_bytes() if path.is_file() else None
+        atomic_write_bytes(path, (json.dumps(timeline.to_json(), indent=2) + "\n").encode())
+        history.record(TIMELINE_KEY, before)
+        undo, redo = history.depth(TIMELINE_KEY)
+        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+
+    @app.post("/api/render/blend")
+    async def render_blend_image(request: Request) -> Response:
+        """PNG of a global blend of the built subject: ``{"weights": {"smile": 0.5, ...},
+        "size": 256, "azimuth_deg": 15, "elevation_deg": 5}`` (the neutral takes the rest)."""
+        body = await request.body()
+        try:
+            doc = json.loads(body) if body.strip() else {}
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            return _error(400, f"blend: not valid JSON ({exc})")
+        if not isinstance(doc, dict) or not isinstance(doc.get("weights", {}), dict):
+            return _error(400, "blend: expected {'weights': {expression: weight}}")
+        size = doc.get("size", 256)
+        if not isinstance(size, int) or not 32 <= size <= 1024:
+            return _error(400, "blend: 'size' must be 32..1024 pixels")
+        png = _render_blend(
+            root, doc.get("weights", {}), size, doc.get("azimuth_deg", 15.0), doc.get("elevation_deg", 5.0)
+        )
+        return Response(png, media_type="image/png")
 
     @app.post("/api/build")
     async def start_build(request: Request) -> Response:
