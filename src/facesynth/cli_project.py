@@ -118,7 +118,7 @@ def _cmd_locate(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     import shutil
 
-    from facesynth.export import timeline_weights, write_glb
+    from facesynth.export import read_mtl_textures, timeline_weights, write_glb
     from facesynth.expression.io import load_subject
     from facesynth.project import load_project
     from facesynth.template import load_template
@@ -146,11 +146,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             src = project.expression_dir(name)
             dest = out / name
             dest.mkdir(parents=True, exist_ok=True)
-            files = ["mesh.obj", "mesh.mtl"] + [
-                ln.split(None, 1)[1]
-                for ln in (src / "mesh.mtl").read_text().splitlines()
-                if ln.startswith("map_Kd ")
-            ]
+            files = ["mesh.obj", "mesh.mtl", *read_mtl_textures(src / "mesh.mtl").values()]
             for f in files:
                 shutil.copyfile(src / f, dest / f)
         print(f"wrote OBJ + MTL + PNG per expression under {out}/")

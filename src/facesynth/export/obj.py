@@ -14,7 +14,7 @@ from facesynth.fileio import atomic_write_bytes
 from facesynth.render.mesh import TexturedMesh
 from facesynth.template import Template
 
-__all__ = ["write_obj", "write_textured_obj"]
+__all__ = ["read_mtl_textures", "write_obj", "write_textured_obj"]
 
 
 def write_obj(
@@ -82,3 +82,16 @@ def write_textured_obj(
     rows = np.stack([f[:, 0], t[:, 0], f[:, 1], t[:, 1], f[:, 2], t[:, 2]], axis=1)
     np.savetxt(out, rows, fmt="f %d/%d %d/%d %d/%d")
     atomic_write_bytes(target, out.getvalue().encode("ascii"))
+
+
+def read_mtl_textures(path: str | os.PathLike[str]) -> dict[str, str]:
+    """material -> texture file (``map_Kd``, as written, relative to the MTL) of an MTL file, in
+    the file's order; materials without a texture are left out."""
+    out: dict[str, str] = {}
+    material = ""
+    for line in Path(path).read_text(encoding="utf-8").splitlines():
+        if line.startswith("newmtl "):
+            material = line.split(None, 1)[1].strip()
+        elif line.startswith("map_Kd "):
+            out[material] = line.split(None, 1)[1].strip()
+    return out

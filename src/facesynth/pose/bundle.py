@@ -21,7 +21,7 @@ error).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
@@ -368,54 +368,42 @@ def bundle_adjust(
         J = model.jacobian(x)
         return J.toarray() if dense else J
 
+    common: dict[str, Any] = {
+        "method": "trf",
+        "x_scale": "jac",
+        "loss": loss,
+        "f_scale": loss_scale_px,
+        "ftol": tolerance,
+        "xtol": tolerance,
+        "gtol": 1e-12,
+        "max_nfev": max_evaluations,
+    }
+    k1 = 0.0
     if estimate_k1:
         wrapped = _K1Model(model)
-        res_k1 = least_squares(
+        result = least_squares(
             wrapped.residuals,
             np.concatenate([model.x0(start), [0.0]]),
             jac="2-point",
             jac_sparsity=wrapped.sparsity,
-            method="trf",
-            x_scale="jac",
-            loss=loss,
-            f_scale=loss_scale_px,
-            ftol=tolerance,
-            xtol=tolerance,
-            gtol=1e-12,
-            max_nfev=max_evaluations,
             tr_solver="lsmr",
+            **common,
         )
-        info_k1 = BundleInfo(
-            iterations=int(res_k1.njev or 0),
-            function_evals=int(res_k1.nfev),
-            converged=bool(res_k1.status > 0),
-            message=str(res_k1.message),
-            cost=float(res_k1.cost),
-            k1=float(res_k1.x[-1]),
+        x, k1 = result.x[:-1], float(result.x[-1])
+    else:
+        result = least_squares(
+            model.residuals, model.x0(start), jac=jac, tr_solver="exact" if dense else "lsmr", **common
         )
-        return model.state(res_k1.x[:-1]), info_k1
-    result = least_squares(
-        model.residuals,
-        model.x0(start),
-        jac=jac,
-        method="trf",
-        x_scale="jac",
-        loss=loss,
-        f_scale=loss_scale_px,
-        ftol=tolerance,
-        xtol=tolerance,
-        gtol=1e-12,
-        max_nfev=max_evaluations,
-        tr_solver="exact" if dense else "lsmr",
-    )
+        x = result.x
     info = BundleInfo(
         iterations=int(result.njev or 0),
         function_evals=int(result.nfev),
         converged=bool(result.status > 0),
         message=str(result.message),
         cost=float(result.cost),
+        k1=k1,
     )
-    return model.state(result.x), info
+    return model.state(x), info
 
 
 def focal_uncertainty(

@@ -27,6 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
+from facesynth.export.obj import read_mtl_textures
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.project.model import ExpressionEntry, Project, load_project
 from facesynth.project.stages import Builder, BuildLog, hint_from_landmarks
@@ -261,11 +262,7 @@ def _run_stage(
     dt = time.perf_counter() - t0
     files = outputs
     if files is None:  # the texture stage: its files depend on the mesh's materials
-        files = ["mesh.mtl"] + [
-            ln.split(None, 1)[1]
-            for ln in (folder / "mesh.mtl").read_text().splitlines()
-            if ln.startswith("map_Kd ")
-        ]
+        files = ["mesh.mtl", *read_mtl_textures(folder / "mesh.mtl").values()]
     state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
     outcomes.append(StageOutcome(name, stage, "done", dt, msg))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
@@ -290,14 +287,10 @@ def _write_subject(project: Project, template: Template, log: BuildLog) -> Path 
     for name in built:
         src = project.expression_dir(name)
         files: dict[str, str] = {}
-        for line in (src / "mesh.mtl").read_text().splitlines():
-            if line.startswith("newmtl "):
-                material = line.split(None, 1)[1]
-            elif line.startswith("map_Kd "):
-                file = line.split(None, 1)[1]
-                dest = f"{name}_{file}"
-                atomic_write_bytes(out / dest, (src / file).read_bytes())
-                files[material] = dest
+        for material, file in read_mtl_textures(src / "mesh.mtl").items():
+            dest = f"{name}_{file}"
+            atomic_write_bytes(out / dest, (src / file).read_bytes())
+            files[material] = dest
         atomic_write_bytes(out / f"{name}.obj", (src / "mesh.obj").read_bytes())
         atomic_write_bytes(out / f"{name}_cameras.json", (src / "cameras.json").read_bytes())
         entries[name] = {"mesh": f"{name}.obj", "textures": files, "cameras": f"{name}_cameras.json"}

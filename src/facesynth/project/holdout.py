@@ -125,23 +125,18 @@ def holdout_check(
     from facesynth.landmarks.annotate import IBUG_REFINE
     from facesynth.pose.locate import locate_camera
     from facesynth.project.model import load_project
-    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.project.stages import expression_photos, model_textures
+    from facesynth.render import render_textured
     from facesynth.template import load_template
     from facesynth.template.obj import read_obj_vertices
-    from facesynth.texture import Photo
-    from facesynth.texture.materials import extract_material_textures
-    from facesynth.texture.parts import part_photos
 
     project = load_project(root)
     folder = project.expression_dir(expression)
     template = load_template()
     ann = load_annotations(folder / "annotations.json")
-    cams = load_cameras(folder / "cameras.json").cameras
-    photos = []
-    for view in ann.images:
-        path = ann.image_path(view)
-        assert path is not None
-        photos.append(Photo(name=view, camera=cams[view], image=load_image(path)))
+    camera_set = load_cameras(folder / "cameras.json")
+    cams = camera_set.cameras
+    photos = expression_photos(ann, camera_set)
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)
@@ -151,13 +146,7 @@ def holdout_check(
     models = {"fit": read_obj_vertices(folder / "mesh.obj"), "template": template.vertices}
     renders, scores, focal = {}, {}, {}
     for label, vertices in models.items():
-        mesh = TexturedMesh.from_template(template, vertices)
-        textures = extract_material_textures(
-            mesh,
-            photos,
-            size=texture_size,
-            triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
-        )
+        mesh, textures = model_textures(template, vertices, photos, texture_size)
         located = locate_camera(
             vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
         )

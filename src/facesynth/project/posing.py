@@ -43,33 +43,23 @@ def hint_from_landmarks(
 ) -> tuple[float, float]:
     """(azimuth_deg, elevation_deg) of a photograph's camera from its 68 landmarks alone.
 
-    A resection against the template (``cv2.solvePnP``: EPnP, then iterative refinement) with
+    A resection against the template (:func:`facesynth.pose.resection.resect_camera`) with
     the principal point at the image centre and ``focal_px`` (default 1.2 x the longer side);
     the paper's solver only needs the rough direction (§2.1 starts from such a guess).
     """
-    import cv2
-
     from facesynth.landmarks.annotate import IBUG_REFINE
+    from facesynth.pose.resection import resect_camera, view_hint
 
     ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
     pts = np.asarray(points68, dtype=np.float64)
     ids = ids[np.all(np.isfinite(pts[ids]), axis=1)]  # points left out by matching are NaN
-    if len(ids) < 6:
-        return 0.0, 0.0
     obj = template.vertices[template.landmarks68[ids]].astype(np.float64)
-    img = pts[ids]
     f = ASSUMED_FOCAL_FACTOR * max(width, height) if focal_px is None else focal_px
-    K = np.array([[f, 0, (width - 1) / 2], [0, f, (height - 1) / 2], [0, 0, 1.0]])
-    ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, flags=cv2.SOLVEPNP_EPNP)
-    if ok:
-        ok, rvec, tvec = cv2.solvePnP(obj, img, K, None, rvec, tvec, True, flags=cv2.SOLVEPNP_ITERATIVE)
-    if not ok:
+    try:
+        camera = resect_camera(obj, pts[ids], f, width, height)
+    except InsufficientDataError:
         return 0.0, 0.0
-    R, _ = cv2.Rodrigues(rvec)
-    centre = -R.T @ np.asarray(tvec, dtype=np.float64).ravel()
-    d = centre - obj.mean(axis=0)
-    d /= np.linalg.norm(d)
-    return float(np.degrees(np.arctan2(d[0], d[2]))), float(np.degrees(np.arcsin(np.clip(d[1], -1.0, 1.0))))
+    return view_hint(camera, obj.mean(axis=0))
 
 
 def robust_pose(

@@ -9,13 +9,13 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.annotations import ImageInfo, PointAnnotation, load_annotations
-from facesynth.camera_file import load_cameras, save_cameras
+from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, load_annotations
+from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import DetectionError, ProjectError
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.images import load_image, save_image
@@ -25,7 +25,11 @@ from facesynth.project.posing import ASSUMED_FOCAL_FACTOR, drop_outliers, hint_f
 from facesynth.project.state import file_digest
 from facesynth.template import Template
 
-__all__ = ["BuildLog", "Builder", "hint_from_landmarks"]
+__all__ = ["BuildLog", "Builder", "expression_photos", "hint_from_landmarks", "model_textures"]
+
+if TYPE_CHECKING:
+    from facesynth.render import TexturedMesh
+    from facesynth.texture import AtlasTexture, Photo
 
 F32 = NDArray[np.float32]
 F64 = NDArray[np.float64]
@@ -50,6 +54,38 @@ def _stereo_sample(n: int) -> NDArray[np.int64]:
     rng = np.random.default_rng(0)
     out: NDArray[np.int64] = np.sort(rng.choice(face, size=min(n, len(face)), replace=False))
     return out
+
+
+def expression_photos(ann: Annotations, cameras: CameraSet) -> list[Photo]:
+    """The photographs an expression's annotations list, each with its recovered camera."""
+    from facesynth.texture import Photo
+
+    photos = []
+    for view in ann.images:
+        path = ann.image_path(view)
+        if path is None:
+            raise ProjectError(f"annotations: image {view!r} has no file path")
+        photos.append(Photo(name=view, camera=cameras.cameras[view], image=load_image(path)))
+    return photos
+
+
+def model_textures(
+    template: Template, vertices: F64, photos: list[Photo], size: int
+) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
+    """The mesh ``vertices`` (template topology) and its textures per material from ``photos``
+    (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the side)."""
+    from facesynth.render import TexturedMesh
+    from facesynth.texture.materials import extract_material_textures
+    from facesynth.texture.parts import part_photos
+
+    mesh = TexturedMesh.from_template(template, vertices)
+    textures = extract_material_textures(
+        mesh,
+        photos,
+        size=size,
+        triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
+    )
+    return mesh, textures
 
 
 class BuildLog:
@@ -391,27 +427,13 @@ class Builder:
         )
 
     def texture(self, entry: ExpressionEntry, folder: Path) -> str:
-        from facesynth.render import TexturedMesh
         from facesynth.template.obj import read_obj_vertices
-        from facesynth.texture import Photo
-        from facesynth.texture.materials import extract_material_textures
-        from facesynth.texture.parts import part_photos
 
-        ann = load_annotations(folder / "annotations.json")
-        cams = load_cameras(folder / "cameras.json").cameras
-        vertices = read_obj_vertices(folder / "mesh.obj")
-        mesh = TexturedMesh.from_template(self.template, vertices)
-        photos = []
-        for view in ann.images:
-            path = ann.image_path(view)
-            assert path is not None
-            photos.append(Photo(name=view, camera=cams[view], image=load_image(path)))
-        textures = extract_material_textures(
-            mesh,
-            photos,
-            size=self.project.settings.texture_size,
-            triangle_photos=part_photos(self.template, vertices, photos, triangles=mesh.triangles),
+        photos = expression_photos(
+            load_annotations(folder / "annotations.json"), load_cameras(folder / "cameras.json")
         )
+        vertices = read_obj_vertices(folder / "mesh.obj")
+        _, textures = model_textures(self.template, vertices, photos, self.project.settings.texture_size)
         lines = []
         for k, (name, tex) in enumerate(textures.items()):
             file = "texture.png" if k == 0 else f"texture_{name}.png"

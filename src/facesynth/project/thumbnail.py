@@ -23,19 +23,6 @@ THUMB_DISTANCE = 60.0  # cm, the template's units
 THUMB_FOCAL_PER_512 = 1200.0
 
 
-def _textures(folder: Path) -> tuple[list[Path], dict[str, Path]]:
-    files, by_material = [], {}
-    material = ""
-    for line in (folder / "mesh.mtl").read_text().splitlines():
-        if line.startswith("newmtl "):
-            material = line.split(None, 1)[1].strip()
-        elif line.startswith("map_Kd "):
-            path = folder / line.split(None, 1)[1].strip()
-            files.append(path)
-            by_material[material] = path
-    return files, by_material
-
-
 def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size: int = 256) -> Path:
     """``PROJECT/expressions/E/thumbnail_SIZE.png``: the textured mesh from a three-quarter view,
     re-rendered only when the mesh or a texture changed.
@@ -43,6 +30,7 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     Raises:
         ProjectError: the expression is unknown or not built up to its texture yet.
     """
+    from facesynth.export.obj import read_mtl_textures
     from facesynth.images import load_image, save_image
     from facesynth.render import TexturedMesh, render_textured
     from facesynth.template import load_template
@@ -55,7 +43,8 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     folder = project.expression_dir(expression)
     if not ((folder / "mesh.obj").is_file() and (folder / "mesh.mtl").is_file()):
         raise ProjectError(f"expression {expression!r} is not built yet (no textured mesh)")
-    files, by_material = _textures(folder)
+    by_material = {m: folder / f for m, f in read_mtl_textures(folder / "mesh.mtl").items()}
+    files = list(by_material.values())
     digest = digest_files([folder / "mesh.obj", folder / "mesh.mtl", *files], [size])
     out = folder / f"thumbnail_{size}.png"
     stamp = folder / f"thumbnail_{size}.json"

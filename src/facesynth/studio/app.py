@@ -27,7 +27,7 @@ from fastapi.responses import FileResponse, JSONResponse, Response, StreamingRes
 
 from facesynth.annotations import Annotations
 from facesynth.errors import FacesynthError, InputError, ProjectError
-from facesynth.fileio import atomic_write_bytes
+from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.project import STAGES, add_photos, load_project
 from facesynth.project.model import check_name
 from facesynth.project.state import BuildState
@@ -45,6 +45,27 @@ TIMELINE_KEY = ":timeline"  # not a valid expression name, so it cannot collide 
 
 def _error(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": message}, status_code=status)
+
+
+class _BodyError(Exception):
+    """A request body the API cannot read: answered with ``status`` and ``message``."""
+
+    def __init__(self, status: int, message: str) -> None:
+        super().__init__(message)
+        self.status = status
+
+
+async def _json_body(request: Request, what: str, *, empty: object = None) -> Any:
+    """The request's JSON document (``empty`` for a blank body when given), or a 413 / 400."""
+    body = await request.body()
+    if len(body) > MAX_JSON_BYTES:
+        raise _BodyError(413, f"{what}: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
+    if empty is not None and not body.strip():
+        return empty
+    try:
+        return json.loads(body)
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise _BodyError(400, f"{what}: not valid JSON ({exc})") from None
 
 
 def _is_loopback(host: str | None) -> bool:
@@ -111,6 +132,18 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
             return _error(403, "facesynth studio serves this computer only (start it with --allow-remote)")
         return await call_next(request)
 
+    @app.exception_handler(_BodyError)
+    async def body_error(request: Request, exc: _BodyError) -> JSONResponse:
+        return _error(exc.status, str(exc))
+
+    def save_edit(path: Path, key: str, document: dict[str, Any]) -> JSONResponse:
+        """Write ``document`` atomically, remembering the previous file for undo."""
+        before = path.read_bytes() if path.is_file() else None
+        atomic_write_json(path, document)
+        history.record(key, before)
+        undo, redo = history.depth(key)
+        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+
     @app.exception_handler(FacesynthError)
     async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:
         return _error(404 if "not in the project" in str(exc) else 400, str(exc))
@@ -164,23 +197,11 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
     @app.put("/api/expressions/{expression}/annotations")
     async def put_annotations(expression: str, request: Request) -> Response:
         folder = expr_dir(expression)
-        body = await request.body()
-        if len(body) > MAX_JSON_BYTES:
-            return _error(413, f"annotations: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
-        try:
-            doc = json.loads(body)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return _error(400, f"annotations: not valid JSON ({exc})")
+        doc = await _json_body(request, "annotations")
         ann = Annotations.from_json(doc, where="annotations", base_dir=folder)  # raises a 400 if bad
         if ann.expression != expression:
             raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
-        path = folder / "annotations.json"
-        before = path.read_bytes() if path.is_file() else None
-        data = (json.dumps(ann.to_json(), indent=2) + "\n").encode()
-        atomic_write_bytes(path, data)
-        history.record(expression, before)
-        undo, redo = history.depth(expression)
-        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+        return save_edit(folder / "annotations.json", expression, ann.to_json())
 
     def _restore(expression: str, which: str) -> Response:
         path = (
@@ -249,30 +270,15 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
     async def put_timeline(request: Request) -> Response:
         from facesynth.animation.timeline import Timeline
 
-        body = await request.body()
-        if len(body) > MAX_JSON_BYTES:
-            return _error(413, f"timeline: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
-        try:
-            doc = json.loads(body)
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return _error(400, f"timeline: not valid JSON ({exc})")
+        doc = await _json_body(request, "timeline")
         timeline = Timeline.from_json(doc, where="timeline")  # a 400 naming the field if bad
-        path = root / TIMELINE_FILE
-        before = path.read_bytes() if path.is_file() else None
-        atomic_write_bytes(path, (json.dumps(timeline.to_json(), indent=2) + "\n").encode())
-        history.record(TIMELINE_KEY, before)
-        undo, redo = history.depth(TIMELINE_KEY)
-        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+        return save_edit(root / TIMELINE_FILE, TIMELINE_KEY, timeline.to_json())
 
     @app.post("/api/render/blend")
     async def render_blend_image(request: Request) -> Response:
         """PNG of a global blend of the built subject: ``{"weights": {"smile": 0.5, ...},
         "size": 256, "azimuth_deg": 15, "elevation_deg": 5}`` (the neutral takes the rest)."""
-        body = await request.body()
-        try:
-            doc = json.loads(body) if body.strip() else {}
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return _error(400, f"blend: not valid JSON ({exc})")
+        doc = await _json_body(request, "blend", empty={})
         if not isinstance(doc, dict) or not isinstance(doc.get("weights", {}), dict):
             return _error(400, "blend: expected {'weights': {expression: weight}}")
         size = doc.get("size", 256)
@@ -285,11 +291,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.post("/api/build")
     async def start_build(request: Request) -> Response:
-        body = await request.body()
-        try:
-            doc = json.loads(body) if body.strip() else {}
-        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-            return _error(400, f"build: not valid JSON ({exc})")
+        doc = await _json_body(request, "build", empty={})
         only = doc.get("only", []) if isinstance(doc, dict) else None
         if not isinstance(only, list) or not all(isinstance(n, str) for n in only):
             return _error(400, "build: 'only' must be a list of expression names")
