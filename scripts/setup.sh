@@ -39,3 +39,28 @@ if [ ! -f "$vstamp" ] || [ "$(cat "$vstamp")" != "$vwant" ]; then
     npm ci --prefix $validator --no-audit --no-fund --silent
     echo "$vwant" > "$vstamp"
 fi
+
+# The studio's front end (TypeScript + three.js), built into src/facesynth/studio/static.
+web=src/facesynth/studio/web
+wstamp=$web/node_modules/.facesynth-installed
+wwant=$(sha256sum $web/package-lock.json | cut -d' ' -f1)
+if [ ! -f "$wstamp" ] || [ "$(cat "$wstamp")" != "$wwant" ]; then
+    npm ci --prefix $web --no-audit --no-fund --silent
+    echo "$wwant" > "$wstamp"
+fi
+bstamp=src/facesynth/studio/static/.facesynth-built
+bwant=$(cat $web/package-lock.json $web/index.html $web/vite.config.ts $web/tsconfig.json $web/src/* | sha256sum | cut -d' ' -f1)
+if [ ! -f "$bstamp" ] || [ "$(cat "$bstamp")" != "$bwant" ]; then
+    npm run --prefix $web --silent build >/dev/null
+    echo "$bwant" > "$bstamp"
+fi
+
+# Debian's Chromium for the studio's browser tests (Playwright drives it; it cannot download one).
+if ! command -v chromium >/dev/null 2>&1; then
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null
+    else
+        echo "facesynth: chromium not found; install Debian's chromium package (for the studio's browser tests)" >&2
+        exit 1
+    fi
+fi

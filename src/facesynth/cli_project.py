@@ -174,7 +174,7 @@ def _cmd_studio(args: argparse.Namespace) -> int:
         with socket.socket() as s:
             s.bind((args.host, 0))
             port = int(s.getsockname()[1])
-    url = f"http://{args.host}:{port}/api/project"
+    url = f"http://{args.host}:{port}/"
     print(f"facesynth studio: serving {args.project} at {url} (Ctrl-C to stop)")
     if not args.no_browser:
         webbrowser.open(url)

@@ -97,23 +97,9 @@ def write_glb(
     mesh = TexturedMesh.from_template(template, neutral.vertices)
     groups = mesh.texture_groups()
     tex = neutral.textures
-    # Seam split: one glTF vertex per distinct (vertex, uv) corner pair.
-    corner_v = mesh.triangles.reshape(-1)
-    corner_uv = mesh.triangle_uvs.reshape(-1)
-    pairs = corner_v.astype(np.int64) * (len(mesh.uvs) + 1) + corner_uv
-    _, first, inverse = np.unique(pairs, return_index=True, return_inverse=True)
-    order = np.argsort(first)  # first-occurrence order, deterministic
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    split_index = rank[inverse].reshape(-1, 3)
-    split_v = corner_v[first[order]]
-    split_uv = corner_uv[first[order]]
-    uvs = mesh.uvs[split_uv].copy()
-    # Per-material UDIM offsets (the u tile each material's texture covers).
-    u_shift = np.zeros(len(split_v))
-    for _, tris, u_offset in groups:
-        u_shift[split_index[tris].ravel()] = u_offset
-    uv_gltf = np.stack([uvs[:, 0] - u_shift, 1.0 - uvs[:, 1]], axis=1).astype(np.float32)
+    split = mesh.split_corners()
+    split_v, split_index = split.vertex, split.triangles
+    uv_gltf = np.stack([split.uv[:, 0], 1.0 - split.uv[:, 1]], axis=1).astype(np.float32)
 
     base_n = vertex_normals(neutral.vertices, template.triangles.astype(np.int32))
     positions = (neutral.vertices[split_v] * CM_TO_M).astype(np.float32)

@@ -104,6 +104,11 @@ class PaintCanvas:
         self.weights[:, touched] = cols
         return len(touched)
 
+    @property
+    def last_stroke(self) -> NDArray[np.int64]:
+        """Vertex ids the last stroke touched (empty when there is none to undo)."""
+        return self._undo[-1][0] if self._undo else np.zeros(0, dtype=np.int64)
+
     def undo(self) -> bool:
         """Take back the last stroke; False when there is none."""
         if not self._undo:

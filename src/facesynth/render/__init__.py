@@ -1,10 +1,11 @@
 """Rendering: a z-buffer rasterizer, textured and shaded images (§3)."""
 
-from facesynth.render.mesh import TexturedMesh
+from facesynth.render.mesh import CornerSplit, TexturedMesh
 from facesynth.render.raster import Fragments, rasterize, rasterize_uv
 from facesynth.render.shade import downsample, render_lambert, render_textured, sample_texture
 
 __all__ = [
+    "CornerSplit",
     "Fragments",
     "TexturedMesh",
     "downsample",

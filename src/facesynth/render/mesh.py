@@ -15,11 +15,29 @@ from facesynth.errors import InputError
 from facesynth.template.model import Template, vertex_normals
 from facesynth.template.obj import read_obj, triangulate
 
-__all__ = ["TexturedMesh"]
+__all__ = ["CornerSplit", "TexturedMesh"]
 
 F64 = NDArray[np.float64]
 # ICT-FaceKit's transparent overlay shells (see TexturedMesh.from_template).
 OVERLAY_MATERIALS = ("M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend")
+
+
+@dataclass(frozen=True, eq=False)
+class CornerSplit:
+    """A textured mesh with one vertex per distinct (vertex, UV) corner pair, as GPUs need.
+
+    Attributes:
+        vertex: (R,) int64 the mesh vertex each split vertex copies.
+        triangles: (T, 3) int64 split-vertex ids.
+        uv: (R, 2) float64 texture coordinates (v up) moved into the [0, 1] tile of the
+            vertex's material (each material has its own texture).
+        groups: (material name, triangle ids) as :meth:`TexturedMesh.texture_groups`.
+    """
+
+    vertex: NDArray[np.int64]
+    triangles: NDArray[np.int64]
+    uv: F64
+    groups: list[tuple[str, NDArray[np.int64]]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -123,6 +141,28 @@ class TexturedMesh:
             raise InputError("mesh: has no texture coordinates (every triangle corner needs a UV)")
         out: F64 = self.uvs[self.triangle_uvs]
         return out
+
+    def split_corners(self) -> CornerSplit:
+        """The mesh split at UV seams (first-occurrence order, deterministic); see
+        :class:`CornerSplit`. Raises if the mesh has no UVs."""
+        self.corner_uvs()  # raises for a mesh without UVs
+        corner_v = self.triangles.reshape(-1)
+        corner_uv = self.triangle_uvs.reshape(-1)
+        pairs = corner_v.astype(np.int64) * (len(self.uvs) + 1) + corner_uv
+        _, first, inverse = np.unique(pairs, return_index=True, return_inverse=True)
+        order = np.argsort(first)
+        rank = np.empty_like(order)
+        rank[order] = np.arange(len(order))
+        split_tris = rank[inverse].reshape(-1, 3).astype(np.int64)
+        uv = self.uvs[corner_uv[first[order]]].copy()
+        groups = self.texture_groups()
+        u_shift = np.zeros(len(uv))
+        for _, tris, u_offset in groups:
+            u_shift[split_tris[tris].ravel()] = u_offset
+        uv[:, 0] -= u_shift
+        return CornerSplit(
+            corner_v[first[order]].astype(np.int64), split_tris, uv, [(n, t) for n, t, _ in groups]
+        )
 
     @cached_property
     def normals(self) -> F64:

@@ -24,6 +24,7 @@ from typing import Any
 
 from fastapi import FastAPI, Request, UploadFile
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
+from fastapi.staticfiles import StaticFiles
 
 from facesynth.annotations import Annotations
 from facesynth.errors import FacesynthError, InputError, ProjectError
@@ -31,8 +32,10 @@ from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.project import STAGES, add_photos, load_project
 from facesynth.project.model import check_name
 from facesynth.project.state import BuildState
+from facesynth.studio.design import DESIGN_FILE
 from facesynth.studio.history import EditHistory
 from facesynth.studio.jobs import JobRunner
+from facesynth.studio.routes import DESIGN_KEY, studio_router
 
 __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 
@@ -41,6 +44,7 @@ MAX_JSON_BYTES = 8 * 1024 * 1024
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
 TIMELINE_FILE = "timeline.json"
 TIMELINE_KEY = ":timeline"  # not a valid expression name, so it cannot collide with one
+STATIC = Path(__file__).parent / "static"  # the built front end (scripts/setup.sh: npm run build)
 
 
 def _error(status: int, message: str) -> JSONResponse:
@@ -204,11 +208,12 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         return save_edit(folder / "annotations.json", expression, ann.to_json())
 
     def _restore(expression: str, which: str) -> Response:
-        path = (
-            (root / TIMELINE_FILE)
-            if expression == TIMELINE_KEY
-            else expr_dir(expression) / "annotations.json"
-        )
+        if expression == TIMELINE_KEY:
+            path = root / TIMELINE_FILE
+        elif expression == DESIGN_KEY:
+            path = root / DESIGN_FILE
+        else:
+            path = expr_dir(expression) / "annotations.json"
         current = path.read_bytes() if path.is_file() else None
         ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
         if not ok:
@@ -235,6 +240,14 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
     @app.post("/api/timeline/redo")
     def redo_timeline() -> Response:
         return _restore(TIMELINE_KEY, "redo")
+
+    @app.post("/api/design/undo")
+    def undo_design() -> Response:
+        return _restore(DESIGN_KEY, "undo")
+
+    @app.post("/api/design/redo")
+    def redo_design() -> Response:
+        return _restore(DESIGN_KEY, "redo")
 
     @app.post("/api/expressions/{expression}/photos")
     async def upload_photo(expression: str, file: UploadFile) -> Response:
@@ -303,7 +316,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
             project.require(check_name(n, "expression"))
         job = jobs.start(only, until)
         if job is None:
-            return _error(409, "a build is already running")
+            return _error(409, "a job is already running")
         return JSONResponse({"job": job.id}, status_code=202)
 
     @app.get("/api/jobs/{job_id}")
@@ -336,5 +349,23 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
     @app.exception_handler(ProjectError)
     async def project_error(request: Request, exc: ProjectError) -> JSONResponse:
         return _error(404 if "not in the project" in str(exc) else 400, str(exc))
+
+    app.include_router(studio_router(root, jobs, _json_body, save_edit))
+
+    @app.get("/")
+    def index() -> Response:
+        page = STATIC / "index.html"
+        if not page.is_file():
+            return Response(
+                "<h1>facesynth studio</h1><p>The front end is not built: run"
+                " <code>bash scripts/setup.sh</code> (it runs <code>npm ci</code> and"
+                " <code>npm run build</code> in <code>src/facesynth/studio/web</code>)."
+                " The API is at <a href='/api/project'>/api/project</a>.</p>",
+                media_type="text/html",
+            )
+        return FileResponse(page, media_type="text/html")
+
+    if (STATIC / "assets").is_dir():
+        app.mount("/assets", StaticFiles(directory=STATIC / "assets"), name="assets")
 
     return app

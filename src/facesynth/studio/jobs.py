@@ -1,4 +1,5 @@
-"""Long stages off the request thread: one build at a time per project, its log kept for clients."""
+"""Long stages off the request thread: one job (a build or an export) at a time per project, its
+log kept for clients."""
 
 from __future__ import annotations
 
@@ -14,12 +15,15 @@ __all__ = ["Job", "JobRunner"]
 
 @dataclass
 class Job:
-    """A running or finished build. ``lines``: its log so far; ``status``: ``"running"``,
-    ``"done"`` or ``"failed"``; ``failed``: expression -> why (as the build reports it)."""
+    """A running or finished job. ``kind``: ``"build"`` or an export (``"video"``, ``"glb"``);
+    ``lines``: its log so far; ``status``: ``"running"``, ``"done"`` or ``"failed"``; ``failed``:
+    expression -> why (as the build reports it); ``result``: what an export wrote."""
 
     id: str
-    only: tuple[str, ...]
+    only: tuple[str, ...] = ()
     until: str = "texture"
+    kind: str = "build"
+    result: dict[str, object] = field(default_factory=dict)
     status: str = "running"
     lines: list[str] = field(default_factory=list)
     failed: dict[str, str] = field(default_factory=dict)
@@ -29,6 +33,8 @@ class Job:
     def to_json(self, since: int = 0) -> dict[str, object]:
         return {
             "id": self.id,
+            "kind": self.kind,
+            "result": dict(self.result),
             "only": list(self.only),
             "until": self.until,
             "status": self.status,
@@ -57,24 +63,39 @@ class JobRunner:
         return self._current is not None and self._current.status == "running"
 
     def start(self, only: Sequence[str] = (), until: str = "texture") -> Job | None:
-        """A new job (the stages up to ``until``), or None when one is already running."""
-        with self._lock:
-            if self.busy:
-                return None
-            job = Job(id=uuid.uuid4().hex[:12], only=tuple(only), until=until)
-            self.jobs[job.id] = job
-            self._current = job
-        threading.Thread(target=self._run, args=(job,), daemon=True, name=f"build-{job.id}").start()
-        return job
+        """A new build job (the stages up to ``until``), or None when a job is already running."""
 
-    def _run(self, job: Job) -> None:
-        from facesynth.errors import FacesynthError
-
-        try:
+        def build(job: Job) -> None:
             report = self._build(
                 self.root, only=list(job.only) or None, echo=job.lines.append, until=job.until
             )
             job.failed = dict(getattr(report, "failed", {}))
+
+        return self._start(Job(id=uuid.uuid4().hex[:12], only=tuple(only), until=until), build)
+
+    def start_task(self, kind: str, run: Callable[[Job], dict[str, object]]) -> Job | None:
+        """A new job running ``run(job)`` (which logs to ``job.lines`` and returns the job's
+        result), or None when a job is already running."""
+
+        def task(job: Job) -> None:
+            job.result = run(job)
+
+        return self._start(Job(id=uuid.uuid4().hex[:12], kind=kind), task)
+
+    def _start(self, job: Job, body: Callable[[Job], None]) -> Job | None:
+        with self._lock:
+            if self.busy:
+                return None
+            self.jobs[job.id] = job
+            self._current = job
+        threading.Thread(target=self._run, args=(job, body), daemon=True, name=f"{job.kind}-{job.id}").start()
+        return job
+
+    def _run(self, job: Job, body: Callable[[Job], None]) -> None:
+        from facesynth.errors import FacesynthError
+
+        try:
+            body(job)
             job.status = "failed" if job.failed else "done"
         except FacesynthError as exc:
             job.lines.append(f"error: {exc}")

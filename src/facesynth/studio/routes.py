@@ -1,0 +1,262 @@
+"""The studio's routes for what the browser renders and designs: template and subject geometry,
+textures, wireframe overlays, the design panel (sliders and painting), timeline sampling for
+playback, and exports (video, GLB) run as background jobs."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from fastapi import APIRouter, Request
+from fastapi.responses import FileResponse, JSONResponse, Response
+
+from facesynth.errors import InputError, ProjectError
+from facesynth.project import load_project
+from facesynth.project.model import check_name
+from facesynth.studio.design import DESIGN_FILE, PaintSession, design_weights, validate_design
+from facesynth.studio.jobs import Job, JobRunner
+from facesynth.studio.scene import SceneCache, b64
+
+__all__ = ["EXPORT_FILES", "studio_router"]
+
+DESIGN_KEY = ":design"
+EXPORT_FILES = {"video": "animation.mp4", "glb": "subject.glb"}
+MAX_SAMPLE_FRAMES = 20_000
+
+
+def _weights_response(W: np.ndarray, names: list[str]) -> Response:
+    """(E, V) float32 little-endian bytes; the expression order in ``X-Expressions``."""
+    return Response(
+        np.ascontiguousarray(W, dtype="<f4").tobytes(),
+        media_type="application/octet-stream",
+        headers={"X-Expressions": json.dumps(names), "X-Shape": f"{W.shape[0]},{W.shape[1]}"},
+    )
+
+
+def studio_router(
+    root: Path,
+    jobs: JobRunner,
+    json_body: Callable[..., Awaitable[Any]],
+    save_edit: Callable[[Path, str, dict[str, Any]], JSONResponse],
+) -> APIRouter:
+    """Routes over the project at ``root``; ``json_body`` and ``save_edit`` are the app's helpers
+    (bounded JSON parsing with 4xx answers; atomic saves with undo)."""
+    router = APIRouter()
+    scene = SceneCache(root)
+    paint: dict[str, PaintSession] = {}
+
+    def paint_session() -> PaintSession:
+        subject = scene.subject()
+        session = paint.get("current")
+        if session is None or session.canvas.subject is not subject:
+            session = paint["current"] = PaintSession(root, subject)
+        return session
+
+    def load_design() -> dict[str, Any]:
+        names = list(scene.subject().names)
+        path = root / DESIGN_FILE
+        if path.is_file():
+            try:
+                return validate_design(json.loads(path.read_text()), names)
+            except (ValueError, InputError):
+                pass  # from another subject or damaged: the panel starts afresh, saved on the next edit
+        return validate_design({}, names)
+
+    @router.get("/api/template/geometry")
+    def template_geometry() -> dict[str, Any]:
+        return scene.template_geometry()
+
+    @router.get("/api/subject/geometry")
+    def subject_geometry() -> dict[str, Any]:
+        return scene.subject_geometry()
+
+    @router.get("/api/subject/files/{name}")
+    def subject_file(name: str) -> Response:
+        check_name(Path(name).stem, "file name")
+        if name not in scene.subject_files():
+            return JSONResponse({"error": f"the subject has no texture {name!r}"}, status_code=404)
+        return FileResponse(root / "subject" / name, media_type="image/png")
+
+    @router.get("/api/expressions/{expression}/overlay/{view}")
+    def overlay(expression: str, view: str) -> Response:
+        project = load_project(root)
+        project.require(check_name(expression, "expression"))
+        check_name(view, "view")
+        try:
+            return JSONResponse(scene.overlay(project.expression_dir(expression), view))
+        except ProjectError as exc:
+            return JSONResponse({"error": str(exc)}, status_code=404)
+
+    @router.get("/api/expressions/{expression}/transfer")
+    def transfer(expression: str) -> Response:
+        """The marks flagged for review when this expression's annotations were transferred (§5)."""
+        project = load_project(root)
+        project.require(check_name(expression, "expression"))
+        path = project.expression_dir(expression) / "transfer.json"
+        if not path.is_file():
+            return JSONResponse({"format": "facesynth/transfer@1", "source": None, "flagged": [], "marks": 0})
+        doc = json.loads(path.read_text())
+        source = doc.get("source")
+        points: list[Any] = []
+        if isinstance(source, str) and source in project.expressions:
+            src = project.expression_dir(source) / "annotations.json"
+            if src.is_file():
+                points = json.loads(src.read_text()).get("points", [])
+        for mark in doc.get("flagged", []):
+            # Where the mark was in the source expression: the place to look when reviewing it.
+            if mark.get("kind") == "point" and 0 <= int(mark.get("index", -1)) < len(points):
+                p = points[int(mark["index"])]
+                mark["vertex"], mark["label"] = p.get("vertex"), p.get("label")
+                mark["guess"] = p.get("at", {}).get(mark.get("image"))
+        return JSONResponse(doc)
+
+    @router.get("/api/design")
+    def get_design() -> dict[str, Any]:
+        return load_design()
+
+    @router.put("/api/design")
+    async def put_design(request: Request) -> Response:
+        doc = validate_design(await json_body(request, "design"), list(scene.subject().names))
+        return save_edit(root / DESIGN_FILE, DESIGN_KEY, doc)
+
+    @router.get("/api/design/weights")
+    def get_design_weights() -> Response:
+        """The design's (E, V) weights as float32 bytes (§4, §4.1, §4.2)."""
+        subject = scene.subject()
+        design = load_design()
+        W = design_weights(design, subject, scene.template, paint_session().canvas.weights)
+        return _weights_response(W, list(subject.names))
+
+    @router.post("/api/design/paint")
+    async def paint_stroke(request: Request) -> Response:
+        """One brush stroke (§4.2); answers the touched vertices and their new weights."""
+        session = paint_session()
+        idx, cols = session.stroke(await json_body(request, "paint"))
+        return JSONResponse(
+            {
+                "touched": len(idx),
+                "indices": b64(idx, np.uint32),
+                "weights": b64(cols),
+                "names": session.names,
+            }
+        )
+
+    @router.post("/api/design/paint/{which}")
+    def paint_step(which: str) -> Response:
+        session = paint_session()
+        if which == "reset":
+            session.reset()
+            return JSONResponse({"reset": True})
+        if which not in ("undo", "redo"):
+            return JSONResponse({"error": f"paint: no action {which!r} (undo, redo, reset)"}, status_code=404)
+        if not session.step(which):
+            return JSONResponse({"error": f"nothing to {which} in the painting"}, status_code=409)
+        return JSONResponse({which: True})
+
+    @router.post("/api/timeline/sample")
+    async def sample_timeline(request: Request) -> Response:
+        """The timeline (the body's ``timeline``, else the saved one) sampled at ``fps`` for
+        playback: per frame the subject's (E,) weight column, head pose and gaze."""
+        from facesynth.animation.timeline import Timeline
+        from facesynth.expression import weight_column
+
+        doc = await json_body(request, "sample", empty={})
+        if not isinstance(doc, dict):
+            raise InputError("sample: expected {'timeline': {...}, 'fps': 30}")
+        source = doc.get("timeline")
+        if source is None:
+            path = root / "timeline.json"
+            if not path.is_file():
+                raise InputError("sample: the project has no timeline yet and none was given")
+            source = json.loads(path.read_text())
+        timeline = Timeline.from_json(source, where="timeline")
+        fps = doc.get("fps", timeline.fps)
+        if isinstance(fps, bool) or not isinstance(fps, (int, float)) or not 1 <= fps <= 120:
+            raise InputError("sample.fps: expected 1..120 frames per second")
+        times = timeline.frame_times(float(fps))
+        if len(times) > MAX_SAMPLE_FRAMES:
+            raise InputError(f"sample: {len(times)} frames is more than {MAX_SAMPLE_FRAMES}; lower the fps")
+        subject = scene.subject()
+        subject.require(timeline.expression_names())
+        states = [timeline.sample(float(t)) for t in times]
+        return JSONResponse(
+            {
+                "fps": float(fps),
+                "duration": timeline.duration,
+                "names": list(subject.names),
+                "times": times.tolist(),
+                "weights": [weight_column(subject, s.weights).tolist() for s in states],
+                "rotation_deg": [np.asarray(s.rotation_deg).tolist() for s in states],
+                "translation": [np.asarray(s.translation).tolist() for s in states],
+                "gaze_deg": [np.asarray(s.gaze_deg).tolist() for s in states],
+            }
+        )
+
+    @router.post("/api/export")
+    async def start_export(request: Request) -> Response:
+        """``{"kind": "video", "size": 512, "fps": 24}`` (the saved timeline as MP4) or
+        ``{"kind": "glb"}`` (morph targets, with the timeline as an animation when there is one)."""
+        doc = await json_body(request, "export", empty={})
+        kind = doc.get("kind") if isinstance(doc, dict) else None
+        if kind not in EXPORT_FILES:
+            raise InputError(f"export.kind: expected one of {list(EXPORT_FILES)}")
+        size = doc.get("size", 512)
+        if not isinstance(size, int) or isinstance(size, bool) or not 64 <= size <= 2048:
+            raise InputError("export.size: expected 64..2048 pixels")
+        scene.subject()  # a clear 400 now when there is nothing to export
+        if kind == "video" and not (root / "timeline.json").is_file():
+            raise InputError("export: a video needs a timeline (add keyframes first)")
+        job = jobs.start_task(kind, lambda job: _export(root, kind, size, job))
+        if job is None:
+            return JSONResponse({"error": "a job is already running"}, status_code=409)
+        return JSONResponse({"job": job.id}, status_code=202)
+
+    @router.get("/api/exports/{name}")
+    def get_export(name: str) -> Response:
+        if name not in EXPORT_FILES.values():
+            return JSONResponse({"error": f"no export {name!r}"}, status_code=404)
+        path = root / "exports" / name
+        if not path.is_file():
+            return JSONResponse({"error": f"{name} has not been exported yet"}, status_code=404)
+        return FileResponse(path, filename=name)
+
+    return router
+
+
+def _export(root: Path, kind: str, size: int, job: Job) -> dict[str, object]:
+    """Write ``PROJECT/exports/<file>`` through the library (atomically, as its writers do)."""
+    from facesynth.animation import load_timeline
+    from facesynth.animation.render import render_frames, write_animation
+    from facesynth.export import timeline_weights, write_glb
+    from facesynth.expression.io import load_subject
+    from facesynth.template import load_template
+
+    subject = load_subject(root / "subject")
+    template = load_template()
+    out = root / "exports" / EXPORT_FILES[kind]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    timeline_path = root / "timeline.json"
+    timeline = load_timeline(timeline_path) if timeline_path.is_file() else None
+    if kind == "glb":
+        animation = timeline_weights(timeline, subject) if timeline is not None else None
+        summary = write_glb(out, subject, template, weights_over_time=animation)
+        job.lines.append(
+            f"wrote {out.name}: {summary.vertices} vertices, targets {', '.join(summary.targets)}"
+        )
+    else:
+        if timeline is None:
+            raise InputError("export: a video needs a timeline (add keyframes first)")
+        total = len(timeline.frame_times())
+        done = [0]
+
+        def tick() -> None:
+            done[0] += 1
+            if done[0] % 10 == 0 or done[0] == total:
+                job.lines.append(f"frame {done[0]}/{total}")
+
+        write_animation(out, render_frames(timeline, subject, template, size=size), timeline.fps, tick)
+        job.lines.append(f"wrote {out.name}: {total} frames at {size} px")
+    return {"file": out.name, "url": f"/api/exports/{out.name}", "bytes": out.stat().st_size}

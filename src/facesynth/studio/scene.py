@@ -1,0 +1,172 @@
+"""What the browser draws, computed by the library: the subject and template as GPU-ready
+geometry, and the fitted mesh of an expression projected into its photographs as a wireframe.
+
+Arrays travel as base64 of little-endian float32 / uint32 (a JSON document the browser turns
+into typed arrays without parsing numbers). Results are cached per file modification time, so a
+rebuilt expression or subject is picked up on the next request.
+"""
+
+from __future__ import annotations
+
+import base64
+import threading
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.errors import ProjectError
+
+__all__ = ["SceneCache", "b64"]
+
+FACE_VERTICES = 9409  # ICT's face part (vertices 0..9408), the region a misfit shows on
+
+
+def b64(a: NDArray[Any], dtype: type = np.float32) -> str:
+    """Base64 of ``a`` as contiguous little-endian ``dtype`` (float32 or uint32)."""
+    return base64.b64encode(
+        np.ascontiguousarray(a, dtype=np.dtype(dtype).newbyteorder("<")).tobytes()
+    ).decode()
+
+
+def _stamp(paths: list[Path]) -> tuple[float, ...]:
+    return tuple(p.stat().st_mtime_ns if p.is_file() else -1 for p in paths)
+
+
+class SceneCache:
+    """Geometry payloads of one project, recomputed when their source files change."""
+
+    def __init__(self, root: Path) -> None:
+        self.root = root
+        self._lock = threading.Lock()
+        self._cache: dict[str, tuple[tuple[float, ...], Any]] = {}
+
+    def _cached(self, key: str, paths: list[Path], build: Any) -> Any:
+        stamp = _stamp(paths)
+        with self._lock:
+            hit = self._cache.get(key)
+            if hit is not None and hit[0] == stamp:
+                return hit[1]
+        value = build()
+        with self._lock:
+            self._cache[key] = (stamp, value)
+        return value
+
+    @property
+    def template(self) -> Any:
+        from facesynth.template import load_template
+
+        return load_template()
+
+    def template_geometry(self) -> dict[str, Any]:
+        """The template for picking vertices: positions, triangles, landmark sets, polylines."""
+
+        def build() -> dict[str, Any]:
+            from facesynth.render import TexturedMesh
+
+            t = self.template
+            mesh = TexturedMesh.from_template(t)
+            return {
+                "n_vertices": t.n_vertices,
+                "positions": b64(t.vertices),
+                "index": b64(mesh.triangles, np.uint32),
+                "landmarks": {
+                    name: {"labels": list(s.labels), "vertices": s.vertices.tolist()}
+                    for name, s in t.landmark_sets.items()
+                },
+                "polylines": {name: ids.tolist() for name, ids in t.polylines.items()},
+                "face_vertices": FACE_VERTICES,
+            }
+
+        return self._cached("template", [], build)  # type: ignore[no-any-return]
+
+    def subject(self) -> Any:
+        from facesynth.expression.io import load_subject
+
+        path = self.root / "subject" / "subject.json"
+        if not path.is_file():
+            raise ProjectError("the project has no subject yet (build its neutral first)")
+        return self._cached("subject", [path], lambda: load_subject(path.parent))
+
+    def subject_files(self) -> set[str]:
+        """File names the subject's textures use (the only ones served from its folder)."""
+        import json
+
+        doc = json.loads((self.root / "subject" / "subject.json").read_text())
+        return {f for e in doc["expressions"].values() for f in (e.get("textures") or {}).values()}
+
+    def subject_geometry(self) -> dict[str, Any]:
+        """The subject for real-time blending: seam-split topology and UVs, every expression's
+        positions, each material's texture file per expression, and the six regions."""
+        import json
+
+        path = self.root / "subject" / "subject.json"
+        subject = self.subject()
+
+        def build() -> dict[str, Any]:
+            from facesynth.expression.regions import REGIONS, region_memberships
+            from facesynth.render import TexturedMesh
+
+            t = self.template
+            if subject.n_vertices != t.n_vertices:
+                raise ProjectError("the subject's meshes are not in the template's topology")
+            split = TexturedMesh.from_template(t).split_corners()
+            doc = json.loads(path.read_text())
+            files: dict[str, dict[str, str | None]] = {}
+            for name in subject.names:
+                textures = doc["expressions"][name].get("textures") or {}
+                only = next(iter(textures.values())) if len(textures) == 1 else None
+                files[name] = {m: textures.get(m, only) for m, _ in split.groups}
+            return {
+                "name": subject.name,
+                "names": list(subject.names),
+                "neutral": subject.neutral,
+                "n_vertices": subject.n_vertices,
+                "split_vertex": b64(split.vertex, np.uint32),
+                "uv": b64(split.uv),
+                "groups": [
+                    {"material": m, "index": b64(split.triangles[tris], np.uint32)}
+                    for m, tris in split.groups
+                ],
+                "positions": {n: b64(subject.expressions[n].vertices) for n in subject.names},
+                "textures": files,
+                "regions": {"names": list(REGIONS), "memberships": b64(region_memberships(t))},
+                "eyes": {
+                    g: t.rigid_groups[g].tolist() for g in ("eye_left", "eye_right") if g in t.rigid_groups
+                },
+                "face_vertices": FACE_VERTICES,
+            }
+
+        return self._cached("subject_geometry", [path], build)  # type: ignore[no-any-return]
+
+    def overlay(self, folder: Path, view: str) -> dict[str, Any]:
+        """The expression's fitted face (``folder/mesh.obj``) seen by camera ``view`` of
+        ``folder/cameras.json``: the edges of its front-facing triangles as (S, 4) pixel segments
+        ``x0, y0, x1, y1``."""
+        mesh_path, cams_path = folder / "mesh.obj", folder / "cameras.json"
+        if not (mesh_path.is_file() and cams_path.is_file()):
+            raise ProjectError(f"{folder.name!r} has no fitted mesh and cameras yet (run pose and fit)")
+
+        def build() -> dict[str, Any]:
+            from facesynth.camera_file import load_cameras
+            from facesynth.template.obj import read_obj_vertices
+
+            cams = load_cameras(cams_path)
+            if view not in cams.cameras:
+                raise ProjectError(f"view {view!r} is not in the project's cameras of {folder.name!r}")
+            cam = cams.cameras[view]
+            vertices = read_obj_vertices(mesh_path)
+            tris = self.template.triangles
+            tris = tris[np.all(tris < FACE_VERTICES, axis=1)]
+            a, b, c = (vertices[tris[:, i]] for i in range(3))
+            normal = np.cross(b - a, c - a)
+            facing = np.einsum("ij,ij->i", normal, cam.centre[None, :] - a) > 0
+            tris = tris[facing]
+            edges = np.sort(np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]]), axis=1)
+            edges = np.unique(edges, axis=0)
+            px = cam.project(vertices)
+            segments = np.concatenate([px[edges[:, 0]], px[edges[:, 1]]], axis=1)
+            return {"view": view, "width": cam.width, "height": cam.height, "segments": b64(segments)}
+
+        return self._cached(f"overlay:{folder.name}:{view}", [mesh_path, cams_path], build)  # type: ignore[no-any-return]

@@ -1,0 +1,391 @@
+// Real-time rendering of a blend of the subject's expressions (§4): the blended geometry, every
+// expression's texture sampled per fragment and mixed with the per-vertex weights interpolated
+// across each triangle (the paper's per-expression render passes, in one pass). The weights
+// themselves come from the server (global, regional or painted: the library computes them).
+import * as THREE from "three";
+import { OrbitControls } from "three/examples/jsm/controls/OrbitControls.js";
+import { f32, getJSON, u32 } from "./api";
+
+export interface SubjectGeometry {
+  name: string;
+  names: string[];
+  neutral: string;
+  n_vertices: number;
+  split_vertex: string;
+  uv: string;
+  groups: { material: string; index: string }[];
+  positions: Record<string, string>;
+  textures: Record<string, Record<string, string | null>>;
+  regions: { names: string[]; memberships: string };
+  eyes: Record<string, number[]>;
+  face_vertices: number;
+}
+
+export const MAX_EXPRESSIONS = 12; // 3 vec4 weight attributes; 12 samplers fit WebGL's 16
+const FACE_PART = 9409;
+
+function shaderSource(nVec: number, nTex: number): { vertexShader: string; fragmentShader: string } {
+  const idx = [...Array(nVec).keys()];
+  const vertexShader = `
+uniform float uUseGlobal;
+${idx.map((i) => `attribute vec4 w${i};\nvarying vec4 vW${i};\nuniform vec4 uG${i};`).join("\n")}
+varying vec2 vUv;
+void main() {
+  vUv = uv;
+  ${idx.map((i) => `vW${i} = mix(w${i}, uG${i}, uUseGlobal);`).join("\n  ")}
+  gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
+}`;
+  const tex = [...Array(nTex).keys()];
+  const fragmentShader = `
+${tex.map((e) => `uniform sampler2D t${e};`).join("\n")}
+${idx.map((i) => `varying vec4 vW${i};`).join("\n")}
+varying vec2 vUv;
+void main() {
+  vec3 c = vec3(0.0);
+  ${tex.map((e) => `c += vW${e >> 2}.${"xyzw"[e & 3]} * texture2D(t${e}, vUv).rgb;`).join("\n  ")}
+  gl_FragColor = vec4(clamp(c, 0.0, 1.0), 1.0);
+}`;
+  return { vertexShader, fragmentShader };
+}
+
+export class BlendRenderer {
+  readonly canvas: HTMLCanvasElement;
+  readonly renderer: THREE.WebGLRenderer;
+  readonly scene = new THREE.Scene();
+  readonly camera = new THREE.PerspectiveCamera(24, 1, 1, 1000);
+  readonly controls: OrbitControls;
+  readonly head = new THREE.Group();
+  readonly body = new THREE.Group();
+  readonly brushCursor: THREE.Mesh;
+  geometry: SubjectGeometry | null = null;
+  names: string[] = [];
+  E = 0;
+  V = 0;
+  private positions: Float32Array<ArrayBuffer>[] = [];
+  neutral: Float32Array<ArrayBuffer> = new Float32Array(0);
+  private split: Uint32Array<ArrayBuffer> = new Uint32Array(0);
+  private blended = new Float32Array(0);
+  private posAttr: THREE.BufferAttribute | null = null;
+  private wAttrs: THREE.BufferAttribute[] = [];
+  /** (E, V) per-vertex weights, row-major by expression. */
+  weights = new Float32Array(0);
+  /** A global (E,) column that overrides the per-vertex weights (playback), or null. */
+  private global: Float32Array | null = null;
+  private gaze: [number, number] = [0, 0];
+  private pose: { rotation: number[]; translation: number[] } = { rotation: [0, 0, 0], translation: [0, 0, 0] };
+  private eyes: Uint32Array[] = [];
+  readonly meshes: THREE.Mesh[] = [];
+  faceMesh: THREE.Mesh | null = null;
+  readonly centre = new THREE.Vector3();
+  private dirtyGeometry = true;
+  private dirty = true;
+  private running = false;
+  /** Timestamps (ms) of rendered frames and the work (ms) each took, for frame-time measurement. */
+  readonly frames: { t: number; work: number }[] = [];
+  onBeforeFrame: ((now: number) => void) | null = null;
+
+  constructor() {
+    this.renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+    this.renderer.setPixelRatio(1);
+    this.renderer.setClearColor(0x202226);
+    this.canvas = this.renderer.domElement;
+    this.controls = new OrbitControls(this.camera, this.canvas);
+    this.controls.addEventListener("change", () => (this.dirty = true));
+    this.scene.add(this.head);
+    this.head.add(this.body);
+    this.head.matrixAutoUpdate = false;
+    this.brushCursor = new THREE.Mesh(
+      new THREE.RingGeometry(0.9, 1.0, 48),
+      new THREE.MeshBasicMaterial({ color: 0x4fa3ff, side: THREE.DoubleSide, depthTest: false, transparent: true }),
+    );
+    this.brushCursor.visible = false;
+    this.brushCursor.renderOrder = 10;
+    this.scene.add(this.brushCursor);
+    new ResizeObserver(() => this.resize()).observe(this.canvas);
+  }
+
+  /** Loads the subject's geometry and textures (once; later calls reuse them). */
+  async load(): Promise<void> {
+    if (this.geometry) return;
+    const g = await getJSON<SubjectGeometry>("/api/subject/geometry");
+    if (g.names.length > MAX_EXPRESSIONS)
+      throw new Error(`the real-time view blends up to ${MAX_EXPRESSIONS} expressions; the subject has ${g.names.length}`);
+    this.geometry = g;
+    this.names = g.names;
+    this.E = g.names.length;
+    this.V = g.n_vertices;
+    this.positions = g.names.map((n) => f32(g.positions[n]));
+    this.neutral = this.positions[g.names.indexOf(g.neutral)];
+    this.split = u32(g.split_vertex);
+    this.eyes = Object.values(g.eyes).map((ids) => Uint32Array.from(ids));
+    const R = this.split.length;
+    this.blended = new Float32Array(this.V * 3);
+    this.posAttr = new THREE.BufferAttribute(new Float32Array(R * 3), 3).setUsage(THREE.DynamicDrawUsage);
+    const uvAttr = new THREE.BufferAttribute(f32(g.uv), 2);
+    const nVec = Math.ceil(this.E / 4);
+    this.wAttrs = [...Array(nVec).keys()].map(() =>
+      new THREE.BufferAttribute(new Float32Array(R * 4), 4).setUsage(THREE.DynamicDrawUsage),
+    );
+    this.weights = new Float32Array(this.E * this.V);
+    this.weights.fill(1, g.names.indexOf(g.neutral) * this.V, (g.names.indexOf(g.neutral) + 1) * this.V);
+    const loader = new THREE.TextureLoader();
+    const cache = new Map<string, Promise<THREE.Texture>>();
+    const texture = (file: string): Promise<THREE.Texture> => {
+      let p = cache.get(file);
+      if (!p) {
+        p = loader.loadAsync(`/api/subject/files/${encodeURIComponent(file)}`);
+        cache.set(file, p);
+      }
+      return p;
+    };
+    const { vertexShader, fragmentShader } = shaderSource(nVec, this.E);
+    for (const group of g.groups) {
+      const files = g.names.map((n) => g.textures[n][group.material] ?? g.textures[g.neutral][group.material]);
+      if (files.every((f) => !f)) continue;
+      const first = files.find((f) => f) as string;
+      const uniforms: Record<string, THREE.IUniform> = { uUseGlobal: { value: 0 } };
+      for (let i = 0; i < nVec; i++) uniforms[`uG${i}`] = { value: new THREE.Vector4() };
+      const textures = await Promise.all(files.map((f) => texture(f ?? first)));
+      textures.forEach((t, e) => (uniforms[`t${e}`] = { value: t }));
+      const material = new THREE.ShaderMaterial({ uniforms, vertexShader, fragmentShader });
+      const geo = new THREE.BufferGeometry();
+      geo.setAttribute("position", this.posAttr);
+      geo.setAttribute("uv", uvAttr);
+      this.wAttrs.forEach((a, i) => geo.setAttribute(`w${i}`, a));
+      geo.setIndex(new THREE.BufferAttribute(u32(group.index), 1));
+      const mesh = new THREE.Mesh(geo, material);
+      mesh.frustumCulled = false;
+      mesh.name = group.material;
+      this.body.add(mesh);
+      this.meshes.push(mesh);
+      if (group.material === "M_Face" || !this.faceMesh) this.faceMesh = mesh;
+    }
+    // The face's centre: the pivot of head poses and the camera's target.
+    const n = Math.min(this.V, FACE_PART);
+    const lo = [Infinity, Infinity, Infinity];
+    const hi = [-Infinity, -Infinity, -Infinity];
+    for (let v = 0; v < n; v++)
+      for (let k = 0; k < 3; k++) {
+        lo[k] = Math.min(lo[k], this.neutral[v * 3 + k]);
+        hi[k] = Math.max(hi[k], this.neutral[v * 3 + k]);
+      }
+    this.centre.set((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2);
+    this.resetView();
+    this.setVertexWeights(this.weights);
+  }
+
+  resetView(azimuthDeg = 15, elevationDeg = 5): void {
+    const a = THREE.MathUtils.degToRad(azimuthDeg);
+    const e = THREE.MathUtils.degToRad(elevationDeg);
+    const d = 80;
+    this.camera.position.set(
+      this.centre.x + d * Math.sin(a) * Math.cos(e),
+      this.centre.y + d * Math.sin(e),
+      this.centre.z + d * Math.cos(a) * Math.cos(e),
+    );
+    this.controls.target.copy(this.centre);
+    this.controls.update();
+    this.dirty = true;
+  }
+
+  /** Per-vertex weights (E, V) over ``names`` (row-major); the global override is cleared. */
+  setVertexWeights(W: Float32Array): void {
+    if (W.length !== this.E * this.V) throw new Error(`weights: expected ${this.E}x${this.V} values, got ${W.length}`);
+    if (W !== this.weights) this.weights.set(W);
+    this.global = null;
+    const R = this.split.length;
+    const V = this.V;
+    for (let e = 0; e < this.E; e++) {
+      const arr = this.wAttrs[e >> 2].array as Float32Array;
+      const k = e & 3;
+      const row = e * V;
+      for (let r = 0; r < R; r++) arr[r * 4 + k] = W[row + this.split[r]];
+    }
+    this.wAttrs.forEach((a) => (a.needsUpdate = true));
+    this.setUniforms(0);
+    this.dirtyGeometry = true;
+  }
+
+  /** One weight column for every vertex (a global blend: playback and sliders). */
+  setGlobal(column: ArrayLike<number>): void {
+    this.global = Float32Array.from(column);
+    this.setUniforms(1);
+    this.dirtyGeometry = true;
+  }
+
+  private setUniforms(useGlobal: number): void {
+    for (const m of this.meshes) {
+      const u = (m.material as THREE.ShaderMaterial).uniforms;
+      u.uUseGlobal.value = useGlobal;
+      if (this.global)
+        for (let i = 0; i * 4 < this.E; i++) {
+          const g = this.global;
+          (u[`uG${i}`].value as THREE.Vector4).set(g[i * 4] ?? 0, g[i * 4 + 1] ?? 0, g[i * 4 + 2] ?? 0, g[i * 4 + 3] ?? 0);
+        }
+    }
+  }
+
+  setGaze(yawDeg: number, pitchDeg: number): void {
+    this.gaze = [yawDeg, pitchDeg];
+    this.dirtyGeometry = true;
+  }
+
+  setPose(rotationDeg: number[], translation: number[]): void {
+    this.pose = { rotation: rotationDeg, translation };
+    this.dirtyGeometry = true;
+  }
+
+  requestRender(): void {
+    this.dirty = true;
+  }
+
+  private blend(): void {
+    const { E, V } = this;
+    const out = this.blended;
+    out.fill(0);
+    for (let e = 0; e < E; e++) {
+      const P = this.positions[e];
+      if (this.global) {
+        const w = this.global[e];
+        if (w === 0) continue;
+        for (let i = 0; i < V * 3; i++) out[i] += w * P[i];
+      } else {
+        const row = e * V;
+        const W = this.weights;
+        for (let v = 0; v < V; v++) {
+          const w = W[row + v];
+          if (w === 0) continue;
+          const i = v * 3;
+          out[i] += w * P[i];
+          out[i + 1] += w * P[i + 1];
+          out[i + 2] += w * P[i + 2];
+        }
+      }
+    }
+    if (this.gaze[0] !== 0 || this.gaze[1] !== 0) {
+      // Eyeballs turn about their centres (facesynth.expression.gaze_vertices).
+      const m = new THREE.Matrix4()
+        .makeRotationY(THREE.MathUtils.degToRad(this.gaze[0]))
+        .multiply(new THREE.Matrix4().makeRotationX(-THREE.MathUtils.degToRad(this.gaze[1])));
+      const p = new THREE.Vector3();
+      for (const ids of this.eyes) {
+        const c = new THREE.Vector3();
+        for (const v of ids) c.add(p.set(out[v * 3], out[v * 3 + 1], out[v * 3 + 2]));
+        c.divideScalar(ids.length);
+        for (const v of ids) {
+          p.set(out[v * 3], out[v * 3 + 1], out[v * 3 + 2]).sub(c).applyMatrix4(m).add(c);
+          out[v * 3] = p.x;
+          out[v * 3 + 1] = p.y;
+          out[v * 3 + 2] = p.z;
+        }
+      }
+    }
+    const pos = this.posAttr!.array as Float32Array;
+    const split = this.split;
+    for (let r = 0; r < split.length; r++) {
+      const i = split[r] * 3;
+      pos[r * 3] = out[i];
+      pos[r * 3 + 1] = out[i + 1];
+      pos[r * 3 + 2] = out[i + 2];
+    }
+    this.posAttr!.needsUpdate = true;
+    if (this.faceMesh) this.faceMesh.geometry.boundingSphere = null;
+    // Head pose about the face's centre: yaw (y), pitch (-x), roll (z), then translation.
+    const [yaw, pitch, roll] = this.pose.rotation.map((d) => THREE.MathUtils.degToRad(d));
+    const R = new THREE.Matrix4()
+      .makeRotationY(yaw)
+      .multiply(new THREE.Matrix4().makeRotationX(-pitch))
+      .multiply(new THREE.Matrix4().makeRotationZ(roll));
+    const t = this.pose.translation;
+    this.head.matrix
+      .makeTranslation(this.centre.x + t[0], this.centre.y + t[1], this.centre.z + t[2])
+      .multiply(R)
+      .multiply(new THREE.Matrix4().makeTranslation(-this.centre.x, -this.centre.y, -this.centre.z));
+    this.head.matrixWorldNeedsUpdate = true;
+  }
+
+  /** The point under a pixel of the canvas on the face, as a point of the neutral mesh (for the
+   * brush, which works on the neutral's positions), or null. */
+  pick(clientX: number, clientY: number): { neutral: THREE.Vector3; world: THREE.Vector3; normal: THREE.Vector3 } | null {
+    if (!this.faceMesh) return null;
+    const rect = this.canvas.getBoundingClientRect();
+    const ndc = new THREE.Vector2(((clientX - rect.left) / rect.width) * 2 - 1, -((clientY - rect.top) / rect.height) * 2 + 1);
+    const ray = new THREE.Raycaster();
+    ray.setFromCamera(ndc, this.camera);
+    this.scene.updateMatrixWorld();
+    const hit = ray.intersectObject(this.faceMesh, false)[0];
+    if (!hit || !hit.face) return null;
+    const local = this.faceMesh.worldToLocal(hit.point.clone());
+    const pos = this.posAttr!.array as Float32Array;
+    const corner = (r: number) => new THREE.Vector3(pos[r * 3], pos[r * 3 + 1], pos[r * 3 + 2]);
+    const { a, b, c } = hit.face;
+    const bary = new THREE.Vector3();
+    THREE.Triangle.getBarycoord(local, corner(a), corner(b), corner(c), bary);
+    const neutral = new THREE.Vector3();
+    [a, b, c].forEach((r, i) => {
+      const v = this.split[r] * 3;
+      const w = [bary.x, bary.y, bary.z][i];
+      neutral.x += w * this.neutral[v];
+      neutral.y += w * this.neutral[v + 1];
+      neutral.z += w * this.neutral[v + 2];
+    });
+    const normal = hit.face.normal.clone().transformDirection(this.faceMesh.matrixWorld);
+    return { neutral, world: hit.point.clone(), normal };
+  }
+
+  showBrush(at: { world: THREE.Vector3; normal: THREE.Vector3 } | null, radius: number): void {
+    this.brushCursor.visible = at !== null;
+    if (at) {
+      this.brushCursor.position.copy(at.world).addScaledVector(at.normal, 0.05);
+      this.brushCursor.lookAt(at.world.clone().add(at.normal));
+      this.brushCursor.scale.setScalar(radius);
+    }
+    this.dirty = true;
+  }
+
+  private resize(): void {
+    const w = this.canvas.clientWidth;
+    const h = this.canvas.clientHeight;
+    if (w === 0 || h === 0) return;
+    this.renderer.setSize(w, h, false);
+    this.camera.aspect = w / h;
+    this.camera.updateProjectionMatrix();
+    this.dirty = true;
+  }
+
+  start(): void {
+    if (this.running) return;
+    this.running = true;
+    const loop = (now: number) => {
+      if (!this.running) return;
+      this.onBeforeFrame?.(now);
+      if (this.dirty || this.dirtyGeometry) {
+        const t0 = performance.now();
+        if (this.dirtyGeometry && this.geometry) this.blend();
+        this.renderer.render(this.scene, this.camera);
+        this.dirty = this.dirtyGeometry = false;
+        this.frames.push({ t: now, work: performance.now() - t0 });
+        if (this.frames.length > 2000) this.frames.splice(0, 1000);
+      }
+      requestAnimationFrame(loop);
+    };
+    requestAnimationFrame(loop);
+  }
+
+  stop(): void {
+    this.running = false;
+  }
+
+  /** Attach the canvas to ``parent`` (the design and timeline views share one renderer). */
+  mount(parent: HTMLElement): void {
+    if (this.canvas.parentElement !== parent) parent.prepend(this.canvas);
+    this.resize();
+    this.dirty = true;
+  }
+}
+
+let shared: BlendRenderer | null = null;
+export function sharedRenderer(): BlendRenderer {
+  shared ??= new BlendRenderer();
+  return shared;
+}
