@@ -208,7 +208,7 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     assert smile.max() > 0.5  # painted in
     assert 0 < np.count_nonzero(smile > 0.01) < 0.2 * W.shape[1]  # only where the brush went
     np.testing.assert_allclose(W.sum(axis=0), 1.0, atol=1e-5)
-    assert (project / "design_paint.npy").is_file()
+    assert (project / "design_paint.npz").is_file()
     shown = page.evaluate(
         "(() => { const r = window.studio.renderer; const e = r.names.indexOf('smile');"
         " return Array.from(r.weights.slice(e * r.V, (e + 1) * r.V)); })()"

@@ -5,8 +5,10 @@
     {"format": "facesynth/design@1", "mode": "regional",
      "global": {"smile": 0.4}, "regional": {"eyes_left": {"smile": 1.0}}}
 
-and ``PROJECT/design_paint.npy`` the painted (E, V) weights over the subject's expressions in
-its order (``names`` in design.json). Both are written atomically after every change. The
+and ``PROJECT/design_paint.npz`` the painted weights over the subject's expressions in its order
+(``names`` in design.json), stored sparsely: ``vertices`` (n,) that differ from the neutral and
+their ``weights`` (E, n) (a stroke touches a few hundred vertices; the whole (E, V) array is
+megabytes). Both are written atomically after every change. The
 weights the browser renders are computed here, by the library (``weight_column``,
 ``regional_weights``, ``PaintCanvas``), never in the browser.
 """
@@ -29,7 +31,7 @@ __all__ = ["DESIGN_FORMAT", "MODES", "PaintSession", "design_weights", "validate
 
 DESIGN_FORMAT = "facesynth/design@1"
 DESIGN_FILE = "design.json"
-PAINT_FILE = "design_paint.npy"
+PAINT_FILE = "design_paint.npz"
 MODES = ("global", "regional", "paint")
 F64 = NDArray[np.float64]
 
@@ -94,17 +96,27 @@ class PaintSession:
         start = None
         if self.path.is_file():
             try:
-                saved = np.load(self.path, allow_pickle=False)
-                if saved.shape == (len(subject.names), subject.n_vertices):
-                    start = saved
-            except (OSError, ValueError):
+                with np.load(self.path, allow_pickle=False) as saved:
+                    ids, cols = saved["vertices"], saved["weights"]
+                    if cols.shape == (len(subject.names), len(ids)) and (
+                        len(ids) == 0 or (ids.min() >= 0 and ids.max() < subject.n_vertices)
+                    ):
+                        start = np.zeros((len(subject.names), subject.n_vertices))
+                        start[subject.index(subject.neutral)] = 1.0
+                        start[:, ids] = cols
+            except (OSError, ValueError, KeyError):
                 start = None  # unreadable: start afresh, the file is replaced at the next stroke
         self.canvas = PaintCanvas.start(subject, start)
+        self.neutral_row = subject.index(subject.neutral)
         self.lock = threading.Lock()
 
     def save(self) -> None:
+        W = self.canvas.weights
+        neutral = np.zeros(len(W))
+        neutral[self.neutral_row] = 1.0
+        ids = np.nonzero(np.any(neutral[:, None] != W, axis=0))[0].astype(np.int32)
         buf = io.BytesIO()
-        np.save(buf, self.canvas.weights, allow_pickle=False)
+        np.savez(buf, vertices=ids, weights=W[:, ids])
         atomic_write_bytes(self.path, buf.getvalue())
 
     def stroke(self, doc: object) -> tuple[NDArray[np.int64], F64]:

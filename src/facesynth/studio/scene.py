@@ -21,6 +21,7 @@ from facesynth.errors import ProjectError
 __all__ = ["SceneCache", "b64"]
 
 FACE_VERTICES = 9409  # ICT's face part (vertices 0..9408), the region a misfit shows on
+LOD_KEEP = 0.3  # triangles kept in the real-time view's lighter level of detail
 
 
 def b64(a: NDArray[Any], dtype: type = np.float32) -> str:
@@ -107,6 +108,7 @@ class SceneCache:
         def build() -> dict[str, Any]:
             from facesynth.expression.regions import REGIONS, region_memberships
             from facesynth.render import TexturedMesh
+            from facesynth.render.lod import coarser_triangles
 
             t = self.template
             if subject.n_vertices != t.n_vertices:
@@ -126,7 +128,14 @@ class SceneCache:
                 "split_vertex": b64(split.vertex, np.uint32),
                 "uv": b64(split.uv),
                 "groups": [
-                    {"material": m, "index": b64(split.triangles[tris], np.uint32)}
+                    {
+                        "material": m,
+                        "index": b64(split.triangles[tris], np.uint32),
+                        "lod": b64(
+                            coarser_triangles(t.vertices[split.vertex], split.triangles[tris], LOD_KEEP),
+                            np.uint32,
+                        ),
+                    }
                     for m, tris in split.groups
                 ],
                 "positions": {n: b64(subject.expressions[n].vertices) for n in subject.names},

@@ -13,7 +13,7 @@ export interface SubjectGeometry {
   n_vertices: number;
   split_vertex: string;
   uv: string;
-  groups: { material: string; index: string }[];
+  groups: { material: string; index: string; lod: string }[];
   positions: Record<string, string>;
   textures: Record<string, Record<string, string | null>>;
   regions: { names: string[]; memberships: string };
@@ -41,8 +41,11 @@ ${tex.map((e) => `uniform sampler2D t${e};`).join("\n")}
 ${idx.map((i) => `varying vec4 vW${i};`).join("\n")}
 varying vec2 vUv;
 void main() {
+  // Expressions with no weight here are not sampled (most of a blend is 1-3 expressions at any
+  // fragment). The textures have no mipmaps, so sampling inside the branches is well defined.
   vec3 c = vec3(0.0);
-  ${tex.map((e) => `c += vW${e >> 2}.${"xyzw"[e & 3]} * texture2D(t${e}, vUv).rgb;`).join("\n  ")}
+  float w;
+  ${tex.map((e) => `w = vW${e >> 2}.${"xyzw"[e & 3]}; if (abs(w) > 1e-4) c += w * texture2D(t${e}, vUv).rgb;`).join("\n  ")}
   gl_FragColor = vec4(clamp(c, 0.0, 1.0), 1.0);
 }`;
   return { vertexShader, fragmentShader };
@@ -83,9 +86,19 @@ export class BlendRenderer {
   /** Timestamps (ms) of rendered frames and the work (ms) each took, for frame-time measurement. */
   readonly frames: { t: number; work: number }[] = [];
   onBeforeFrame: ((now: number) => void) | null = null;
+  /** Render every animation frame, changed or not (for measuring frame times). */
+  continuous = false;
+  /** Resolution scale of the drawing buffer: lowered while frames are slow (software WebGL),
+   * back to full when the view is still. */
+  resolution = 1;
+  /** Whether the lighter level of detail (30 % of the triangles, same vertices) is drawn. */
+  lod = false;
+  private lastFrame = 0;
+  private slow: number[] = [];
+  private stillTimer = 0;
 
   constructor() {
-    this.renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+    this.renderer = new THREE.WebGLRenderer({ antialias: false });
     this.renderer.setPixelRatio(1);
     this.renderer.setClearColor(0x202226);
     this.canvas = this.renderer.domElement;
@@ -133,7 +146,13 @@ export class BlendRenderer {
     const texture = (file: string): Promise<THREE.Texture> => {
       let p = cache.get(file);
       if (!p) {
-        p = loader.loadAsync(`/api/subject/files/${encodeURIComponent(file)}`);
+        // Bilinear without mipmaps: software WebGL pays dearly for trilinear filtering, and the
+        // face's texture is seldom minified more than 2x in this view.
+        p = loader.loadAsync(`/api/subject/files/${encodeURIComponent(file)}`).then((t) => {
+          t.generateMipmaps = false;
+          t.minFilter = THREE.LinearFilter;
+          return t;
+        });
         cache.set(file, p);
       }
       return p;
@@ -152,10 +171,15 @@ export class BlendRenderer {
       geo.setAttribute("position", this.posAttr);
       geo.setAttribute("uv", uvAttr);
       this.wAttrs.forEach((a, i) => geo.setAttribute(`w${i}`, a));
-      geo.setIndex(new THREE.BufferAttribute(u32(group.index), 1));
+      const full = new THREE.BufferAttribute(u32(group.index), 1);
+      geo.setIndex(full);
       const mesh = new THREE.Mesh(geo, material);
+      mesh.userData.detail = { full, lod: new THREE.BufferAttribute(u32(group.lod), 1) };
       mesh.frustumCulled = false;
       mesh.name = group.material;
+      // Face and scalp first: the depth test then rejects the hidden mouth and eye interiors
+      // before they are shaded.
+      mesh.renderOrder = group.material === "M_Face" ? 0 : group.material === "M_BackHead" ? 1 : 2;
       this.body.add(mesh);
       this.meshes.push(mesh);
       if (group.material === "M_Face" || !this.faceMesh) this.faceMesh = mesh;
@@ -347,6 +371,8 @@ export class BlendRenderer {
     const w = this.canvas.clientWidth;
     const h = this.canvas.clientHeight;
     if (w === 0 || h === 0) return;
+    const k = this.resolution * Math.min(window.devicePixelRatio || 1, 2);
+    this.renderer.setPixelRatio(k);
     this.renderer.setSize(w, h, false);
     this.camera.aspect = w / h;
     this.camera.updateProjectionMatrix();
@@ -359,13 +385,14 @@ export class BlendRenderer {
     const loop = (now: number) => {
       if (!this.running) return;
       this.onBeforeFrame?.(now);
-      if (this.dirty || this.dirtyGeometry) {
+      if (this.dirty || this.dirtyGeometry || this.continuous) {
         const t0 = performance.now();
         if (this.dirtyGeometry && this.geometry) this.blend();
         this.renderer.render(this.scene, this.camera);
         this.dirty = this.dirtyGeometry = false;
         this.frames.push({ t: now, work: performance.now() - t0 });
         if (this.frames.length > 2000) this.frames.splice(0, 1000);
+        this.adapt(now);
       }
       requestAnimationFrame(loop);
     };
@@ -374,6 +401,45 @@ export class BlendRenderer {
 
   stop(): void {
     this.running = false;
+  }
+
+  /** Adaptive detail: while consecutive frames take longer than 30 ms, draw the lighter level
+   * of detail, then fewer pixels (down to about a tenth); 300 ms after the last change, draw once
+   * at full detail and resolution. */
+  private adapt(now: number): void {
+    const dt = now - this.lastFrame;
+    this.lastFrame = now;
+    if (dt < 500) {
+      this.slow.push(dt);
+      if (this.slow.length >= 4) {
+        const sorted = [...this.slow].sort((a, b) => a - b);
+        const median = sorted[sorted.length >> 1];
+        this.slow = [];
+        if (median > 30 && !this.lod) this.setDetail(true, this.resolution);
+        else if (median > 30) this.setDetail(true, Math.max(0.35, this.resolution * 0.75));
+        else if (median < 18 && this.resolution < 1) this.setDetail(true, Math.min(1, this.resolution / 0.85));
+      }
+    }
+    window.clearTimeout(this.stillTimer);
+    if ((this.resolution < 1 || this.lod) && !this.continuous)
+      this.stillTimer = window.setTimeout(() => {
+        this.slow = [];
+        this.setDetail(false, 1);
+      }, 300);
+  }
+
+  setDetail(lod: boolean, resolution: number): void {
+    if (lod !== this.lod)
+      for (const m of this.meshes) {
+        const d = m.userData.detail as { full: THREE.BufferAttribute; lod: THREE.BufferAttribute };
+        m.geometry.setIndex(lod ? d.lod : d.full);
+      }
+    this.lod = lod;
+    if (Math.abs(resolution - this.resolution) > 0.01) {
+      this.resolution = resolution;
+      this.resize();
+    }
+    this.dirty = true;
   }
 
   /** Attach the canvas to ``parent`` (the design and timeline views share one renderer). */

@@ -260,7 +260,12 @@ export class DesignView {
     })();
   }
 
+  private hudAt = 0;
+
   private updateHud(now: number): void {
+    // A few times a second: redrawing text every frame costs a software compositor dearly.
+    if (now - this.hudAt < 250) return;
+    this.hudAt = now;
     const f = this.renderer.frames;
     const recent = f.filter((x) => now - x.t < 1000);
     const work = recent.length ? recent.reduce((s, x) => s + x.work, 0) / recent.length : 0;

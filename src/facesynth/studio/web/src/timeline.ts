@@ -59,6 +59,7 @@ export class TimelineView {
   private clock = { start: 0, from: 0 };
   private drag: { kind: "scrub" | "key"; track?: Track; index?: number; moved: boolean } | null = null;
   playedFrames = 0;
+  private drawnAt = 0;
 
   constructor(
     readonly root: HTMLElement,
@@ -234,6 +235,10 @@ export class TimelineView {
     } else this.time = t;
     this.showFrame(this.samples, this.time);
     this.playedFrames++;
+    // The playhead and the labels a few times a second (text and 2D canvases are costly to
+    // re-raster every frame in software compositing); the 3D view every frame.
+    if (now - this.drawnAt < 100 && this.playing) return;
+    this.drawnAt = now;
     this.timeLabel.textContent = `${this.time.toFixed(2)} s`;
     this.draw();
     const f = this.renderer.frames.filter((x) => now - x.t < 1000);
