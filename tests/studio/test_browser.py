@@ -15,7 +15,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-import httpx
+import httpx2
 import numpy as np
 import pytest
 
@@ -31,6 +31,9 @@ ARTIFACTS = Path(__file__).resolve().parents[2] / "artifacts" / "studio"
 JOB_TIMEOUT_MS = 300_000
 # A mark dragged this far (image pixels) must move the refitted face's wireframe visibly.
 MIN_OVERLAY_SHIFT_PX = 0.5
+# Mean colour difference between one photograph's face texture and the blended one, where that
+# photograph's weight is high (same colour corrections; what is left is view-dependent detail).
+MAX_VIEW_TEXTURE_DIFF = 0.06
 
 
 @pytest.fixture(scope="module")
@@ -168,9 +171,37 @@ def test_gallery_shows_rendered_expressions(page: Any, url: str) -> None:
     _shot(page, "gallery")
 
 
+def test_view_textures_agree_with_the_blended_texture(project: Path) -> None:
+    """Each photograph's own face texture (view-dependent rendering, §3.3) matches the blended
+    view-independent one where that photograph sees the face well."""
+    from PIL import Image
+
+    from facesynth.images import load_image
+    from facesynth.project.view_textures import expression_view_textures
+
+    vt = expression_view_textures(project, "neutral", size=256)
+    assert vt.views == VIEWS
+    with Image.open(vt.image) as im:
+        tiles = np.asarray(im, dtype=np.float64) / 255.0
+    assert tiles.shape == (256, 3 * 256, 4)
+    blended = np.asarray(load_image(project / "expressions" / "neutral" / "texture.png"))
+    small = np.asarray(Image.fromarray((blended * 255).astype(np.uint8)).resize((256, 256))) / 255.0
+    for k, view in enumerate(VIEWS):
+        tile = tiles[:, 256 * k : 256 * (k + 1)]
+        good = tile[:, :, 3] > 0.5
+        assert good.mean() > 0.15, view  # the photograph sees a good part of the face
+        err = np.abs(tile[good, :3] - small[good, :3]).mean()
+        assert err < MAX_VIEW_TEXTURE_DIFF, (view, err)
+    left, middle, right = (np.asarray(d) for d in vt.directions)
+    assert left[0] < middle[0] < right[0]  # the cameras' order around the head
+    again = expression_view_textures(project, "neutral", size=256)
+    assert again.image.stat().st_mtime_ns == vt.image.stat().st_mtime_ns  # cached
+
+
 def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path) -> None:
     _open(page, url, "design")
     assert _canvas_not_blank(page, "#design-gl canvas") > 10
+    assert page.evaluate("window.studio.renderer.viewDependent")  # the photographs' own textures
     # A global slider: the smile at 0.6, saved and turned into weights by the server.
     page.locator("input[data-expression=smile]").fill("0.6")
     page.wait_for_function(
@@ -184,7 +215,7 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     page.click("button[data-region=lower_face_left]")
     page.locator("input[data-expression=smile]").fill("1")
     page.wait_for_timeout(500)
-    design = httpx.get(f"{url}api/design").json()
+    design = httpx2.get(f"{url}api/design").json()
     assert design["mode"] == "regional"
     assert design["regional"]["lower_face_left"]["smile"] == 1.0
     _shot(page, "design_regional")
@@ -201,7 +232,7 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     page.mouse.up()
     page.wait_for_function("window.studio.design.strokes >= 3", timeout=20_000)
     page.wait_for_timeout(500)
-    r = httpx.get(f"{url}api/design/weights")
+    r = httpx2.get(f"{url}api/design/weights")
     names = json.loads(r.headers["x-expressions"])
     W = np.frombuffer(r.content, dtype="<f4").reshape(len(names), -1)
     smile = W[names.index("smile")]
@@ -252,7 +283,7 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     )  # fmt: skip
     page.wait_for_function("(window.studio.timeline.doc.tracks.blend || []).length === 2", timeout=10_000)
     page.wait_for_timeout(300)
-    saved = httpx.get(f"{url}api/timeline").json()
+    saved = httpx2.get(f"{url}api/timeline").json()
     keys = saved["tracks"]["blend"]
     assert len(keys) == 2
     assert keys[1]["value"] == {"smile": 1.0}
@@ -273,7 +304,7 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     # Exports run on the server; their links appear when done.
     page.click("#export-glb")
     page.wait_for_selector("#download-glb", timeout=JOB_TIMEOUT_MS)
-    r = httpx.get(f"{url}api/exports/subject.glb")
+    r = httpx2.get(f"{url}api/exports/subject.glb")
     assert r.status_code == 200
     assert r.content[:4] == b"glTF"
     page.click("#export-video")

@@ -90,6 +90,39 @@ def studio_router(
         except ProjectError as exc:
             return JSONResponse({"error": str(exc)}, status_code=404)
 
+    @router.get("/api/expressions/{expression}/view_textures")
+    def view_textures(expression: str, size: int = 512) -> Response:
+        """Per-photograph face textures with their blend weights, and the photographs'
+        directions, for view-dependent rendering (§3.3); computed on first use."""
+        from facesynth.project.view_textures import expression_view_textures
+
+        check_name(expression, "expression")
+        if size not in (256, 512, 1024):
+            raise InputError("size: expected 256, 512 or 1024")
+        try:
+            vt = expression_view_textures(root, expression, size=size)
+        except ProjectError as exc:
+            return JSONResponse({"error": str(exc)}, status_code=404)
+        return JSONResponse(
+            {
+                "url": f"/api/expressions/{expression}/view_textures.png?size={size}&v={vt.image.stat().st_mtime_ns}",
+                "views": list(vt.views),
+                "directions": [list(d) for d in vt.directions],
+                "size": vt.size,
+            }
+        )
+
+    @router.get("/api/expressions/{expression}/view_textures.png")
+    def view_textures_png(expression: str, size: int = 512) -> Response:
+        project = load_project(root)
+        project.require(check_name(expression, "expression"))
+        if size not in (256, 512, 1024):
+            raise InputError("size: expected 256, 512 or 1024")
+        path = project.expression_dir(expression) / f"view_textures_{size}.png"
+        if not path.is_file():
+            return JSONResponse({"error": "not computed yet: ask for /view_textures first"}, status_code=404)
+        return FileResponse(path, media_type="image/png")
+
     @router.get("/api/expressions/{expression}/transfer")
     def transfer(expression: str) -> Response:
         """The marks flagged for review when this expression's annotations were transferred (§5)."""

@@ -24,7 +24,7 @@ export interface SubjectGeometry {
 export const MAX_EXPRESSIONS = 12; // 3 vec4 weight attributes; 12 samplers fit WebGL's 16
 const FACE_PART = 9409;
 
-function shaderSource(nVec: number, nTex: number): { vertexShader: string; fragmentShader: string } {
+function shaderSource(nVec: number, nTex: number, viewDependent = false): { vertexShader: string; fragmentShader: string } {
   const idx = [...Array(nVec).keys()];
   const vertexShader = `
 uniform float uUseGlobal;
@@ -36,19 +36,66 @@ void main() {
   gl_Position = projectionMatrix * modelViewMatrix * vec4(position, 1.0);
 }`;
   const tex = [...Array(nTex).keys()];
+  // View-dependent texturing (§3.3): each expression's photographs, tile k of vt_e holding
+  // photograph k's colours and its weight m_k in alpha, mixed with the view weights V_k.
+  const viewBlend = viewDependent
+    ? `
+uniform float uVD;
+${tex.map((e) => `uniform sampler2D vt${e};\nuniform vec4 uV${e};\nuniform float uK${e};`).join("\n")}
+vec3 viewBlend(sampler2D s, vec4 V, float K, vec3 fallback) {
+  vec3 acc = vec3(0.0);
+  float ws = 0.0;
+  for (int k = 0; k < 4; k++) {
+    if (float(k) >= K) break;
+    float vk = V[k];
+    if (vk <= 0.0) continue;
+    vec4 a = texture2D(s, vec2((float(k) + clamp(vUv.x, 0.001, 0.999)) / K, vUv.y));
+    acc += vk * a.a * a.rgb;
+    ws += vk * a.a;
+  }
+  return ws > 1e-3 ? acc / ws : fallback;
+}`
+    : "";
+  const sample = (e: number) =>
+    viewDependent
+      ? `{ vec3 ce = texture2D(t${e}, vUv).rgb; if (uVD > 0.5) ce = viewBlend(vt${e}, uV${e}, uK${e}, ce); c += w * ce; }`
+      : `c += w * texture2D(t${e}, vUv).rgb;`;
   const fragmentShader = `
 ${tex.map((e) => `uniform sampler2D t${e};`).join("\n")}
 ${idx.map((i) => `varying vec4 vW${i};`).join("\n")}
 varying vec2 vUv;
+${viewBlend}
 void main() {
   // Expressions with no weight here are not sampled (most of a blend is 1-3 expressions at any
   // fragment). The textures have no mipmaps, so sampling inside the branches is well defined.
   vec3 c = vec3(0.0);
   float w;
-  ${tex.map((e) => `w = vW${e >> 2}.${"xyzw"[e & 3]}; if (abs(w) > 1e-4) c += w * texture2D(t${e}, vUv).rgb;`).join("\n  ")}
+  ${tex.map((e) => `w = vW${e >> 2}.${"xyzw"[e & 3]}; if (abs(w) > 1e-4) ${sample(e)}`).join("\n  ")}
   gl_FragColor = vec4(clamp(c, 0.0, 1.0), 1.0);
 }`;
   return { vertexShader, fragmentShader };
+}
+
+interface ViewTextureInfo {
+  url: string;
+  views: string[];
+  directions: number[][];
+  size: number;
+}
+
+/** The paper's view weights (§3.3) for unit view direction ``d`` and photo directions: the two
+ * nearest photographs, ``V_k = d . d_k - d_l . d_{l+1}`` (facesynth.texture.view_weights). */
+function viewWeights(d: THREE.Vector3, dirs: THREE.Vector3[]): number[] {
+  const out = dirs.map(() => 0);
+  if (dirs.length === 1) return [1];
+  const sim = dirs.map((x) => x.dot(d));
+  const order = sim.map((_, i) => i).sort((a, b) => sim[b] - sim[a]);
+  const [a, b] = order;
+  const base = dirs[a].dot(dirs[b]);
+  out[a] = Math.max(sim[a] - base, 0);
+  out[b] = Math.max(sim[b] - base, 0);
+  if (out[a] + out[b] <= 0) out[a] = 1;
+  return out;
 }
 
 export class BlendRenderer {
@@ -91,6 +138,10 @@ export class BlendRenderer {
   /** Resolution scale of the drawing buffer: lowered while frames are slow (software WebGL),
    * back to full when the view is still. */
   resolution = 1;
+  /** Per expression: its photographs' directions (model frame), when view textures exist. */
+  private viewDirs: THREE.Vector3[][] | null = null;
+  /** Whether the face is textured view-dependently (§3.3); needs every expression's view textures. */
+  viewDependent = false;
   /** Whether the lighter level of detail (30 % of the triangles, same vertices) is drawn. */
   lod = false;
   private lastFrame = 0;
@@ -184,6 +235,7 @@ export class BlendRenderer {
       this.meshes.push(mesh);
       if (group.material === "M_Face" || !this.faceMesh) this.faceMesh = mesh;
     }
+    await this.loadViewTextures(nVec).catch(() => (this.viewDirs = null));
     // The face's centre: the pivot of head poses and the camera's target.
     const n = Math.min(this.V, FACE_PART);
     const lo = [Infinity, Infinity, Infinity];
@@ -196,6 +248,61 @@ export class BlendRenderer {
     this.centre.set((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2);
     this.resetView();
     this.setVertexWeights(this.weights);
+  }
+
+  /** Replaces the face's material by the view-dependent one when every expression has view
+   * textures and the GPU has texture units for two textures per expression. */
+  private async loadViewTextures(nVec: number): Promise<void> {
+    const g = this.geometry!;
+    const face = this.meshes.find((m) => m.name === "M_Face");
+    if (!face || 2 * this.E > this.renderer.capabilities.maxTextures) return;
+    const infos = await Promise.all(g.names.map((n) => getJSON<ViewTextureInfo>(`/api/expressions/${encodeURIComponent(n)}/view_textures`)));
+    if (infos.some((i) => i.views.length < 1 || i.views.length > 4)) return;
+    const loader = new THREE.TextureLoader();
+    const textures = await Promise.all(
+      infos.map((i) =>
+        loader.loadAsync(i.url).then((t) => {
+          t.generateMipmaps = false;
+          t.minFilter = THREE.LinearFilter;
+          t.wrapS = t.wrapT = THREE.ClampToEdgeWrapping;
+          return t;
+        }),
+      ),
+    );
+    const old = face.material as THREE.ShaderMaterial;
+    const uniforms: Record<string, THREE.IUniform> = { ...old.uniforms, uVD: { value: 1 } };
+    infos.forEach((info, e) => {
+      uniforms[`vt${e}`] = { value: textures[e] };
+      uniforms[`uV${e}`] = { value: new THREE.Vector4(1, 0, 0, 0) };
+      uniforms[`uK${e}`] = { value: info.views.length };
+    });
+    const { vertexShader, fragmentShader } = shaderSource(nVec, this.E, true);
+    face.material = new THREE.ShaderMaterial({ uniforms, vertexShader, fragmentShader });
+    this.viewDirs = infos.map((i) => i.directions.map((d) => new THREE.Vector3(d[0], d[1], d[2])));
+    this.viewDependent = true;
+  }
+
+  setViewDependent(on: boolean): void {
+    this.viewDependent = on && this.viewDirs !== null;
+    const face = this.meshes.find((m) => m.name === "M_Face");
+    const u = (face?.material as THREE.ShaderMaterial | undefined)?.uniforms;
+    if (u?.uVD) u.uVD.value = this.viewDependent ? 1 : 0;
+    this.dirty = true;
+  }
+
+  /** The view weights of every expression's photographs for the current camera and head pose. */
+  private updateViewWeights(): void {
+    if (!this.viewDirs || !this.viewDependent) return;
+    const face = this.meshes.find((m) => m.name === "M_Face");
+    if (!face) return;
+    this.head.updateMatrixWorld();
+    const eye = this.camera.position.clone().applyMatrix4(this.head.matrixWorld.clone().invert());
+    const d = eye.sub(this.centre).normalize();
+    const u = (face.material as THREE.ShaderMaterial).uniforms;
+    this.viewDirs.forEach((dirs, e) => {
+      const V = viewWeights(d, dirs);
+      (u[`uV${e}`].value as THREE.Vector4).set(V[0] ?? 0, V[1] ?? 0, V[2] ?? 0, V[3] ?? 0);
+    });
   }
 
   resetView(azimuthDeg = 15, elevationDeg = 5): void {
@@ -388,6 +495,7 @@ export class BlendRenderer {
       if (this.dirty || this.dirtyGeometry || this.continuous) {
         const t0 = performance.now();
         if (this.dirtyGeometry && this.geometry) this.blend();
+        this.updateViewWeights();
         this.renderer.render(this.scene, this.camera);
         this.dirty = this.dirtyGeometry = false;
         this.frames.push({ t: now, work: performance.now() - t0 });

@@ -153,7 +153,15 @@ export class DesignView {
     redo.onclick = () => this.sliderStep("redo");
     const view = el("button", {}, "Reset view");
     view.onclick = () => this.renderer.resetView();
-    parts.push(el("h3", {}, "History and view"), el("div", { class: "row" }, undo, redo, view));
+    const vd = el("input", { type: "checkbox", id: "view-dependent" });
+    vd.checked = this.renderer.viewDependent;
+    vd.disabled = !this.renderer.geometry || !this.hasViewTextures();
+    vd.onchange = () => this.renderer.setViewDependent(vd.checked);
+    parts.push(
+      el("h3", {}, "History and view"),
+      el("div", { class: "row" }, undo, redo, view),
+      el("label", { class: "row" }, vd, vd.disabled ? "view-dependent textures (needs the photographs)" : "view-dependent textures (§3.3)"),
+    );
     this.controls.replaceChildren(...parts);
     this.renderer.controls.mouseButtons.LEFT = d.mode === "paint" ? (null as never) : 0;
   }
@@ -179,6 +187,10 @@ export class DesignView {
   async fetchWeights(): Promise<void> {
     const r = await guarded(() => getBytes("/api/design/weights"));
     if (r) this.renderer.setVertexWeights(new Float32Array(r.data));
+  }
+
+  private hasViewTextures(): boolean {
+    return (this.renderer as unknown as { viewDirs: unknown }).viewDirs !== null;
   }
 
   private async sliderStep(which: string): Promise<void> {

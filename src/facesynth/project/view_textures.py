@@ -1,0 +1,117 @@
+"""Per-photograph face textures of a built expression, for view-dependent rendering (§3.3) in
+the studio's real-time view.
+
+For each photograph k of the expression, the face's texture from that photograph alone and its
+blending weight ``m_k = F_k P_k`` (feathering x positional certainty, §3.2) in the alpha
+channel, all in the face's UV square, side by side in one RGBA image
+``PROJECT/expressions/E/view_textures_SIZE.png`` (tile k covers u in [k/K, (k+1)/K]). With
+each photograph's direction (from the face's centre towards its camera, model frame) a renderer
+blends them per fragment with the paper's view weights: ``sum_k V_k m_k c_k / sum_k V_k m_k``
+(:func:`facesynth.texture.view_dependent.view_weights`). The colours are corrected by the same
+gains and offsets as the view-independent texture, so the two agree where they overlap. Cached
+beside the expression and recomputed only when its mesh, cameras, annotations or photographs
+change.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from facesynth.errors import ProjectError
+from facesynth.fileio import atomic_write_json
+from facesynth.project.model import load_project
+from facesynth.project.state import digest_files
+
+__all__ = ["ViewTextures", "expression_view_textures"]
+
+FACE_MATERIAL = "M_Face"
+FACE_PART = 9409
+
+
+@dataclass(frozen=True)
+class ViewTextures:
+    """Where the tiles are and what they show.
+
+    Attributes:
+        image: the RGBA PNG, K tiles of ``size`` x ``size`` side by side.
+        views: the photographs' names, in tile order.
+        directions: (K, 3) unit directions from the face's centre towards each camera.
+        size: side of a tile, pixels.
+    """
+
+    image: Path
+    views: tuple[str, ...]
+    directions: tuple[tuple[float, float, float], ...]
+    size: int
+
+
+def expression_view_textures(
+    root: str | os.PathLike[str], expression: str, *, size: int = 512
+) -> ViewTextures:
+    """The view textures of a built expression (computed on first use, then cached).
+
+    Raises:
+        ProjectError: the expression is unknown or has no fitted mesh and cameras yet.
+    """
+    from facesynth.annotations import load_annotations
+    from facesynth.camera_file import load_cameras
+    from facesynth.images import save_image
+    from facesynth.project.stages import expression_photos
+    from facesynth.render import TexturedMesh
+    from facesynth.template import load_template
+    from facesynth.template.obj import read_obj_vertices
+    from facesynth.texture.atlas import extract_atlas, prepare_views
+
+    project = load_project(root)
+    project.require(expression)
+    folder = project.expression_dir(expression)
+    inputs = [folder / "annotations.json", folder / "cameras.json", folder / "mesh.obj"]
+    if not all(p.is_file() for p in inputs):
+        raise ProjectError(f"expression {expression!r} has no fitted mesh and cameras yet")
+    ann = load_annotations(inputs[0])
+    cams = load_cameras(inputs[1])
+    photo_files = [p for v in ann.images if (p := ann.image_path(v)) is not None]
+    digest = digest_files([*inputs, *photo_files], [size, "view-textures@1"])
+    out = folder / f"view_textures_{size}.png"
+    stamp = folder / f"view_textures_{size}.json"
+    try:
+        doc = json.loads(stamp.read_text())
+        if out.is_file() and doc.get("digest") == digest:
+            return ViewTextures(out, tuple(doc["views"]), tuple(map(tuple, doc["directions"])), size)
+    except (OSError, ValueError, KeyError):
+        pass
+    template = load_template()
+    vertices = read_obj_vertices(inputs[2])
+    mesh = TexturedMesh.from_template(template, vertices)
+    photos = expression_photos(ann, cams)
+    groups = {name: (tris, u) for name, tris, u in mesh.texture_groups()}
+    if FACE_MATERIAL not in groups:
+        raise ProjectError(f"the template has no {FACE_MATERIAL} material")
+    tris, u_offset = groups[FACE_MATERIAL]
+    views = prepare_views(mesh, photos)
+    blended = extract_atlas(mesh, photos, size=size, triangles=tris, uv_offset=u_offset, views=views)
+    tiles = []
+    for k, photo in enumerate(photos):
+        one = extract_atlas(
+            mesh, [photo], size=size, triangles=tris, uv_offset=u_offset, views=[views[k]],
+            corrections={photo.name: blended.corrections[photo.name]}, colour_consistency=False,
+        )  # fmt: skip
+        alpha = np.clip(one.weight, 0.0, 1.0) * one.seen
+        tiles.append(np.concatenate([one.texture, alpha[:, :, None]], axis=2))
+    save_image(out, np.concatenate(tiles, axis=1))
+    face = vertices[:FACE_PART]
+    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    directions = []
+    for photo in photos:
+        d = photo.camera.centre - centre
+        directions.append(tuple(float(x) for x in d / np.linalg.norm(d)))
+    names = tuple(p.name for p in photos)
+    atomic_write_json(
+        stamp, {"digest": digest, "views": list(names), "directions": [list(d) for d in directions]}
+    )
+    return ViewTextures(out, names, tuple(directions), size)
