@@ -106,10 +106,11 @@ def expression_view_textures(
     save_image(out, np.concatenate(tiles, axis=1))
     face = vertices[:FACE_PART]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
-    directions = []
+    directions: list[tuple[float, float, float]] = []
     for photo in photos:
         d = photo.camera.centre - centre
-        directions.append(tuple(float(x) for x in d / np.linalg.norm(d)))
+        d = d / np.linalg.norm(d)
+        directions.append((float(d[0]), float(d[1]), float(d[2])))
     names = tuple(p.name for p in photos)
     atomic_write_json(
         stamp, {"digest": digest, "views": list(names), "directions": [list(d) for d in directions]}

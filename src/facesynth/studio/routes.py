@@ -103,9 +103,10 @@ def studio_router(
             vt = expression_view_textures(root, expression, size=size)
         except ProjectError as exc:
             return JSONResponse({"error": str(exc)}, status_code=404)
+        version = vt.image.stat().st_mtime_ns  # a new URL when they are recomputed (no stale cache)
         return JSONResponse(
             {
-                "url": f"/api/expressions/{expression}/view_textures.png?size={size}&v={vt.image.stat().st_mtime_ns}",
+                "url": f"/api/expressions/{expression}/view_textures.png?size={size}&v={version}",
                 "views": list(vt.views),
                 "directions": [list(d) for d in vt.directions],
                 "size": vt.size,
