@@ -260,3 +260,39 @@ def test_blend_render(tmp_path: Path, template) -> None:  # type: ignore[no-unty
         c.post("/api/render/blend", content=b"{", headers={"content-type": "application/json"}).status_code
         == 400
     )
+
+
+def test_flagged_transfer_marks_say_where_they_were(project: Path) -> None:
+    """Marks the transfer between expressions was unsure of (§5) come with their vertex, label
+    and position in the source expression, so the annotate view can show them for review."""
+    add_photos(project, "smile", [SUBJECT / "smile" / "left.jpg", SUBJECT / "smile" / "middle.jpg"])
+    c = TestClient(create_app(project), client=LOCAL)
+    assert c.put("/api/expressions/neutral/annotations", json=_annotations()).status_code == 200
+    folder = project / "expressions" / "smile"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "transfer.json").write_text(
+        json.dumps(
+            {
+                "format": "facesynth/transfer@1",
+                "source": "neutral",
+                "flagged": [
+                    {"kind": "point", "index": 0, "sample": 0, "image": "middle", "confidence": 0.41}
+                ],
+                "marks": 2,
+            }
+        )
+    )
+    flagged = c.get("/api/expressions/smile/transfer").json()["flagged"]
+    assert flagged == [
+        {
+            "kind": "point",
+            "index": 0,
+            "sample": 0,
+            "image": "middle",
+            "confidence": 0.41,
+            "vertex": 1225,
+            "label": None,
+            "guess": [420.5, 610.0],
+        }
+    ]
+    assert c.get("/api/expressions/neutral/transfer").json()["flagged"] == []  # none transferred

@@ -313,3 +313,35 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     assert video.is_file()
     assert video.stat().st_size > 10_000
     _shot(page, "timeline_exported")
+
+
+def test_gallery_drop_onto_the_design_view(page: Any, url: str) -> None:
+    _open(page, url, "design")
+    page.click("button[data-mode=global]")
+    page.drag_and_drop(".strip .card[data-expression=smile]", "#design-gl")
+    page.wait_for_function(
+        "(() => { const r = window.studio.renderer; const e = r.names.indexOf('smile');"
+        " return r.weights[e * r.V] === 1; })()",
+        timeout=10_000,
+    )
+    assert httpx2.get(f"{url}api/design").json()["global"] == {"smile": 1.0}
+
+
+def test_photos_added_from_the_browser(page: Any, url: str, project: Path, tmp_path: Path) -> None:
+    _open(page, url, "annotate")
+    page.fill("#upload-expression", "surprise")
+    page.set_input_files(
+        "#upload-photos", [str(UT / "neutral" / "left.jpg"), str(UT / "neutral" / "right.jpg")]
+    )
+    page.click("#upload")
+    page.wait_for_function("document.querySelectorAll('.photo').length === 2", timeout=20_000)
+    doc = json.loads((project / "project.json").read_text())
+    assert list(doc["expressions"]["surprise"]["photos"]) == ["left", "right"]
+    # Not a photograph: refused with a message, nothing added.
+    fake = tmp_path / "notes.jpg"
+    fake.write_bytes(b"these are not pixels")
+    page.fill("#upload-expression", "broken")
+    page.set_input_files("#upload-photos", str(fake))
+    page.click("#upload")
+    page.wait_for_function("document.getElementById('toast').style.display === 'block'", timeout=10_000)
+    assert "broken" not in json.loads((project / "project.json").read_text())["expressions"]

@@ -1,4 +1,5 @@
-"""facesynth studio: the local web application's server side (issue 7; API first, front end to come)."""
+"""facesynth studio: the local web application (issue 7, §5): its JSON API over a project, and the
+built front end (``web/``: TypeScript + three.js, built into ``static/`` by scripts/setup.sh)."""
 
 from facesynth.studio.app import MAX_UPLOAD_BYTES, create_app
 from facesynth.studio.jobs import Job, JobRunner

@@ -80,11 +80,17 @@ export class AnnotateView {
       const v = Number(this.landmarkSelect.value);
       if (v >= 0) this.select(v);
     };
+    const newName = el("input", { type: "text", id: "upload-expression", placeholder: "expression name", style: "width:140px" });
+    const files = el("input", { type: "file", id: "upload-photos", accept: "image/*", multiple: "" });
+    const upload = el("button", { id: "upload" }, "Add photos");
+    upload.onclick = () => this.upload(newName.value.trim() || this.expression, files);
     const side = el(
       "div",
       { class: "side" },
       el("h3", {}, "Expression"),
       this.exprSelect,
+      el("div", { class: "row" }, newName, upload),
+      files,
       el("h3", {}, "Stages"),
       el("div", { class: "row" }, ...this.stageButtons),
       el("h3", {}, "Edit"),
@@ -149,6 +155,31 @@ export class AnnotateView {
     this.photos.replaceChildren(...this.panels.map((p) => p.root));
     await Promise.all(this.panels.map((p) => p.load(`/api/expressions/${expression}/photos/${v(p)}`)));
     await this.reload();
+  }
+
+  /** Adds photographs to an expression (a new one if the name is new); each is named after its
+   * file and checked by the server (size, that it decodes as an image). */
+  private async upload(expression: string, input: HTMLInputElement): Promise<void> {
+    const chosen = Array.from(input.files ?? []);
+    if (!expression || !chosen.length) {
+      toast("Choose photographs and an expression name first.", "info");
+      return;
+    }
+    for (const file of chosen) {
+      const form = new FormData();
+      form.append("file", file, file.name);
+      const ok = await guarded(async () => {
+        const r = await fetch(`/api/expressions/${encodeURIComponent(expression)}/photos`, { method: "POST", body: form });
+        if (!r.ok) throw new Error((await r.json().catch(() => ({}))).error ?? `${r.status}`);
+        return true;
+      });
+      if (!ok) return;
+    }
+    input.value = "";
+    await this.reloadProject();
+    const names = Object.keys(this.project().expressions);
+    this.exprSelect.replaceChildren(...names.map((n) => el("option", { value: n }, n)));
+    await this.open(expression);
   }
 
   /** Re-reads annotations, transfer flags and overlays from the server. */
