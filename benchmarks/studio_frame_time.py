@@ -6,7 +6,8 @@ The subject is synthetic (8 expressions in the template's topology, 1024-pixel t
 material); the view renders every frame while measuring (``renderer.continuous``), so the figure
 is the time between consecutive frames: JavaScript blending + WebGL drawing + compositing. The
 reference, measured in the same run, is the library's CPU renderer (``render_blend``, numba) for
-one frame of the same blend at 512 x 512.
+one frame of the same blend at 512 x 512. Chromium's flags are those of the browser tests
+(``tests/studio/browser.py``: SwiftShader WebGL, software compositing); ``--chromium-arg`` adds more.
 
 Run: ``.venv/bin/python benchmarks/studio_frame_time.py [--seconds 4] [--width 1500 --height 900]``
 """
@@ -33,6 +34,8 @@ from facesynth.template import load_template
 
 N_EXPRESSIONS = 8
 TARGET_MS = 33.0
+# rAF timestamps are vsync-aligned: a steady 30 frames/s reads 33.3-33.4 ms between frames.
+TIMESTAMP_SLACK_MS = 0.5
 
 
 def _intervals(frames: list[dict[str, float]], start: float, end: float) -> np.ndarray:
@@ -49,7 +52,8 @@ def _report(name: str, frames: list[dict[str, float]], start: float, end: float)
     print(
         f"{name}: {len(d) + 1} frames in {(end - start) / 1000:.1f} s; frame time mean {d.mean():.1f} ms, "
         f"median {np.median(d):.1f} ms, p95 {np.percentile(d, 95):.1f} ms, max {d.max():.1f} ms "
-        f"(target {TARGET_MS:.0f} ms: {'met' if np.percentile(d, 95) <= TARGET_MS else 'NOT met'} at p95); "
+        f"(target {TARGET_MS:.0f} ms at p95: "
+        f"{'met' if np.percentile(d, 95) <= TARGET_MS + TIMESTAMP_SLACK_MS else 'NOT met'}); "
         f"JS work per frame median {np.median(work):.1f} ms"
     )
 
@@ -60,6 +64,9 @@ def main() -> None:
     parser.add_argument("--width", type=int, default=1500)
     parser.add_argument("--height", type=int, default=900)
     parser.add_argument("--texture-size", type=int, default=1024)
+    parser.add_argument(
+        "--chromium-arg", action="append", default=[], help="extra Chromium flag (repeatable)"
+    )
     args = parser.parse_args()
     require_browser()
     from playwright.sync_api import sync_playwright
@@ -87,14 +94,18 @@ def main() -> None:
         }
         (root / "timeline.json").write_text(json.dumps(timeline))
         with serve(root) as url, sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS + args.chromium_arg)
             page = browser.new_page(viewport={"width": args.width, "height": args.height})
             page.goto(f"{url}#design")
             page.wait_for_function("document.body.dataset.ready === 'design'", timeout=120_000)
             size = page.evaluate(
                 "[window.studio.renderer.canvas.width, window.studio.renderer.canvas.height]"
             )
-            renderer = page.evaluate("window.studio.renderer.renderer.getContext().getParameter(0x1F01)")
+            renderer = page.evaluate(
+                "(() => { const gl = window.studio.renderer.renderer.getContext();"
+                " const x = gl.getExtension('WEBGL_debug_renderer_info');"
+                " return x ? gl.getParameter(x.UNMASKED_RENDERER_WEBGL) : gl.getParameter(gl.RENDERER); })()"
+            )
             print(f"canvas {size[0]} x {size[1]} px, {N_EXPRESSIONS} expressions, WebGL renderer: {renderer}")
             page.evaluate("window.studio.renderer.continuous = true")
 

@@ -12,12 +12,15 @@ from contextlib import contextmanager
 from pathlib import Path
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-# Software WebGL (SwiftShader) in headless Chromium: no GPU on these machines.
+# Software WebGL (SwiftShader) in headless Chromium: no GPU on these machines. The page itself is
+# composited in software: compositing through SwiftShader too costs 15-30 ms a frame on 2 cores
+# (benchmarks/studio_frame_time.py: playback median 50 -> 33 ms).
 CHROMIUM_ARGS = [
     "--no-sandbox",
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
     "--ignore-gpu-blocklist",
+    "--disable-gpu-compositing",
     "--autoplay-policy=no-user-gesture-required",
 ]
 STATIC = Path(__file__).resolve().parents[2] / "src" / "facesynth" / "studio" / "static"
