@@ -159,6 +159,54 @@ def test_annotate_move_a_point_then_fit(page: Any, url: str, project: Path) -> N
     _shot(page, "annotate_after_fit")
 
 
+def test_annotate_draw_a_curve_then_undo_and_redo(page: Any, url: str, project: Path) -> None:
+    _open(page, url, "annotate")
+    page.wait_for_function("window.studio.annotate.panels.length === 3", timeout=60_000)
+    path = project / "expressions" / "neutral" / "annotations.json"
+
+    def curves() -> list[dict[str, Any]]:
+        return json.loads(path.read_text()).get("curves", [])
+
+    assert curves() == []
+    page.select_option("#polyline-select", "right_eyebrow")
+    page.click("#curve-mode")
+    for x, y in ((330.0, 330.0), (360.0, 318.0), (395.0, 322.0)):  # image pixels, middle photo
+        sx, sy = page.evaluate(
+            f"(() => {{ const p = window.studio.annotate.panels.find(p => p.view === 'middle');"
+            f" const r = p.canvas.getBoundingClientRect(); const [a, b] = p.toScreen({x}, {y});"
+            f" return [r.left + a, r.top + b]; }})()"
+        )
+        page.mouse.click(sx, sy)
+    page.click("#finish-curve")
+    page.wait_for_timeout(500)
+    drawn = curves()
+    assert [c["polyline"] for c in drawn] == ["right_eyebrow"]
+    np.testing.assert_allclose(drawn[0]["at"]["middle"], [[330, 330], [360, 318], [395, 322]], atol=1.0)
+    _shot(page, "annotate_curve")
+    page.click("#undo")
+    page.wait_for_timeout(500)
+    assert curves() == []
+    page.click("#redo")
+    page.wait_for_timeout(500)
+    assert [c["polyline"] for c in curves()] == ["right_eyebrow"]
+    # Place a point: choose a landmark the left photograph has no mark of (a jaw point, marked in
+    # the frontal view only), click the left photograph.
+    doc = json.loads(path.read_text())
+    jaw = next(p for p in doc["points"] if p.get("label") == "ibug3")
+    assert "left" not in jaw["at"]
+    page.select_option("#landmark-select", str(jaw["vertex"]))
+    sx, sy = page.evaluate(
+        "(() => { const p = window.studio.annotate.panels.find(p => p.view === 'left');"
+        " const r = p.canvas.getBoundingClientRect(); const [a, b] = p.toScreen(150, 650);"
+        " return [r.left + a, r.top + b]; })()"
+    )
+    page.mouse.click(sx, sy)
+    page.wait_for_timeout(500)
+    placed = next(p for p in json.loads(path.read_text())["points"] if p["vertex"] == jaw["vertex"])
+    np.testing.assert_allclose(placed["at"]["left"], [150, 650], atol=1.0)
+    assert placed["at"]["middle"] == jaw["at"]["middle"]  # the other views' marks kept
+
+
 def test_gallery_shows_rendered_expressions(page: Any, url: str) -> None:
     _open(page, url, "gallery")
     page.wait_for_function(
@@ -288,6 +336,18 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     assert len(keys) == 2
     assert keys[1]["value"] == {"smile": 1.0}
     assert keys[1]["time"] == pytest.approx(2.0, abs=0.1)
+    # The timing into the smile key (selected): drag the first control point of its Bezier curve.
+    bezier = page.locator("#bezier").bounding_box()
+    assert bezier is not None
+    margin, side = 20, 120  # the editor's drawing: the unit square inset by 20 px, 120 px wide
+    page.mouse.move(bezier["x"] + margin + 0.42 * side, bezier["y"] + 160 - margin)
+    page.mouse.down()
+    page.mouse.move(bezier["x"] + margin + 0.1 * side, bezier["y"] + 160 - margin - 0.8 * side, steps=5)
+    page.mouse.up()
+    page.wait_for_timeout(500)
+    easing = httpx2.get(f"{url}api/timeline").json()["tracks"]["blend"][1]["easing"]
+    np.testing.assert_allclose(easing[:2], [0.1, 0.8], atol=0.02)
+    np.testing.assert_allclose(easing[2:], [0.58, 1.0], atol=1e-9)
     # An audio track for synchronisation: its waveform is drawn on the audio row.
     wav = project.parent / "voice.wav"
     wav.write_bytes(_wav())

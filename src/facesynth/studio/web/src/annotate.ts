@@ -354,9 +354,20 @@ export class AnnotateView {
     this.stageButtons.forEach((b) => (b.disabled = true));
     this.progress.classList.add("busy");
     this.log.textContent = "";
+    // Progress: the stages this run asks for, each done when the build logs "EXPR/STAGE: ...".
+    const wanted = STAGES.slice(0, STAGES.indexOf(stage as (typeof STAGES)[number]) + 1);
+    const done = new Set<string>();
+    const bar = this.progress.firstChild as HTMLElement;
+    bar.style.width = "0%";
     const state = await followJob(started.job, (line) => {
       this.log.textContent += line + "\n";
       this.log.scrollTop = this.log.scrollHeight;
+      const m = /^[^/\s]+\/(\w+):/.exec(line);
+      if (m && (wanted as readonly string[]).includes(m[1])) {
+        done.add(m[1]);
+        this.progress.classList.remove("busy");
+        bar.style.width = `${Math.round((100 * done.size) / wanted.length)}%`;
+      }
     });
     await this.reloadProject();
     await this.reload(); // the refitted wireframe, the marks as the build left them
