@@ -43,7 +43,7 @@ def _intervals(frames: list[dict[str, float]], start: float, end: float) -> np.n
     return np.diff(t)
 
 
-def _report(name: str, frames: list[dict[str, float]], start: float, end: float) -> None:
+def _report(name: str, frames: list[dict[str, float]], start: float, end: float, page: object = None) -> None:
     d = _intervals(frames, start, end)
     work = np.array([f["work"] for f in frames if start <= f["t"] <= end])
     if len(d) == 0:
@@ -138,7 +138,38 @@ def main() -> None:
             start, end = sweep(press=True)
             strokes = page.evaluate("window.studio.design.strokes")
             frames = page.evaluate("window.studio.renderer.frames")
-            _report(f"painting ({strokes} stroke requests answered)", frames, start, end)
+            _report(
+                f"painting, pointer driven over CDP ({strokes} stroke requests answered)", frames, start, end
+            )
+            # The same strokes from pointer events made in the page at 60 Hz: the app's own cost,
+            # without the test driver's input injection (a Node process and CDP messages per event,
+            # on the same 2 cores).
+            before = page.evaluate("window.studio.design.strokes")
+            start, end = page.evaluate(
+                """([x0, y0, ms]) => new Promise((done) => {
+                  const c = window.studio.renderer.canvas;
+                  const ev = (type, x, y) => c.dispatchEvent(new PointerEvent(type,
+                    {clientX: x, clientY: y, button: 0, buttons: 1, pointerId: 7, bubbles: true}));
+                  const t0 = performance.now(); let i = 0;
+                  ev('pointerdown', x0, y0);
+                  const timer = setInterval(() => {
+                    i++;
+                    ev('pointermove', x0 + (i % 40) * 4, y0 + 10 * Math.sin(i / 7));
+                    if (performance.now() - t0 > ms) {
+                      clearInterval(timer); ev('pointerup', x0, y0); done([t0, performance.now()]);
+                    }
+                  }, 1000 / 60);
+                })""",
+                [cx - 80, cy, args.seconds * 1000],
+            )
+            strokes = page.evaluate("window.studio.design.strokes") - before
+            frames = page.evaluate("window.studio.renderer.frames")
+            _report(
+                f"painting, pointer events made in the page ({strokes} stroke requests answered)",
+                frames,
+                start,
+                end,
+            )
 
             # Playback of the 8-expression timeline with a head turn.
             page.goto(f"{url}#timeline")

@@ -511,21 +511,26 @@ export class BlendRenderer {
     this.running = false;
   }
 
-  /** Adaptive detail: while consecutive frames take longer than 30 ms, draw the lighter level
-   * of detail, then fewer pixels (down to about a tenth); 300 ms after the last change, draw once
-   * at full detail and resolution. */
+  /** Adaptive detail: while consecutive frames take longer than one display refresh, draw the
+   * lighter level of detail, then fewer pixels (down to about a tenth); 300 ms after the last
+   * change, draw once at full detail and resolution. */
   private adapt(now: number): void {
     const dt = now - this.lastFrame;
     this.lastFrame = now;
     if (dt < 500) {
+      // Aim at one frame per display refresh (16.7 ms at 60 Hz), so that a slow frame now and
+      // then still stays within two (33 ms). Down after 4 slow frames, up only after 60 fast
+      // ones: every change reallocates the drawing buffer, itself a slow frame.
       this.slow.push(dt);
-      if (this.slow.length >= 4) {
-        const sorted = [...this.slow].sort((a, b) => a - b);
-        const median = sorted[sorted.length >> 1];
+      const sorted = [...this.slow].sort((a, b) => a - b);
+      const median = sorted[sorted.length >> 1];
+      if (this.slow.length >= 4 && median > 20) {
         this.slow = [];
-        if (median > 30 && !this.lod) this.setDetail(true, this.resolution);
-        else if (median > 30) this.setDetail(true, Math.max(0.35, this.resolution * 0.75));
-        else if (median < 18 && this.resolution < 1) this.setDetail(true, Math.min(1, this.resolution / 0.85));
+        if (!this.lod) this.setDetail(true, this.resolution);
+        else this.setDetail(true, Math.max(0.3, this.resolution * 0.8));
+      } else if (this.slow.length >= 60) {
+        this.slow = [];
+        if (median < 17.5 && this.resolution < 1) this.setDetail(true, Math.min(1, this.resolution / 0.9));
       }
     }
     window.clearTimeout(this.stillTimer);

@@ -222,7 +222,11 @@ export class DesignView {
   private down(e: PointerEvent): void {
     if (this.design?.mode !== "paint" || e.button !== 0) return;
     this.painting = true;
-    this.renderer.canvas.setPointerCapture(e.pointerId);
+    try {
+      this.renderer.canvas.setPointerCapture(e.pointerId);
+    } catch {
+      /* a synthetic pointer (scripts, tests) cannot be captured; painting works without */
+    }
     this.stroke(e.clientX, e.clientY);
   }
 
