@@ -8,9 +8,10 @@ import pytest
 from facesynth.errors import InputError
 from facesynth.render import TexturedMesh
 from facesynth.render.lod import coarser_triangles
+from facesynth.studio.scene import LOD_KEEP
 from facesynth.template import Template
 
-KEEP = 0.3
+KEEP = LOD_KEEP  # the studio's setting
 # The coarse face must cover the same surface: its area within this fraction of the full one.
 AREA_TOLERANCE = 0.05
 

@@ -142,7 +142,7 @@ export class BlendRenderer {
   private viewDirs: THREE.Vector3[][] | null = null;
   /** Whether the face is textured view-dependently (§3.3); needs every expression's view textures. */
   viewDependent = false;
-  /** Whether the lighter level of detail (30 % of the triangles, same vertices) is drawn. */
+  /** Whether the lighter level of detail (15 % of the triangles, same vertices) is drawn. */
   lod = false;
   private lastFrame = 0;
   private slow: number[] = [];
