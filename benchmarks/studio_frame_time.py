@@ -20,6 +20,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -43,8 +44,15 @@ def _intervals(frames: list[dict[str, float]], start: float, end: float) -> np.n
     return np.diff(t)
 
 
-def _report(name: str, frames: list[dict[str, float]], start: float, end: float, page: object = None) -> None:
+def _report(name: str, frames: list[dict[str, float]], start: float, end: float, page: Any = None) -> None:
     d = _intervals(frames, start, end)
+    state = ""
+    if page is not None:
+        detail, res, w, h = page.evaluate(
+            "(() => { const r = window.studio.renderer;"
+            " return [r.detail, r.resolution, r.canvas.width, r.canvas.height]; })()"
+        )
+        state = f" [level of detail {detail}, drawing {w} x {h} px ({res:.2f} of the view's pixels per axis)]"
     work = np.array([f["work"] for f in frames if start <= f["t"] <= end])
     if len(d) == 0:
         print(f"{name}: no frames")
@@ -54,7 +62,7 @@ def _report(name: str, frames: list[dict[str, float]], start: float, end: float,
         f"median {np.median(d):.1f} ms, p95 {np.percentile(d, 95):.1f} ms, max {d.max():.1f} ms "
         f"(target {TARGET_MS:.0f} ms at p95: "
         f"{'met' if np.percentile(d, 95) <= TARGET_MS + TIMESTAMP_SLACK_MS else 'NOT met'}); "
-        f"JS work per frame median {np.median(work):.1f} ms"
+        f"JS work per frame median {np.median(work):.1f} ms{state}"
     )
 
 
@@ -181,7 +189,7 @@ def main() -> None:
             page.wait_for_timeout(args.seconds * 1000)
             end = page.evaluate("performance.now()")
             frames = page.evaluate("window.studio.renderer.frames")
-            _report("playback of 8 expressions", frames, start, end)
+            _report("playback of 8 expressions", frames, start, end, page)
             browser.close()
 
     from facesynth.animation import default_camera

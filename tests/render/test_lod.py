@@ -8,10 +8,9 @@ import pytest
 from facesynth.errors import InputError
 from facesynth.render import TexturedMesh
 from facesynth.render.lod import coarser_triangles
-from facesynth.studio.scene import LOD_KEEP
+from facesynth.studio.scene import LOD2_KEEP, LOD_KEEP
 from facesynth.template import Template
 
-KEEP = LOD_KEEP  # the studio's setting
 # The coarse face must cover the same surface: its area within this fraction of the full one.
 AREA_TOLERANCE = 0.05
 
@@ -27,14 +26,15 @@ def _normals(v: np.ndarray, t: np.ndarray) -> np.ndarray:
     return n.sum(axis=0) / np.linalg.norm(n.sum(axis=0))
 
 
-def test_coarse_face_keeps_vertices_surface_and_seams(template: Template) -> None:
+@pytest.mark.parametrize("keep", [LOD_KEEP, LOD2_KEEP])  # the studio's levels
+def test_coarse_face_keeps_vertices_surface_and_seams(template: Template, keep: float) -> None:
     split = TexturedMesh.from_template(template).split_corners()
     pts = template.vertices[split.vertex]
     name, tris = split.groups[0]
     assert name == "M_Face"
     full = split.triangles[tris]
-    coarse = coarser_triangles(pts, full, KEEP)
-    assert len(coarse) == pytest.approx(KEEP * len(full), rel=0.1)
+    coarse = coarser_triangles(pts, full, keep)
+    assert len(coarse) == pytest.approx(keep * len(full), rel=0.1)
     assert set(np.unique(coarse)) <= set(np.unique(full))  # original vertices only
     assert np.all(
         (coarse[:, 0] != coarse[:, 1]) & (coarse[:, 1] != coarse[:, 2]) & (coarse[:, 0] != coarse[:, 2])

@@ -61,10 +61,11 @@ def test_geometry_is_the_subject(client: TestClient, subject: Subject) -> None:
             _f32(g["positions"][name]).reshape(-1, 3), subject.expressions[name].vertices, atol=1e-4
         )
     for group in g["groups"]:
-        full, lod = _u32(group["index"]), _u32(group["lod"])
+        full, lod, lod2 = _u32(group["index"]), _u32(group["lod"]), _u32(group["lod2"])
         assert full.max() < len(split)
+        assert set(np.unique(lod2)) <= set(np.unique(full))
         assert set(np.unique(lod)) <= set(np.unique(full))
-        assert len(lod) < len(full)
+        assert len(lod2) <= len(lod) < len(full)  # borders (many on the teeth) are kept
         for expr in subject.names:
             file = g["textures"][expr][group["material"]]
             assert client.get(f"/api/subject/files/{file}").status_code == 200

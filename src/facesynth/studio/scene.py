@@ -21,8 +21,10 @@ from facesynth.errors import ProjectError
 __all__ = ["SceneCache", "b64"]
 
 FACE_VERTICES = 9409  # ICT's face part (vertices 0..9408), the region a misfit shows on
-LOD_KEEP = 0.15  # triangles kept in the real-time view's lighter level of detail: software WebGL pays
-# about 1.3 us per triangle whatever the resolution (51k -> 7.6k: painting p95 50 -> 33 ms)
+# Triangles kept in the real-time view's lighter levels of detail, used while frames are slow:
+# software WebGL pays about 1.3 us per triangle whatever the resolution (51k -> 7.6k -> 3k).
+LOD_KEEP = 0.15
+LOD2_KEEP = 0.06
 
 
 def b64(a: NDArray[Any], dtype: type = np.float32) -> str:
@@ -115,6 +117,7 @@ class SceneCache:
             if subject.n_vertices != t.n_vertices:
                 raise ProjectError("the subject's meshes are not in the template's topology")
             split = TexturedMesh.from_template(t).split_corners()
+            pts = t.vertices[split.vertex]
             doc = json.loads(path.read_text())
             files: dict[str, dict[str, str | None]] = {}
             for name in subject.names:
@@ -132,10 +135,8 @@ class SceneCache:
                     {
                         "material": m,
                         "index": b64(split.triangles[tris], np.uint32),
-                        "lod": b64(
-                            coarser_triangles(t.vertices[split.vertex], split.triangles[tris], LOD_KEEP),
-                            np.uint32,
-                        ),
+                        "lod": b64(coarser_triangles(pts, split.triangles[tris], LOD_KEEP), np.uint32),
+                        "lod2": b64(coarser_triangles(pts, split.triangles[tris], LOD2_KEEP), np.uint32),
                     }
                     for m, tris in split.groups
                 ],

@@ -13,7 +13,7 @@ export interface SubjectGeometry {
   n_vertices: number;
   split_vertex: string;
   uv: string;
-  groups: { material: string; index: string; lod: string }[];
+  groups: { material: string; index: string; lod: string; lod2: string }[];
   positions: Record<string, string>;
   textures: Record<string, Record<string, string | null>>;
   regions: { names: string[]; memberships: string };
@@ -142,8 +142,8 @@ export class BlendRenderer {
   private viewDirs: THREE.Vector3[][] | null = null;
   /** Whether the face is textured view-dependently (§3.3); needs every expression's view textures. */
   viewDependent = false;
-  /** Whether the lighter level of detail (15 % of the triangles, same vertices) is drawn. */
-  lod = false;
+  /** Level of detail drawn: 0 full, 1 and 2 lighter (15 % and 6 % of the triangles, same vertices). */
+  detail = 0;
   private lastFrame = 0;
   private slow: number[] = [];
   private stillTimer = 0;
@@ -225,7 +225,7 @@ export class BlendRenderer {
       const full = new THREE.BufferAttribute(u32(group.index), 1);
       geo.setIndex(full);
       const mesh = new THREE.Mesh(geo, material);
-      mesh.userData.detail = { full, lod: new THREE.BufferAttribute(u32(group.lod), 1) };
+      mesh.userData.levels = [full, new THREE.BufferAttribute(u32(group.lod), 1), new THREE.BufferAttribute(u32(group.lod2), 1)];
       mesh.frustumCulled = false;
       mesh.name = group.material;
       // Face and scalp first: the depth test then rejects the hidden mouth and eye interiors
@@ -511,43 +511,43 @@ export class BlendRenderer {
     this.running = false;
   }
 
-  /** Adaptive detail: while consecutive frames take longer than one display refresh, draw the
-   * lighter level of detail, then fewer pixels (down to about a tenth); 300 ms after the last
-   * change, draw once at full detail and resolution. */
+  /** Adaptive detail: while consecutive frames take longer than one display refresh, draw a
+   * lighter level of detail, then fewer pixels, then the lightest level, then fewer pixels still
+   * (down to about a tenth); 300 ms after the last change, draw once at full detail and
+   * resolution. */
   private adapt(now: number): void {
     const dt = now - this.lastFrame;
     this.lastFrame = now;
     if (dt < 500) {
       // Aim at one frame per display refresh (16.7 ms at 60 Hz), so that a slow frame now and
       // then still stays within two (33 ms). Down after 4 slow frames, up only after 60 fast
-      // ones: every change reallocates the drawing buffer, itself a slow frame.
+      // ones: every resolution change reallocates the drawing buffer, itself a slow frame.
       this.slow.push(dt);
       const sorted = [...this.slow].sort((a, b) => a - b);
       const median = sorted[sorted.length >> 1];
       if (this.slow.length >= 4 && median > 20) {
         this.slow = [];
-        if (!this.lod) this.setDetail(true, this.resolution);
-        else this.setDetail(true, Math.max(0.3, this.resolution * 0.8));
+        if (this.detail === 0) this.setDetail(1, this.resolution);
+        else if (this.detail === 1 && this.resolution > 0.55) this.setDetail(1, this.resolution * 0.8);
+        else if (this.detail === 1) this.setDetail(2, this.resolution);
+        else this.setDetail(2, Math.max(0.3, this.resolution * 0.8));
       } else if (this.slow.length >= 60) {
         this.slow = [];
-        if (median < 17.5 && this.resolution < 1) this.setDetail(true, Math.min(1, this.resolution / 0.9));
+        if (median < 17.5 && this.resolution < 1) this.setDetail(this.detail, Math.min(1, this.resolution / 0.9));
       }
     }
     window.clearTimeout(this.stillTimer);
-    if ((this.resolution < 1 || this.lod) && !this.continuous)
+    if ((this.resolution < 1 || this.detail > 0) && !this.continuous)
       this.stillTimer = window.setTimeout(() => {
         this.slow = [];
-        this.setDetail(false, 1);
+        this.setDetail(0, 1);
       }, 300);
   }
 
-  setDetail(lod: boolean, resolution: number): void {
-    if (lod !== this.lod)
-      for (const m of this.meshes) {
-        const d = m.userData.detail as { full: THREE.BufferAttribute; lod: THREE.BufferAttribute };
-        m.geometry.setIndex(lod ? d.lod : d.full);
-      }
-    this.lod = lod;
+  setDetail(level: number, resolution: number): void {
+    if (level !== this.detail)
+      for (const m of this.meshes) m.geometry.setIndex((m.userData.levels as THREE.BufferAttribute[])[level]);
+    this.detail = level;
     if (Math.abs(resolution - this.resolution) > 0.01) {
       this.resolution = resolution;
       this.resize();
