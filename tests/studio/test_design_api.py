@@ -212,3 +212,17 @@ def test_exports_run_as_jobs(client: TestClient, tmp_path: Path) -> None:
 def test_overlay_needs_a_fitted_expression(client: TestClient) -> None:
     assert client.get("/api/expressions/neutral/overlay/left").status_code == 404
     assert client.get("/api/expressions/neutral/transfer").status_code == 404  # no such expression
+
+
+def test_view_textures_need_a_built_expression(client: TestClient, tmp_path: Path) -> None:
+    from facesynth.paths import data_root
+    from facesynth.project import add_photos
+
+    photo = data_root() / "data" / "utwente-3cam" / "subject1" / "neutral" / "left.jpg"
+    add_photos(tmp_path / "p", "neutral", [photo])
+    r = client.get("/api/expressions/neutral/view_textures")
+    assert r.status_code == 404  # photos but no fitted mesh and cameras yet
+    assert "fitted" in r.json()["error"]
+    assert client.get("/api/expressions/neutral/view_textures?size=999").status_code == 400
+    assert client.get("/api/expressions/nobody/view_textures").status_code == 404
+    assert client.get("/api/expressions/neutral/view_textures.png").status_code == 404
