@@ -65,7 +65,7 @@ def expression_view_textures(
     from facesynth.render import TexturedMesh
     from facesynth.template import load_template
     from facesynth.template.obj import read_obj_vertices
-    from facesynth.texture.atlas import extract_atlas, prepare_views
+    from facesynth.texture.atlas import blend_points, finish_texture, prepare_views, texel_surface
 
     project = load_project(root)
     project.require(expression)
@@ -93,16 +93,19 @@ def expression_view_textures(
     if FACE_MATERIAL not in groups:
         raise ProjectError(f"the template has no {FACE_MATERIAL} material")
     tris, u_offset = groups[FACE_MATERIAL]
+    # The face's texels and their surface points once; then the blend's colour corrections
+    # (as the view-independent texture has them) and each photograph's texture alone.
+    surface = texel_surface(mesh, size, triangles=tris, uv_offset=u_offset)
     views = prepare_views(mesh, photos)
-    blended = extract_atlas(mesh, photos, size=size, triangles=tris, uv_offset=u_offset, views=views)
+    _, _, corrections = blend_points(surface.points, surface.normals, views)
     tiles = []
     for k, photo in enumerate(photos):
-        one = extract_atlas(
-            mesh, [photo], size=size, triangles=tris, uv_offset=u_offset, views=[views[k]],
-            corrections={photo.name: blended.corrections[photo.name]}, colour_consistency=False,
-        )  # fmt: skip
-        alpha = np.clip(one.weight, 0.0, 1.0) * one.seen
-        tiles.append(np.concatenate([one.texture, alpha[:, :, None]], axis=2))
+        acc_w, acc_c, _ = blend_points(
+            surface.points, surface.normals, [views[k]], corrections={photo.name: corrections[photo.name]}
+        )
+        texture, seen, weight = finish_texture(surface.flat, acc_w, acc_c, size)
+        alpha = np.clip(weight, 0.0, 1.0) * seen
+        tiles.append(np.concatenate([texture, alpha[:, :, None]], axis=2))
     save_image(out, np.concatenate(tiles, axis=1))
     face = vertices[:FACE_PART]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))

@@ -225,29 +225,24 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         undo, redo = history.depth(expression)
         return JSONResponse({which: True, "undo": undo, "redo": redo})
 
-    @app.post("/api/expressions/{expression}/annotations/undo")
-    def undo(expression: str) -> Response:
-        return _restore(expression, "undo")
+    def history_routes(which: str) -> None:
+        """POST .../undo and .../redo for the annotations, the timeline and the design."""
 
-    @app.post("/api/expressions/{expression}/annotations/redo")
-    def redo(expression: str) -> Response:
-        return _restore(expression, "redo")
+        def annotations(expression: str) -> Response:
+            return _restore(expression, which)
 
-    @app.post("/api/timeline/undo")
-    def undo_timeline() -> Response:
-        return _restore(TIMELINE_KEY, "undo")
+        def timeline() -> Response:
+            return _restore(TIMELINE_KEY, which)
 
-    @app.post("/api/timeline/redo")
-    def redo_timeline() -> Response:
-        return _restore(TIMELINE_KEY, "redo")
+        def design() -> Response:
+            return _restore(DESIGN_KEY, which)
 
-    @app.post("/api/design/undo")
-    def undo_design() -> Response:
-        return _restore(DESIGN_KEY, "undo")
+        app.post(f"/api/expressions/{{expression}}/annotations/{which}")(annotations)
+        app.post(f"/api/timeline/{which}")(timeline)
+        app.post(f"/api/design/{which}")(design)
 
-    @app.post("/api/design/redo")
-    def redo_design() -> Response:
-        return _restore(DESIGN_KEY, "redo")
+    for which in ("undo", "redo"):
+        history_routes(which)
 
     @app.post("/api/expressions/{expression}/photos")
     async def upload_photo(expression: str, file: UploadFile) -> Response:

@@ -136,15 +136,17 @@ class PaintSession:
         expression = doc.get("expression")
         if expression not in self.names:
             raise InputError(f"paint.expression: expected one of {self.names}, got {expression!r}")
-        for key in ("radius", "opacity"):
-            v = doc.get(key, 0.5)
+        sizes = {"radius": 1.5, "opacity": 0.5}  # defaults
+        for key, default in sizes.items():
+            v = doc.get(key, default)
             if isinstance(v, bool) or not isinstance(v, (int, float)):
                 raise InputError(f"paint.{key}: expected a number, got {v!r}")
+            sizes[key] = float(v)
         brush = Brush(
             centre=(float(centre[0]), float(centre[1]), float(centre[2])),
-            radius=float(doc.get("radius", 1.5)),
+            radius=sizes["radius"],
             expression=str(expression),
-            opacity=float(doc.get("opacity", 0.5)),
+            opacity=sizes["opacity"],
             falloff=doc.get("falloff", "smooth"),
         )
         with self.lock:

@@ -33,20 +33,22 @@ class EditHistory:
 
     def undo(self, key: str, current: bytes | None) -> tuple[bool, bytes | None]:
         """(there was something to undo, the contents to restore)."""
-        with self._lock:
-            st = self._stacks.get(key)
-            if not st or not st.undo:
-                return False, None
-            st.redo.append(current)
-            return True, st.undo.pop()
+        return self._step(key, current, redo=False)
 
     def redo(self, key: str, current: bytes | None) -> tuple[bool, bytes | None]:
+        """(there was something to redo, the contents to restore)."""
+        return self._step(key, current, redo=True)
+
+    def _step(self, key: str, current: bytes | None, *, redo: bool) -> tuple[bool, bytes | None]:
         with self._lock:
             st = self._stacks.get(key)
-            if not st or not st.redo:
+            if st is None:
                 return False, None
-            st.undo.append(current)
-            return True, st.redo.pop()
+            source, target = (st.redo, st.undo) if redo else (st.undo, st.redo)
+            if not source:
+                return False, None
+            target.append(current)
+            return True, source.pop()
 
     def depth(self, key: str) -> tuple[int, int]:
         st = self._stacks.get(key)

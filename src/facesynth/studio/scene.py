@@ -97,8 +97,13 @@ class SceneCache:
         """File names the subject's textures use (the only ones served from its folder)."""
         import json
 
-        doc = json.loads((self.root / "subject" / "subject.json").read_text())
-        return {f for e in doc["expressions"].values() for f in (e.get("textures") or {}).values()}
+        path = self.root / "subject" / "subject.json"
+
+        def build() -> set[str]:
+            doc = json.loads(path.read_text())
+            return {f for e in doc["expressions"].values() for f in (e.get("textures") or {}).values()}
+
+        return self._cached("subject_files", [path], build)  # type: ignore[no-any-return]
 
     def subject_geometry(self) -> dict[str, Any]:
         """The subject for real-time blending: seam-split topology and UVs, every expression's

@@ -181,6 +181,41 @@ def finish_texture(
     return texture, seen, weight
 
 
+@dataclass(frozen=True)
+class TexelSurface:
+    """The texels of a texture in a mesh's UVs that some triangle covers, with their 3D points.
+
+    Attributes:
+        flat: (N,) flat index of each covered texel in the (S, S) texture.
+        triangle: (N,) the triangle covering it.
+        inside: (S, S) bool, texels inside a UV triangle.
+        points, normals: (N, 3) its surface point and unit normal.
+    """
+
+    flat: NDArray[np.int64]
+    triangle: NDArray[np.int32]
+    inside: NDArray[np.bool_]
+    points: F64
+    normals: F64
+
+
+def texel_surface(
+    mesh: TexturedMesh, size: int, *, triangles: NDArray[np.int64] | None = None, uv_offset: float = 0.0
+) -> TexelSurface:
+    """Rasterize ``mesh``'s UVs (of ``triangles``, shifted by ``-uv_offset`` in u) into a
+    ``size`` x ``size`` texture and find each covered texel's surface point (see
+    :func:`extract_atlas`; reusable when several textures share the same texels)."""
+    mesh.corner_uvs()  # raises when the mesh has no UVs
+    subset = np.arange(len(mesh.triangles)) if triangles is None else np.asarray(triangles, dtype=np.int64)
+    shifted = mesh.uvs - np.array([uv_offset, 0.0])
+    uv_frag = rasterize_uv(shifted, mesh.triangle_uvs[subset], (size, size))
+    flat, texel_tri, texel_bary, inside = _kernel.gather_texels(uv_frag.triangle, uv_frag.bary, subset)
+    points, normals = _kernel.surface_points(
+        texel_tri, texel_bary, mesh.vertices, mesh.triangles, mesh.normals
+    )
+    return TexelSurface(flat, texel_tri, inside, points, normals)
+
+
 def extract_atlas(
     mesh: TexturedMesh,
     photos: Sequence[Photo],
@@ -220,14 +255,10 @@ def extract_atlas(
         raise InputError("photos: need at least one photograph")
     if not (isinstance(size, int) and 16 <= size <= 16384):
         raise InputError(f"size: expected a texture size between 16 and 16384, got {size!r}")
-    mesh.corner_uvs()  # raises when the mesh has no UVs
-    subset = np.arange(len(mesh.triangles)) if triangles is None else np.asarray(triangles, dtype=np.int64)
-    shifted = mesh.uvs - np.array([uv_offset, 0.0])
-    uv_frag = rasterize_uv(shifted, mesh.triangle_uvs[subset], (size, size))
-    flat, texel_tri, texel_bary, inside = _kernel.gather_texels(uv_frag.triangle, uv_frag.bary, subset)
-    points, normals = _kernel.surface_points(
-        texel_tri, texel_bary, mesh.vertices, mesh.triangles, mesh.normals
-    )
+    surface = texel_surface(mesh, size, triangles=triangles, uv_offset=uv_offset)
+    flat, texel_tri, inside, points, normals = (
+        surface.flat, surface.triangle, surface.inside, surface.points, surface.normals
+    )  # fmt: skip
     tick = progress or (lambda _label: None)
     tick("surface points")
     allowed = None

@@ -153,7 +153,7 @@ export class AnnotateView {
         ),
     );
     this.photos.replaceChildren(...this.panels.map((p) => p.root));
-    await Promise.all(this.panels.map((p) => p.load(`/api/expressions/${expression}/photos/${v(p)}`)));
+    await Promise.all(this.panels.map((p) => p.load(`/api/expressions/${expression}/photos/${p.view}`)));
     await this.reload();
   }
 
@@ -380,4 +380,3 @@ export class AnnotateView {
 }
 
 const round = (x: number): number => Math.round(x * 10) / 10;
-const v = (p: PhotoPanel): string => p.view;

@@ -140,6 +140,9 @@ export class BlendRenderer {
   resolution = 1;
   /** Per expression: its photographs' directions (model frame), when view textures exist. */
   private viewDirs: THREE.Vector3[][] | null = null;
+  get hasViewTextures(): boolean {
+    return this.viewDirs !== null;
+  }
   /** Whether the face is textured view-dependently (§3.3); needs every expression's view textures. */
   viewDependent = false;
   /** Level of detail drawn: 0 full, 1 and 2 lighter (15 % and 6 % of the triangles, same vertices). */
@@ -254,8 +257,8 @@ export class BlendRenderer {
    * textures and the GPU has texture units for two textures per expression. */
   private async loadViewTextures(nVec: number): Promise<void> {
     const g = this.geometry!;
-    const face = this.meshes.find((m) => m.name === "M_Face");
-    if (!face || 2 * this.E > this.renderer.capabilities.maxTextures) return;
+    const face = this.faceMesh;
+    if (face?.name !== "M_Face" || 2 * this.E > this.renderer.capabilities.maxTextures) return;
     const infos = await Promise.all(g.names.map((n) => getJSON<ViewTextureInfo>(`/api/expressions/${encodeURIComponent(n)}/view_textures`)));
     if (infos.some((i) => i.views.length < 1 || i.views.length > 4)) return;
     const loader = new THREE.TextureLoader();
@@ -284,17 +287,15 @@ export class BlendRenderer {
 
   setViewDependent(on: boolean): void {
     this.viewDependent = on && this.viewDirs !== null;
-    const face = this.meshes.find((m) => m.name === "M_Face");
-    const u = (face?.material as THREE.ShaderMaterial | undefined)?.uniforms;
+    const u = (this.faceMesh?.material as THREE.ShaderMaterial | undefined)?.uniforms;
     if (u?.uVD) u.uVD.value = this.viewDependent ? 1 : 0;
     this.dirty = true;
   }
 
   /** The view weights of every expression's photographs for the current camera and head pose. */
   private updateViewWeights(): void {
-    if (!this.viewDirs || !this.viewDependent) return;
-    const face = this.meshes.find((m) => m.name === "M_Face");
-    if (!face) return;
+    const face = this.faceMesh;
+    if (!this.viewDirs || !this.viewDependent || !face) return;
     this.head.updateMatrixWorld();
     const eye = this.camera.position.clone().applyMatrix4(this.head.matrixWorld.clone().invert());
     const d = eye.sub(this.centre).normalize();

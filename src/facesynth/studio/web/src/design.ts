@@ -155,7 +155,7 @@ export class DesignView {
     view.onclick = () => this.renderer.resetView();
     const vd = el("input", { type: "checkbox", id: "view-dependent" });
     vd.checked = this.renderer.viewDependent;
-    vd.disabled = !this.renderer.geometry || !this.hasViewTextures();
+    vd.disabled = !this.renderer.hasViewTextures;
     vd.onchange = () => this.renderer.setViewDependent(vd.checked);
     parts.push(
       el("h3", {}, "History and view"),
@@ -187,10 +187,6 @@ export class DesignView {
   async fetchWeights(): Promise<void> {
     const r = await guarded(() => getBytes("/api/design/weights"));
     if (r) this.renderer.setVertexWeights(new Float32Array(r.data));
-  }
-
-  private hasViewTextures(): boolean {
-    return (this.renderer as unknown as { viewDirs: unknown }).viewDirs !== null;
   }
 
   private async sliderStep(which: string): Promise<void> {

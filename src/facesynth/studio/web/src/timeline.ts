@@ -1,7 +1,7 @@
 // Timeline (§5, "keyframe animation"): blend, pose and gaze tracks of keyframes with editable
 // Bézier timing, scrubbing and playback on the real-time view, an audio track with its waveform
 // for synchronisation, and exports (video, GLB) run on the server.
-import { ApiError, DRAG_TYPE, el, followJob, getJSON, guarded, ProjectDoc, sendJSON } from "./api";
+import { ApiError, el, followJob, getJSON, guarded, ProjectDoc, sendJSON } from "./api";
 import { sharedRenderer } from "./blend";
 import { dropTarget, gallery } from "./gallery";
 
@@ -574,4 +574,3 @@ export class TimelineView {
 }
 
 const sub = (a: [number, number], b: [number, number]): [number, number] => [a[0] - b[0], a[1] - b[1]];
-export { DRAG_TYPE };
