@@ -24,11 +24,11 @@ from facesynth.fit import face_error_mm, fit_annotations, warp_template
 from facesynth.fit.prior import fit_shape_prior
 from facesynth.fit.surface import closest_points_on_mesh, icp_similarity
 from facesynth.geometry import Similarity
+from facesynth.meshio import read_obj, triangulate
 from facesynth.paths import data_root
 from facesynth.pose import recover_pose
 from facesynth.synth import MILD_EXPRESSIONS, make_scene
 from facesynth.template import load_template
-from facesynth.template.obj import read_obj, triangulate
 
 CURVES = [
     "right_eyebrow", "left_eyebrow", "right_upper_eyelid", "right_lower_eyelid", "left_upper_eyelid",

@@ -21,12 +21,12 @@ import numpy as np
 
 from facesynth.camera_file import load_cameras
 from facesynth.images import save_image
+from facesynth.meshio import read_obj_vertices
 from facesynth.project import BuildSettings, add_photos, build_project, init_project
 from facesynth.project.scan_eval import SCAN_VIEWS, narrow_face_to_scan_mm
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import lps_scene
 from facesynth.template import load_template
-from facesynth.template.obj import read_obj_vertices
 
 
 def main() -> None:

@@ -116,7 +116,7 @@ def main() -> None:
     rasterize(cam, template.vertices, template.triangles)
     raster = median_s(partial(rasterize, cam, template.vertices, template.triangles), repeat=21)
     small = Camera.centred(R, -R @ centre, 2000.0 * 96 / 1024, 96, 96)
-    face_tris = template.triangles[template.triangles.max(axis=1) < 9409]
+    face_tris = template.triangles[template.triangles.max(axis=1) < template.regions["face"][1]]
     py_small = median_s(partial(python_raster, small, template.vertices, face_tris), repeat=1)
     ours_small = median_s(partial(rasterize, small, template.vertices, face_tris))
     print(f"rasterize template 1024²: {1e3 * raster:.1f} ms (target 50); at 96² vs a Python loop: "

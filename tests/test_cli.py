@@ -70,6 +70,29 @@ def test_pose_with_known_focal_lengths_from_a_file(scene_dir: Path) -> None:
         assert cam.f == pytest.approx(truth.cameras[name].f)
 
 
+def test_pose_photos_uses_the_photo_solver(scene_dir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from facesynth.annotations import load_annotations
+    from facesynth.pose import PhotoPoseOptions, recover_photo_pose
+
+    out = scene_dir / "cameras.json"
+    assert main(["pose", str(scene_dir / "annotations.json"), "-o", str(out), "--photos"]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert len(lines) == 6
+    assert "(photos, focal per-camera, start: " in lines[-1]
+    assert "outlier mark(s) dropped" in lines[-1]
+    # What `facesynth build` would find from these marks (no EXIF: the photographs are not there).
+    solved = recover_photo_pose(load_annotations(scene_dir / "annotations.json"), None, PhotoPoseOptions())
+    cams = load_cameras(out)
+    assert cams.rms_px == pytest.approx(solved.pose.rms_px, rel=1e-12)
+    for name, cam in solved.pose.cameras.items():
+        assert np.allclose(cams.cameras[name].R, cam.R, rtol=0, atol=1e-12)
+        assert cams.cameras[name].f == pytest.approx(cam.f, rel=1e-12)
+    # Its own robust loss: the plain solver's options are refused, not silently ignored.
+    args = ["pose", str(scene_dir / "annotations.json"), "-o", str(out), "--photos", "--loss", "huber"]
+    assert main(args) == 1
+    assert "--photos: --loss do not apply" in capsys.readouterr().err
+
+
 def test_bad_input_gives_a_one_line_error_and_non_zero_exit(tmp_path: Path, scene_dir: Path) -> None:
     doc = json.loads((scene_dir / "annotations.json").read_text())
     doc["points"][0]["at"]["view0"] = [5000.0, 1.0]
@@ -116,8 +139,8 @@ def test_synth_and_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
 def test_fit_writes_the_template_topology_and_reports_stages(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    from facesynth.meshio import read_obj
     from facesynth.template import load_template
-    from facesynth.template.obj import read_obj
 
     write_scene(make_scene(6, landmarks="pose13", refine="dense112", sigma_px=0.5), tmp_path)
     assert main(["pose", str(tmp_path / "annotations.json"), "-o", str(tmp_path / "c.json")]) == 0

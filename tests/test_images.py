@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from facesynth.camera import Camera
 from facesynth.errors import InputError
-from facesynth.images import exif_focal_px, image_size, load_image
+from facesynth.images import Photo, exif_focal_px, image_size, load_image
 from facesynth.paths import data_root
 
 
@@ -44,3 +45,11 @@ def test_truncated_jpeg_fails_on_load_not_on_size(tmp_path: Path) -> None:
     assert image_size(cut) == (1024, 1024)
     with pytest.raises(InputError, match="not a readable image"):
         load_image(cut)
+
+
+def test_a_photo_must_match_its_camera_size() -> None:
+    camera = Camera.centred(np.eye(3), [0.0, 0.0, 50.0], 500.0, 40, 30)
+    photo = Photo("front", camera, np.zeros((30, 40, 3), dtype=np.float32))
+    assert photo.image.shape == (30, 40, 3)
+    with pytest.raises(InputError, match=r"photo 'front': the image is 30x40 but its camera is 40x30"):
+        Photo("front", camera, np.zeros((40, 30, 3), dtype=np.float32))

@@ -16,10 +16,9 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from facesynth.errors import CameraError, FormatError
+from facesynth.typing import F64
 
 __all__ = ["Camera", "PaperParams"]
-
-F64 = NDArray[np.float64]
 
 # How far R may be from orthonormal (max abs entry of R R^T - I) before we refuse it.
 ROTATION_TOLERANCE = 1e-6

@@ -17,6 +17,8 @@ __all__ = [
     "FormatError",
     "InputError",
     "InsufficientDataError",
+    "NoFaceError",
+    "NotFoundError",
     "ProjectError",
     "TemplateError",
 ]
@@ -62,5 +64,13 @@ class DetectionError(InputError):
     """Automatic landmark detection cannot give one face in a photograph (none, or several)."""
 
 
+class NoFaceError(DetectionError):
+    """The face detector finds no face at all in a photograph."""
+
+
 class ProjectError(InputError):
     """A project directory is missing, malformed, or written by a newer facesynth."""
+
+
+class NotFoundError(ProjectError):
+    """Something a request names (an expression, a camera view) is not in the project."""

@@ -5,13 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from facesynth.errors import DegenerateDataError, InputError
+from facesynth.checks import as_array
+from facesynth.errors import DegenerateDataError
+from facesynth.typing import F64
 
 __all__ = ["Similarity", "planarity", "similarity_align"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -46,10 +46,8 @@ def similarity_align(source: ArrayLike, target: ArrayLike, *, allow_scale: bool 
         InputError: shapes differ or are not (N, 3).
         DegenerateDataError: fewer than 3 points, or the source points are (nearly) collinear.
     """
-    src = np.asarray(source, dtype=np.float64)
-    dst = np.asarray(target, dtype=np.float64)
-    if src.shape != dst.shape or src.ndim != 2 or src.shape[1] != 3:
-        raise InputError(f"source and target must both be (N, 3), got {src.shape} and {dst.shape}")
+    src = as_array(source, "source", ("N", 3))
+    dst = as_array(target, "target", src.shape)
     if len(src) < 3:
         raise DegenerateDataError(f"a similarity needs at least 3 point pairs, got {len(src)}")
     mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)

@@ -1,22 +1,24 @@
-"""Loading and saving images: float32 RGB in [0, 1], shape (H, W, 3) (DESIGN.md, "Images")."""
+"""Loading and saving images: float32 RGB in [0, 1], shape (H, W, 3) (DESIGN.md, "Images"); and
+:class:`Photo`, a photograph with its camera."""
 
 from __future__ import annotations
 
 import io
 import os
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from PIL import Image, ImageOps
 
+from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.fileio import atomic_write_bytes
+from facesynth.typing import F32
 
-__all__ = ["MAX_IMAGE_PIXELS", "exif_focal_px", "image_size", "load_image", "save_image"]
-
-F32 = NDArray[np.float32]
+__all__ = ["MAX_IMAGE_PIXELS", "Photo", "exif_focal_px", "image_size", "load_image", "save_image"]
 
 # Largest photograph facesynth reads (pixels): 100 MP is beyond any camera a face is shot with,
 # and a float32 RGB copy of it already takes 1.2 GB. Larger files are refused before decoding.
@@ -127,3 +129,20 @@ def save_image(path: str | os.PathLike[str], image: ArrayLike) -> None:
     fmt = {".jpg": "JPEG", ".jpeg": "JPEG"}.get(Path(path).suffix.lower(), "PNG")
     Image.fromarray(u8).save(buf, format=fmt)
     atomic_write_bytes(path, buf.getvalue())
+
+
+@dataclass(frozen=True, eq=False)
+class Photo:
+    """A photograph and its camera. ``image``: (H, W, 3) float32 in [0, 1]."""
+
+    name: str
+    camera: Camera
+    image: F32
+
+    def __post_init__(self) -> None:
+        h, w = self.image.shape[:2]
+        if (w, h) != (self.camera.width, self.camera.height):
+            raise InputError(
+                f"photo {self.name!r}: the image is {w}x{h} but its camera is "
+                f"{self.camera.width}x{self.camera.height}"
+            )

@@ -7,7 +7,9 @@ All functions accept a single item or a batch along leading axes (``(..., 3)`` v
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
+
+from facesynth.typing import F64
 
 __all__ = [
     "angle_between_deg",
@@ -22,8 +24,6 @@ __all__ = [
 # Below this angle (radians) the series expansions replace sin/cos quotients, which lose all
 # precision near zero.
 _SMALL_ANGLE = 1e-6
-
-F64 = NDArray[np.float64]
 
 
 def skew(v: ArrayLike) -> F64:

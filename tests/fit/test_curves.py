@@ -7,9 +7,10 @@ from facesynth.annotations import Annotations, CurveAnnotation
 from facesynth.camera import Camera
 from facesynth.errors import AnnotationError, InputError
 from facesynth.fit import face_error_mm, fit_annotations
-from facesynth.fit.curves import arc_length_fractions, closest_points_on_curve, curve_marks, points_along
+from facesynth.fit.curves import closest_points_on_curve, curve_marks
 from facesynth.pose import recover_pose
 from facesynth.synth import make_scene
+from facesynth.template.polylines import arc_length_fractions, points_along
 
 
 def frontal_camera() -> Camera:

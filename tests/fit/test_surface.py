@@ -30,9 +30,9 @@ def test_closest_points_match_brute_force() -> None:
 
 def test_icp_recovers_a_similarity(template) -> None:
     V = template.vertices
-    T = template.triangles[template.triangles.max(1) < 9409]
+    T = template.triangles[template.triangles.max(1) < template.regions["face"][1]]
     truth = Similarity(1.05, rodrigues([0.05, -0.08, 0.03]), np.array([0.5, -0.3, 0.2]))
     moved = truth.apply(V)
-    src = V[:6706:3]
+    src = V[template.region("narrow_face")[::3]]
     found = icp_similarity(src, moved, T, Similarity(1.0, np.eye(3), np.zeros(3)), iterations=30, keep=1.0)
     assert np.abs(found.apply(src) - truth.apply(src)).max() < 0.05

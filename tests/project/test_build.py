@@ -15,11 +15,11 @@ from facesynth.camera_file import load_cameras
 from facesynth.errors import ProjectError
 from facesynth.expression.io import load_subject
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
+from facesynth.meshio import read_obj_vertices
 from facesynth.paths import data_root
 from facesynth.project import BuildReport, add_photos, build_project, init_project
 from facesynth.project import stages as stages_module
 from facesynth.rotation import rotation_angle_deg
-from facesynth.template.obj import read_obj_vertices
 
 pytestmark = pytest.mark.slow
 

@@ -7,11 +7,11 @@ from pathlib import Path
 import pytest
 
 from facesynth.images import save_image
+from facesynth.meshio import read_obj_vertices
 from facesynth.project import add_photos, build_project, init_project
 from facesynth.project.scan_eval import SCAN_VIEWS, narrow_face_to_scan_mm
 from facesynth.synth.scan import lps_scene
 from facesynth.template import Template
-from facesynth.template.obj import read_obj_vertices
 
 pytestmark = pytest.mark.slow
 

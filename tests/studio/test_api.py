@@ -186,8 +186,8 @@ def test_studio_needs_a_project(tmp_path: Path) -> None:
 def test_thumbnails_render_built_expressions(project: Path, template) -> None:  # type: ignore[no-untyped-def]
     import numpy as np
 
-    from facesynth.export import write_obj
     from facesynth.images import load_image, save_image
+    from facesynth.meshio import write_obj
 
     c = TestClient(create_app(project), client=LOCAL)
     assert c.get("/api/expressions/neutral/thumbnail").status_code == 404  # not built yet

@@ -22,7 +22,7 @@ def test_every_feature_has_a_polyline(template: Template) -> None:
     assert set(template.polylines) == set(POLYLINE_NAMES)
     for name, ids in template.polylines.items():
         assert len(ids) >= 10, name
-        assert ids.max() < 9409, name  # on the face part
+        assert ids.max() < template.regions["face"][1], name  # on the face part
 
 
 def test_open_polylines_follow_mesh_edges(template: Template) -> None:

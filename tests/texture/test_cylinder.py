@@ -24,11 +24,11 @@ def ray_hits(mesh: TexturedMesh, origin: np.ndarray, direction: np.ndarray) -> n
 
 
 def test_texels_take_the_outermost_hit_so_the_head_behind_the_ears_is_not_mapped(template) -> None:
-    face = template.triangles[template.triangles.max(axis=1) < 9409]
+    face = template.triangles[template.triangles.max(axis=1) < template.regions["face"][1]]
     mesh = TexturedMesh(
         template.vertices, face.astype(np.int64), template.uvs, template.triangle_uvs[: len(face)]
     )
-    cyl = CylinderMap.around(template.vertices[:9409])
+    cyl = CylinderMap.around(template.vertices[template.region("face")])
     size = 256
     _, points, _ = _surface(mesh, cyl, size)
     on_ear = np.nonzero(np.abs(points[:, 0]) > 8.3)[0]

@@ -57,8 +57,8 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
 
     from facesynth.camera_file import CameraSet, save_cameras
     from facesynth.cli import main
-    from facesynth.export import write_obj
     from facesynth.images import load_image, save_image
+    from facesynth.meshio import read_mtl_textures, write_obj
 
     mesh = TexturedMesh.from_template(template)
     groups = [name for name, _, _ in mesh.texture_groups()]
@@ -96,8 +96,13 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
         == 0
     )
     assert "one texture per material" in capsys.readouterr().out
-    assert (tmp_path / "skin_M_Face.png").is_file()
-    assert "map_Kd skin_M_ScleraLeft.png" in (tmp_path / "skin.mtl").read_text()
+    # One naming scheme with the build (facesynth.meshio.texture_file_names): the largest
+    # material's texture is the output itself, the others STEM_MATERIAL.png, all in the MTL.
+    mtl = read_mtl_textures(tmp_path / "skin.mtl")
+    assert next(iter(mtl.items())) == ("M_Face", "skin.png")
+    assert mtl["M_ScleraLeft"] == "skin_M_ScleraLeft.png"
+    assert all((tmp_path / file).is_file() for file in mtl.values())
+    assert not (tmp_path / "skin_M_Face.png").exists()
     out = tmp_path / "novel.png"
     assert (
         main(

@@ -21,13 +21,13 @@ def flat_photos(scene, colours):
 def test_eyes_and_teeth_from_the_frontal_photo_ears_from_the_side(template) -> None:
     scene = make_scene(2, n_cameras=5, sigma_px=0.0, identity_sigma=0.0)
     photos = flat_photos(scene, [(1, 0, 0), (0.5, 0.5, 0), (0, 0, 1), (0, 0.5, 0.5), (0, 1, 0)])
-    centre = template.vertices[:9409].mean(axis=0)
+    centre = template.vertices[template.region("face")].mean(axis=0)
     front = frontal_photo(photos, centre)
     masks = part_photos(template, template.vertices, photos)
     eye_tris = np.isin(template.triangles, template.rigid_groups["eye_left"]).all(axis=1)
     assert np.all(masks[eye_tris] == 1 << front)
     az = {p.name: np.degrees(np.arctan2(*(p.camera.centre - centre)[[0, 2]])) for p in photos}
-    left_ear = (template.triangles.max(axis=1) < 9409) & np.all(
+    left_ear = (template.triangles.max(axis=1) < template.regions["face"][1]) & np.all(
         template.vertices[template.triangles, 0] > 8.0, axis=1
     )
     allowed = {photos[k].name for k in range(5) if masks[left_ear][0] >> k & 1}
@@ -70,7 +70,7 @@ def test_view_dependent_rendering_honours_part_photos(template) -> None:
     scene = make_scene(2, n_cameras=5, sigma_px=0.0, identity_sigma=0.0)
     photos = flat_photos(scene, [(1, 0, 0), (0.5, 0.5, 0), (0, 0, 1), (0, 0.5, 0.5), (0, 1, 0)])
     mesh = TexturedMesh.from_template(template)
-    centre = template.vertices[:9409].mean(axis=0)
+    centre = template.vertices[template.region("face")].mean(axis=0)
     front = frontal_photo(photos, centre)
     masks = part_photos(template, template.vertices, photos, triangles=mesh.triangles)
     renderer = ViewDependentRenderer(mesh, photos, triangle_photos=masks)

@@ -11,13 +11,12 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from facesynth.errors import InputError
+from facesynth.typing import F64
 
 __all__ = ["EASE", "EASE_IN_OUT", "LINEAR", "Bezier"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

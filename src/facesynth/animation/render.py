@@ -17,11 +17,10 @@ from facesynth.expression.model import Subject
 from facesynth.expression.render_blend import render_blend
 from facesynth.render import TexturedMesh
 from facesynth.rotation import view_direction, view_rotation
-from facesynth.template import Template
+from facesynth.template import Template, template_regions
+from facesynth.typing import F64
 
 __all__ = ["default_camera", "render_frames", "write_animation"]
-
-F64 = NDArray[np.float64]
 
 
 def default_camera(
@@ -35,7 +34,7 @@ def default_camera(
     """A portrait camera looking at the subject's face from the given view (``focal_px`` is
     for a 512² image and scales with ``size``)."""
     neutral = subject.expressions[subject.neutral].vertices
-    face = neutral[: min(len(neutral), 9409)]
+    face = neutral[: min(len(neutral), template_regions()["face"][1])]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
     R = view_rotation(azimuth_deg, elevation_deg)
     eye = centre + distance * view_direction(azimuth_deg, elevation_deg)

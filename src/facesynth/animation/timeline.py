@@ -25,15 +25,14 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.animation.easing import LINEAR, Bezier
 from facesynth.errors import FormatError, InputError
 from facesynth.fileio import atomic_write_json, check_format, read_versioned_json
+from facesynth.typing import F64
 
 __all__ = ["TIMELINE_FORMAT", "FrameState", "Keyframe", "Timeline", "load_timeline", "save_timeline"]
 
-F64 = NDArray[np.float64]
 TIMELINE_FORMAT = "facesynth/timeline@1"
 TRACKS = ("blend", "pose", "gaze", "camera")
 # A camera keyframe's fields and their defaults (degrees, world units, pixels at 512²).

@@ -40,11 +40,10 @@ from facesynth.expression import Subject
 from facesynth.fileio import atomic_write_bytes
 from facesynth.render import TexturedMesh
 from facesynth.template import Template, vertex_normals
+from facesynth.typing import F64
 
 __all__ = ["CM_TO_M", "GlbSummary", "timeline_weights", "write_glb"]
 
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 CM_TO_M = 0.01
 
 

@@ -15,15 +15,13 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.errors import InputError
 from facesynth.expression import _kernel
 from facesynth.expression.model import Subject
+from facesynth.typing import F64
 
 __all__ = ["blend_vertices", "global_weights", "weight_column"]
-
-F64 = NDArray[np.float64]
 
 
 def weight_column(subject: Subject, weights: Mapping[str, float]) -> F64:

@@ -11,14 +11,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.camera_file import CameraSet
+from facesynth.checks import as_array
 from facesynth.errors import InputError
+from facesynth.typing import F64
 
 if TYPE_CHECKING:
-    from facesynth.texture.atlas import Photo
+    from facesynth.images import Photo
 
 __all__ = ["Expression", "Subject"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -42,9 +42,7 @@ class Expression:
     def __post_init__(self) -> None:
         if not self.name or not isinstance(self.name, str):
             raise InputError("expression: needs a non-empty name")
-        v = np.asarray(self.vertices, dtype=np.float64)
-        if v.ndim != 2 or v.shape[1] != 3 or not np.all(np.isfinite(v)):
-            raise InputError(f"expression {self.name!r}: vertices must be a finite (V, 3) array")
+        v = as_array(self.vertices, f"expression {self.name!r}: vertices", ("V", 3), finite=True)
         object.__setattr__(self, "vertices", v)
 
 

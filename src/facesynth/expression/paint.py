@@ -8,12 +8,13 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.expression.model import Subject
+from facesynth.typing import F64
 
 __all__ = ["Brush", "PaintCanvas"]
 
-F64 = NDArray[np.float64]
 Falloff = Literal["smooth", "linear", "constant"]
 
 
@@ -84,9 +85,7 @@ class PaintCanvas:
             W = np.zeros((E, V))
             W[subject.index(subject.neutral)] = 1.0
         else:
-            W = np.array(weights, dtype=np.float64)
-            if W.shape != (E, V):
-                raise InputError(f"weights: expected shape {(E, V)}, got {W.shape}")
+            W = as_array(weights, "weights", (E, V), copy=True)
         return cls(subject, subject.expressions[subject.neutral].vertices, W)
 
     def stroke(self, brush: Brush) -> int:

@@ -11,16 +11,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.errors import InputError
 from facesynth.expression.blend import weight_column
 from facesynth.expression.model import Subject
 from facesynth.template import Template
+from facesynth.typing import F64
 
 __all__ = ["REGIONS", "region_memberships", "regional_weights"]
 
-F64 = NDArray[np.float64]
 REGIONS = (
     "forehead_left",
     "forehead_right",

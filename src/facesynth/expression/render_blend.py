@@ -15,10 +15,10 @@ from facesynth.expression.blend import blend_vertices
 from facesynth.expression.model import Subject
 from facesynth.render import TexturedMesh, rasterize
 from facesynth.rotation import rodrigues
+from facesynth.template import template_regions
+from facesynth.typing import F64
 
 __all__ = ["gaze_vertices", "render_blend"]
-
-F64 = NDArray[np.float64]
 
 
 def gaze_vertices(
@@ -53,7 +53,8 @@ def render_blend(
     geometry and added in proportion to its interpolated weight (the paper renders the blended
     geometry once per expression texture and blends the images: the same sum); the result is
     clipped to [0, 1], which keeps extrapolated blends in gamut. ``head_pose`` = (rotation_deg
-    (3,) as yaw, pitch, roll; translation (3,)) moves the head about the centre of its face.
+    (3,) as yaw, pitch, roll; translation (3,)) moves the head about the centre of its face
+    (the template's face part).
     """
     W = np.asarray(weights, dtype=np.float64)
     if W.ndim == 1:
@@ -66,7 +67,8 @@ def render_blend(
     if head_pose is not None:
         yaw, pitch, roll = np.radians(np.asarray(head_pose[0], dtype=np.float64))
         R = rodrigues([0.0, yaw, 0.0]) @ rodrigues([-pitch, 0.0, 0.0]) @ rodrigues([0.0, 0.0, roll])
-        centre = vertices[: min(len(vertices), 9409)].mean(axis=0)
+        face_stop = template_regions()["face"][1]
+        centre = vertices[: min(len(vertices), face_stop)].mean(axis=0)
         vertices = (vertices - centre) @ R.T + centre + np.asarray(head_pose[1], dtype=np.float64)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
     texels, offset, shape, tri_group, corner_uvs = _packed(subject, mesh)

@@ -15,10 +15,10 @@ from scipy.spatial import cKDTree
 from facesynth.render import TexturedMesh, rasterize_uv
 from facesynth.texture import _kernel
 from facesynth.texture.atlas import push_pull_fill
+from facesynth.typing import F32
 
 __all__ = ["procedural_skin"]
 
-F32 = NDArray[np.float32]
 SKIN = np.array([0.80, 0.62, 0.52])
 LIPS = np.array([0.68, 0.36, 0.36])
 BROWS = np.array([0.30, 0.22, 0.18])

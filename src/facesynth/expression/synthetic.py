@@ -7,8 +7,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.expression.model import Expression, Subject
-from facesynth.synth.scene import make_subject
-from facesynth.template import Template, load_ict_shape, load_template
+from facesynth.template import Template, load_template
+from facesynth.template.shape_model import compose_shape, random_identity
 
 __all__ = ["EXPRESSION_RECIPES", "synthetic_subject"]
 
@@ -44,7 +44,7 @@ def synthetic_subject(
     :data:`EXPRESSION_RECIPES`; with ``textures``, each wears the procedural skin of
     :func:`facesynth.expression.skin.procedural_skin` (one texture per ICT material)."""
     tmpl = load_template() if template is None else template
-    identity, _ = make_subject(np.random.default_rng(seed), tmpl)
+    identity = compose_shape(tmpl, random_identity(np.random.default_rng(seed)))
     skin: dict[str, NDArray[np.float32]] = {}
     if textures:
         from facesynth.expression.skin import procedural_skin
@@ -54,8 +54,6 @@ def synthetic_subject(
         skin = procedural_skin(mesh, dict(tmpl.polylines), texture_size, seed)
     expressions = {}
     for expr, recipe in EXPRESSION_RECIPES.items():
-        v = identity.copy()
-        for shape, weight in recipe.items():
-            v += weight * (load_ict_shape(shape) - tmpl.vertices)
+        v = compose_shape(tmpl, expression=recipe, base=identity)
         expressions[expr] = Expression(expr, v, skin)  # one skin object: shaded once per frame
     return Subject(name or f"synthetic-{seed}", expressions, neutral="neutral")

@@ -8,15 +8,13 @@ temporaries), compiled and split over the cores it costs a fraction of that.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth._numba import numba
+from facesynth.typing import F64
 
 __all__ = ["KERNEL_CODES", "accumulate"]
 
 KERNEL_CODES = {"paper": 0, "thin_plate": 1, "linear": 2, "cubic": 3, "gaussian": 4}
-
-F64 = NDArray[np.float64]
 
 
 @numba.njit(cache=True, parallel=True, fastmath=True, error_model="numpy")

@@ -15,32 +15,10 @@ from numpy.typing import ArrayLike, NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
+from facesynth.template.polylines import arc_length_fractions, points_along
+from facesynth.typing import F64
 
-__all__ = ["arc_length_fractions", "closest_points_on_curve", "curve_marks", "points_along"]
-
-F64 = NDArray[np.float64]
-
-
-def arc_length_fractions(points: ArrayLike) -> F64:
-    """(N,) cumulative arc length of a polyline divided by its total, from 0 to 1."""
-    p = np.asarray(points, dtype=np.float64)
-    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
-    total = float(seg.sum())
-    if not total > 0:
-        raise InputError("curve: all its points coincide; it has no length to step along")
-    out: F64 = np.concatenate([[0.0], np.cumsum(seg) / total])
-    return out
-
-
-def points_along(curve: ArrayLike, fractions: ArrayLike) -> F64:
-    """(n, 2) points at the given arc-length fractions (0 = first point, 1 = last) of ``curve``."""
-    c = np.asarray(curve, dtype=np.float64)
-    if c.ndim != 2 or len(c) < 2:
-        raise InputError(f"curve: expected at least 2 points, got {len(c) if c.ndim == 2 else 0}")
-    s = arc_length_fractions(c)
-    f = np.clip(np.asarray(fractions, dtype=np.float64), 0.0, 1.0)
-    out: F64 = np.stack([np.interp(f, s, c[:, k]) for k in range(c.shape[1])], axis=1)
-    return out
+__all__ = ["closest_points_on_curve", "curve_marks"]
 
 
 def curve_marks(

@@ -6,7 +6,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
@@ -18,10 +17,9 @@ from facesynth.fit.rbf import KernelName
 from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
 from facesynth.fit.warp import WarpResult, warp_template
 from facesynth.template import Template
+from facesynth.typing import F64
 
 __all__ = ["FitResult", "FitStage", "fit_annotations"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

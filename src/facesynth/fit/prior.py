@@ -20,20 +20,19 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.optimize import lsq_linear
 
 from facesynth.errors import InputError, InsufficientDataError
 from facesynth.geometry import similarity_align
-from facesynth.template import Template, ict_shape_names, load_ict_shape
+from facesynth.template import Template
+from facesynth.template.shape_model import add_modes, mode_fields
+from facesynth.typing import F64
 
 __all__ = ["ShapePrior", "fit_shape_prior", "shape_modes"]
-
-F64 = NDArray[np.float64]
 
 # Prior standard deviations of the coefficients: identity modes are unit-variance by
 # construction of the ICT model; an expression is absent unless the points ask for it.
@@ -59,17 +58,6 @@ class ShapePrior:
     residual_cm: float
 
 
-@cache
-def _modes(kind: str, root: Path | None) -> tuple[tuple[str, ...], F64]:
-    names = ict_shape_names(root)["identity" if kind == "identity" else "expression"]
-    from facesynth.template import load_template
-
-    neutral = load_template(root).vertices
-    stack = np.stack([load_ict_shape(n, root) - neutral for n in names])
-    stack.setflags(write=False)
-    return tuple(names), stack
-
-
 def shape_modes(kinds: Sequence[str], root: Path | None = None) -> tuple[tuple[str, ...], F64, F64]:
     """Mode names, (M, V, 3) displacement fields and (M,) prior sigmas for the chosen kinds."""
     names: list[str] = []
@@ -78,7 +66,7 @@ def shape_modes(kinds: Sequence[str], root: Path | None = None) -> tuple[tuple[s
     for kind in kinds:
         if kind not in ("identity", "expression"):
             raise InputError(f"modes: expected 'identity' and/or 'expression', got {kind!r}")
-        n, f = _modes(kind, root)
+        n, f = mode_fields(kind, root)
         names += n
         fields.append(f)
         sigmas += [IDENTITY_SIGMA if kind == "identity" else EXPRESSION_SIGMA] * len(n)
@@ -137,7 +125,7 @@ def fit_shape_prior(
         points = similarity_align(goal, model).apply(goal)
     # Express the model in the targets' own frame, so the RBF then moves the marked vertices
     # exactly onto them.
-    model_vertices = template.vertices + np.tensordot(coeffs, fields, axes=1)
+    model_vertices = add_modes(template.vertices, coeffs, fields)
     back = similarity_align(model_vertices[ids], goal)
     vertices = back.apply(model_vertices)
     residual = float(np.sqrt(np.mean(np.sum((vertices[ids] - goal) ** 2, axis=1))))

@@ -23,13 +23,15 @@ from dataclasses import dataclass
 from typing import Literal, get_args
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.linalg import eigh, qr
 from scipy.spatial import cKDTree
 from scipy.spatial.distance import cdist
 
+from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.fit import _rbf_kernel
+from facesynth.typing import F64
 
 __all__ = [
     "KERNELS",
@@ -40,7 +42,6 @@ __all__ = [
     "merge_coincident",
 ]
 
-F64 = NDArray[np.float64]
 KernelName = Literal["paper", "thin_plate", "linear", "cubic", "gaussian"]
 
 # The paper's 64 inches, in template units (cm).
@@ -115,9 +116,7 @@ class RBFInterpolant:
 
     def __call__(self, points: ArrayLike) -> F64:
         """Evaluate at (N, 3) points; returns (N, d). Compiled and parallel over points."""
-        p = np.ascontiguousarray(points, dtype=np.float64)
-        if p.ndim != 2 or p.shape[1] != 3:
-            raise InputError(f"points: expected an (N, 3) array, got shape {p.shape}")
+        p = as_array(points, "points", ("N", 3), contiguous=True)
         out: F64 = p @ self.M.T + self.t
         _rbf_kernel.accumulate(
             p,

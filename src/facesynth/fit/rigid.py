@@ -8,10 +8,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.geometry import similarity_align
+from facesynth.typing import F64
 
 __all__ = ["rigidify"]
-
-F64 = NDArray[np.float64]
 
 
 def rigidify(

@@ -8,12 +8,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from facesynth.errors import InputError
+from facesynth.checks import as_array
 from facesynth.geometry import Similarity, similarity_align
+from facesynth.typing import F64
 
 __all__ = ["SurfaceMatch", "closest_points_on_mesh", "icp_similarity"]
 
-F64 = NDArray[np.float64]
 # Triangles examined per query point: the nearest ones by centroid.
 CANDIDATES = 16
 
@@ -74,11 +74,9 @@ def closest_points_on_mesh(points: ArrayLike, vertices: ArrayLike, triangles: Ar
     Accurate when triangles are small compared with their distance to their neighbours' far
     corners, as for a scan; checks the :data:`CANDIDATES` triangles with the nearest centroids.
     """
-    p = np.asarray(points, dtype=np.float64)
+    p = as_array(points, "points", ("N", 3))
     v = np.asarray(vertices, dtype=np.float64)
-    t = np.asarray(triangles, dtype=np.int64)
-    if p.ndim != 2 or p.shape[1] != 3 or t.ndim != 2 or t.shape[1] != 3:
-        raise InputError("points (N, 3), vertices (V, 3) and triangles (T, 3) expected")
+    t = as_array(triangles, "triangles", ("T", 3), dtype=np.int64)
     centroids = v[t].mean(axis=1)
     k = min(CANDIDATES, len(t))
     _, cand = cKDTree(centroids).query(p, k=k)

@@ -6,14 +6,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from facesynth.camera import Camera
 from facesynth.errors import DegenerateDataError, InputError
+from facesynth.typing import F64
 
 __all__ = ["Triangulated", "closest_point_on_ray", "triangulate"]
-
-F64 = NDArray[np.float64]
 
 # Rays closer than this to parallel (radians between the most separated pair) cannot fix depth.
 MIN_RAY_ANGLE_RAD = np.radians(0.5)

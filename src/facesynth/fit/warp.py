@@ -6,16 +6,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.fit.rbf import KernelName, RBFInterpolant, fit_rbf
 from facesynth.fit.rigid import rigidify
 from facesynth.template import Template
+from facesynth.typing import F64
 
 __all__ = ["WarpResult", "warp_template"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -57,9 +57,11 @@ def warp_template(
     """
     if not targets:
         raise InputError("targets: no 3D points to fit")
-    base = template.vertices if base_vertices is None else np.asarray(base_vertices, dtype=np.float64)
-    if base.shape != template.vertices.shape:
-        raise InputError(f"base_vertices: expected shape {template.vertices.shape}, got {base.shape}")
+    base = (
+        template.vertices
+        if base_vertices is None
+        else as_array(base_vertices, "base_vertices", template.vertices.shape)
+    )
     ids = np.array(sorted(targets), dtype=np.int64)
     if ids.min() < 0 or ids.max() >= template.n_vertices:
         raise InputError(f"targets: vertex ids must lie in [0, {template.n_vertices})")

@@ -9,8 +9,10 @@ from facesynth.landmarks.annotate import (
 )
 from facesynth.landmarks.detect import (
     FaceDetection,
+    ViewDetections,
     detect_faces,
     detect_landmarks,
+    detect_views,
     landmark_model_path,
     landmarks_in_box,
 )
@@ -23,9 +25,11 @@ __all__ = [
     "TransferResult",
     "TransferredMark",
     "ViewConsistency",
+    "ViewDetections",
     "consistent_views",
     "detect_faces",
     "detect_landmarks",
+    "detect_views",
     "landmark_annotations",
     "landmark_model_path",
     "landmarks_in_box",

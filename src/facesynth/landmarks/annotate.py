@@ -25,9 +25,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, PointUse
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.landmarks.ncc import match_points
 from facesynth.template import Template
+from facesynth.typing import F32, F64
 
 __all__ = [
     "IBUG_JAW",
@@ -39,9 +41,6 @@ __all__ = [
     "reference_view",
     "scaled_window",
 ]
-
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 
 IBUG_JAW = tuple(range(17))
 IBUG_EYELIDS = (37, 38, 40, 41, 43, 44, 46, 47)
@@ -127,8 +126,7 @@ def consistent_views(
     if missing:
         raise InputError(f"grays: no image for view(s) {missing}")
     for view, pts in detected.items():
-        if np.asarray(pts).shape != (68, 2):
-            raise InputError(f"detected[{view!r}]: expected (68, 2) points, got {np.asarray(pts).shape}")
+        as_array(pts, f"detected[{view!r}]", (68, 2), dtype=None)
     if azimuth_deg is not None and set(azimuth_deg) != set(detected):
         raise InputError("azimuth_deg: expected one azimuth per view")
     ids = np.array([i for i in range(68) if i not in IBUG_JAW])

@@ -8,11 +8,15 @@ is downloaded at run time. The 68 points map one-to-one onto the template's ``la
 
 Coordinates follow DESIGN.md: ``(0, 0)`` is the centre of the top-left pixel (dlib reports
 integer pixel indices in that same convention).
+
+:func:`detect_views` detects the one face of each photograph of a scene and gives a view where
+none was found a second look, knowing the size of the face in the others.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -21,19 +25,23 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.errors import DetectionError, InputError
+from facesynth.errors import DetectionError, InputError, NoFaceError
+from facesynth.typing import F64
 
 __all__ = [
     "DETECTION_MAX_SIDE",
+    "RETRY_THRESHOLD",
+    "RETRY_WIDTH_RANGE",
     "FaceDetection",
     "FaceSelect",
+    "ViewDetections",
     "detect_faces",
     "detect_landmarks",
+    "detect_views",
     "landmark_model_path",
     "landmarks_in_box",
 ]
 
-F64 = NDArray[np.float64]
 FaceSelect = Literal["dominant", "largest", "only"]
 
 # Faces are searched for on a copy whose longer side is at most this (pixels); the shape
@@ -44,6 +52,11 @@ DETECTION_MAX_SIDE = 1280
 # With ``select="dominant"`` a second face at least this fraction of the largest one's width
 # makes the photograph ambiguous.
 AMBIGUOUS_WIDTH_RATIO = 0.6
+# Detector score threshold of the second look at a view where no face was found while the other
+# views of the scene have one (dlib's default is 0).
+RETRY_THRESHOLD = -0.8
+# The second look accepts a face this many times the median width found in the other views.
+RETRY_WIDTH_RANGE = (0.7, 1.4)
 
 
 @dataclass(frozen=True)
@@ -181,13 +194,14 @@ def detect_landmarks(
             background; ``"largest"`` always takes the largest.
 
     Raises:
-        DetectionError: no face, or several faces the selection rule cannot choose between.
+        NoFaceError: no face.
+        DetectionError: several faces the selection rule cannot choose between.
     """
     if select not in ("dominant", "largest", "only"):
         raise InputError(f"select: expected 'dominant', 'largest' or 'only', got {select!r}")
     faces = detect_faces(image, name=name, upsample=upsample)
     if not faces:
-        raise DetectionError(
+        raise NoFaceError(
             f"{name}: no face found (dlib's detector needs a roughly frontal face, up to about 45 "
             "degrees turned, at least 1/30 of the picture wide); mark its points by hand instead"
         )
@@ -202,3 +216,67 @@ def detect_landmarks(
                 "or choose the largest face with select='largest'"
             )
     return faces[0]
+
+
+@dataclass(frozen=True, eq=False)
+class ViewDetections:
+    """The one face of each photograph of a scene.
+
+    Attributes:
+        faces: view -> its face, in the order of the photographs.
+        second_look: the views whose face was found only by the second look.
+    """
+
+    faces: Mapping[str, FaceDetection]
+    second_look: frozenset[str]
+
+
+def detect_views(
+    images: Mapping[str, NDArray[Any]],
+    *,
+    names: Mapping[str, str] | None = None,
+    select: FaceSelect = "dominant",
+    retry_threshold: float = RETRY_THRESHOLD,
+    width_range: tuple[float, float] = RETRY_WIDTH_RANGE,
+) -> ViewDetections:
+    """The face of each of several photographs of one person (:func:`detect_landmarks`).
+
+    The same face at the same distance is in the other views: where none is found, the view
+    is looked at again with the detector's threshold lowered to ``retry_threshold`` (turned or
+    closed-eyed faces score low), accepting only a face whose width lies within ``width_range``
+    times the median width of the faces found in the other views (those of earlier second looks
+    included); the best-scoring such face is taken.
+
+    Args:
+        images: view -> (H, W, 3) RGB photograph, as for :func:`detect_faces`.
+        names: view -> how messages call its photograph (e.g. its file name); the view's name
+            where not given.
+        select: as for :func:`detect_landmarks`.
+
+    Raises:
+        NoFaceError: a view without a face even at the second look, or no face in any view.
+        DetectionError: as for :func:`detect_landmarks`.
+    """
+    lo, hi = width_range
+    faces: dict[str, FaceDetection] = {}
+    missed: dict[str, NoFaceError] = {}
+    for view, image in images.items():
+        name = view if names is None else names.get(view, view)
+        try:
+            faces[view] = detect_landmarks(image, name=name, select=select)
+        except NoFaceError as error:
+            missed[view] = error
+    for view, exc in missed.items():
+        if not faces:
+            raise exc
+        width = float(np.median([f.width for f in faces.values()]))
+        name = view if names is None else names.get(view, view)
+        near = [
+            f
+            for f in detect_faces(images[view], name=name, threshold=retry_threshold)
+            if lo * width <= f.width <= hi * width
+        ]
+        if not near:
+            raise exc
+        faces[view] = max(near, key=lambda f: f.score)
+    return ViewDetections(faces={v: faces[v] for v in images}, second_look=frozenset(missed))

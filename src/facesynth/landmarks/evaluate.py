@@ -6,13 +6,12 @@ import os
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
+from facesynth.checks import as_array
 from facesynth.errors import FormatError, InputError
+from facesynth.typing import F64
 
 __all__ = ["nme", "read_pts"]
-
-F64 = NDArray[np.float64]
 
 
 def read_pts(path: str | os.PathLike[str]) -> F64:
@@ -37,10 +36,8 @@ def read_pts(path: str | os.PathLike[str]) -> F64:
 def nme(points: F64, truth: F64) -> float:
     """Mean point-to-point distance over the distance between the outer eye corners (iBUG 36
     and 45), the normalisation of the 300-W challenge (Sagonas et al. 2016)."""
-    p = np.asarray(points, dtype=np.float64)
-    t = np.asarray(truth, dtype=np.float64)
-    if p.shape != (68, 2) or t.shape != (68, 2):
-        raise InputError(f"points, truth: expected two (68, 2) arrays, got {p.shape} and {t.shape}")
+    p = as_array(points, "points", (68, 2))
+    t = as_array(truth, "truth", (68, 2))
     iod = float(np.linalg.norm(t[36] - t[45]))
     if not iod > 0:
         raise InputError("truth: the outer eye corners coincide")

@@ -21,11 +21,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
+from facesynth.typing import F32, F64
 
 __all__ = ["MIN_PATCH_STD", "PointMatches", "match_points", "to_gray"]
-
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 
 # A reference patch whose grey levels vary less than this (standard deviation, on a 0..1 scale)
 # is featureless (a cheek, a wall): its correlation peak says nothing, so it is not matched.

@@ -19,16 +19,14 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations, CurveAnnotation, ImageInfo
 from facesynth.errors import InputError
 from facesynth.landmarks.ncc import match_points
+from facesynth.typing import F32, F64
 
 __all__ = ["MIN_TRANSFER_CONFIDENCE", "TransferResult", "TransferredMark", "transfer_annotations"]
 
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 MIN_TRANSFER_CONFIDENCE = 0.7
 
 

@@ -30,6 +30,7 @@ from numpy.typing import NDArray
 from facesynth.camera import Camera
 from facesynth.errors import FormatError, InputError
 from facesynth.fileio import atomic_write_json, read_versioned_json
+from facesynth.typing import F64
 
 __all__ = [
     "CALIBRATION_FORMAT",
@@ -42,7 +43,6 @@ __all__ = [
 ]
 
 CALIBRATION_FORMAT = "facesynth/calibration@1"
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

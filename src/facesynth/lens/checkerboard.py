@@ -20,11 +20,9 @@ from numpy.typing import NDArray
 
 from facesynth.errors import InputError, InsufficientDataError
 from facesynth.lens.calibration import Calibration, Intrinsics
+from facesynth.typing import F32
 
 __all__ = ["BOARD_PATTERNS", "CheckerboardResult", "calibrate_checkerboard", "find_board"]
-
-F64 = NDArray[np.float64]
-F32 = NDArray[np.float32]
 
 # Inner-corner counts tried when the pattern is not given, most common first.
 BOARD_PATTERNS: tuple[tuple[int, int], ...] = (

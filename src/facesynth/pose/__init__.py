@@ -2,6 +2,14 @@
 
 from facesynth.pose.bundle import BundleInfo, bundle_adjust
 from facesynth.pose.evaluate import PoseComparison, compare_poses
+from facesynth.pose.photos import (
+    OutlierDrop,
+    PhotoPoseOptions,
+    PhotoPoseResult,
+    drop_outliers,
+    hint_from_landmarks,
+    recover_photo_pose,
+)
 from facesynth.pose.problem import FocalMode, PoseProblem, build_problem
 from facesynth.pose.recover import recover_pose
 from facesynth.pose.result import PoseFailure, PoseResult
@@ -9,6 +17,9 @@ from facesynth.pose.result import PoseFailure, PoseResult
 __all__ = [
     "BundleInfo",
     "FocalMode",
+    "OutlierDrop",
+    "PhotoPoseOptions",
+    "PhotoPoseResult",
     "PoseComparison",
     "PoseFailure",
     "PoseProblem",
@@ -16,5 +27,8 @@ __all__ = [
     "build_problem",
     "bundle_adjust",
     "compare_poses",
+    "drop_outliers",
+    "hint_from_landmarks",
+    "recover_photo_pose",
     "recover_pose",
 ]

@@ -11,13 +11,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth._numba import numba
+from facesynth.typing import F64
 
 __all__ = ["MODE_CODES", "STATUS_NAMES", "paper_loop", "sweep"]
 
 MODE_CODES = {"per-camera": 0, "shared": 1, "fixed": 2}
 STATUS_NAMES = ("converged", "max_iterations", "non_finite", "singular")
-
-F64 = NDArray[np.float64]
 
 
 @numba.njit(cache=True, inline="always")

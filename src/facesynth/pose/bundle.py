@@ -26,17 +26,16 @@ from typing import Any, Literal
 import numpy as np
 import scipy.linalg
 import scipy.sparse
-from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from facesynth.errors import InputError
 from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import rodrigues, skew, so3_left_jacobian
+from facesynth.typing import F64
 
 __all__ = ["BundleInfo", "RobustLoss", "bundle_adjust", "focal_uncertainty", "undistort_k1"]
 
-F64 = NDArray[np.float64]
 RobustLoss = Literal["linear", "huber", "soft_l1", "cauchy", "arctan"]
 
 # Default standard deviation (world units: template cm) of the prior holding single-view points

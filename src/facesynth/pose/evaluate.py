@@ -6,16 +6,14 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.geometry import Similarity, similarity_align
 from facesynth.rotation import rotation_angle_deg
+from facesynth.typing import F64
 
 __all__ = ["PoseComparison", "compare_poses"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -4,19 +4,22 @@ positions ... and of the 3D shape (given by the generic head model)")."""
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import view_rotation
+from facesynth.typing import F64
 
-__all__ = ["DEFAULT_FOCAL_FACTOR", "hint_consistency", "initial_state"]
+__all__ = ["DEFAULT_FOCAL_FACTOR", "START_FOCAL_FACTORS", "hint_consistency", "initial_state"]
 
-F64 = NDArray[np.float64]
-
-# Focal length assumed for an unknown lens, in units of the image's larger side: about a 50 mm
-# lens on a full-frame sensor. Only the initial camera distance depends on it.
+# The one focal-length guess for an unknown lens, in units of the image's larger side: about a
+# 50 mm lens on a full-frame sensor. The initial camera distance of every solve depends on it,
+# and the rough view hints guessed from detected landmarks
+# (:func:`facesynth.pose.photos.hint_from_landmarks`).
 DEFAULT_FOCAL_FACTOR = 1.4
+# Focal lengths (same units) the resection starts are made at when none is known: from a
+# wide-angle phone lens (about 0.8) to a portrait telephoto (about 3).
+START_FOCAL_FACTORS = (0.9, 1.5, 2.5)
 
 
 def initial_state(problem: PoseProblem, focal_mode: FocalMode) -> PoseState:

@@ -17,14 +17,15 @@ from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
 from facesynth.camera import Camera
+from facesynth.checks import as_array
 from facesynth.errors import InputError, InsufficientDataError
+from facesynth.pose.init import START_FOCAL_FACTORS
 from facesynth.pose.resection import resect_camera
 from facesynth.rotation import rodrigues
+from facesynth.typing import F64
 
 __all__ = ["LocateResult", "locate_camera"]
 
-F64 = NDArray[np.float64]
-START_FOCAL_FACTORS = (0.9, 1.5, 2.5)
 HUBER_PX = 2.0
 
 
@@ -76,10 +77,8 @@ def locate_camera(
     Raises:
         InsufficientDataError: fewer than 6 marks, or no camera explains them.
     """
-    X = np.asarray(points_3d, dtype=np.float64)
-    x = np.asarray(pixels, dtype=np.float64)
-    if X.ndim != 2 or X.shape[1] != 3 or x.shape != (len(X), 2):
-        raise InputError(f"points_3d, pixels: expected (N, 3) and (N, 2), got {X.shape} and {x.shape}")
+    X = as_array(points_3d, "points_3d", ("N", 3))
+    x = as_array(pixels, "pixels", (len(X), 2))
     if not (np.all(np.isfinite(X)) and np.all(np.isfinite(x))):
         raise InputError("points_3d, pixels: must be finite")
     focals = [focal_px] if focal_px is not None else [k * max(width, height) for k in START_FOCAL_FACTORS]

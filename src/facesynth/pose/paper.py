@@ -32,10 +32,9 @@ from facesynth.pose import _kernel
 from facesynth.pose.problem import FocalMode, PoseProblem
 from facesynth.pose.state import PoseState
 from facesynth.rotation import rodrigues
+from facesynth.typing import F64
 
 __all__ = ["PaperSolveInfo", "solve_paper"]
-
-F64 = NDArray[np.float64]
 
 # Relative Levenberg damping of each point's 3x3 system toward its current value: a point seen
 # in a single view has a rank-2 system (its depth along the ray is free) and stays at the point

@@ -11,11 +11,9 @@ from numpy.typing import NDArray
 from facesynth.annotations import Annotations
 from facesynth.errors import DegenerateDataError, InputError, InsufficientDataError
 from facesynth.geometry import planarity
+from facesynth.typing import F64, I64
 
 __all__ = ["FocalMode", "PoseProblem", "build_problem", "min_points_per_image"]
-
-F64 = NDArray[np.float64]
-I64 = NDArray[np.int64]
 
 FocalMode = Literal["per-camera", "shared", "fixed"]
 FOCAL_MODES: tuple[FocalMode, ...] = ("per-camera", "shared", "fixed")

@@ -7,7 +7,6 @@ from dataclasses import replace
 from typing import get_args
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
@@ -28,10 +27,9 @@ from facesynth.pose.result import Method, PoseFailure, PoseResult
 from facesynth.pose.state import PoseState
 from facesynth.rotation import angle_between_deg, view_direction
 from facesynth.template import Template, load_template
+from facesynth.typing import F64
 
 __all__ = ["DEFAULT_MAX_RMS_PX", "recover_pose"]
-
-F64 = NDArray[np.float64]
 
 # A camera whose marks reproject worse than this (pixels RMS) is reported as a poor fit: hand
 # marking errs by a pixel or two, lens distortion by a few more.

@@ -12,15 +12,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
+from facesynth.checks import as_array
 from facesynth.errors import InputError, InsufficientDataError
+from facesynth.typing import F64
 
 __all__ = ["MIN_RESECTION_POINTS", "resect_camera", "resect_cameras", "view_hint"]
 
-F64 = NDArray[np.float64]
 MIN_RESECTION_POINTS = 6
 
 
@@ -35,10 +35,8 @@ def resect_camera(
     """
     import cv2
 
-    obj = np.ascontiguousarray(points_3d, dtype=np.float64)
-    img = np.ascontiguousarray(pixels, dtype=np.float64)
-    if obj.ndim != 2 or obj.shape[1] != 3 or img.shape != (len(obj), 2):
-        raise InputError(f"points_3d, pixels: expected (N, 3) and (N, 2), got {obj.shape} and {img.shape}")
+    obj = as_array(points_3d, "points_3d", ("N", 3), contiguous=True)
+    img = as_array(pixels, "pixels", (len(obj), 2), contiguous=True)
     if len(obj) < MIN_RESECTION_POINTS:
         raise InsufficientDataError(
             f"{name}: {len(obj)} marked point(s); a camera needs at least {MIN_RESECTION_POINTS} to be "

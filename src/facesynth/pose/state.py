@@ -5,15 +5,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.camera import Camera
 from facesynth.geometry import Similarity
 from facesynth.pose.problem import PoseProblem
+from facesynth.typing import F64
 
 __all__ = ["PoseState"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(eq=False)

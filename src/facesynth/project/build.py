@@ -24,13 +24,15 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
-from typing import Any
 
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
-from facesynth.export.obj import read_mtl_textures
-from facesynth.fileio import atomic_write_bytes, atomic_write_json
+from facesynth.expression.io import save_subject
+from facesynth.expression.model import Expression, Subject
+from facesynth.images import load_image
+from facesynth.pose import hint_from_landmarks
+from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project, load_project
-from facesynth.project.stages import Builder, BuildLog, hint_from_landmarks
+from facesynth.project.stages import Builder, BuildLog
 from facesynth.project.state import BuildState, digest_files, file_digest
 from facesynth.template import Template, load_template
 
@@ -69,10 +71,10 @@ def _user_annotated(project: Project) -> list[str]:
     """Expressions whose ``annotations.json`` the build did not write (made or edited by hand)."""
     out = []
     for name in project.expressions:
-        folder = project.expression_dir(name)
-        digest = file_digest(folder / "annotations.json")
-        if digest is not None and digest != BuildState(folder / "build.json").recorded_output(
-            "landmarks", "annotations.json"
+        folder = project.folder(name)
+        digest = file_digest(folder.annotations)
+        if digest is not None and digest != folder.state().recorded_output(
+            "landmarks", folder.annotations.name
         ):
             out.append(name)
     return out
@@ -124,13 +126,13 @@ def build_project(
             f"{project.root}: the project has no expressions yet (add photographs with facesynth add)"
         )
     tmpl = load_template() if template is None else template
-    (project.root / "expressions").mkdir(parents=True, exist_ok=True)
+    project.files.expressions.mkdir(parents=True, exist_ok=True)
     if progress and echo is not None:
         from tqdm import tqdm as _tqdm
 
         echo = _tqdm.write  # lines go above the progress bar, not through it
 
-    log = BuildLog(project.root / "build.log", echo)
+    log = BuildLog(project.files.build_log, echo)
     builder = Builder(project, log, tmpl)
     annotated = _user_annotated(project)
     if annotated:
@@ -140,9 +142,7 @@ def build_project(
             f"{builder.transfer_source!r}'s (§5)"
         )
     source_digest = (
-        file_digest(project.expression_dir(builder.transfer_source) / "annotations.json")
-        if builder.transfer_source
-        else None
+        file_digest(project.folder(builder.transfer_source).annotations) if builder.transfer_source else None
     )
     settings = project.settings.to_json()
     outcomes: list[StageOutcome] = []
@@ -157,10 +157,10 @@ def build_project(
     log(f"build of {project.subject!r}: {', '.join(names)}")
     for name in names:
         entry = project.expressions[name]
-        folder = project.expression_dir(name)
-        folder.mkdir(parents=True, exist_ok=True)
-        state = BuildState(folder / "build.json")
-        ann_path = folder / "annotations.json"
+        folder = project.folder(name)
+        folder.root.mkdir(parents=True, exist_ok=True)
+        state = folder.state()
+        ann_path = folder.annotations
         try:
             _check_expression(project, entry)
             photos = builder.photo_files(entry)
@@ -170,7 +170,12 @@ def build_project(
             source = [source_digest] if transferring else []
             # Each stage's inputs are digested just before it runs, after the stages before it.
             plan: list[
-                tuple[str, Callable[[], str], list[str] | None, Callable[[ExpressionEntry, Path], str]]
+                tuple[
+                    str,
+                    Callable[[], str],
+                    list[str] | None,
+                    Callable[[ExpressionEntry, ExpressionFolder], str],
+                ]
             ] = [
                 (
                     "landmarks",
@@ -179,7 +184,7 @@ def build_project(
                         photos,
                         [hints, builder.calibration_digest, settings["face_select"], *source],
                     ),
-                    ["annotations.json", "transfer.json" if transferring else "landmarks.json"],
+                    [ann_path.name, (folder.transfer if transferring else folder.landmarks).name],
                     builder.landmarks,
                 ),
                 (
@@ -189,24 +194,24 @@ def build_project(
                         [ann_path, *photos],
                         [settings["focal_mode"], builder.calibration_digest],
                     ),
-                    ["cameras.json"],
+                    [folder.cameras.name],
                     builder.pose,
                 ),
                 (
                     "fit",
                     partial(
                         digest_files,
-                        [ann_path, folder / "cameras.json", *photos],
+                        [ann_path, folder.cameras, *photos],
                         [settings["prior"], settings["smoothing"], settings["stereo_points"]],
                     ),
-                    ["mesh.obj"],
+                    [folder.mesh.name],
                     builder.fit,
                 ),
                 (
                     "texture",
                     partial(
                         digest_files,
-                        [ann_path, folder / "cameras.json", folder / "mesh.obj", *photos],
+                        [ann_path, folder.cameras, folder.mesh, *photos],
                         [settings["texture_size"]],
                     ),
                     None,
@@ -235,9 +240,9 @@ def _run_stage(
     name: str,
     inputs: str,
     outputs: list[str] | None,
-    run: Callable[[ExpressionEntry, Path], str],
+    run: Callable[[ExpressionEntry, ExpressionFolder], str],
     entry: ExpressionEntry,
-    folder: Path,
+    folder: ExpressionFolder,
     state: BuildState,
     log: BuildLog,
     outcomes: list[StageOutcome],
@@ -262,48 +267,37 @@ def _run_stage(
     dt = time.perf_counter() - t0
     files = outputs
     if files is None:  # the texture stage: its files depend on the mesh's materials
-        files = ["mesh.mtl", *read_mtl_textures(folder / "mesh.mtl").values()]
+        files = folder.texture_outputs()
     state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
     outcomes.append(StageOutcome(name, stage, "done", dt, msg))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
 
 
 def _write_subject(project: Project, template: Template, log: BuildLog) -> Path | None:
-    """Gather every expression whose texture stage is recorded into ``PROJECT/subject/``."""
-    from facesynth.expression.io import SUBJECT_FORMAT
-
+    """Gather every expression whose texture stage is recorded into ``PROJECT/subject/``
+    (:func:`facesynth.expression.io.save_subject`; the build's textures are copied as they are)."""
     built = []
     for name in project.expressions:
-        folder = project.expression_dir(name)
-        state = BuildState(folder / "build.json")
-        if "texture" in state.stages and (folder / "mesh.obj").is_file():
+        folder = project.folder(name)
+        if "texture" in folder.state().stages and folder.mesh.is_file():
             built.append(name)
     if project.neutral not in built:
         log(f"subject: not written (the neutral {project.neutral!r} is not built yet)")
         return None
-    out = project.root / "subject"
-    out.mkdir(parents=True, exist_ok=True)
-    entries: dict[str, Any] = {}
+    expressions = {}
+    sources = {}
     for name in built:
-        src = project.expression_dir(name)
-        files: dict[str, str] = {}
-        for material, file in read_mtl_textures(src / "mesh.mtl").items():
-            dest = f"{name}_{file}"
-            atomic_write_bytes(out / dest, (src / file).read_bytes())
-            files[material] = dest
-        atomic_write_bytes(out / f"{name}.obj", (src / "mesh.obj").read_bytes())
-        atomic_write_bytes(out / f"{name}_cameras.json", (src / "cameras.json").read_bytes())
-        entries[name] = {"mesh": f"{name}.obj", "textures": files, "cameras": f"{name}_cameras.json"}
-    doc = {
-        "format": SUBJECT_FORMAT,
-        "name": project.subject,
-        "neutral": project.neutral,
-        "expressions": entries,
-    }
-    atomic_write_json(out / "subject.json", doc)
-    # Validate what was written by reading it back the way the other commands will.
-    from facesynth.expression.io import load_subject
-
-    load_subject(out)
+        folder = project.folder(name)
+        sources[name] = folder.texture_files()
+        expressions[name] = Expression(
+            name,
+            folder.read_vertices(),
+            {material: load_image(path) for material, path in sources[name].items()},
+            cameras=folder.load_cameras(),
+        )
+    out = project.files.subject
+    save_subject(
+        out, Subject(project.subject, expressions, project.neutral), template, texture_sources=sources
+    )
     log(f"subject: {len(built)} expression(s) in {out}")
     return out

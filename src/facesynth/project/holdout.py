@@ -17,8 +17,10 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.errors import InputError
+from facesynth.checks import as_array
+from facesynth.errors import InputError, ProjectError
 from facesynth.texture.metrics import psnr, ssim
+from facesynth.typing import F64
 
 __all__ = [
     "HoldoutResult",
@@ -28,8 +30,6 @@ __all__ = [
     "save_side_by_side",
     "score_render",
 ]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
@@ -47,9 +47,7 @@ def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
     """(H, W) mask inside the polygon of the jawline (iBUG 0-16) and eyebrows (26 down to 17)."""
     import cv2
 
-    p = np.asarray(points68, dtype=np.float64)
-    if p.shape != (68, 2):
-        raise InputError(f"points68: expected (68, 2), got {p.shape}")
+    p = as_array(points68, "points68", (68, 2))
     outline = np.concatenate([p[0:17], p[26:16:-1]])
     mask = np.zeros((height, width), dtype=np.uint8)
     cv2.fillPoly(mask, [np.round(outline).astype(np.int32)], 1)
@@ -118,35 +116,33 @@ def holdout_check(
     landmark vertices (``facesynth locate``), so a model whose shape is wrong is also placed
     worse, as it would be in use.
     """
-    from facesynth.annotations import load_annotations
-    from facesynth.camera_file import load_cameras
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.landmarks.annotate import IBUG_REFINE
     from facesynth.pose.locate import locate_camera
     from facesynth.project.model import load_project
-    from facesynth.project.stages import expression_photos, model_textures
     from facesynth.render import render_textured
     from facesynth.template import load_template
-    from facesynth.template.obj import read_obj_vertices
+    from facesynth.texture.materials import template_textures
+    from facesynth.texture.photos import load_photos
 
     project = load_project(root)
-    folder = project.expression_dir(expression)
+    folder = project.folder(expression)
     template = load_template()
-    ann = load_annotations(folder / "annotations.json")
-    camera_set = load_cameras(folder / "cameras.json")
+    ann = folder.load_annotations()
+    camera_set = folder.load_cameras()
     cams = camera_set.cameras
-    photos = expression_photos(ann, camera_set)
+    photos = load_photos(ann, camera_set, error=ProjectError)
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)
     region = face_region(face.points, w, h)
     ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
     shared_f = float(np.median([c.f for c in cams.values()]))
-    models = {"fit": read_obj_vertices(folder / "mesh.obj"), "template": template.vertices}
+    models = {"fit": folder.read_vertices(), "template": template.vertices}
     renders, scores, focal = {}, {}, {}
     for label, vertices in models.items():
-        mesh, textures = model_textures(template, vertices, photos, texture_size)
+        mesh, textures = template_textures(template, vertices, photos, texture_size)
         located = locate_camera(
             vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
         )

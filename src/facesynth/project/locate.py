@@ -8,14 +8,13 @@ from pathlib import Path
 
 import numpy as np
 
-from facesynth.camera_file import CameraSet, load_cameras
+from facesynth.camera_file import CameraSet
 from facesynth.errors import ProjectError
 from facesynth.images import load_image
 from facesynth.lens import load_calibration, undistort_image
 from facesynth.pose.locate import LocateResult, locate_camera
 from facesynth.project.model import check_name, load_project
 from facesynth.template import Template, load_template
-from facesynth.template.obj import read_obj_vertices
 
 __all__ = ["Located", "locate_photo"]
 
@@ -52,12 +51,12 @@ def locate_photo(
 
     project = load_project(root)
     project.require(expression)
-    folder = project.expression_dir(expression)
-    if not (folder / "mesh.obj").is_file() or not (folder / "cameras.json").is_file():
+    folder = project.folder(expression)
+    if not folder.is_posed():
         raise ProjectError(f"expression {expression!r} is not built yet (run facesynth build first)")
     tmpl = load_template() if template is None else template
-    vertices = read_obj_vertices(folder / "mesh.obj")
-    cams = load_cameras(folder / "cameras.json").cameras
+    vertices = folder.read_vertices()
+    cams = folder.load_cameras().cameras
     path = Path(photo)
     name = check_name(path.stem, f"photograph {path}")
     image = load_image(path)

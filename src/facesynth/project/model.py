@@ -1,14 +1,7 @@
-"""On-disk projects: ``PROJECT/project.json`` (``facesynth/project@1``) and the files beside it.
+"""On-disk projects: ``PROJECT/project.json`` (``facesynth/project@1``).
 
-Layout::
-
-    PROJECT/project.json                  this document
-    PROJECT/photos/EXPR/STEM.jpg          the photographs, copied in by ``facesynth add``
-    PROJECT/calibration.json              optional known intrinsics and distortion
-    PROJECT/expressions/EXPR/             what ``facesynth build`` writes, one folder per
-        annotations.json cameras.json     expression, in DESIGN.md's formats, plus its
-        mesh.obj mesh.mtl texture*.png    build state (build.json) and log
-    PROJECT/subject/                      the Subject (``facesynth/subject@1``) of all of them
+The files beside it (photographs, expression folders, the subject) are laid out by
+:mod:`facesynth.project.layout`.
 
 Document::
 
@@ -33,9 +26,10 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, get_args
 
-from facesynth.errors import ProjectError
+from facesynth.errors import NotFoundError, ProjectError
 from facesynth.fileio import atomic_write_json
 from facesynth.pose.problem import FocalMode
+from facesynth.project.layout import PROJECT_FILE, ExpressionFolder, ProjectFiles
 
 __all__ = [
     "PROJECT_FILE",
@@ -50,7 +44,6 @@ __all__ = [
 
 PROJECT_FORMAT = "facesynth/project@1"
 PROJECT_VERSION = 1
-PROJECT_FILE = "project.json"
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,63}$")
 
 
@@ -182,17 +175,28 @@ class Project:
 
     @property
     def file(self) -> Path:
-        return self.root / PROJECT_FILE
+        return self.files.project_file
+
+    @property
+    def files(self) -> ProjectFiles:
+        """The paths of the project's files."""
+        return ProjectFiles(self.root)
+
+    def folder(self, name: str) -> ExpressionFolder:
+        """The folder of expression ``name`` (its files, and reading and writing them)."""
+        return self.files.expression(check_name(name, "expression"))
 
     def expression_dir(self, name: str) -> Path:
-        return self.root / "expressions" / check_name(name, "expression")
+        return self.folder(name).root
 
     def photo_path(self, photo: PhotoEntry) -> Path:
         return self.root / photo.path
 
     def require(self, name: str) -> ExpressionEntry:
         if name not in self.expressions:
-            raise ProjectError(f"expression {name!r}: not in the project (it has {sorted(self.expressions)})")
+            raise NotFoundError(
+                f"expression {name!r}: not in the project (it has {sorted(self.expressions)})"
+            )
         return self.expressions[name]
 
     def with_expression(self, entry: ExpressionEntry) -> Project:

@@ -7,16 +7,15 @@ from functools import cache
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.fit.evaluate import NARROW_FACE
 from facesynth.fit.surface import closest_points_on_mesh, icp_similarity
 from facesynth.geometry import Similarity
+from facesynth.meshio import read_obj, triangulate
 from facesynth.paths import data_root
 from facesynth.template import Template
-from facesynth.template.obj import read_obj, triangulate
+from facesynth.typing import F64
 
 __all__ = ["SCAN_VIEWS", "narrow_face_to_scan_mm"]
 
-F64 = NDArray[np.float64]
 # (azimuth, elevation) of the renders the build runs on: five views within 35 degrees of frontal.
 SCAN_VIEWS = ((-35.0, 5.0), (-15.0, -4.0), (0.0, 6.0), (15.0, -3.0), (35.0, 4.0))
 ICP_ITERATIONS = 30
@@ -34,7 +33,7 @@ def narrow_face_to_scan_mm(vertices: F64, template: Template) -> float:
     after a similarity alignment (ICP started by matching the nose tip to the scan's frontmost
     point), measured in the face's own frame, as ``benchmarks/accuracy_fit.py`` does."""
     S, tris = _scan()
-    face = np.asarray(NARROW_FACE)
+    face = template.region("narrow_face")
     nose = template.landmark_set("pose13").vertices[6]
     v = np.asarray(vertices, dtype=np.float64)
     start = Similarity(1.0, np.eye(3), S[np.argmax(S[:, 2])] - v[nose])

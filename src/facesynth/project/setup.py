@@ -11,8 +11,8 @@ from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_bytes
 from facesynth.images import image_size
 from facesynth.lens import load_calibration
+from facesynth.project.layout import CALIBRATION_FILE, PROJECT_FILE
 from facesynth.project.model import (
-    PROJECT_FILE,
     BuildSettings,
     ExpressionEntry,
     PhotoEntry,
@@ -43,7 +43,7 @@ def init_project(
     calib_name = None
     if calibration is not None:
         load_calibration(calibration)  # validate before anything is written
-        calib_name = "calibration.json"
+        calib_name = CALIBRATION_FILE
         atomic_write_bytes(folder / calib_name, Path(calibration).read_bytes())
     project = Project(root=folder, subject=name, calibration=calib_name, settings=settings or BuildSettings())
     save_project(project)
@@ -83,7 +83,7 @@ def add_photos(
     old = project.expressions.get(expression, ExpressionEntry(expression))
     entries = dict(old.photos)
     for view, src in sources.items():
-        rel = Path("photos") / expression / f"{view}{src.suffix.lower()}"
+        rel = project.files.photo(expression, f"{view}{src.suffix.lower()}")
         dest = project.root / rel
         dest.parent.mkdir(parents=True, exist_ok=True)
         if src.resolve() != dest.resolve():

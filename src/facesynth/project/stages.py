@@ -9,83 +9,22 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
-from facesynth.annotations import Annotations, ImageInfo, PointAnnotation, load_annotations
-from facesynth.camera_file import CameraSet, load_cameras, save_cameras
-from facesynth.errors import DetectionError, ProjectError
-from facesynth.fileio import atomic_write_bytes, atomic_write_json
+from facesynth.annotations import ImageInfo
+from facesynth.errors import ProjectError
 from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
+from facesynth.pose import PhotoPoseOptions, hint_from_landmarks, recover_photo_pose
+from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project
-from facesynth.project.posing import ASSUMED_FOCAL_FACTOR, drop_outliers, hint_from_landmarks, robust_pose
 from facesynth.project.state import file_digest
 from facesynth.template import Template
+from facesynth.typing import F32, F64
 
-__all__ = ["BuildLog", "Builder", "expression_photos", "hint_from_landmarks", "model_textures"]
-
-if TYPE_CHECKING:
-    from facesynth.render import TexturedMesh
-    from facesynth.texture import AtlasTexture, Photo
-
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
-
-# Detector score threshold of the second look at a view where no face was found while the other
-# views of the expression have one (dlib's default is 0).
-RETRY_THRESHOLD = -0.8
-# Model-based stereo in the fit stage (facesynth.fit.stereo), tuned on the LPS scan rendered from
-# five views (benchmarks/accuracy_scan_build.py): per-view correlation needed, triangulation
-# RMS allowed, rounds of matching against the improving fit.
-STEREO_MIN_SCORE = 0.8
-STEREO_MAX_TRIANGULATION_PX = 2.0
-STEREO_ROUNDS = 2
-JAW_LABELS = frozenset(f"ibug{i}" for i in range(17))
-
-
-def _stereo_sample(n: int) -> NDArray[np.int64]:
-    """``n`` vertices of the narrow face (ICT 0-6705), the same every time."""
-    from facesynth.fit.evaluate import NARROW_FACE
-
-    face = np.asarray(NARROW_FACE, dtype=np.int64)
-    rng = np.random.default_rng(0)
-    out: NDArray[np.int64] = np.sort(rng.choice(face, size=min(n, len(face)), replace=False))
-    return out
-
-
-def expression_photos(ann: Annotations, cameras: CameraSet) -> list[Photo]:
-    """The photographs an expression's annotations list, each with its recovered camera."""
-    from facesynth.texture import Photo
-
-    photos = []
-    for view in ann.images:
-        path = ann.image_path(view)
-        if path is None:
-            raise ProjectError(f"annotations: image {view!r} has no file path")
-        photos.append(Photo(name=view, camera=cameras.cameras[view], image=load_image(path)))
-    return photos
-
-
-def model_textures(
-    template: Template, vertices: F64, photos: list[Photo], size: int
-) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
-    """The mesh ``vertices`` (template topology) and its textures per material from ``photos``
-    (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the side)."""
-    from facesynth.render import TexturedMesh
-    from facesynth.texture.materials import extract_material_textures
-    from facesynth.texture.parts import part_photos
-
-    mesh = TexturedMesh.from_template(template, vertices)
-    textures = extract_material_textures(
-        mesh,
-        photos,
-        size=size,
-        triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
-    )
-    return mesh, textures
+__all__ = ["BuildLog", "Builder"]
 
 
 class BuildLog:
@@ -148,7 +87,9 @@ class Builder:
         return [self.project.photo_path(p) for p in entry.photos.values()]
 
     # --- stages --------------------------------------------------------------------------
-    def views(self, entry: ExpressionEntry, folder: Path) -> tuple[dict[str, ImageInfo], dict[str, F32]]:
+    def views(
+        self, entry: ExpressionEntry, folder: ExpressionFolder
+    ) -> tuple[dict[str, ImageInfo], dict[str, F32]]:
         """The expression's photographs (undistorted when calibrated, written beside the
         annotations), and their image entries (paths relative to the annotations file)."""
         infos: dict[str, ImageInfo] = {}
@@ -157,12 +98,12 @@ class Builder:
             image = load_image(self.project.photo_path(photo))
             h, w = image.shape[:2]
             intr = self.intrinsics(view)
-            ref_path = Path("..") / ".." / Path(photo.path)
+            ref_path = folder.photo_reference(photo.path)
             if intr is not None:
                 intr.check_size(w, h, f"{entry.name}/{Path(photo.path).name}")
                 image = undistort_image(image, intr)
-                save_image(folder / "undistorted" / f"{view}.png", image)
-                ref_path = Path("undistorted") / f"{view}.png"
+                save_image(folder.undistorted(view), image)
+                ref_path = folder.undistorted_reference(view)
             infos[view] = ImageInfo(
                 name=view,
                 width=w,
@@ -175,12 +116,10 @@ class Builder:
             images[view] = image
         return infos, images
 
-    def landmarks(self, entry: ExpressionEntry, folder: Path) -> str:
+    def landmarks(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
         from facesynth.landmarks import (
-            FaceDetection,
             consistent_views,
-            detect_faces,
-            detect_landmarks,
+            detect_views,
             landmark_annotations,
             scaled_window,
             to_gray,
@@ -192,52 +131,29 @@ class Builder:
         detected: dict[str, F64] = {}
         grays: dict[str, F32] = {}
         raw: dict[str, Any] = {}
-        select = self.project.settings.face_select
-        faces: dict[str, FaceDetection] = {}
-        missed: dict[str, DetectionError] = {}
+        names = {v: f"{entry.name}/{Path(entry.photos[v].path).name}" for v in photos}
+        found = detect_views(photos, names=names, select=self.project.settings.face_select)  # type: ignore[arg-type]
         for view, image in photos.items():
-            name = f"{entry.name}/{Path(entry.photos[view].path).name}"
-            try:
-                faces[view] = detect_landmarks(image, name=name, select=select)  # type: ignore[arg-type]
-            except DetectionError as error:
-                if "no face found" not in str(error):
-                    raise
-                missed[view] = error
-        for view, exc in missed.items():
-            # The same face at the same distance is in the other views: look again with the
-            # detector's threshold lowered (turned or closed-eyed faces score low), accepting only
-            # a face of about the size found elsewhere.
-            if not faces:
-                raise exc
-            width = float(np.median([f.width for f in faces.values()]))
-            near = [
-                f
-                for f in detect_faces(photos[view], threshold=RETRY_THRESHOLD)
-                if 0.7 * width <= f.width <= 1.4 * width
-            ]
-            if not near:
-                raise exc
-            faces[view] = max(near, key=lambda f: f.score)
-        for view, image in photos.items():
-            face = faces[view]
+            face = found.faces[view]
             detected[view] = face.points
             grays[view] = to_gray(image)
             raw[view] = {
                 "box": face.box.tolist(),
                 "score": face.score,
                 "points": face.points.tolist(),
-                "second_look": view in missed,
+                "second_look": view in found.second_look,
             }
         ref = _first_guess_reference(entry)
         half, search = scaled_window(float(np.median([d["box"][2] - d["box"][0] for d in raw.values()])))
         rough = {}
         for view, info in images.items():
             given = entry.photos[view].azimuth_deg
-            f_guess = info.focal_px or ASSUMED_FOCAL_FACTOR * max(info.width, info.height)
             rough[view] = (
                 given
                 if given is not None
-                else hint_from_landmarks(detected[view], self.template, info.width, info.height, f_guess)[0]
+                else hint_from_landmarks(
+                    detected[view], self.template, info.width, info.height, info.focal_px
+                )[0]
             )
         views = consistent_views(grays, detected, ref, azimuth_deg=rough, half_size=half, search_px=search)
         for view, photo in entry.photos.items():
@@ -245,9 +161,8 @@ class Builder:
             guessed = az is None or el is None
             if guessed:
                 info = images[view]
-                f_guess = info.focal_px or ASSUMED_FOCAL_FACTOR * max(info.width, info.height)
                 gaz, gel = hint_from_landmarks(
-                    views.points[view], self.template, info.width, info.height, f_guess
+                    views.points[view], self.template, info.width, info.height, info.focal_px
                 )
                 az = gaz if az is None else az
                 el = gel if el is None else el
@@ -261,10 +176,8 @@ class Builder:
         for view in images:
             raw[view]["match_score"] = views.score[view].tolist()
             raw[view]["replaced"] = views.replaced[view].tolist()
-        atomic_write_json(
-            folder / "landmarks.json", {"format": "facesynth/landmarks@1", "reference": ref, "views": raw}
-        )
-        atomic_write_json(folder / "annotations.json", ann.to_json())
+        folder.write_json("landmarks", {"format": "facesynth/landmarks@1", "reference": ref, "views": raw})
+        folder.save_annotations(ann)
         moved = [
             float(np.median(views.moved_px[v][views.replaced[v]])) for v in images if views.replaced[v].any()
         ]
@@ -274,12 +187,12 @@ class Builder:
             "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "")
         )
 
-    def transfer(self, entry: ExpressionEntry, folder: Path, source_name: str) -> str:
+    def transfer(self, entry: ExpressionEntry, folder: ExpressionFolder, source_name: str) -> str:
         """§5: the user's annotations of ``source_name`` carried over by correlation search."""
         from facesynth.landmarks import to_gray, transfer_annotations
 
-        src_path = self.project.expression_dir(source_name) / "annotations.json"
-        source = load_annotations(src_path)
+        src_path = self.project.folder(source_name).annotations
+        source = self.project.folder(source_name).load_annotations()
         images, photos = self.views(entry, folder)
         if set(source.images) != set(images):
             raise ProjectError(
@@ -308,8 +221,8 @@ class Builder:
             half_size=max(6, round(side / 85)),
             search_px=max(8, round(side / 40)),
         )
-        atomic_write_json(
-            folder / "transfer.json",
+        folder.write_json(
+            "transfer",
             {
                 "format": "facesynth/transfer@1",
                 "source": source_name,
@@ -317,15 +230,15 @@ class Builder:
                 "marks": len(result.marks),
             },
         )
-        atomic_write_json(folder / "annotations.json", result.annotations.to_json())
+        folder.save_annotations(result.annotations)
         conf = np.median([m.confidence for m in result.marks]) if result.marks else float("nan")
         return (
             f"transferred {len(result.marks)} marks from {source_name!r} (median confidence {conf:.2f}); "
             f"{len(result.flagged)} flagged for review in transfer.json and left out"
         )
 
-    def pose(self, entry: ExpressionEntry, folder: Path) -> str:
-        ann = load_annotations(folder / "annotations.json")
+    def pose(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
+        ann = folder.load_annotations()
         known = None
         mode = self.project.settings.focal_mode
         if self.calibration is not None:
@@ -337,19 +250,14 @@ class Builder:
 
             found = {v: exif_focal_px(self.project.photo_path(entry.photos[v])) for v in ann.images}
             exif = {v: f for v, f in found.items() if f is not None} or None
-        result, start = robust_pose(ann, self.template, mode, known, exif=exif)
-        ann2, dropped = drop_outliers(ann, result.cameras, result.points, result.rms_px)
-        if dropped:
-            second, _ = robust_pose(ann2, self.template, mode, known, first=dict(result.cameras), exif=exif)
-            if second.ok:
-                result = second
-            else:
-                dropped = 0
+        options = PhotoPoseOptions(focal_mode=mode, known_focal_px=known, exif_focal_px=exif)
+        solved = recover_photo_pose(ann, self.template, options)
+        result, start, dropped = solved.pose, solved.start, solved.dropped
         cams = result.to_camera_set()
         std = {v: float(x) for v, x in result.focal_std_px.items() if np.isfinite(x)}
         if std and known is None:
             cams = replace(cams, extra={**cams.extra, "focal_std_px": std})
-        save_cameras(folder / "cameras.json", cams)
+        folder.save_cameras(cams)
         focal = ", ".join(
             f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std and known is None else "")
             for v, c in result.cameras.items()
@@ -362,14 +270,13 @@ class Builder:
             f"focal lengths {focal}"
         )
 
-    def fit(self, entry: ExpressionEntry, folder: Path) -> str:
-        from facesynth.export import write_obj
-        from facesynth.fit import fit_annotations
-        from facesynth.fit.stereo import stereo_points
-        from facesynth.landmarks import reference_view, to_gray
+    def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
+        from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
+        from facesynth.landmarks import to_gray
 
-        ann = load_annotations(folder / "annotations.json")
-        cams = load_cameras(folder / "cameras.json")
+        ann_path = folder.annotations
+        ann = folder.load_annotations()
+        cams = folder.load_cameras()
         s = self.project.settings
         result = fit_annotations(
             ann, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=2
@@ -377,71 +284,30 @@ class Builder:
         n_stereo = 0
         if s.stereo_points and len(ann.images) >= 2:
             # §2.3 refinement with points found between the photographs (model-based stereo).
-            # The detected jawline is dropped then: it follows the silhouette, and on a face
-            # the detector reads poorly (a bald head, closed eyes) it wanders onto the ears,
-            # while the stereo points cover the cheeks and chin where they really are.
             grays = {}
             for v in ann.images:
                 path = ann.image_path(v)
-                assert path is not None
+                if path is None:
+                    raise ProjectError(f"{ann_path}: image {v!r} has no file path")
                 grays[v] = to_gray(load_image(path))
-            base_points = tuple(p for p in ann.points if p.label not in JAW_LABELS)
-            used = {p.vertex for p in base_points}
-            sample = _stereo_sample(s.stereo_points)
-            ref = reference_view(ann.images)
-            side = max(max(i.width, i.height) for i in ann.images.values())
-            for _ in range(STEREO_ROUNDS):
-                found = stereo_points(
-                    self.template,
-                    result.vertices,
-                    cams.cameras,
-                    grays,
-                    ref,
-                    sample,
-                    half_size=max(4, round(7 * side / 1024)),
-                    search_px=max(6, round(12 * side / 1024)),
-                    min_score=STEREO_MIN_SCORE,
-                    max_triangulation_px=STEREO_MAX_TRIANGULATION_PX,
-                )
-                extra = tuple(
-                    PointAnnotation(vertex=v, at=dict(at), use="refine", label=f"stereo{v}")
-                    for v, at in found.at.items()
-                    if v not in used
-                )
-                n_stereo = len(extra)
-                refined = replace(ann, points=base_points + extra)
-                result = fit_annotations(
-                    refined, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=1
-                )
-        write_obj(
-            folder / "mesh.obj",
-            self.template,
-            result.vertices,
-            comment=f"{self.project.subject}: {entry.name}",
-            mtllib="mesh.mtl",
-        )
+            options = StereoRefineOptions(points=s.stereo_points, smoothing=s.smoothing, prior=s.prior)
+            stereo = refine_with_stereo(ann, cams, self.template, grays, result, options)
+            result, n_stereo = stereo.fit, stereo.stereo_points
+        folder.write_mesh(self.template, result.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         return (
             f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
             f"reproject at {last.reprojection_rms_px:.2f} px RMS"
         )
 
-    def texture(self, entry: ExpressionEntry, folder: Path) -> str:
-        from facesynth.template.obj import read_obj_vertices
+    def texture(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
+        from facesynth.texture.materials import template_textures
+        from facesynth.texture.photos import load_photos
 
-        photos = expression_photos(
-            load_annotations(folder / "annotations.json"), load_cameras(folder / "cameras.json")
+        photos = load_photos(folder.load_annotations(), folder.load_cameras(), error=ProjectError)
+        _, textures = template_textures(
+            self.template, folder.read_vertices(), photos, self.project.settings.texture_size
         )
-        vertices = read_obj_vertices(folder / "mesh.obj")
-        _, textures = model_textures(self.template, vertices, photos, self.project.settings.texture_size)
-        lines = []
-        for k, (name, tex) in enumerate(textures.items()):
-            file = "texture.png" if k == 0 else f"texture_{name}.png"
-            save_image(folder / file, tex.texture)
-            lines.append(f"newmtl {name}\nKd 1 1 1\nmap_Kd {file}\n")
-        for name in self.template.materials:
-            if name not in textures:  # transparent overlay shells (eye occlusion, tear film)
-                lines.append(f"newmtl {name}\nKd 1 1 1\nd 0\n")
-        atomic_write_bytes(folder / "mesh.mtl", "\n".join(lines).encode())
+        folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
         return f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area unseen"

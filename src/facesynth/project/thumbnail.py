@@ -30,33 +30,30 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     Raises:
         ProjectError: the expression is unknown or not built up to its texture yet.
     """
-    from facesynth.export.obj import read_mtl_textures
     from facesynth.images import load_image, save_image
     from facesynth.render import TexturedMesh, render_textured
     from facesynth.template import load_template
-    from facesynth.template.obj import read_obj_vertices
 
     if not (isinstance(size, int) and 32 <= size <= 1024):
         raise InputError(f"size: expected 32..1024 pixels, got {size!r}")
     project = load_project(root)
     project.require(expression)
-    folder = project.expression_dir(expression)
-    if not ((folder / "mesh.obj").is_file() and (folder / "mesh.mtl").is_file()):
+    folder = project.folder(expression)
+    if not (folder.mesh.is_file() and folder.mtl.is_file()):
         raise ProjectError(f"expression {expression!r} is not built yet (no textured mesh)")
-    by_material = {m: folder / f for m, f in read_mtl_textures(folder / "mesh.mtl").items()}
+    by_material = folder.texture_files()
     files = list(by_material.values())
-    digest = digest_files([folder / "mesh.obj", folder / "mesh.mtl", *files], [size])
-    out = folder / f"thumbnail_{size}.png"
-    stamp = folder / f"thumbnail_{size}.json"
+    digest = digest_files([folder.mesh, folder.mtl, *files], [size])
+    out, stamp = folder.thumbnail(size)
     try:
         if out.is_file() and json.loads(stamp.read_text()).get("digest") == digest:
             return out
     except (OSError, ValueError):
         pass
     template = load_template()
-    vertices = read_obj_vertices(folder / "mesh.obj")
+    vertices = folder.read_vertices()
     mesh = TexturedMesh.from_template(template, vertices)
-    face = vertices[:9409]
+    face = vertices[: template.regions["face"][1]]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
     R = view_rotation(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)
     eye = centre + THUMB_DISTANCE * view_direction(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)

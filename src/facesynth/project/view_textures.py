@@ -30,7 +30,6 @@ from facesynth.project.state import digest_files
 __all__ = ["ViewTextures", "expression_view_textures"]
 
 FACE_MATERIAL = "M_Face"
-FACE_PART = 9409
 
 
 @dataclass(frozen=True)
@@ -58,27 +57,23 @@ def expression_view_textures(
     Raises:
         ProjectError: the expression is unknown or has no fitted mesh and cameras yet.
     """
-    from facesynth.annotations import load_annotations
-    from facesynth.camera_file import load_cameras
     from facesynth.images import save_image
-    from facesynth.project.stages import expression_photos
     from facesynth.render import TexturedMesh
     from facesynth.template import load_template
-    from facesynth.template.obj import read_obj_vertices
     from facesynth.texture.atlas import blend_points, finish_texture, prepare_views, texel_surface
+    from facesynth.texture.photos import load_photos
 
     project = load_project(root)
     project.require(expression)
-    folder = project.expression_dir(expression)
-    inputs = [folder / "annotations.json", folder / "cameras.json", folder / "mesh.obj"]
+    folder = project.folder(expression)
+    inputs = [folder.annotations, folder.cameras, folder.mesh]
     if not all(p.is_file() for p in inputs):
         raise ProjectError(f"expression {expression!r} has no fitted mesh and cameras yet")
-    ann = load_annotations(inputs[0])
-    cams = load_cameras(inputs[1])
+    ann = folder.load_annotations()
+    cams = folder.load_cameras()
     photo_files = [p for v in ann.images if (p := ann.image_path(v)) is not None]
     digest = digest_files([*inputs, *photo_files], [size, "view-textures@1"])
-    out = folder / f"view_textures_{size}.png"
-    stamp = folder / f"view_textures_{size}.json"
+    out, stamp = folder.view_textures(size)
     try:
         doc = json.loads(stamp.read_text())
         if out.is_file() and doc.get("digest") == digest:
@@ -86,9 +81,9 @@ def expression_view_textures(
     except (OSError, ValueError, KeyError):
         pass
     template = load_template()
-    vertices = read_obj_vertices(inputs[2])
+    vertices = folder.read_vertices()
     mesh = TexturedMesh.from_template(template, vertices)
-    photos = expression_photos(ann, cams)
+    photos = load_photos(ann, cams, error=ProjectError)
     groups = {name: (tris, u) for name, tris, u in mesh.texture_groups()}
     if FACE_MATERIAL not in groups:
         raise ProjectError(f"the template has no {FACE_MATERIAL} material")
@@ -107,7 +102,7 @@ def expression_view_textures(
         alpha = np.clip(weight, 0.0, 1.0) * seen
         tiles.append(np.concatenate([texture, alpha[:, :, None]], axis=2))
     save_image(out, np.concatenate(tiles, axis=1))
-    face = vertices[:FACE_PART]
+    face = vertices[: template.regions["face"][1]]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
     directions: list[tuple[float, float, float]] = []
     for photo in photos:

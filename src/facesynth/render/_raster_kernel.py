@@ -13,10 +13,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth._numba import numba
+from facesynth.typing import F64
 
 __all__ = ["rasterize_new", "rasterize_screen"]
-
-F64 = NDArray[np.float64]
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 
 __all__ = ["coarser_triangles"]
@@ -26,10 +27,8 @@ def coarser_triangles(vertices: ArrayLike, triangles: ArrayLike, keep: float) ->
 
     if not 0.0 < keep <= 1.0:
         raise InputError(f"keep: expected a fraction in (0, 1], got {keep}")
-    tris = np.asarray(triangles, dtype=np.int64)
+    tris = as_array(triangles, "triangles", ("T", 3), dtype=np.int64)
     pts = np.asarray(vertices, dtype=np.float64)
-    if tris.ndim != 2 or tris.shape[1] != 3:
-        raise InputError(f"triangles: expected shape (T, 3), got {tris.shape}")
     if keep == 1.0 or len(tris) < 16:
         return tris.copy()
     used, local = np.unique(tris, return_inverse=True)

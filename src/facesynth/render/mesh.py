@@ -12,12 +12,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
+from facesynth.meshio import read_obj, triangulate
 from facesynth.template.model import Template, vertex_normals
-from facesynth.template.obj import read_obj, triangulate
+from facesynth.typing import F64
 
 __all__ = ["CornerSplit", "TexturedMesh"]
 
-F64 = NDArray[np.float64]
 # ICT-FaceKit's transparent overlay shells (see TexturedMesh.from_template).
 OVERLAY_MATERIALS = ("M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend")
 

@@ -9,12 +9,12 @@ from numpy.typing import ArrayLike, NDArray
 
 from facesynth._numba import numba
 from facesynth.camera import Camera
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.render import _raster_kernel
+from facesynth.typing import F64
 
 __all__ = ["Fragments", "rasterize", "rasterize_uv"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -47,12 +47,8 @@ class Fragments:
 
 
 def _check_mesh(vertices: ArrayLike, triangles: ArrayLike) -> tuple[F64, NDArray[np.int64]]:
-    v = np.ascontiguousarray(vertices, dtype=np.float64)
-    t = np.ascontiguousarray(triangles, dtype=np.int64)
-    if v.ndim != 2 or v.shape[1] != 3:
-        raise InputError(f"vertices: expected (V, 3), got {v.shape}")
-    if t.ndim != 2 or t.shape[1] != 3:
-        raise InputError(f"triangles: expected (T, 3), got {t.shape}")
+    v = as_array(vertices, "vertices", ("V", 3), contiguous=True)
+    t = as_array(triangles, "triangles", ("T", 3), dtype=np.int64, contiguous=True)
     if t.size and (t.min() < 0 or t.max() >= len(v)):
         raise InputError("triangles: a vertex index is out of range")
     if not np.all(np.isfinite(v)):

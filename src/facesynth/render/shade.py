@@ -5,18 +5,17 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from facesynth.camera import Camera
+from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.render import _sample_kernel
 from facesynth.render.mesh import TexturedMesh
 from facesynth.render.raster import Fragments, rasterize
+from facesynth.typing import F32, F64
 
 __all__ = ["downsample", "render_lambert", "render_textured", "sample_texture"]
-
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 
 
 def sample_texture(texture: ArrayLike, uv: ArrayLike) -> F32:
@@ -92,10 +91,7 @@ def render_textured(
 
 
 def _texture_array(texture: ArrayLike) -> F32:
-    tex = np.ascontiguousarray(texture, dtype=np.float32)
-    if tex.ndim != 3 or tex.shape[2] != 3:
-        raise InputError(f"texture: expected an (H, W, 3) image, got shape {tex.shape}")
-    return tex
+    return as_array(texture, "texture", ("H", "W", 3), dtype=np.float32, contiguous=True)
 
 
 def render_lambert(

@@ -27,12 +27,12 @@ from fastapi.responses import FileResponse, JSONResponse, Response, StreamingRes
 from fastapi.staticfiles import StaticFiles
 
 from facesynth.annotations import Annotations
-from facesynth.errors import FacesynthError, InputError, ProjectError
+from facesynth.errors import FacesynthError, InputError, NotFoundError, ProjectError
+from facesynth.expression.io import has_subject
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.project import STAGES, add_photos, load_project
+from facesynth.project.layout import ExpressionFolder, ProjectFiles
 from facesynth.project.model import check_name
-from facesynth.project.state import BuildState
-from facesynth.studio.design import DESIGN_FILE
 from facesynth.studio.history import EditHistory
 from facesynth.studio.jobs import JobRunner
 from facesynth.studio.routes import DESIGN_KEY, studio_router
@@ -42,7 +42,6 @@ __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 MAX_UPLOAD_BYTES = 40 * 1024 * 1024  # a 100 MP JPEG is about 30 MB
 MAX_JSON_BYTES = 8 * 1024 * 1024
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
-TIMELINE_FILE = "timeline.json"
 TIMELINE_KEY = ":timeline"  # not a valid expression name, so it cannot collide with one
 STATIC = Path(__file__).parent / "static"  # the built front end (scripts/setup.sh: npm run build)
 
@@ -94,13 +93,14 @@ def _render_blend(root: Path, weights: dict[str, Any], size: int, azimuth: Any, 
     from facesynth.render import TexturedMesh
     from facesynth.template import load_template
 
-    if not (root / "subject" / "subject.json").is_file():
+    files = ProjectFiles(root)
+    if not has_subject(files.subject):
         raise ProjectError("the project has no subject yet (build its neutral first)")
     if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in weights.values()):
         raise InputError("blend: weights must be numbers")
     if not all(isinstance(v, (int, float)) for v in (azimuth, elevation)):
         raise InputError("blend: azimuth_deg and elevation_deg must be numbers")
-    subject = load_subject(root / "subject")
+    subject = load_subject(files.subject)
     unknown = sorted(set(weights) - set(subject.names))
     if unknown:
         raise InputError(f"blend: unknown expression(s) {unknown} (the subject has {subject.names})")
@@ -150,22 +150,21 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.exception_handler(FacesynthError)
     async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:
-        return _error(404 if "not in the project" in str(exc) else 400, str(exc))
+        return _error(404 if isinstance(exc, NotFoundError) else 400, str(exc))
 
-    def expr_dir(name: str) -> Path:
+    files = ProjectFiles(root)
+
+    def expr_folder(name: str) -> ExpressionFolder:
         project = load_project(root)
         project.require(check_name(name, "expression"))
-        return project.expression_dir(name)
+        return project.folder(name)
 
     @app.get("/api/project")
     def get_project() -> dict[str, Any]:
         project = load_project(root)
         doc = project.to_json()
-        doc["built"] = {
-            name: sorted(BuildState(project.expression_dir(name) / "build.json").stages)
-            for name in project.expressions
-        }
-        doc["subject_ready"] = (root / "subject" / "subject.json").is_file()
+        doc["built"] = {name: sorted(project.folder(name).state().stages) for name in project.expressions}
+        doc["subject_ready"] = has_subject(files.subject)
         return doc
 
     @app.get("/api/expressions/{expression}/photos/{view}")
@@ -182,7 +181,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.get("/api/expressions/{expression}/annotations")
     def get_annotations(expression: str) -> Response:
-        path = expr_dir(expression) / "annotations.json"
+        path = expr_folder(expression).annotations
         if not path.is_file():
             return _error(404, f"expression {expression!r} has no annotations yet")
         return Response(path.read_bytes(), media_type="application/json")
@@ -200,20 +199,20 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.put("/api/expressions/{expression}/annotations")
     async def put_annotations(expression: str, request: Request) -> Response:
-        folder = expr_dir(expression)
+        folder = expr_folder(expression)
         doc = await _json_body(request, "annotations")
-        ann = Annotations.from_json(doc, where="annotations", base_dir=folder)  # raises a 400 if bad
+        ann = Annotations.from_json(doc, where="annotations", base_dir=folder.root)  # raises a 400 if bad
         if ann.expression != expression:
             raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
-        return save_edit(folder / "annotations.json", expression, ann.to_json())
+        return save_edit(folder.annotations, expression, ann.to_json())
 
     def _restore(expression: str, which: str) -> Response:
         if expression == TIMELINE_KEY:
-            path = root / TIMELINE_FILE
+            path = files.timeline
         elif expression == DESIGN_KEY:
-            path = root / DESIGN_FILE
+            path = files.design
         else:
-            path = expr_dir(expression) / "annotations.json"
+            path = expr_folder(expression).annotations
         current = path.read_bytes() if path.is_file() else None
         ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
         if not ok:
@@ -269,7 +268,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.get("/api/timeline")
     def get_timeline() -> Response:
-        path = root / TIMELINE_FILE
+        path = files.timeline
         if not path.is_file():
             return _error(404, "the project has no timeline yet")
         return Response(path.read_bytes(), media_type="application/json")
@@ -280,7 +279,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
         doc = await _json_body(request, "timeline")
         timeline = Timeline.from_json(doc, where="timeline")  # a 400 naming the field if bad
-        return save_edit(root / TIMELINE_FILE, TIMELINE_KEY, timeline.to_json())
+        return save_edit(files.timeline, TIMELINE_KEY, timeline.to_json())
 
     @app.post("/api/render/blend")
     async def render_blend_image(request: Request) -> Response:
@@ -343,7 +342,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.exception_handler(ProjectError)
     async def project_error(request: Request, exc: ProjectError) -> JSONResponse:
-        return _error(404 if "not in the project" in str(exc) else 400, str(exc))
+        return _error(404 if isinstance(exc, NotFoundError) else 400, str(exc))
 
     app.include_router(studio_router(root, jobs, _json_body, save_edit))
 

@@ -26,14 +26,13 @@ from numpy.typing import NDArray
 
 from facesynth.errors import InputError
 from facesynth.fileio import atomic_write_bytes
+from facesynth.project.layout import ProjectFiles
+from facesynth.typing import F64
 
 __all__ = ["DESIGN_FORMAT", "MODES", "PaintSession", "design_weights", "validate_design"]
 
 DESIGN_FORMAT = "facesynth/design@1"
-DESIGN_FILE = "design.json"
-PAINT_FILE = "design_paint.npz"
 MODES = ("global", "regional", "paint")
-F64 = NDArray[np.float64]
 
 
 def _sliders(value: object, names: list[str], where: str) -> dict[str, float]:
@@ -91,7 +90,7 @@ class PaintSession:
     def __init__(self, root: Path, subject: Any) -> None:
         from facesynth.expression import PaintCanvas
 
-        self.path = root / PAINT_FILE
+        self.path = ProjectFiles(root).design_paint
         self.names = list(subject.names)
         start = None
         if self.path.is_file():

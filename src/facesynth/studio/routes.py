@@ -15,8 +15,9 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 
 from facesynth.errors import InputError, ProjectError
 from facesynth.project import load_project
+from facesynth.project.layout import ProjectFiles
 from facesynth.project.model import check_name
-from facesynth.studio.design import DESIGN_FILE, PaintSession, design_weights, validate_design
+from facesynth.studio.design import PaintSession, design_weights, validate_design
 from facesynth.studio.jobs import Job, JobRunner
 from facesynth.studio.scene import SceneCache, b64
 
@@ -45,6 +46,7 @@ def studio_router(
     """Routes over the project at ``root``; ``json_body`` and ``save_edit`` are the app's helpers
     (bounded JSON parsing with 4xx answers; atomic saves with undo)."""
     router = APIRouter()
+    files = ProjectFiles(root)
     scene = SceneCache(root)
     paint: dict[str, PaintSession] = {}
 
@@ -57,7 +59,7 @@ def studio_router(
 
     def load_design() -> dict[str, Any]:
         names = list(scene.subject().names)
-        path = root / DESIGN_FILE
+        path = files.design
         if path.is_file():
             try:
                 return validate_design(json.loads(path.read_text()), names)
@@ -78,7 +80,7 @@ def studio_router(
         check_name(Path(name).stem, "file name")
         if name not in scene.subject_files():
             return JSONResponse({"error": f"the subject has no texture {name!r}"}, status_code=404)
-        return FileResponse(root / "subject" / name, media_type="image/png")
+        return FileResponse(files.subject / name, media_type="image/png")
 
     @router.get("/api/expressions/{expression}/overlay/{view}")
     def overlay(expression: str, view: str) -> Response:
@@ -86,7 +88,7 @@ def studio_router(
         project.require(check_name(expression, "expression"))
         check_name(view, "view")
         try:
-            return JSONResponse(scene.overlay(project.expression_dir(expression), view))
+            return JSONResponse(scene.overlay(project.folder(expression), view))
         except ProjectError as exc:
             return JSONResponse({"error": str(exc)}, status_code=404)
 
@@ -119,7 +121,7 @@ def studio_router(
         project.require(check_name(expression, "expression"))
         if size not in (256, 512, 1024):
             raise InputError("size: expected 256, 512 or 1024")
-        path = project.expression_dir(expression) / f"view_textures_{size}.png"
+        path, _ = project.folder(expression).view_textures(size)
         if not path.is_file():
             return JSONResponse({"error": "not computed yet: ask for /view_textures first"}, status_code=404)
         return FileResponse(path, media_type="image/png")
@@ -129,14 +131,14 @@ def studio_router(
         """The marks flagged for review when this expression's annotations were transferred (§5)."""
         project = load_project(root)
         project.require(check_name(expression, "expression"))
-        path = project.expression_dir(expression) / "transfer.json"
+        path = project.folder(expression).transfer
         if not path.is_file():
             return JSONResponse({"format": "facesynth/transfer@1", "source": None, "flagged": [], "marks": 0})
         doc = json.loads(path.read_text())
         source = doc.get("source")
         points: list[Any] = []
         if isinstance(source, str) and source in project.expressions:
-            src = project.expression_dir(source) / "annotations.json"
+            src = project.folder(source).annotations
             if src.is_file():
                 points = json.loads(src.read_text()).get("points", [])
         for mark in doc.get("flagged", []):
@@ -154,7 +156,7 @@ def studio_router(
     @router.put("/api/design")
     async def put_design(request: Request) -> Response:
         doc = validate_design(await json_body(request, "design"), list(scene.subject().names))
-        return save_edit(root / DESIGN_FILE, DESIGN_KEY, doc)
+        return save_edit(files.design, DESIGN_KEY, doc)
 
     @router.get("/api/design/weights")
     def get_design_weights() -> Response:
@@ -202,7 +204,7 @@ def studio_router(
             raise InputError("sample: expected {'timeline': {...}, 'fps': 30}")
         source = doc.get("timeline")
         if source is None:
-            path = root / "timeline.json"
+            path = files.timeline
             if not path.is_file():
                 raise InputError("sample: the project has no timeline yet and none was given")
             source = json.loads(path.read_text())
@@ -241,7 +243,7 @@ def studio_router(
         if not isinstance(size, int) or isinstance(size, bool) or not 64 <= size <= 2048:
             raise InputError("export.size: expected 64..2048 pixels")
         scene.subject()  # a clear 400 now when there is nothing to export
-        if kind == "video" and not (root / "timeline.json").is_file():
+        if kind == "video" and not files.timeline.is_file():
             raise InputError("export: a video needs a timeline (add keyframes first)")
         job = jobs.start_task(kind, lambda job: _export(root, kind, size, job))
         if job is None:
@@ -252,7 +254,7 @@ def studio_router(
     def get_export(name: str) -> Response:
         if name not in EXPORT_FILES.values():
             return JSONResponse({"error": f"no export {name!r}"}, status_code=404)
-        path = root / "exports" / name
+        path = files.exports / name
         if not path.is_file():
             return JSONResponse({"error": f"{name} has not been exported yet"}, status_code=404)
         return FileResponse(path, filename=name)
@@ -268,11 +270,12 @@ def _export(root: Path, kind: str, size: int, job: Job) -> dict[str, object]:
     from facesynth.expression.io import load_subject
     from facesynth.template import load_template
 
-    subject = load_subject(root / "subject")
+    files = ProjectFiles(root)
+    subject = load_subject(files.subject)
     template = load_template()
-    out = root / "exports" / EXPORT_FILES[kind]
+    out = files.exports / EXPORT_FILES[kind]
     out.parent.mkdir(parents=True, exist_ok=True)
-    timeline_path = root / "timeline.json"
+    timeline_path = files.timeline
     timeline = load_timeline(timeline_path) if timeline_path.is_file() else None
     if kind == "glb":
         animation = timeline_weights(timeline, subject) if timeline is not None else None

@@ -16,11 +16,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.errors import ProjectError
+from facesynth.errors import NotFoundError, ProjectError
+from facesynth.project.layout import ExpressionFolder, ProjectFiles
 
 __all__ = ["SceneCache", "b64"]
 
-FACE_VERTICES = 9409  # ICT's face part (vertices 0..9408), the region a misfit shows on
 # Triangles kept in the real-time view's lighter levels of detail, used while frames are slow:
 # software WebGL pays about 1.3 us per triangle whatever the resolution (51k -> 7.6k -> 3k).
 LOD_KEEP = 0.15
@@ -80,15 +80,15 @@ class SceneCache:
                     for name, s in t.landmark_sets.items()
                 },
                 "polylines": {name: ids.tolist() for name, ids in t.polylines.items()},
-                "face_vertices": FACE_VERTICES,
+                "face_vertices": t.regions["face"][1],
             }
 
         return self._cached("template", [], build)  # type: ignore[no-any-return]
 
     def subject(self) -> Any:
-        from facesynth.expression.io import load_subject
+        from facesynth.expression.io import SUBJECT_FILE, load_subject
 
-        path = self.root / "subject" / "subject.json"
+        path = ProjectFiles(self.root).subject / SUBJECT_FILE
         if not path.is_file():
             raise ProjectError("the project has no subject yet (build its neutral first)")
         return self._cached("subject", [path], lambda: load_subject(path.parent))
@@ -97,7 +97,9 @@ class SceneCache:
         """File names the subject's textures use (the only ones served from its folder)."""
         import json
 
-        path = self.root / "subject" / "subject.json"
+        from facesynth.expression.io import SUBJECT_FILE
+
+        path = ProjectFiles(self.root).subject / SUBJECT_FILE
 
         def build() -> set[str]:
             doc = json.loads(path.read_text())
@@ -110,7 +112,9 @@ class SceneCache:
         positions, each material's texture file per expression, and the six regions."""
         import json
 
-        path = self.root / "subject" / "subject.json"
+        from facesynth.expression.io import SUBJECT_FILE
+
+        path = ProjectFiles(self.root).subject / SUBJECT_FILE
         subject = self.subject()
 
         def build() -> dict[str, Any]:
@@ -151,30 +155,29 @@ class SceneCache:
                 "eyes": {
                     g: t.rigid_groups[g].tolist() for g in ("eye_left", "eye_right") if g in t.rigid_groups
                 },
-                "face_vertices": FACE_VERTICES,
+                "face_vertices": t.regions["face"][1],
             }
 
         return self._cached("subject_geometry", [path], build)  # type: ignore[no-any-return]
 
-    def overlay(self, folder: Path, view: str) -> dict[str, Any]:
-        """The expression's fitted face (``folder/mesh.obj``) seen by camera ``view`` of
-        ``folder/cameras.json``: the edges of its front-facing triangles as (S, 4) pixel segments
+    def overlay(self, folder: ExpressionFolder, view: str) -> dict[str, Any]:
+        """The expression's fitted face (its ``mesh.obj``) seen by camera ``view`` of its
+        ``cameras.json``: the edges of its front-facing triangles as (S, 4) pixel segments
         ``x0, y0, x1, y1``."""
-        mesh_path, cams_path = folder / "mesh.obj", folder / "cameras.json"
-        if not (mesh_path.is_file() and cams_path.is_file()):
-            raise ProjectError(f"{folder.name!r} has no fitted mesh and cameras yet (run pose and fit)")
+        mesh_path, cams_path = folder.mesh, folder.cameras
+        name = folder.root.name
+        if not folder.is_posed():
+            raise ProjectError(f"{name!r} has no fitted mesh and cameras yet (run pose and fit)")
 
         def build() -> dict[str, Any]:
-            from facesynth.camera_file import load_cameras
-            from facesynth.template.obj import read_obj_vertices
-
-            cams = load_cameras(cams_path)
+            cams = folder.load_cameras()
             if view not in cams.cameras:
-                raise ProjectError(f"view {view!r} is not in the project's cameras of {folder.name!r}")
+                raise NotFoundError(f"view {view!r} is not in the project's cameras of {name!r}")
             cam = cams.cameras[view]
-            vertices = read_obj_vertices(mesh_path)
+            vertices = folder.read_vertices()
             tris = self.template.triangles
-            tris = tris[np.all(tris < FACE_VERTICES, axis=1)]
+            # The face part, where a misfit shows.
+            tris = tris[np.all(tris < self.template.regions["face"][1], axis=1)]
             a, b, c = (vertices[tris[:, i]] for i in range(3))
             normal = np.cross(b - a, c - a)
             facing = np.einsum("ij,ij->i", normal, cam.centre[None, :] - a) > 0
@@ -185,4 +188,4 @@ class SceneCache:
             segments = np.concatenate([px[edges[:, 0]], px[edges[:, 1]]], axis=1)
             return {"view": view, "width": cam.width, "height": cam.height, "segments": b64(segments)}
 
-        return self._cached(f"overlay:{folder.name}:{view}", [mesh_path, cams_path], build)  # type: ignore[no-any-return]
+        return self._cached(f"overlay:{name}:{view}", [mesh_path, cams_path], build)  # type: ignore[no-any-return]

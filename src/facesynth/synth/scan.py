@@ -11,18 +11,16 @@ from functools import cache
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.camera import Camera
-from facesynth.images import load_image
+from facesynth.images import Photo, load_image
 from facesynth.paths import data_root
 from facesynth.render import TexturedMesh, render_textured
 from facesynth.rotation import view_direction, view_rotation
-from facesynth.texture.atlas import Photo
+from facesynth.typing import F32
 
 __all__ = ["ScanScene", "load_lps_head", "lps_scene"]
 
-F32 = NDArray[np.float32]
 # The scan's face centre (cm, after metres -> cm) and a comfortable portrait distance.
 LPS_CENTRE = np.array([0.0, -2.0, -4.0])
 DISTANCE_CM = 70.0

@@ -28,9 +28,12 @@ from facesynth.annotations import (
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet, save_cameras
 from facesynth.errors import InputError
-from facesynth.fit.curves import points_along
+from facesynth.project.layout import ExpressionFolder
 from facesynth.rotation import view_direction, view_rotation
-from facesynth.template import Template, load_ict_shape, load_template, vertex_normals
+from facesynth.template import Template, load_template, vertex_normals
+from facesynth.template.polylines import points_along
+from facesynth.template.shape_model import IDENTITY_MODES, compose_shape, random_identity
+from facesynth.typing import F64
 
 __all__ = [
     "MILD_EXPRESSIONS",
@@ -59,9 +62,6 @@ def _weights(expression: Expression | None) -> dict[str, float]:
         name, weight = expression
         return {name: float(weight)}
     return {k: float(v) for k, v in expression.items()}
-
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True, eq=False)
@@ -100,21 +100,17 @@ def make_subject(
     template: Template,
     *,
     identity_sigma: float = 1.0,
-    n_modes: int = 10,
+    n_modes: int = IDENTITY_MODES,
     expression: Expression | None = None,
 ) -> tuple[F64, F64]:
-    """A random subject: ``neutral + sum_j c_j (identity_j - neutral) + sum_e w_e (expr_e - neutral)``.
+    """A random subject: ``neutral + sum_j c_j (identity_j - neutral) + sum_e w_e (expr_e - neutral)``
+    (:func:`facesynth.template.shape_model.compose_shape`).
 
     Returns:
         vertices: (V, 3) float64; coefficients: (n_modes,) float64, ``c_j ~ N(0, identity_sigma^2)``.
     """
-    coeffs = rng.normal(0.0, identity_sigma, size=n_modes)
-    verts = template.vertices.copy()
-    for j, cj in enumerate(coeffs):
-        verts += cj * (load_ict_shape(f"identity{j:03d}") - template.vertices)
-    for name, weight in _weights(expression).items():
-        verts += weight * (load_ict_shape(name) - template.vertices)
-    return verts, coeffs
+    coeffs = random_identity(rng, n_modes=n_modes, sigma=identity_sigma)
+    return compose_shape(template, coeffs, _weights(expression)), coeffs
 
 
 def _landmark_vertices(template: Template, landmarks: str | ArrayLike) -> NDArray[np.int64]:
@@ -316,7 +312,7 @@ def write_scene(scene: SyntheticScene, folder: str | os.PathLike[str]) -> tuple[
     """Write ``annotations.json`` and ``truth.json`` (a cameras@1 document) into ``folder``."""
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
-    ann, truth = out / "annotations.json", out / "truth.json"
+    ann, truth = ExpressionFolder(out).annotations, out / "truth.json"
     save_annotations(ann, scene.annotations)
     save_cameras(truth, scene.truth.camera_set())
     return ann, truth

@@ -137,7 +137,9 @@ def build_template_data(
         "parts": {k: list(v) for k, v in ICT_PARTS.items()},
         "narrow_face": list(NARROW_FACE),
         "rigid_groups": rigid_groups(vertices, triangles),
-        "polylines": derive_polylines(vertices, triangles, landmarks68.astype(np.int64)),
+        "polylines": derive_polylines(
+            vertices, triangles, landmarks68.astype(np.int64), face_stop=ICT_PARTS["face"][1]
+        ),
         "landmark_sets": {
             "pose13": pose13,
             "dense112_extra": [int(v) for v in extra],
@@ -146,8 +148,8 @@ def build_template_data(
 
 
 def main() -> None:
+    from facesynth.meshio import read_obj, triangulate
     from facesynth.paths import ict_facekit_dir
-    from facesynth.template.obj import read_obj, triangulate
 
     folder = ict_facekit_dir()
     mesh = read_obj(folder / "generic_neutral_mesh.obj")

@@ -9,20 +9,22 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError, TemplateError
+from facesynth.meshio import read_obj, read_obj_vertices, triangulate
 from facesynth.paths import ict_facekit_dir
 from facesynth.template.cache import cached_arrays
 from facesynth.template.model import LandmarkSet, Template
-from facesynth.template.obj import read_obj, read_obj_vertices, triangulate
 
-__all__ = ["ict_shape_names", "load_ict_shape", "load_template", "template_data"]
+__all__ = ["ict_shape_names", "load_ict_shape", "load_template", "template_data", "template_regions"]
 
 NEUTRAL = "generic_neutral_mesh.obj"
 
@@ -32,6 +34,18 @@ def template_data() -> dict[str, Any]:
     """The template data shipped with facesynth (parts, landmark sets), ``data/ict_facekit.json``."""
     text = resources.files("facesynth.template").joinpath("data/ict_facekit.json").read_text()
     return json.loads(text)  # type: ignore[no-any-return]
+
+
+@functools.cache
+def template_regions() -> Mapping[str, tuple[int, int]]:
+    """The template's named vertex ranges [start, stop), from the template data: every part
+    (``face``, ``eyeballs``, ...) and ``narrow_face``. Read without the mesh files, for code
+    that works on template-topology meshes without a loaded :class:`Template`."""
+    data = template_data()
+    ranges = {k: (int(a), int(b)) for k, (a, b) in data["parts"].items()}
+    start, stop = data["narrow_face"]
+    ranges["narrow_face"] = (int(start), int(stop))
+    return MappingProxyType(ranges)
 
 
 def _parse_neutral(path: Path) -> dict[str, NDArray[np.generic]]:
@@ -119,6 +133,7 @@ def _load(folder: Path) -> Template:
             for name, ranges in data["rigid_groups"].items()
         },
         polylines={name: np.asarray(ids, dtype=np.int64) for name, ids in data["polylines"].items()},
+        regions=template_regions(),
         source=path,
     )
 

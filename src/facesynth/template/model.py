@@ -11,11 +11,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
+from facesynth.typing import F64, I32
 
 __all__ = ["LandmarkSet", "Template", "vertex_normals"]
-
-F64 = NDArray[np.float64]
-I32 = NDArray[np.int32]
 
 
 @dataclass(frozen=True)
@@ -51,6 +49,9 @@ class Template:
         face_material: (F,) int32 index into ``materials``.
         materials: material names.
         parts: part name -> (start, stop) vertex range.
+        regions: region name -> (start, stop) vertex range: every part and the named areas
+            within them (``narrow_face``, where the dense landmarks are drawn and the shape
+            error is measured); see :meth:`region`.
         landmarks68: (68,) int64 vertex ids in iBUG-68 order.
         landmark_sets: set name -> LandmarkSet.
         rigid_groups: group name -> (N,) int64 vertex ids of a part that moves rigidly
@@ -74,6 +75,7 @@ class Template:
     landmark_sets: Mapping[str, LandmarkSet] = field(default_factory=dict)
     rigid_groups: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
     polylines: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
+    regions: Mapping[str, tuple[int, int]] = field(default_factory=dict)
     source: Path | None = None
 
     @property
@@ -104,6 +106,14 @@ class Template:
             start, stop = self.parts[name]
         except KeyError:
             raise InputError(f"part {name!r} is unknown; the template has {sorted(self.parts)}") from None
+        return np.arange(start, stop, dtype=np.int64)
+
+    def region(self, name: str) -> NDArray[np.int64]:
+        """(N,) int64 vertex ids of region ``name`` (a part, or ``narrow_face``)."""
+        try:
+            start, stop = self.regions[name]
+        except KeyError:
+            raise InputError(f"region {name!r} is unknown; the template has {sorted(self.regions)}") from None
         return np.arange(start, stop, dtype=np.int64)
 
     @cached_property

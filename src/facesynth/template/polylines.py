@@ -6,6 +6,10 @@ shortest paths (along mesh edges) through the iBUG-68 landmarks; the hairline is
 of the face part's outer border; each ear outline is the side-view convex hull of the ear. Every
 chain runs from the subject's right to left (−x to +x) or, for the nose ridge, top to bottom.
 The result is stored in ``data/ict_facekit.json`` by :mod:`facesynth.template.derive`.
+
+Also stepping along a polyline by arc length (§2.3, "stepping along them using an arc-length
+parametrization"), as :mod:`facesynth.fit.curves` does with drawn curves and
+:mod:`facesynth.synth` with the projected polylines it draws.
 """
 
 from __future__ import annotations
@@ -14,16 +18,15 @@ from collections import defaultdict
 
 import numpy as np
 import scipy.sparse
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from scipy.sparse.csgraph import dijkstra
 from scipy.spatial import ConvexHull
 
-__all__ = ["POLYLINE_NAMES", "derive_polylines"]
+from facesynth.errors import InputError
+from facesynth.typing import F64, I64
 
-I64 = NDArray[np.int64]
-F64 = NDArray[np.float64]
+__all__ = ["POLYLINE_NAMES", "arc_length_fractions", "derive_polylines", "points_along"]
 
-FACE_STOP = 9409  # end of ICT's face part
 # iBUG-68 landmark chains traced by shortest paths.
 LANDMARK_CHAINS: dict[str, list[int]] = {
     "right_eyebrow": [17, 18, 19, 20, 21],
@@ -59,8 +62,8 @@ POLYLINE_NAMES = (
 )
 
 
-def _face_triangles(triangles: NDArray[np.int32]) -> NDArray[np.int32]:
-    face: NDArray[np.int32] = triangles[triangles.max(axis=1) < FACE_STOP]
+def _face_triangles(triangles: NDArray[np.int32], face_stop: int) -> NDArray[np.int32]:
+    face: NDArray[np.int32] = triangles[triangles.max(axis=1) < face_stop]
     return face
 
 
@@ -129,9 +132,15 @@ def _split_loop(vertices: F64, loop: list[int], a: int, b: int) -> tuple[list[in
     return halves[0], halves[1]
 
 
-def derive_polylines(vertices: F64, triangles: NDArray[np.int32], landmarks68: I64) -> dict[str, list[int]]:
-    """All feature polylines of :data:`POLYLINE_NAMES`, as ordered template vertex ids."""
-    face = _face_triangles(triangles)
+def derive_polylines(
+    vertices: F64, triangles: NDArray[np.int32], landmarks68: I64, face_stop: int
+) -> dict[str, list[int]]:
+    """All feature polylines of :data:`POLYLINE_NAMES`, as ordered template vertex ids.
+
+    ``face_stop`` is the end of the template's face part (vertices [0, face_stop)), on which
+    every polyline lies.
+    """
+    face = _face_triangles(triangles, face_stop)
     graph = _edge_graph(vertices, face)
     lines: dict[str, list[int]] = {}
     for name, chain in LANDMARK_CHAINS.items():
@@ -155,9 +164,31 @@ def derive_polylines(vertices: F64, triangles: NDArray[np.int32], landmarks68: I
     run = [v for v, h in zip(rolled, np.roll(high, -start), strict=True) if h]
     lines["hairline"] = run if vertices[run[0], 0] < vertices[run[-1], 0] else run[::-1]
     for side, sign in (("right", -1.0), ("left", 1.0)):
-        ids = np.nonzero(sign * vertices[:FACE_STOP, 0] > EAR_MIN_ABS_X)[0]
+        ids = np.nonzero(sign * vertices[:face_stop, 0] > EAR_MIN_ABS_X)[0]
         hull = ConvexHull(vertices[ids][:, [2, 1]])  # side view: (z, y)
         ring = [int(ids[k]) for k in hull.vertices]
         top = int(np.argmax(vertices[ring, 1]))
         lines[f"{side}_ear"] = ring[top:] + ring[: top + 1]  # closed, starting at the top
     return {name: lines[name] for name in POLYLINE_NAMES}
+
+
+def arc_length_fractions(points: ArrayLike) -> F64:
+    """(N,) cumulative arc length of a polyline divided by its total, from 0 to 1."""
+    p = np.asarray(points, dtype=np.float64)
+    seg = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    total = float(seg.sum())
+    if not total > 0:
+        raise InputError("curve: all its points coincide; it has no length to step along")
+    out: F64 = np.concatenate([[0.0], np.cumsum(seg) / total])
+    return out
+
+
+def points_along(curve: ArrayLike, fractions: ArrayLike) -> F64:
+    """(n, 2) points at the given arc-length fractions (0 = first point, 1 = last) of ``curve``."""
+    c = np.asarray(curve, dtype=np.float64)
+    if c.ndim != 2 or len(c) < 2:
+        raise InputError(f"curve: expected at least 2 points, got {len(c) if c.ndim == 2 else 0}")
+    s = arc_length_fractions(c)
+    f = np.clip(np.asarray(fractions, dtype=np.float64), 0.0, 1.0)
+    out: F64 = np.stack([np.interp(f, s, c[:, k]) for k in range(c.shape[1])], axis=1)
+    return out

@@ -14,10 +14,10 @@ from PIL import Image, ImageDraw
 from facesynth.fileio import atomic_write_bytes
 from facesynth.rotation import view_rotation
 from facesynth.template.model import Template
+from facesynth.typing import F64
 
 __all__ = ["render_polylines"]
 
-F64 = NDArray[np.float64]
 COLOURS = [
     (230, 25, 75), (60, 180, 75), (255, 225, 25), (0, 130, 200), (245, 130, 48), (145, 30, 180),
     (70, 240, 240), (240, 50, 230), (210, 245, 60), (250, 190, 212), (0, 128, 128), (220, 190, 255),

@@ -1,9 +1,11 @@
 """Texture extraction (§3): weight maps, view-independent atlas textures, colour consistency."""
 
-from facesynth.texture.atlas import AtlasTexture, Photo, extract_atlas
+from facesynth.images import Photo
+from facesynth.texture.atlas import AtlasTexture, extract_atlas
 from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.cylinder import CylinderMap, extract_cylindrical
 from facesynth.texture.parts import frontal_photo, opening_brightness, part_photos
+from facesynth.texture.photos import load_photos
 from facesynth.texture.view_dependent import ViewDependentRenderer, view_weights
 from facesynth.texture.weights import PhotoWeights, cubic_ramp, feather_map, photo_weights
 
@@ -19,6 +21,7 @@ __all__ = [
     "extract_cylindrical",
     "feather_map",
     "frontal_photo",
+    "load_photos",
     "opening_brightness",
     "part_photos",
     "photo_weights",

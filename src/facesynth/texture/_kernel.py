@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 from facesynth.render._sample_kernel import texel_cell
+from facesynth.typing import F32, F64
 
 __all__ = [
     "accumulate_photo",
@@ -16,9 +17,6 @@ __all__ = [
     "scatter_texels",
     "surface_points",
 ]
-
-F64 = NDArray[np.float64]
-F32 = NDArray[np.float32]
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")

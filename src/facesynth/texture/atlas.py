@@ -8,39 +8,21 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.camera import Camera
 from facesynth.errors import InputError
+from facesynth.images import Photo
 from facesynth.render import TexturedMesh, rasterize, rasterize_uv
 from facesynth.texture import _kernel
 from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map
+from facesynth.typing import F32, F64
 
-__all__ = ["AtlasTexture", "Photo", "extract_atlas"]
+__all__ = ["AtlasTexture", "extract_atlas"]
 
 CONSISTENCY_SAMPLES = 60000
 
-F32 = NDArray[np.float32]
-F64 = NDArray[np.float64]
 # Texels outside every UV island are padded this far (texels) with their nearest island colour,
 # so mip-mapping and bilinear lookups at island borders do not bleed the background in.
 PAD_TEXELS = 8
-
-
-@dataclass(frozen=True, eq=False)
-class Photo:
-    """A photograph and its camera. ``image``: (H, W, 3) float32 in [0, 1]."""
-
-    name: str
-    camera: Camera
-    image: F32
-
-    def __post_init__(self) -> None:
-        h, w = self.image.shape[:2]
-        if (w, h) != (self.camera.width, self.camera.height):
-            raise InputError(
-                f"photo {self.name!r}: the image is {w}x{h} but its camera is "
-                f"{self.camera.width}x{self.camera.height}"
-            )
 
 
 @dataclass(frozen=True, eq=False)

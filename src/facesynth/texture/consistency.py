@@ -15,9 +15,10 @@ from collections.abc import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.typing import F64
+
 __all__ = ["colour_corrections"]
 
-F64 = NDArray[np.float64]
 # Both photographs need at least this weight at a point for it to count as overlap.
 OVERLAP_WEIGHT = 0.2
 MAX_SAMPLES = 20000

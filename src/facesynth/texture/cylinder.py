@@ -26,15 +26,15 @@ from numpy.typing import NDArray
 
 from facesynth._numba import numba
 from facesynth.errors import InputError
+from facesynth.images import Photo
 from facesynth.render import TexturedMesh
 from facesynth.render._raster_kernel import rasterize_new
 from facesynth.texture import _kernel
-from facesynth.texture.atlas import AtlasTexture, Photo, blend_points, finish_texture, prepare_views
+from facesynth.texture.atlas import AtlasTexture, blend_points, finish_texture, prepare_views
 from facesynth.texture.weights import RAMP_PX
+from facesynth.typing import F64
 
 __all__ = ["CylinderMap", "cylindrical_uvs", "extract_cylindrical"]
-
-F64 = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -7,11 +7,14 @@ from collections.abc import Callable, Sequence
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.images import Photo
 from facesynth.render import TexturedMesh
-from facesynth.texture.atlas import AtlasTexture, Photo, extract_atlas, prepare_views
+from facesynth.template import Template
+from facesynth.texture.atlas import AtlasTexture, extract_atlas, prepare_views
+from facesynth.texture.parts import part_photos
 from facesynth.texture.weights import RAMP_PX
 
-__all__ = ["extract_material_textures"]
+__all__ = ["extract_material_textures", "template_textures"]
 
 
 def extract_material_textures(
@@ -50,3 +53,19 @@ def extract_material_textures(
         corrections = atlas.corrections
         out[name] = atlas
     return out
+
+
+def template_textures(
+    template: Template, vertices: NDArray[np.float64], photos: Sequence[Photo], size: int
+) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
+    """The mesh ``vertices`` (template topology, (V, 3) float64) and its textures per material
+    from ``photos`` (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the
+    side: :func:`facesynth.texture.parts.part_photos`)."""
+    mesh = TexturedMesh.from_template(template, vertices)
+    textures = extract_material_textures(
+        mesh,
+        photos,
+        size=size,
+        triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
+    )
+    return mesh, textures

@@ -13,8 +13,6 @@ from facesynth.render import Fragments, TexturedMesh
 
 __all__ = ["psnr", "seam_ratio", "ssim", "uv_islands"]
 
-F64 = NDArray[np.float64]
-
 
 def psnr(image: ArrayLike, reference: ArrayLike, mask: ArrayLike) -> float:
     """Peak signal-to-noise ratio (dB, peak 1) over the masked pixels."""

@@ -17,13 +17,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
+from facesynth.images import Photo
 from facesynth.template import Template
-from facesynth.template.polylines import EAR_MIN_ABS_X, FACE_STOP
-from facesynth.texture.atlas import Photo
+from facesynth.template.polylines import EAR_MIN_ABS_X
+from facesynth.typing import F64
 
 __all__ = ["frontal_photo", "opening_brightness", "part_photos"]
 
-F64 = NDArray[np.float64]
 SIDE_AZIMUTH_DEG = 30.0
 # The darkest eyes and teeth get, when fully closed.
 MIN_BRIGHTNESS = 0.35
@@ -59,7 +59,8 @@ def part_photos(
     T = len(tris)
     everything = (1 << len(photos)) - 1
     out = np.full(T, everything, dtype=np.int64)
-    face = vertices[:FACE_STOP]
+    face_stop = template.regions["face"][1]
+    face = vertices[:face_stop]
     centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
     dirs = _directions(photos, centre)
     front = frontal_photo(photos, centre)
@@ -73,7 +74,7 @@ def part_photos(
         if not side:
             continue
         mask = sum(1 << k for k in side)
-        on_ear = (tris.max(axis=1) < FACE_STOP) & np.all(
+        on_ear = (tris.max(axis=1) < face_stop) & np.all(
             sign * template.vertices[tris, 0] > EAR_MIN_ABS_X, axis=1
         )
         out[on_ear] = mask

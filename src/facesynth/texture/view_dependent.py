@@ -21,14 +21,14 @@ from numpy.typing import ArrayLike, NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
+from facesynth.images import Photo
 from facesynth.render import TexturedMesh, downsample, rasterize, render_textured
 from facesynth.texture import _kernel
-from facesynth.texture.atlas import Photo, _contribution
+from facesynth.texture.atlas import _contribution
 from facesynth.texture.weights import RAMP_PX, feather_map
+from facesynth.typing import F64
 
 __all__ = ["ViewDependentRenderer", "view_weights"]
-
-F64 = NDArray[np.float64]
 
 
 def view_weights(d: ArrayLike, directions: ArrayLike, neighbours: int = 2) -> F64:

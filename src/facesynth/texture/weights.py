@@ -23,10 +23,9 @@ from scipy.ndimage import distance_transform_cdt
 
 from facesynth.camera import Camera
 from facesynth.render.raster import Fragments
+from facesynth.typing import F64
 
 __all__ = ["PhotoWeights", "cubic_ramp", "feather_map", "photo_weights"]
-
-F64 = NDArray[np.float64]
 
 # Depth tolerance of the visibility test, as a fraction of the depth.
 DEPTH_TOLERANCE = 0.01

@@ -22,7 +22,6 @@ export interface SubjectGeometry {
 }
 
 export const MAX_EXPRESSIONS = 12; // 3 vec4 weight attributes; 12 samplers fit WebGL's 16
-const FACE_PART = 9409;
 
 function shaderSource(nVec: number, nTex: number, viewDependent = false): { vertexShader: string; fragmentShader: string } {
   const idx = [...Array(nVec).keys()];
@@ -239,8 +238,9 @@ export class BlendRenderer {
       if (group.material === "M_Face" || !this.faceMesh) this.faceMesh = mesh;
     }
     await this.loadViewTextures(nVec).catch(() => (this.viewDirs = null));
-    // The face's centre: the pivot of head poses and the camera's target.
-    const n = Math.min(this.V, FACE_PART);
+    // The face's centre (the template's face part, sent by the server): the pivot of head
+    // poses and the camera's target.
+    const n = Math.min(this.V, g.face_vertices);
     const lo = [Infinity, Infinity, Infinity];
     const hi = [-Infinity, -Infinity, -Infinity];
     for (let v = 0; v < n; v++)

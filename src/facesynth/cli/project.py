@@ -1,15 +1,22 @@
-"""``facesynth init | add | build | calibrate``: the project commands of the command line."""
+"""``facesynth init | add | build | locate | export | calibrate``: the project commands."""
 
 from __future__ import annotations
 
 import argparse
 import sys
 from pathlib import Path
-from typing import Any
 
+from facesynth.cli.common import Subcommands
 from facesynth.errors import InputError
 
-__all__ = ["add_project_commands"]
+__all__ = [
+    "register_add",
+    "register_build",
+    "register_calibrate",
+    "register_export",
+    "register_init",
+    "register_locate",
+]
 
 
 def _hints(values: list[str] | None, flag: str) -> dict[str, float]:
@@ -118,14 +125,14 @@ def _cmd_locate(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     import shutil
 
-    from facesynth.export import read_mtl_textures, timeline_weights, write_glb
-    from facesynth.expression.io import load_subject
+    from facesynth.export import timeline_weights, write_glb
+    from facesynth.expression.io import has_subject, load_subject
     from facesynth.project import load_project
     from facesynth.template import load_template
 
     project = load_project(args.project)
-    subject_dir = project.root / "subject"
-    if not (subject_dir / "subject.json").is_file():
+    subject_dir = project.files.subject
+    if not has_subject(subject_dir):
         raise InputError(f"{args.project}: no subject yet (run facesynth build first)")
     subject = load_subject(subject_dir)
     animation = None
@@ -143,53 +150,24 @@ def _cmd_export(args: argparse.Namespace) -> int:
     if args.obj_dir:
         out = Path(args.obj_dir)
         for name in subject.names:
-            src = project.expression_dir(name)
+            src = project.folder(name)
             dest = out / name
             dest.mkdir(parents=True, exist_ok=True)
-            files = ["mesh.obj", "mesh.mtl", *read_mtl_textures(src / "mesh.mtl").values()]
-            for f in files:
-                shutil.copyfile(src / f, dest / f)
+            for f in src.textured_mesh_files():
+                shutil.copyfile(src.root / f, dest / f)
         print(f"wrote OBJ + MTL + PNG per expression under {out}/")
     return 0
 
 
-def _cmd_studio(args: argparse.Namespace) -> int:
-    import ipaddress
-    import socket
-    import webbrowser
-
-    import uvicorn
-
-    from facesynth.studio import create_app
-
-    try:
-        loopback = ipaddress.ip_address(args.host).is_loopback
-    except ValueError:
-        loopback = args.host == "localhost"
-    if not loopback and not args.allow_remote:
-        raise InputError(f"--host {args.host}: not this computer; add --allow-remote to serve other machines")
-    app = create_app(args.project, allow_remote=args.allow_remote)
-    port = args.port
-    if port == 0:  # a free port, chosen by the system
-        with socket.socket() as s:
-            s.bind((args.host, 0))
-            port = int(s.getsockname()[1])
-    url = f"http://{args.host}:{port}/"
-    print(f"facesynth studio: serving {args.project} at {url} (Ctrl-C to stop)")
-    if not args.no_browser:
-        webbrowser.open(url)
-    uvicorn.run(app, host=args.host, port=port, log_level="warning")
-    return 0
-
-
-def add_project_commands(sub: Any) -> None:
-    """Register the project commands on the ``facesynth`` parser's subparsers."""
+def register_init(sub: Subcommands) -> None:
     init = sub.add_parser("init", help="create a project folder (project.json)")
     init.add_argument("project", help="folder to create the project in")
     init.add_argument("--subject", help="the person's name (default: the folder's name)")
     init.add_argument("--calibration", help="facesynth/calibration@1 file of the cameras (copied in)")
     init.set_defaults(func=_cmd_init)
 
+
+def register_add(sub: Subcommands) -> None:
     add = sub.add_parser("add", help="add photographs of one expression to a project")
     add.add_argument("project")
     add.add_argument("--expression", required=True, help="the expression's name, e.g. neutral")
@@ -198,6 +176,8 @@ def add_project_commands(sub: Any) -> None:
     add.add_argument("--elevation", action="append", metavar="VIEW=DEG", help="view hint (optional)")
     add.set_defaults(func=_cmd_add)
 
+
+def register_build(sub: Subcommands) -> None:
     build = sub.add_parser("build", help="landmarks, pose, fit and texture for every expression")
     build.add_argument("project")
     build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
@@ -210,6 +190,8 @@ def add_project_commands(sub: Any) -> None:
     )
     build.set_defaults(func=_cmd_build)
 
+
+def register_locate(sub: Subcommands) -> None:
     loc = sub.add_parser("locate", help="recover the camera of a new photograph of a built expression")
     loc.add_argument("project")
     loc.add_argument("--expression", required=True)
@@ -222,6 +204,8 @@ def add_project_commands(sub: Any) -> None:
     )
     loc.set_defaults(func=_cmd_locate)
 
+
+def register_export(sub: Subcommands) -> None:
     exp = sub.add_parser("export", help="write the subject as glTF 2.0 (.glb) with morph targets")
     exp.add_argument("project")
     exp.add_argument("-o", "--output", required=True, help=".glb file to write")
@@ -230,18 +214,8 @@ def add_project_commands(sub: Any) -> None:
     exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
     exp.set_defaults(func=_cmd_export)
 
-    studio = sub.add_parser(
-        "studio", help="serve the project to the studio (a local web API; front end to come)"
-    )
-    studio.add_argument("project")
-    studio.add_argument(
-        "--host", default="127.0.0.1", help="address to listen on (default: this computer only)"
-    )
-    studio.add_argument("--port", type=int, default=0, help="port (default: a free one)")
-    studio.add_argument("--no-browser", action="store_true", help="do not open a browser")
-    studio.add_argument("--allow-remote", action="store_true", help="serve clients on other machines too")
-    studio.set_defaults(func=_cmd_studio)
 
+def register_calibrate(sub: Subcommands) -> None:
     cal = sub.add_parser("calibrate", help="calibrate cameras from checkerboard frames (OpenCV)")
     cal.add_argument("folders", nargs="+", help="one folder of frames per camera (named after the camera)")
     cal.add_argument("-o", "--output", required=True, help="facesynth/calibration@1 file to write")

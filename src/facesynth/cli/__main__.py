@@ -1,0 +1,5 @@
+import sys
+
+from facesynth.cli.app import main
+
+sys.exit(main())

@@ -1,0 +1,64 @@
+"""The ``facesynth`` command: every command group's parser, and errors reported in one line."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Sequence
+
+from facesynth.cli.fit import register_fit
+from facesynth.cli.pose import register_pose
+from facesynth.cli.project import (
+    register_add,
+    register_build,
+    register_calibrate,
+    register_export,
+    register_init,
+    register_locate,
+)
+from facesynth.cli.studio import register_studio
+from facesynth.cli.subject import register_animate, register_blend, register_demo_subject
+from facesynth.cli.synthetic import register_demo, register_synth
+from facesynth.cli.texture import register_render, register_texture
+from facesynth.errors import FacesynthError
+
+__all__ = ["build_parser", "main"]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="facesynth",
+        description="Textured 3D face models from photographs (Pighin et al., SIGGRAPH 1998).",
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+    # In the order `facesynth --help` lists them.
+    for register in (
+        register_pose,
+        register_fit,
+        register_texture,
+        register_render,
+        register_demo_subject,
+        register_blend,
+        register_animate,
+        register_synth,
+        register_demo,
+        register_init,
+        register_add,
+        register_build,
+        register_locate,
+        register_export,
+        register_studio,
+        register_calibrate,
+    ):
+        register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except FacesynthError as exc:
+        print(f"facesynth {args.command}: error: {exc}", file=sys.stderr)
+        return 1

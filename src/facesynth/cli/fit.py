@@ -1,0 +1,76 @@
+"""``facesynth fit``: the generic head fitted to the recovered points (§2.2, §2.3)."""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from facesynth.annotations import load_annotations
+from facesynth.camera_file import load_cameras
+from facesynth.cli.common import Subcommands
+
+__all__ = ["register_fit"]
+
+
+def _cmd_fit(args: argparse.Namespace) -> int:
+    from facesynth.fit import fit_annotations
+    from facesynth.meshio import write_obj
+    from facesynth.template import load_template
+
+    annotations = load_annotations(args.annotations)
+    cameras = load_cameras(args.cameras)
+    template = load_template()
+    start = time.perf_counter()
+    result = fit_annotations(
+        annotations,
+        cameras,
+        template,
+        kernel=args.kernel,
+        smoothing=args.smoothing,
+        rigid=not args.no_rigid,
+        refinements=args.refinements,
+        prior=() if args.prior == "none" else tuple(args.prior.split("+")),
+    )
+    elapsed = time.perf_counter() - start
+    if args.report:
+        for stage in result.stages:
+            extra = ""
+            if stage.triangulation_rms_px:
+                extra = f", triangulation {stage.triangulation_rms_px:.3f} px"
+            if stage.single_view:
+                extra += f", {stage.single_view} single-view point(s)"
+            print(
+                f"{stage.name:>14}: {stage.constraints:4d} constraints, marks reproject at "
+                f"{stage.reprojection_rms_px:.3f} px RMS{extra}"
+            )
+    write_obj(args.output, template, result.vertices, comment=f"fitted to {args.annotations}")
+    print(
+        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, "
+        f"{elapsed * 1e3:.0f} ms)"
+    )
+    return 0
+
+
+def register_fit(sub: Subcommands) -> None:
+    fit = sub.add_parser("fit", help="fit the generic head to pose and refine points (§2.2, §2.3)")
+    fit.add_argument("annotations", help="facesynth/annotations@1 file")
+    fit.add_argument("--cameras", required=True, help="facesynth/cameras@1 file from `facesynth pose`")
+    fit.add_argument("-o", "--output", required=True, help="OBJ file to write (template topology, UVs)")
+    fit.add_argument(
+        "--kernel", choices=["paper", "thin_plate", "linear", "cubic", "gaussian"], default="paper"
+    )
+    fit.add_argument(
+        "--smoothing", type=float, default=0.0, help="RBF smoothing for noisy points (default 0)"
+    )
+    fit.add_argument(
+        "--refinements", type=int, default=1, help="refinement rounds with the refine points (default 1)"
+    )
+    fit.add_argument(
+        "--prior",
+        choices=["none", "identity", "identity+expression"],
+        default="none",
+        help="fit the template's shape modes first, then let the RBF absorb the rest (beyond the paper)",
+    )
+    fit.add_argument("--no-rigid", action="store_true", help="let eyeballs and teeth deform with the warp")
+    fit.add_argument("--report", action="store_true", help="print per-stage residuals")
+    fit.set_defaults(func=_cmd_fit)

@@ -1,0 +1,116 @@
+"""``facesynth demo-subject | blend | animate``: expressions blended (§4) and animated (§5, §6)."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from tqdm import tqdm
+
+from facesynth.cli.common import Subcommands
+from facesynth.errors import InputError
+
+__all__ = ["register_animate", "register_blend", "register_demo_subject"]
+
+
+def _cmd_demo_subject(args: argparse.Namespace) -> int:
+    from facesynth.expression import synthetic_subject
+    from facesynth.expression.io import save_subject
+    from facesynth.template import load_template
+
+    subject = synthetic_subject(args.seed, textures=True, texture_size=args.texture_size)
+    path = save_subject(args.output, subject, load_template())
+    print(f"wrote {path}: {', '.join(subject.names)}")
+    return 0
+
+
+def _parse_weights(text: str) -> dict[str, float]:
+    weights: dict[str, float] = {}
+    for part in filter(None, (p.strip() for p in text.split(","))):
+        name, sep, value = part.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            weights[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(
+                f"--weights: expected name=weight pairs like 'happy=0.5,sad=0.5', got {part!r}"
+            ) from None
+    return weights
+
+
+def _cmd_blend(args: argparse.Namespace) -> int:
+    from facesynth.animation import default_camera
+    from facesynth.expression import render_blend, weight_column
+    from facesynth.expression.io import load_subject
+    from facesynth.images import save_image
+    from facesynth.render import TexturedMesh
+    from facesynth.template import load_template
+
+    subject = load_subject(args.subject)
+    template = load_template()
+    camera = default_camera(subject, args.size, args.azimuth, args.elevation)
+    weights = weight_column(subject, _parse_weights(args.weights))
+    image = render_blend(
+        camera, subject, weights, TexturedMesh.from_template(template),
+        gaze_deg=(args.gaze[0], args.gaze[1]), rigid_groups=dict(template.rigid_groups),
+    )  # fmt: skip
+    save_image(args.output, image)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    from facesynth.animation import load_timeline, render_frames, write_animation
+    from facesynth.expression.io import load_subject
+    from facesynth.template import load_template
+
+    timeline = load_timeline(args.timeline)
+    subject = load_subject(args.subject)
+    fps = args.fps or timeline.fps
+    n = len(timeline.frame_times(fps))
+    frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps)
+    with tqdm(total=n, desc="animate", unit="frame", file=sys.stderr, leave=False) as bar:
+
+        def tick() -> None:
+            bar.update()
+
+        count = write_animation(args.output, frames, fps, progress=tick)
+    print(f"wrote {args.output} ({count} frames at {fps:g} fps, {args.size}x{args.size})")
+    return 0
+
+
+def register_demo_subject(sub: Subcommands) -> None:
+    dsub = sub.add_parser("demo-subject", help="write a synthetic subject in the paper's eight expressions")
+    dsub.add_argument("-o", "--output", required=True, help="folder to write the subject into")
+    dsub.add_argument("--seed", type=int, default=0)
+    dsub.add_argument("--texture-size", type=int, default=512)
+    dsub.set_defaults(func=_cmd_demo_subject)
+
+
+def register_blend(sub: Subcommands) -> None:
+    blend = sub.add_parser("blend", help="render a blend of a subject's expressions (§4)")
+    blend.add_argument("--subject", required=True, help="subject folder (see demo-subject)")
+    blend.add_argument(
+        "--weights", required=True, help="e.g. 'surprised=0.5,sad=0.5' (the neutral takes the rest)"
+    )
+    blend.add_argument("-o", "--output", required=True, help="PNG to write")
+    blend.add_argument("--size", type=int, default=512)
+    blend.add_argument("--azimuth", type=float, default=15.0)
+    blend.add_argument("--elevation", type=float, default=5.0)
+    blend.add_argument("--gaze", type=float, nargs=2, default=(0.0, 0.0), metavar=("YAW", "PITCH"))
+    blend.set_defaults(func=_cmd_blend)
+
+
+def register_animate(sub: Subcommands) -> None:
+    anim = sub.add_parser(
+        "animate", help="render a timeline with a subject (§5, §6) to MP4, GIF or PNG frames"
+    )
+    anim.add_argument("timeline", help="facesynth/timeline@1 file")
+    anim.add_argument(
+        "--subject", required=True, help="subject folder; any subject with the timeline's expressions"
+    )
+    anim.add_argument("-o", "--output", required=True, help="OUT.mp4, OUT.gif, or a folder for PNG frames")
+    anim.add_argument("--size", type=int, default=512)
+    anim.add_argument("--fps", type=float, help="frame rate (default: the timeline's)")
+    anim.set_defaults(func=_cmd_animate)

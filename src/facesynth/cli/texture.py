@@ -1,0 +1,229 @@
+"""``facesynth texture`` and ``facesynth render``: the photographs onto a mesh (§3) and back."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from tqdm import tqdm
+
+from facesynth.annotations import load_annotations
+from facesynth.camera import Camera
+from facesynth.camera_file import load_cameras
+from facesynth.cli.common import Subcommands
+from facesynth.errors import InputError
+
+if TYPE_CHECKING:
+    from numpy.typing import NDArray
+
+    from facesynth.images import Photo
+    from facesynth.render import TexturedMesh
+
+__all__ = ["register_render", "register_texture"]
+
+
+def _load_photos(annotations_path: str, cameras_path: str) -> list[Photo]:
+    from facesynth.texture.photos import load_photos
+
+    return load_photos(
+        load_annotations(annotations_path),
+        load_cameras(cameras_path),
+        where=annotations_path,
+        cameras_where=cameras_path,
+    )
+
+
+def _part_photos_if_template(mesh: TexturedMesh, photos: list[Photo]) -> NDArray[np.int64] | None:
+    """§3.4 photo assignments (eyes and teeth frontal, ears from the side) for a mesh in the
+    template's topology; None for any other mesh."""
+    from facesynth.template import load_template
+    from facesynth.texture.parts import part_photos
+
+    template = load_template()
+    if len(mesh.vertices) != template.n_vertices:
+        return None
+    return part_photos(template, mesh.vertices, photos, triangles=mesh.triangles)
+
+
+def _cmd_texture(args: argparse.Namespace) -> int:
+    from facesynth.images import save_image
+    from facesynth.render import TexturedMesh
+    from facesynth.texture import extract_atlas
+
+    photos = _load_photos(args.annotations, args.cameras)
+    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    start = time.perf_counter()
+    consistency = not args.no_colour_consistency
+    note = ""
+    bar = tqdm(total=2 + 2 * len(photos), desc="texture", unit="step", file=sys.stderr, leave=False)
+
+    def progress(label: str) -> None:
+        bar.set_postfix_str(label)
+        bar.update()
+
+    if args.kind == "cylindrical":
+        from facesynth.meshio import write_triangle_obj
+        from facesynth.texture.cylinder import extract_cylindrical
+
+        atlas, cyl_mesh = extract_cylindrical(mesh, photos, size=args.size, colour_consistency=consistency)
+        obj = Path(args.output).with_suffix(".obj")
+        write_triangle_obj(
+            obj,
+            cyl_mesh.vertices,
+            cyl_mesh.uvs,
+            cyl_mesh.triangles,
+            cyl_mesh.triangle_uvs,
+            texture_file=Path(args.output).name,
+        )
+        note = f"; the mesh with cylindrical UVs is {obj}"
+    elif len(mesh.texture_groups()) > 1:
+        from facesynth.meshio import texture_file_names, write_mtl
+        from facesynth.texture.materials import extract_material_textures
+
+        textures = extract_material_textures(
+            mesh,
+            photos,
+            size=args.size,
+            colour_consistency=consistency,
+            progress=progress,
+            triangle_photos=_part_photos_if_template(mesh, photos),
+        )
+        out = Path(args.output)
+        names = texture_file_names(out.stem, list(textures))
+        for name, tex_m in list(textures.items())[1:]:  # the first is the output itself, below
+            save_image(out.with_name(names[name]), tex_m.texture)
+        write_mtl(out.with_suffix(".mtl"), names)
+        atlas = next(iter(textures.values()))
+        note = (
+            f"; one texture per material ({len(textures)}): {out.name} and {out.stem}_<material>.png, "
+            f"listed in {out.with_suffix('.mtl').name}"
+        )
+    else:
+        atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency, progress=progress)
+    bar.close()
+    elapsed = time.perf_counter() - start
+    save_image(args.output, atlas.texture)
+    seen_path = Path(args.output).with_name(Path(args.output).stem + "_seen.png")
+    save_image(seen_path, atlas.seen.astype(np.float64))
+    print(
+        f"wrote {args.output} ({args.size}x{args.size} from {len(photos)} photographs, {elapsed:.1f} s); "
+        f"{100 * atlas.unseen_fraction:.1f} % of the UV area unseen and filled, mask in {seen_path}{note}"
+    )
+    return 0
+
+
+def _render_camera(args: argparse.Namespace) -> Camera:
+    from facesynth.rotation import view_direction, view_rotation
+
+    if args.view is not None:
+        if not args.cameras:
+            raise InputError("--view needs --cameras")
+        cameras = load_cameras(args.cameras).cameras
+        if args.view not in cameras:
+            raise InputError(f"--view: no camera {args.view!r} in {args.cameras} (has {sorted(cameras)})")
+        return cameras[args.view]
+    if args.azimuth is None:
+        raise InputError("give --view NAME or a free viewpoint with --azimuth (and --elevation, --focal)")
+    R = view_rotation(args.azimuth, args.elevation)
+    centre = np.asarray(args.target, dtype=np.float64) + args.distance * view_direction(
+        args.azimuth, args.elevation
+    )
+    return Camera.centred(R, -R @ centre, args.focal, args.size, args.size)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from facesynth.images import load_image, save_image
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.texture.view_dependent import ViewDependentRenderer
+
+    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    camera = _render_camera(args)
+    texture: object = load_image(args.texture) if args.texture else None
+    groups = mesh.texture_groups()
+    if args.texture and len(groups) > 1:
+        from facesynth.meshio import texture_file_names
+
+        # One texture per material, named as `facesynth texture` and `facesynth build` write them.
+        base = Path(args.texture)
+        per_material = {}
+        files = texture_file_names(base.stem, [name for name, _, _ in groups])
+        for name, _, _ in groups:
+            file = base.with_name(files[name])
+            if not file.is_file():
+                raise InputError(f"--texture: the mesh has several materials; {file.name} is missing")
+            per_material[name] = load_image(file)
+        texture = per_material
+    start = time.perf_counter()
+    if args.view_dependent:
+        if not (args.annotations and args.cameras):
+            raise InputError("--view-dependent needs --annotations (the photographs) and --cameras")
+        photos = _load_photos(args.annotations, args.cameras)
+        renderer = ViewDependentRenderer(
+            mesh,
+            photos,
+            neighbours=args.neighbours,
+            triangle_photos=_part_photos_if_template(mesh, photos),
+        )
+        if isinstance(texture, dict):
+            texture = None  # the fallback takes a single texture
+        image, _ = renderer.render(camera, fallback_texture=texture)  # type: ignore[arg-type]
+    else:
+        if texture is None:
+            raise InputError("--texture is needed unless --view-dependent")
+        image, _ = render_textured(camera, mesh, texture)  # type: ignore[arg-type]
+    save_image(args.output, image)
+    print(
+        f"wrote {args.output} ({camera.width}x{camera.height}, {(time.perf_counter() - start) * 1e3:.0f} ms)"
+    )
+    return 0
+
+
+def register_texture(sub: Subcommands) -> None:
+    tex = sub.add_parser("texture", help="extract a texture from the photographs (§3.2, UV atlas)")
+    tex.add_argument(
+        "--annotations", required=True, help="annotations file listing the photographs (points optional)"
+    )
+    tex.add_argument("--cameras", required=True, help="cameras@1 file with a camera per photograph")
+    tex.add_argument("--mesh", required=True, help="OBJ with texture coordinates (a fitted head or any mesh)")
+    tex.add_argument("-o", "--output", required=True, help="texture PNG to write")
+    tex.add_argument(
+        "--kind",
+        choices=["atlas", "cylindrical"],
+        default="atlas",
+        help="atlas: the mesh's own UVs (default); cylindrical: the paper's map (also writes an OBJ "
+        "with its UVs)",
+    )
+    tex.add_argument("--size", type=int, default=2048, help="texture size in texels (default 2048)")
+    tex.add_argument(
+        "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"
+    )
+    tex.add_argument(
+        "--no-colour-consistency", action="store_true", help="blend photographs without gain/offset matching"
+    )
+    tex.set_defaults(func=_cmd_texture)
+
+
+def register_render(sub: Subcommands) -> None:
+    ren = sub.add_parser("render", help="render a textured mesh from a camera or a free viewpoint")
+    ren.add_argument("--mesh", required=True, help="OBJ with texture coordinates")
+    ren.add_argument("--texture", help="texture image (needed unless --view-dependent)")
+    ren.add_argument("--cameras", help="cameras@1 file (for --view and --view-dependent)")
+    ren.add_argument("--view", help="name of the camera to render from (it need not have a photograph)")
+    ren.add_argument("--azimuth", type=float, help="free viewpoint: azimuth in degrees")
+    ren.add_argument("--elevation", type=float, default=0.0, help="free viewpoint: elevation in degrees")
+    ren.add_argument("--focal", type=float, default=2000.0, help="free viewpoint: focal length in pixels")
+    ren.add_argument("--distance", type=float, default=70.0, help="free viewpoint: distance in mesh units")
+    ren.add_argument(
+        "--target", type=float, nargs=3, default=(0.0, 0.0, 0.0), help="free viewpoint: point looked at"
+    )
+    ren.add_argument("--size", type=int, default=1024, help="free viewpoint: image size")
+    ren.add_argument("--view-dependent", action="store_true", help="blend the nearest photographs (§3.3)")
+    ren.add_argument("--annotations", help="annotations listing the photographs (with --view-dependent)")
+    ren.add_argument("--neighbours", type=int, default=2, help="photographs blended per view (2 = the paper)")
+    ren.add_argument("--mesh-scale", type=float, default=1.0)
+    ren.add_argument("-o", "--output", required=True, help="image to write")
+    ren.set_defaults(func=_cmd_render)

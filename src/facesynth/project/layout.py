@@ -1,0 +1,251 @@
+"""Where a project keeps its files: the only module that spells a project file's name.
+
+Layout::
+
+    PROJECT/project.json                  the project document (facesynth/project@1)
+    PROJECT/photos/EXPR/STEM.jpg          the photographs, copied in by ``facesynth add``
+    PROJECT/calibration.json              optional known intrinsics and distortion
+    PROJECT/build.log                     every build's log lines, appended
+    PROJECT/expressions/EXPR/             one folder per expression (:class:`ExpressionFolder`)
+    PROJECT/subject/                      the Subject of all of them (facesynth/subject@1)
+    PROJECT/design.json, design_paint.npz the studio's design view (sliders, painted weights)
+    PROJECT/timeline.json                 the studio's timeline
+    PROJECT/exports/                      the studio's exports (GLB, MP4)
+
+An expression folder holds, in DESIGN.md's formats: ``annotations.json``, ``cameras.json``,
+``mesh.obj`` + ``mesh.mtl``, the textures the MTL names (:func:`facesynth.meshio.texture_file_names`
+with the stem ``texture``: ``texture.png`` for the skin, ``texture_MATERIAL.png`` for the others),
+``build.json`` (the build state), ``landmarks.json`` (raw detections) or ``transfer.json`` (marks
+carried over from another expression, §5), ``undistorted/VIEW.png`` with a calibration, and the
+studio's caches ``thumbnail_SIZE.*`` and ``view_textures_SIZE.*``.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from facesynth.annotations import Annotations, load_annotations
+from facesynth.camera_file import CameraSet, load_cameras, save_cameras
+from facesynth.errors import ProjectError
+from facesynth.fileio import atomic_write_json
+from facesynth.images import save_image
+from facesynth.meshio import (
+    PolygonTopology,
+    read_mtl_textures,
+    read_obj_vertices,
+    texture_file_names,
+    write_mtl,
+    write_obj,
+)
+from facesynth.project.state import BuildState
+
+__all__ = [
+    "PROJECT_FILE",
+    "TEXTURE_STEM",
+    "ExpressionFolder",
+    "ProjectFiles",
+]
+
+PROJECT_FILE = "project.json"
+CALIBRATION_FILE = "calibration.json"
+TEXTURE_STEM = "texture"
+
+ANNOTATIONS = "annotations.json"
+CAMERAS = "cameras.json"
+MESH = "mesh.obj"
+MTL = "mesh.mtl"
+BUILD_STATE = "build.json"
+LANDMARKS = "landmarks.json"
+TRANSFER = "transfer.json"
+
+SUBJECT_DIR = "subject"
+BUILD_LOG = "build.log"
+DESIGN_FILE = "design.json"
+PAINT_FILE = "design_paint.npz"
+TIMELINE_FILE = "timeline.json"
+EXPORTS_DIR = "exports"
+
+
+@dataclass(frozen=True)
+class ExpressionFolder:
+    """``PROJECT/expressions/NAME/``: the paths of its files, and reading and writing them.
+
+    Attributes:
+        root: the folder (it need not exist yet).
+    """
+
+    root: Path
+
+    # --- paths ------------------------------------------------------------------------------
+    @property
+    def annotations(self) -> Path:
+        return self.root / ANNOTATIONS
+
+    @property
+    def cameras(self) -> Path:
+        return self.root / CAMERAS
+
+    @property
+    def mesh(self) -> Path:
+        return self.root / MESH
+
+    @property
+    def mtl(self) -> Path:
+        return self.root / MTL
+
+    @property
+    def build_state_file(self) -> Path:
+        return self.root / BUILD_STATE
+
+    @property
+    def landmarks(self) -> Path:
+        return self.root / LANDMARKS
+
+    @property
+    def transfer(self) -> Path:
+        return self.root / TRANSFER
+
+    def undistorted(self, view: str) -> Path:
+        """The undistorted photograph of ``view`` (written with a calibration)."""
+        return self.root / self.undistorted_reference(view)
+
+    @staticmethod
+    def undistorted_reference(view: str) -> Path:
+        """``undistorted/VIEW.png``, relative to the folder (as the annotations refer to it)."""
+        return Path("undistorted") / f"{view}.png"
+
+    @staticmethod
+    def photo_reference(photo_path: str | os.PathLike[str]) -> Path:
+        """A project photograph's path (relative to the project) as seen from the folder."""
+        return Path("..") / ".." / Path(photo_path)
+
+    def thumbnail(self, size: int) -> tuple[Path, Path]:
+        """(image, digest stamp) of the studio's thumbnail at ``size`` pixels."""
+        return self.root / f"thumbnail_{size}.png", self.root / f"thumbnail_{size}.json"
+
+    def view_textures(self, size: int) -> tuple[Path, Path]:
+        """(image, description) of the studio's view-dependent face textures at ``size``."""
+        return self.root / f"view_textures_{size}.png", self.root / f"view_textures_{size}.json"
+
+    # --- what the stages read and write -----------------------------------------------------
+    def state(self) -> BuildState:
+        """The build state (``build.json``)."""
+        return BuildState(self.build_state_file)
+
+    def load_annotations(self) -> Annotations:
+        return load_annotations(self.annotations)
+
+    def save_annotations(self, annotations: Annotations) -> None:
+        atomic_write_json(self.annotations, annotations.to_json())
+
+    def load_cameras(self) -> CameraSet:
+        return load_cameras(self.cameras)
+
+    def save_cameras(self, cameras: CameraSet) -> None:
+        save_cameras(self.cameras, cameras)
+
+    def is_posed(self) -> bool:
+        """Whether the mesh and the cameras are there (built up to the fit)."""
+        return self.mesh.is_file() and self.cameras.is_file()
+
+    def read_vertices(self) -> NDArray[np.float64]:
+        """(V, 3) float64 the fitted mesh's vertices (template topology)."""
+        return read_obj_vertices(self.mesh)
+
+    def write_mesh(self, topology: PolygonTopology, vertices: NDArray[np.float64], comment: str) -> None:
+        """``mesh.obj`` in ``topology`` (the template's), naming ``mesh.mtl``."""
+        write_obj(self.mesh, topology, vertices, comment=comment, mtllib=MTL)
+
+    def write_textures(
+        self, textures: Mapping[str, NDArray[np.float32]], materials: tuple[str, ...]
+    ) -> list[str]:
+        """The textures (material -> image, largest first) and ``mesh.mtl`` naming them; the
+        ``materials`` without a texture (ICT's transparent overlay shells) are written
+        transparent. Returns the files written, relative to the folder, MTL first."""
+        names = texture_file_names(TEXTURE_STEM, list(textures))
+        for material, image in textures.items():
+            save_image(self.root / names[material], image)
+        entries: dict[str, str | None] = dict(names)
+        entries.update({m: None for m in materials if m not in names})
+        write_mtl(self.mtl, entries)
+        return [MTL, *names.values()]
+
+    def texture_files(self) -> dict[str, Path]:
+        """material -> texture file, as ``mesh.mtl`` names them (empty without one)."""
+        if not self.mtl.is_file():
+            return {}
+        return {m: self.root / f for m, f in read_mtl_textures(self.mtl).items()}
+
+    def textured_mesh_files(self) -> list[str]:
+        """``mesh.obj``, ``mesh.mtl`` and its textures, relative to the folder (an OBJ export)."""
+        return [MESH, *self.texture_outputs()]
+
+    def texture_outputs(self) -> list[str]:
+        """What the texture stage wrote (``mesh.mtl`` and its textures), for the build state."""
+        return [MTL, *(p.name for p in self.texture_files().values())]
+
+    def write_json(self, which: str, doc: Mapping[str, Any]) -> None:
+        """``landmarks.json`` or ``transfer.json`` (``which``: ``"landmarks"`` or ``"transfer"``)."""
+        paths = {"landmarks": self.landmarks, "transfer": self.transfer}
+        if which not in paths:
+            raise ProjectError(f"which: expected one of {sorted(paths)}, got {which!r}")
+        atomic_write_json(paths[which], dict(doc))
+
+
+@dataclass(frozen=True)
+class ProjectFiles:
+    """The paths of a project's files (see the module's layout).
+
+    Attributes:
+        root: the project folder.
+    """
+
+    root: Path
+
+    @property
+    def project_file(self) -> Path:
+        return self.root / PROJECT_FILE
+
+    @property
+    def build_log(self) -> Path:
+        return self.root / BUILD_LOG
+
+    @property
+    def expressions(self) -> Path:
+        return self.root / "expressions"
+
+    def expression(self, name: str) -> ExpressionFolder:
+        """The folder of expression ``name`` (the name is not checked here: see Project)."""
+        return ExpressionFolder(self.expressions / name)
+
+    def photo(self, expression: str, file_name: str) -> Path:
+        """Where ``facesynth add`` copies a photograph, relative to the project."""
+        return Path("photos") / expression / file_name
+
+    @property
+    def subject(self) -> Path:
+        """The Subject folder (``facesynth/subject@1``)."""
+        return self.root / SUBJECT_DIR
+
+    @property
+    def design(self) -> Path:
+        return self.root / DESIGN_FILE
+
+    @property
+    def design_paint(self) -> Path:
+        return self.root / PAINT_FILE
+
+    @property
+    def timeline(self) -> Path:
+        return self.root / TIMELINE_FILE
+
+    @property
+    def exports(self) -> Path:
+        return self.root / EXPORTS_DIR
