@@ -16,7 +16,7 @@ from facesynth.landmarks.detect import (
     landmark_model_path,
     landmarks_in_box,
 )
-from facesynth.landmarks.ncc import PointMatches, match_points, to_gray
+from facesynth.landmarks.ncc import PointMatches, load_grays, match_points, to_gray
 from facesynth.landmarks.transfer import TransferredMark, TransferResult, transfer_annotations
 
 __all__ = [
@@ -33,6 +33,7 @@ __all__ = [
     "landmark_annotations",
     "landmark_model_path",
     "landmarks_in_box",
+    "load_grays",
     "match_points",
     "reference_view",
     "scaled_window",

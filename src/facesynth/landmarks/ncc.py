@@ -20,10 +20,12 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.annotations import Annotations
 from facesynth.errors import InputError
+from facesynth.images import load_image
 from facesynth.typing import F32, F64
 
-__all__ = ["MIN_PATCH_STD", "PointMatches", "match_points", "to_gray"]
+__all__ = ["MIN_PATCH_STD", "PointMatches", "load_grays", "match_points", "to_gray"]
 
 # A reference patch whose grey levels vary less than this (standard deviation, on a 0..1 scale)
 # is featureless (a cheek, a wall): its correlation peak says nothing, so it is not matched.
@@ -47,6 +49,20 @@ class PointMatches:
     @property
     def matched(self) -> NDArray[np.bool_]:
         return self.score > -1.0
+
+
+def load_grays(
+    annotations: Annotations, *, where: str = "annotations", error: type[InputError] = InputError
+) -> dict[str, F32]:
+    """image name -> (H, W) float32 luminance of every photograph ``annotations`` lists, for
+    correlation matching; ``error`` (naming ``where`` and the image) when one has no file path."""
+    grays = {}
+    for name in annotations.images:
+        path = annotations.image_path(name)
+        if path is None:
+            raise error(f"{where}: image {name!r} has no file path")
+        grays[name] = to_gray(load_image(path))
+    return grays
 
 
 def to_gray(image: NDArray[np.floating] | NDArray[np.uint8]) -> F32:

@@ -189,22 +189,18 @@ class Builder:
 
     def transfer(self, entry: ExpressionEntry, folder: ExpressionFolder, source_name: str) -> str:
         """§5: the user's annotations of ``source_name`` carried over by correlation search."""
-        from facesynth.landmarks import to_gray, transfer_annotations
+        from facesynth.landmarks import load_grays, to_gray, transfer_annotations
 
-        src_path = self.project.folder(source_name).annotations
-        source = self.project.folder(source_name).load_annotations()
+        source_folder = self.project.folder(source_name)
+        src_path = source_folder.annotations
+        source = source_folder.load_annotations()
         images, photos = self.views(entry, folder)
         if set(source.images) != set(images):
             raise ProjectError(
                 f"annotation transfer from {source_name!r}: its views {sorted(source.images)} differ from "
                 f"{entry.name!r}'s {sorted(images)}"
             )
-        src_grays = {}
-        for v in source.images:
-            path = source.image_path(v)
-            if path is None:
-                raise ProjectError(f"{src_path}: image {v!r} has no file path")
-            src_grays[v] = to_gray(load_image(path))
+        src_grays = load_grays(source, where=str(src_path), error=ProjectError)
         images = {
             v: replace(
                 i, azimuth_deg=source.images[v].azimuth_deg, elevation_deg=source.images[v].elevation_deg
@@ -272,7 +268,7 @@ class Builder:
 
     def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
         from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
-        from facesynth.landmarks import to_gray
+        from facesynth.landmarks import load_grays
 
         ann_path = folder.annotations
         ann = folder.load_annotations()
@@ -284,12 +280,7 @@ class Builder:
         n_stereo = 0
         if s.stereo_points and len(ann.images) >= 2:
             # §2.3 refinement with points found between the photographs (model-based stereo).
-            grays = {}
-            for v in ann.images:
-                path = ann.image_path(v)
-                if path is None:
-                    raise ProjectError(f"{ann_path}: image {v!r} has no file path")
-                grays[v] = to_gray(load_image(path))
+            grays = load_grays(ann, where=str(ann_path), error=ProjectError)
             options = StereoRefineOptions(points=s.stereo_points, smoothing=s.smoothing, prior=s.prior)
             stereo = refine_with_stereo(ann, cams, self.template, grays, result, options)
             result, n_stereo = stereo.fit, stereo.stereo_points
