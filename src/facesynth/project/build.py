@@ -22,7 +22,6 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from functools import partial
 from pathlib import Path
 
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
@@ -32,8 +31,8 @@ from facesynth.images import load_image
 from facesynth.pose import hint_from_landmarks
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project, load_project
-from facesynth.project.stages import Builder, BuildLog
-from facesynth.project.state import BuildState, digest_files, file_digest
+from facesynth.project.stages import Builder, BuildLog, StagePlan
+from facesynth.project.state import BuildState, file_digest
 from facesynth.template import Template, load_template
 
 __all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project", "hint_from_landmarks"]
@@ -144,7 +143,6 @@ def build_project(
     source_digest = (
         file_digest(project.folder(builder.transfer_source).annotations) if builder.transfer_source else None
     )
-    settings = project.settings.to_json()
     outcomes: list[StageOutcome] = []
     failed: dict[str, str] = {}
     bar = None
@@ -160,67 +158,14 @@ def build_project(
         folder = project.folder(name)
         folder.root.mkdir(parents=True, exist_ok=True)
         state = folder.state()
-        ann_path = folder.annotations
         try:
             _check_expression(project, entry)
-            photos = builder.photo_files(entry)
-            hints = {v: [p.azimuth_deg, p.elevation_deg] for v, p in entry.photos.items()}
             user_annotations = name in annotated
             transferring = builder.transfer_source is not None and not user_annotations
-            source = [source_digest] if transferring else []
-            # Each stage's inputs are digested just before it runs, after the stages before it.
-            plan: list[
-                tuple[
-                    str,
-                    Callable[[], str],
-                    list[str] | None,
-                    Callable[[ExpressionEntry, ExpressionFolder], str],
-                ]
-            ] = [
-                (
-                    "landmarks",
-                    partial(
-                        digest_files,
-                        photos,
-                        [hints, builder.calibration_digest, settings["face_select"], *source],
-                    ),
-                    [ann_path.name, (folder.transfer if transferring else folder.landmarks).name],
-                    builder.landmarks,
-                ),
-                (
-                    "pose",
-                    partial(
-                        digest_files,
-                        [ann_path, *photos],
-                        [settings["focal_mode"], builder.calibration_digest],
-                    ),
-                    [folder.cameras.name],
-                    builder.pose,
-                ),
-                (
-                    "fit",
-                    partial(
-                        digest_files,
-                        [ann_path, folder.cameras, *photos],
-                        [settings["prior"], settings["smoothing"], settings["stereo_points"]],
-                    ),
-                    [folder.mesh.name],
-                    builder.fit,
-                ),
-                (
-                    "texture",
-                    partial(
-                        digest_files,
-                        [ann_path, folder.cameras, folder.mesh, *photos],
-                        [settings["texture_size"]],
-                    ),
-                    None,
-                    builder.texture,
-                ),
-            ]
-            for stage, inputs, outputs, run in plan[: last + 1]:
-                keep = stage == "landmarks" and user_annotations
-                _run_stage(stage, name, inputs(), outputs, run, entry, folder, state, log, outcomes, keep)
+            plan = builder.plan(entry, folder, source_digest=source_digest if transferring else None)
+            for step in plan[: last + 1]:
+                keep = step.name == "landmarks" and user_annotations
+                _run_stage(step, name, entry, folder, state, log, outcomes, keep)
                 if bar is not None:
                     bar.update()
         except FacesynthError as exc:
@@ -236,11 +181,8 @@ def build_project(
 
 
 def _run_stage(
-    stage: str,
+    step: StagePlan,
     name: str,
-    inputs: str,
-    outputs: list[str] | None,
-    run: Callable[[ExpressionEntry, ExpressionFolder], str],
     entry: ExpressionEntry,
     folder: ExpressionFolder,
     state: BuildState,
@@ -248,6 +190,8 @@ def _run_stage(
     outcomes: list[StageOutcome],
     user_annotations: bool,
 ) -> None:
+    stage = step.name
+    inputs = step.inputs()  # digested now: after the stages before it have written their files
     if stage == "landmarks" and user_annotations:
         msg = "using annotations.json as given (not written by the build; it is never overwritten)"
         state.forget("landmarks")
@@ -260,12 +204,12 @@ def _run_stage(
         return
     t0 = time.perf_counter()
     try:
-        msg = run(entry, folder)
+        msg = step.run(entry, folder)
     except FacesynthError as exc:
         state.forget(stage)
         raise type(exc)(f"{stage}: {exc}") from exc
     dt = time.perf_counter() - t0
-    files = outputs
+    files = list(step.outputs) if step.outputs is not None else None
     if files is None:  # the texture stage: its files depend on the mesh's materials
         files = folder.texture_outputs()
     state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})

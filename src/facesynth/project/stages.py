@@ -7,7 +7,8 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
 from typing import Any
 
@@ -20,11 +21,30 @@ from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_
 from facesynth.pose import PhotoPoseOptions, hint_from_landmarks, recover_photo_pose
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project
-from facesynth.project.state import file_digest
+from facesynth.project.state import digest_files, file_digest
 from facesynth.template import Template
 from facesynth.typing import F32, F64
 
-__all__ = ["BuildLog", "Builder"]
+__all__ = ["BuildLog", "Builder", "StagePlan"]
+
+
+@dataclass(frozen=True)
+class StagePlan:
+    """One stage of one expression, as the build runs it.
+
+    Attributes:
+        name: ``"landmarks"``, ``"pose"``, ``"fit"`` or ``"texture"``.
+        inputs: digests what the stage reads (files and settings); called just before it runs,
+            after the stages before it have written theirs.
+        outputs: the files it writes (relative to the expression folder), recorded in the build
+            state; None for the texture stage, whose files depend on the mesh's materials.
+        run: the stage (a :class:`Builder` method); returns its one-line summary.
+    """
+
+    name: str
+    inputs: Callable[[], str]
+    outputs: tuple[str, ...] | None
+    run: Callable[[ExpressionEntry, ExpressionFolder], str]
 
 
 class BuildLog:
@@ -87,6 +107,53 @@ class Builder:
         return [self.project.photo_path(p) for p in entry.photos.values()]
 
     # --- stages --------------------------------------------------------------------------
+    def plan(
+        self, entry: ExpressionEntry, folder: ExpressionFolder, *, source_digest: str | None
+    ) -> list[StagePlan]:
+        """The four stages of ``entry``, each with what it reads (declared here, beside the
+        methods that read it) and what it writes. ``source_digest``: the digest of the
+        annotations the marks are transferred from (§5), or None when they are detected."""
+        settings = self.project.settings.to_json()
+        photos = self.photo_files(entry)
+        hints = {v: [p.azimuth_deg, p.elevation_deg] for v, p in entry.photos.items()}
+        source = [source_digest] if source_digest is not None else []
+        calib = self.calibration_digest
+        landmarks_extra = [hints, calib, settings["face_select"], *source]
+        return [
+            StagePlan(
+                "landmarks",
+                partial(digest_files, photos, landmarks_extra),
+                (folder.annotations.name, (folder.transfer if source else folder.landmarks).name),
+                self.landmarks,
+            ),
+            StagePlan(
+                "pose",
+                partial(digest_files, [folder.annotations, *photos], [settings["focal_mode"], calib]),
+                (folder.cameras.name,),
+                self.pose,
+            ),
+            StagePlan(
+                "fit",
+                partial(
+                    digest_files,
+                    [folder.annotations, folder.cameras, *photos],
+                    [settings["prior"], settings["smoothing"], settings["stereo_points"]],
+                ),
+                (folder.mesh.name,),
+                self.fit,
+            ),
+            StagePlan(
+                "texture",
+                partial(
+                    digest_files,
+                    [folder.annotations, folder.cameras, folder.mesh, *photos],
+                    [settings["texture_size"]],
+                ),
+                None,
+                self.texture,
+            ),
+        ]
+
     def views(
         self, entry: ExpressionEntry, folder: ExpressionFolder
     ) -> tuple[dict[str, ImageInfo], dict[str, F32]]:
