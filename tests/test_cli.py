@@ -87,10 +87,27 @@ def test_pose_photos_uses_the_photo_solver(scene_dir: Path, capsys: pytest.Captu
     for name, cam in solved.pose.cameras.items():
         assert np.allclose(cams.cameras[name].R, cam.R, rtol=0, atol=1e-12)
         assert cams.cameras[name].f == pytest.approx(cam.f, rel=1e-12)
+    # As the build writes them: with each solved focal length's spread.
+    assert cams.extra["focal_std_px"] == pytest.approx(solved.focal_std_px, rel=1e-9)
     # Its own robust loss: the plain solver's options are refused, not silently ignored.
     args = ["pose", str(scene_dir / "annotations.json"), "-o", str(out), "--photos", "--loss", "huber"]
     assert main(args) == 1
     assert "--photos: --loss do not apply" in capsys.readouterr().err
+
+
+def test_pose_photos_holds_known_focal_lengths_fixed(
+    scene_dir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = scene_dir / "cameras.json"
+    args = ["pose", str(scene_dir / "annotations.json"), "-o", str(out), "--photos"]
+    assert main([*args, "--intrinsics", str(scene_dir / "truth.json")]) == 0
+    # As `facesynth build` with a calibration: fixed, whatever --focal says.
+    assert "(photos, focal fixed, start: " in capsys.readouterr().out.strip().splitlines()[-1]
+    found, truth = load_cameras(out), load_cameras(scene_dir / "truth.json")
+    for name, cam in found.cameras.items():
+        assert cam.f == pytest.approx(truth.cameras[name].f, rel=1e-12)
+    assert found.extra["focal_mode"] == "fixed"
+    assert "focal_std_px" not in found.extra
 
 
 def test_bad_input_gives_a_one_line_error_and_non_zero_exit(tmp_path: Path, scene_dir: Path) -> None:
@@ -175,3 +192,74 @@ def test_fit_writes_the_template_topology_and_reports_stages(
     )
     assert read_obj(with_prior).vertices.shape == template.vertices.shape
     assert main([*args, "-o", str(with_prior), "--refinements", "-1"]) == 1  # a one-line error
+
+
+def test_fit_with_stereo_points_is_the_builds_fit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """`facesynth fit --stereo-points N` gives the mesh the build's fit stage computes (§2.3)."""
+    from dataclasses import replace
+
+    import cv2
+
+    from facesynth.annotations import load_annotations, save_annotations
+    from facesynth.camera_file import save_cameras
+    from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
+    from facesynth.images import save_image
+    from facesynth.landmarks import load_grays
+    from facesynth.meshio import read_obj_vertices, write_obj
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.template import load_template
+
+    made = make_scene(
+        3,
+        n_cameras=3,
+        landmarks="ibug68",
+        sigma_px=0.0,
+        image_size=(512, 512),
+        azimuth_range=(-30.0, 30.0),
+        focal_range=(1000.0, 1500.0),
+        hint_error_deg=0.0,
+    )
+    template = load_template()
+    cams = made.truth.camera_set()
+    rng = np.random.default_rng(1)
+    skin = cv2.GaussianBlur(rng.uniform(0, 1, (512, 512, 3)).astype(np.float32), (0, 0), 2.0)
+    mesh = TexturedMesh.from_template(template, made.truth.subject_vertices)
+    images = {}
+    for view, cam in cams.cameras.items():
+        image, _ = render_textured(cam, mesh, skin, supersample=1)
+        save_image(tmp_path / f"{view}.png", image)
+        images[view] = replace(made.annotations.images[view], path=f"{view}.png")
+    # Labelled as the detector labels them, so the stereo rounds drop the jawline as in a build.
+    points = tuple(
+        replace(p, label=(p.label or "").replace("ibug_", "ibug")) for p in made.annotations.points
+    )
+    save_annotations(tmp_path / "annotations.json", replace(made.annotations, images=images, points=points))
+    save_cameras(tmp_path / "c.json", cams)
+    out = tmp_path / "mesh.obj"
+    args = ["fit", str(tmp_path / "annotations.json"), "--cameras", str(tmp_path / "c.json"), "-o", str(out)]
+    settings = ["--prior", "identity", "--smoothing", "0.01", "--stereo-points", "600"]
+    assert main([*args, *settings]) == 0
+    # What Builder.fit calls, in the same way.
+    ann = load_annotations(tmp_path / "annotations.json")
+    cameras = load_cameras(tmp_path / "c.json")
+    first = fit_annotations(ann, cameras, template, smoothing=0.01, prior=("identity",), refinements=2)
+    options = StereoRefineOptions(points=600, smoothing=0.01, prior=("identity",))
+    stereo = refine_with_stereo(ann, cameras, template, load_grays(ann), first, options)
+    assert stereo.stereo_points > 20
+    assert f"({stereo.stereo_points} from stereo between the photographs" in capsys.readouterr().out
+    write_obj(tmp_path / "direct.obj", template, stereo.fit.vertices, comment="direct")
+    np.testing.assert_array_equal(read_obj_vertices(out), read_obj_vertices(tmp_path / "direct.obj"))
+    assert main([*args, "--stereo-points", "-1"]) == 1  # a one-line error
+    assert main([*args, "--stereo-points", "300", "--kernel", "thin_plate"]) == 1
+
+
+def test_build_stops_after_any_stage_of_the_build_and_defaults_to_the_last() -> None:
+    from facesynth.cli import build_parser
+    from facesynth.project import STAGES
+
+    parser = build_parser()
+    assert parser.parse_args(["build", "p"]).until == STAGES[-1] == "texture"
+    for stage in STAGES:
+        assert parser.parse_args(["build", "p", "--until", stage]).until == stage
+    with pytest.raises(SystemExit):
+        parser.parse_args(["build", "p", "--until", "export"])

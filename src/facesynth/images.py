@@ -18,11 +18,21 @@ from facesynth.errors import InputError
 from facesynth.fileio import atomic_write_bytes
 from facesynth.typing import F32
 
-__all__ = ["MAX_IMAGE_PIXELS", "Photo", "exif_focal_px", "image_size", "load_image", "save_image"]
+__all__ = [
+    "MAX_IMAGE_PIXELS",
+    "PHOTO_SUFFIXES",
+    "Photo",
+    "exif_focal_px",
+    "image_size",
+    "load_image",
+    "save_image",
+]
 
 # Largest photograph facesynth reads (pixels): 100 MP is beyond any camera a face is shot with,
 # and a float32 RGB copy of it already takes 1.2 GB. Larger files are refused before decoding.
 MAX_IMAGE_PIXELS = 100_000_000
+# File suffixes (lower case) taken for photographs: studio uploads, calibration frames.
+PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
 
 
 def _open_checked(p: Path) -> Image.Image:

@@ -30,6 +30,7 @@ from facesynth.fileio import atomic_write_bytes
 __all__ = [
     "ObjMesh",
     "PolygonTopology",
+    "material_library",
     "read_mtl_textures",
     "read_obj",
     "read_obj_vertices",
@@ -292,6 +293,17 @@ def texture_file_names(stem: str, materials: Sequence[str]) -> dict[str, str]:
     """material -> texture file name: the first (largest) material ``STEM.png``, each other
     ``STEM_MATERIAL.png`` (a single unnamed material ``""`` gets ``STEM.png``)."""
     return {name: f"{stem}.png" if k == 0 else f"{stem}_{name}.png" for k, name in enumerate(materials)}
+
+
+def material_library(
+    stem: str, textured: Sequence[str], materials: Sequence[str] = ()
+) -> dict[str, str | None]:
+    """What an MTL beside a textured mesh lists (for :func:`write_mtl`): the ``textured``
+    materials (largest first) with their texture files (:func:`texture_file_names`), then every
+    other of ``materials`` with no texture (written transparent)."""
+    entries: dict[str, str | None] = dict(texture_file_names(stem, textured))
+    entries.update({m: None for m in materials if m not in entries})
+    return entries
 
 
 def write_mtl(path: str | os.PathLike[str], textures: Mapping[str, str | None]) -> None:

@@ -12,7 +12,10 @@ from pathlib import Path
 
 from facesynth.errors import DataRootError
 
-__all__ = ["cache_dir", "data_root", "ict_facekit_dir"]
+__all__ = ["LPS_HEAD_TO_CM", "cache_dir", "data_root", "ict_facekit_dir", "lps_head_dir"]
+
+# The LPS head scan is in metres; the template's frame, in which it is used, is in centimetres.
+LPS_HEAD_TO_CM = 100.0
 
 ENV_DATA_ROOT = "FACESYNTH_SHARED"
 ENV_CACHE_DIR = "FACESYNTH_CACHE"
@@ -45,6 +48,15 @@ def ict_facekit_dir(root: Path | None = None) -> Path:
     folder = base / "assets" / "ict-facekit" / "FaceXModel"
     if not (folder / "generic_neutral_mesh.obj").is_file():
         raise DataRootError(f"{folder} does not contain generic_neutral_mesh.obj")
+    return folder
+
+
+def lps_head_dir(root: Path | None = None) -> Path:
+    """The LPS head scan's folder (``head.obj``, its texture) under the data root (or ``root``)."""
+    base = data_root() if root is None else Path(root)
+    folder = base / "data" / "lps-head"
+    if not (folder / "head.obj").is_file():
+        raise DataRootError(f"{folder} does not contain head.obj")
     return folder
 
 

@@ -84,3 +84,22 @@ def test_detections_are_in_full_resolution_pixels() -> None:
 def test_bad_image_shape() -> None:
     with pytest.raises(InputError, match=r"\(H, W, 3\)"):
         detect_faces(np.zeros((20, 20)))
+
+
+def test_one_list_of_face_selections_checked_in_one_place() -> None:
+    from typing import get_args
+
+    from facesynth.errors import ProjectError
+    from facesynth.landmarks.detect import FACE_SELECTS, FaceSelect, check_face_select
+    from facesynth.project.model import BuildSettings
+
+    assert FACE_SELECTS == get_args(FaceSelect) == ("dominant", "largest", "only")
+    for select in FACE_SELECTS:
+        check_face_select(select, "select")
+        assert BuildSettings(face_select=select).face_select == select
+    with pytest.raises(InputError, match=r"^select: expected 'dominant', 'largest' or 'only', got 'x'$"):
+        detect_landmarks(np.zeros((8, 8, 3)), select="x")  # type: ignore[arg-type]
+    with pytest.raises(
+        ProjectError, match=r"^settings.face_select: expected 'dominant', 'largest' or 'only', got 'x'$"
+    ):
+        BuildSettings(face_select="x")  # type: ignore[arg-type]

@@ -83,3 +83,13 @@ def test_transfer_needs_the_same_views(template: Template, photos: dict) -> None
     g = {v: to_gray(i) for v, i in photos["neutral"].items()}
     with pytest.raises(InputError, match="no photograph for view"):
         transfer_annotations(source, g, {"left": g["left"]}, expression="smile")
+
+
+def test_the_transfer_window_scales_with_the_photographs() -> None:
+    from facesynth.landmarks import transfer_window
+
+    # The numbers the build's transfer stage always used: 1/85 and 1/40 of the longest side.
+    for side in (64, 300, 510, 512, 1024, 1700, 3000, 4032):
+        assert transfer_window(side) == (max(6, round(side / 85)), max(8, round(side / 40)))
+    assert transfer_window(1024) == (12, 26)
+    assert transfer_window(320) == (6, 8)  # small photographs keep a usable patch

@@ -3,13 +3,17 @@
 from __future__ import annotations
 
 import dataclasses
+import json
+from pathlib import Path
 
 import numpy as np
 import pytest
+from PIL import Image
 
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
 from facesynth.errors import InputError, InsufficientDataError
+from facesynth.images import exif_focal_px
 from facesynth.pose import (
     PhotoPoseOptions,
     PoseResult,
@@ -147,3 +151,61 @@ def test_hint_from_landmarks_finds_the_view_direction(template: Template) -> Non
         assert abs(el - np.degrees(np.arcsin(d[1]))) < 3.0, name
     # No finite points: no resection, the neutral hint.
     assert hint_from_landmarks(np.full((68, 2), np.nan), template, 1024, 1024) == (0.0, 0.0)
+
+
+def _photo(path: Path, focal_35mm: int | None) -> Path:
+    """A small photograph, with a 35 mm-equivalent focal length in its EXIF when given."""
+    exif = Image.Exif()
+    if focal_35mm is not None:
+        exif.get_ifd(0x8769)[0xA405] = focal_35mm
+    Image.fromarray(np.zeros((30, 40, 3), np.uint8)).save(path, exif=exif)
+    return path
+
+
+def test_options_for_photos_take_the_exif_focal_lengths_of_the_files_there(tmp_path: Path) -> None:
+    photos = {
+        "left": _photo(tmp_path / "left.jpg", 50),
+        "front": _photo(tmp_path / "front.jpg", None),  # no focal length in its EXIF
+        "right": tmp_path / "gone.jpg",  # not there: skipped, not an error
+        "top": None,  # no file at all
+    }
+    options = PhotoPoseOptions.for_photos("shared", None, photos)
+    assert options == PhotoPoseOptions(
+        focal_mode="shared", exif_focal_px={"left": exif_focal_px(photos["left"])}
+    )
+    assert options.exif_focal_px is not None
+    assert options.exif_focal_px["left"] > 0
+    # None found: no prior (not an empty one).
+    assert PhotoPoseOptions.for_photos("per-camera", None, {"front": photos["front"]}) == PhotoPoseOptions()
+
+
+def test_options_for_photos_hold_known_focal_lengths_fixed(tmp_path: Path) -> None:
+    photos = {"left": _photo(tmp_path / "left.jpg", 50)}
+    options = PhotoPoseOptions.for_photos("per-camera", {"left": 900.0}, photos)
+    # A calibration: the focal lengths are held, and EXIF, a weaker guess, is not read.
+    assert options == PhotoPoseOptions(focal_mode="fixed", known_focal_px={"left": 900.0})
+
+
+@pytest.mark.parametrize("mode", ["per-camera", "fixed"])
+def test_the_camera_set_carries_the_focal_spread_only_when_it_was_solved(
+    template: Template, mode: str
+) -> None:
+    scene = _scene()
+    known = {n: c.f for n, c in scene.truth.cameras.items()} if mode == "fixed" else None
+    solved = recover_photo_pose(
+        scene.annotations, template, PhotoPoseOptions.for_photos("per-camera", known, {})
+    )
+    assert solved.focal_known is (known is not None)
+    # What the build's pose stage wrote before it asked the result (cameras.json, byte for byte).
+    before = solved.pose.to_camera_set()
+    std = {v: float(x) for v, x in solved.pose.focal_std_px.items() if np.isfinite(x)}
+    if std and known is None:
+        before = dataclasses.replace(before, extra={**before.extra, "focal_std_px": std})
+    assert json.dumps(solved.to_camera_set().to_json()) == json.dumps(before.to_json())
+    if known is None:
+        assert std
+        assert solved.focal_std_px == std
+        assert "focal_std_px" in solved.to_camera_set().extra
+    else:
+        assert solved.focal_std_px == {}
+        assert "focal_std_px" not in solved.to_camera_set().extra

@@ -32,3 +32,22 @@ def test_the_shape_error_is_measured_on_the_narrow_face_by_default(template: Tem
     assert face_error_mm(fitted, template.vertices) != face_error_mm(
         fitted, template.vertices, region=template.region("face")
     )
+
+
+def test_the_face_centre_is_the_face_parts_bounding_box_centre(template: Template) -> None:
+    from facesynth.template.regions import face_centre
+
+    rng = np.random.default_rng(0)
+    vertices = template.vertices + rng.normal(0.0, 0.5, template.vertices.shape)
+    face = vertices[: template.regions["face"][1]]
+    expect = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    centre = face_centre(vertices, template.regions)
+    assert centre.shape == (3,)
+    assert centre.dtype == np.float64
+    np.testing.assert_array_equal(centre, expect)
+    np.testing.assert_array_equal(face_centre(vertices), expect)  # the regions without the mesh
+    # Far-off vertices beyond the face (the back of the head, the eyes) do not move it.
+    vertices[template.regions["face"][1] :] += 100.0
+    np.testing.assert_array_equal(face_centre(vertices), expect)
+    with pytest.raises(InputError, match=r"vertices: expected shape \(V, 3\)"):
+        face_centre(vertices[:, :2])

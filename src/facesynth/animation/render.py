@@ -17,7 +17,8 @@ from facesynth.expression.model import Subject
 from facesynth.expression.render_blend import render_blend
 from facesynth.render import TexturedMesh
 from facesynth.rotation import view_direction, view_rotation
-from facesynth.template import Template, template_regions
+from facesynth.template import Template
+from facesynth.template.regions import face_centre
 from facesynth.typing import F64
 
 __all__ = ["default_camera", "render_frames", "write_animation"]
@@ -34,8 +35,7 @@ def default_camera(
     """A portrait camera looking at the subject's face from the given view (``focal_px`` is
     for a 512² image and scales with ``size``)."""
     neutral = subject.expressions[subject.neutral].vertices
-    face = neutral[: min(len(neutral), template_regions()["face"][1])]
-    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    centre = face_centre(neutral)
     R = view_rotation(azimuth_deg, elevation_deg)
     eye = centre + distance * view_direction(azimuth_deg, elevation_deg)
     return Camera.centred(R, -R @ eye, focal_px * size / 512, size, size)

@@ -8,18 +8,31 @@ import time
 from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
 from facesynth.cli.common import Subcommands
+from facesynth.errors import InputError
 
 __all__ = ["register_fit"]
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
-    from facesynth.fit import fit_annotations
+    from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
+    from facesynth.landmarks import load_grays
     from facesynth.meshio import write_obj
     from facesynth.template import load_template
 
+    if args.stereo_points < 0:
+        raise InputError(f"--stereo-points: expected a count >= 0, got {args.stereo_points}")
+    if args.stereo_points and (args.kernel != "paper" or args.no_rigid):
+        # The stereo refits (as the build's) use the paper's kernel with rigid eyes and teeth.
+        raise InputError(
+            "--stereo-points: refits with the paper kernel and rigid parts; drop --kernel/--no-rigid"
+        )
     annotations = load_annotations(args.annotations)
     cameras = load_cameras(args.cameras)
     template = load_template()
+    prior = () if args.prior == "none" else tuple(args.prior.split("+"))
+    # The build's first fit has 2 refinements before its stereo rounds; without stereo the
+    # command's default stays 1.
+    refinements = args.refinements if args.refinements is not None else (2 if args.stereo_points else 1)
     start = time.perf_counter()
     result = fit_annotations(
         annotations,
@@ -28,9 +41,19 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         kernel=args.kernel,
         smoothing=args.smoothing,
         rigid=not args.no_rigid,
-        refinements=args.refinements,
-        prior=() if args.prior == "none" else tuple(args.prior.split("+")),
+        refinements=refinements,
+        prior=prior,
     )
+    stereo_note = ""
+    if args.stereo_points and len(annotations.images) < 2:
+        stereo_note = " (no stereo: one photograph)"
+    elif args.stereo_points:
+        # §2.3 refinement with points found between the photographs, as Builder.fit does it.
+        grays = load_grays(annotations, where=str(args.annotations))
+        options = StereoRefineOptions(points=args.stereo_points, smoothing=args.smoothing, prior=prior)
+        stereo = refine_with_stereo(annotations, cameras, template, grays, result, options)
+        result = stereo.fit
+        stereo_note = f" ({stereo.stereo_points} from stereo between the photographs)"
     elapsed = time.perf_counter() - start
     if args.report:
         for stage in result.stages:
@@ -45,8 +68,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             )
     write_obj(args.output, template, result.vertices, comment=f"fitted to {args.annotations}")
     print(
-        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints, "
-        f"{elapsed * 1e3:.0f} ms)"
+        f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints"
+        f"{stereo_note}, {elapsed * 1e3:.0f} ms)"
     )
     return 0
 
@@ -63,7 +86,10 @@ def register_fit(sub: Subcommands) -> None:
         "--smoothing", type=float, default=0.0, help="RBF smoothing for noisy points (default 0)"
     )
     fit.add_argument(
-        "--refinements", type=int, default=1, help="refinement rounds with the refine points (default 1)"
+        "--refinements",
+        type=int,
+        default=None,
+        help="refinement rounds with the refine points (default 1; 2 with --stereo-points, as the build)",
     )
     fit.add_argument(
         "--prior",
@@ -72,5 +98,13 @@ def register_fit(sub: Subcommands) -> None:
         help="fit the template's shape modes first, then let the RBF absorb the rest (beyond the paper)",
     )
     fit.add_argument("--no-rigid", action="store_true", help="let eyeballs and teeth deform with the warp")
+    fit.add_argument(
+        "--stereo-points",
+        type=int,
+        default=0,
+        metavar="N",
+        help="model-based stereo (§2.3): refine with up to N points matched between the photographs, "
+        "as facesynth build does (it uses 4000; default 0: off). Needs the annotations' image files",
+    )
     fit.add_argument("--report", action="store_true", help="print per-stage residuals")
     fit.set_defaults(func=_cmd_fit)

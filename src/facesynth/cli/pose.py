@@ -6,6 +6,7 @@ import argparse
 import sys
 import time
 from collections.abc import Mapping
+from typing import get_args
 
 import numpy as np
 
@@ -14,6 +15,8 @@ from facesynth.camera_file import load_cameras, save_cameras
 from facesynth.cli.common import Subcommands
 from facesynth.errors import InputError
 from facesynth.pose import PoseResult, recover_pose
+from facesynth.pose.bundle import RobustLoss
+from facesynth.pose.problem import FOCAL_MODES
 from facesynth.pose.resection import view_hint
 
 __all__ = ["register_pose"]
@@ -76,8 +79,8 @@ def _cmd_pose(args: argparse.Namespace) -> int:
 def _pose_photos(
     args: argparse.Namespace, annotations: Annotations, known: Mapping[str, float] | None
 ) -> int:
-    """``--photos``: the solver ``facesynth build`` uses (:func:`facesynth.pose.recover_photo_pose`)."""
-    from facesynth.images import exif_focal_px
+    """``--photos``: the solver ``facesynth build`` uses (:func:`facesynth.pose.recover_photo_pose`),
+    prepared as the build prepares it (:meth:`facesynth.pose.PhotoPoseOptions.for_photos`)."""
     from facesynth.pose import PhotoPoseOptions, recover_photo_pose
     from facesynth.template import load_template
 
@@ -95,14 +98,10 @@ def _pose_photos(
         raise InputError(
             f"--photos: {', '.join(ignored)} do not apply (the photo solver has its own robust loss)"
         )
-    exif = None
-    if known is None:
-        paths = {n: annotations.image_path(n) for n in annotations.images}
-        found = {n: exif_focal_px(p) for n, p in paths.items() if p is not None and p.is_file()}
-        exif = {n: f for n, f in found.items() if f is not None} or None
+    photos = {n: annotations.image_path(n) for n in annotations.images}
+    options = PhotoPoseOptions.for_photos(args.focal, known, photos)
     template = load_template()
     start = time.perf_counter()
-    options = PhotoPoseOptions(focal_mode=args.focal, known_focal_px=known, exif_focal_px=exif)
     solved = recover_photo_pose(annotations, template, options)
     elapsed = time.perf_counter() - start
     result = solved.pose
@@ -110,10 +109,10 @@ def _pose_photos(
         print(line)
     print(
         f"RMS reprojection error {result.rms_px:.3f} px over {len(result.cameras)} images and "
-        f"{len(result.points)} points (photos, focal {args.focal}, start: {solved.start}, "
+        f"{len(result.points)} points (photos, focal {options.focal_mode}, start: {solved.start}, "
         f"{solved.dropped} outlier mark(s) dropped, {elapsed * 1e3:.0f} ms)"
     )
-    save_cameras(args.output, result.to_camera_set())
+    save_cameras(args.output, solved.to_camera_set())
     return 0
 
 
@@ -129,7 +128,7 @@ def register_pose(sub: Subcommands) -> None:
     )
     pose.add_argument(
         "--focal",
-        choices=["per-camera", "shared", "fixed"],
+        choices=list(FOCAL_MODES),
         default="per-camera",
         help="focal lengths: one unknown per image (default), one shared unknown, or known",
     )
@@ -144,7 +143,7 @@ def register_pose(sub: Subcommands) -> None:
     )
     pose.add_argument(
         "--loss",
-        choices=["linear", "huber", "soft_l1", "cauchy", "arctan"],
+        choices=list(get_args(RobustLoss)),
         default="linear",
         help="robust loss of the bundle adjustment",
     )

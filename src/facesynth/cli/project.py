@@ -8,6 +8,7 @@ from pathlib import Path
 
 from facesynth.cli.common import Subcommands
 from facesynth.errors import InputError
+from facesynth.project.build import STAGES
 
 __all__ = [
     "register_add",
@@ -56,7 +57,9 @@ def _cmd_add(args: argparse.Namespace) -> int:
 
 
 def _cmd_build(args: argparse.Namespace) -> int:
+    from facesynth.expression.io import SUBJECT_FILE
     from facesynth.project import build_project
+    from facesynth.project.layout import ProjectFiles
 
     report = build_project(
         args.project, only=args.only, echo=print, progress=not args.quiet, until=args.until
@@ -64,20 +67,19 @@ def _cmd_build(args: argparse.Namespace) -> int:
     for name, why in report.failed.items():
         print(f"facesynth build: {name}: {why}", file=sys.stderr)
     if report.subject_dir is not None:
-        print(f"subject: {report.subject_dir / 'subject.json'}")
-    print(f"log: {Path(args.project) / 'build.log'}")
+        print(f"subject: {report.subject_dir / SUBJECT_FILE}")
+    print(f"log: {ProjectFiles(Path(args.project)).build_log}")
     return 0 if report.ok else 2
 
 
 def _cmd_calibrate(args: argparse.Namespace) -> int:
+    from facesynth.images import PHOTO_SUFFIXES
     from facesynth.lens import calibrate_checkerboard, save_calibration
 
     frames: dict[str, list[Path]] = {}
     for folder in args.folders:
         p = Path(folder)
-        files = sorted(
-            f for f in p.iterdir() if f.suffix.lower() in (".jpg", ".jpeg", ".png", ".tif", ".tiff")
-        )
+        files = sorted(f for f in p.iterdir() if f.suffix.lower() in PHOTO_SUFFIXES)
         if not files:
             raise InputError(f"{p}: holds no images")
         frames[p.name] = files
@@ -184,8 +186,8 @@ def register_build(sub: Subcommands) -> None:
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.add_argument(
         "--until",
-        choices=["landmarks", "pose", "fit", "texture"],
-        default="texture",
+        choices=list(STAGES),
+        default=STAGES[-1],
         help="stop after this stage",
     )
     build.set_defaults(func=_cmd_build)

@@ -81,7 +81,7 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         )
         note = f"; the mesh with cylindrical UVs is {obj}"
     elif len(mesh.texture_groups()) > 1:
-        from facesynth.meshio import texture_file_names, write_mtl
+        from facesynth.meshio import material_library, write_mtl
         from facesynth.texture.materials import extract_material_textures
 
         textures = extract_material_textures(
@@ -93,10 +93,11 @@ def _cmd_texture(args: argparse.Namespace) -> int:
             triangle_photos=_part_photos_if_template(mesh, photos),
         )
         out = Path(args.output)
-        names = texture_file_names(out.stem, list(textures))
+        # The same MTL as the build's: the untextured materials (ICT's overlay shells) transparent.
+        entries = material_library(out.stem, list(textures), mesh.materials)
         for name, tex_m in list(textures.items())[1:]:  # the first is the output itself, below
-            save_image(out.with_name(names[name]), tex_m.texture)
-        write_mtl(out.with_suffix(".mtl"), names)
+            save_image(out.with_name(str(entries[name])), tex_m.texture)
+        write_mtl(out.with_suffix(".mtl"), entries)
         atlas = next(iter(textures.values()))
         note = (
             f"; one texture per material ({len(textures)}): {out.name} and {out.stem}_<material>.png, "

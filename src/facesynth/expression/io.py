@@ -30,7 +30,14 @@ from facesynth.images import load_image, save_image
 from facesynth.meshio import read_obj_vertices, texture_file_names, write_obj
 from facesynth.template import Template
 
-__all__ = ["SUBJECT_FILE", "SUBJECT_FORMAT", "has_subject", "load_subject", "save_subject"]
+__all__ = [
+    "SUBJECT_FILE",
+    "SUBJECT_FORMAT",
+    "has_subject",
+    "load_subject",
+    "save_subject",
+    "subject_texture_files",
+]
 
 SUBJECT_FORMAT = "facesynth/subject@1"
 SUBJECT_FILE = "subject.json"
@@ -85,6 +92,20 @@ def save_subject(
     path = out / SUBJECT_FILE
     atomic_write_json(path, doc)
     return path
+
+
+def subject_texture_files(folder: str | os.PathLike[str]) -> dict[str, dict[str, str]]:
+    """expression -> material -> texture file name (relative to the subject's folder), as
+    ``subject.json`` lists them, without loading any image."""
+    path = Path(folder) / SUBJECT_FILE
+    doc = read_versioned_json(path, SUBJECT_FORMAT)
+    try:
+        return {
+            name: {str(m): str(f) for m, f in (entry.get("textures") or {}).items()}
+            for name, entry in doc["expressions"].items()
+        }
+    except (KeyError, AttributeError) as exc:
+        raise FormatError(f"{path}: malformed 'expressions' ({exc})") from None
 
 
 def load_subject(folder: str | os.PathLike[str]) -> Subject:

@@ -17,7 +17,12 @@ from facesynth.landmarks.detect import (
     landmarks_in_box,
 )
 from facesynth.landmarks.ncc import PointMatches, load_grays, match_points, to_gray
-from facesynth.landmarks.transfer import TransferredMark, TransferResult, transfer_annotations
+from facesynth.landmarks.transfer import (
+    TransferredMark,
+    TransferResult,
+    transfer_annotations,
+    transfer_window,
+)
 
 __all__ = [
     "FaceDetection",
@@ -39,4 +44,5 @@ __all__ = [
     "scaled_window",
     "to_gray",
     "transfer_annotations",
+    "transfer_window",
 ]

@@ -29,6 +29,7 @@ from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.landmarks.ncc import match_points
 from facesynth.template import Template
+from facesynth.template.landmarks import IBUG_JAW, IBUG_REFINE
 from facesynth.typing import F32, F64
 
 __all__ = [
@@ -42,9 +43,9 @@ __all__ = [
     "scaled_window",
 ]
 
-IBUG_JAW = tuple(range(17))
-IBUG_EYELIDS = (37, 38, 40, 41, 43, 44, 46, 47)
-IBUG_REFINE = IBUG_JAW + IBUG_EYELIDS + tuple(range(60, 68))
+# IBUG_JAW and IBUG_REFINE (the roles of the 68 points) are the template's
+# (facesynth.template.landmarks); re-exported here, where they were first defined.
+
 # A correlation peak at least this high replaces a detected point by the matched one.
 MIN_VIEW_SCORE = 0.75
 

@@ -20,7 +20,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -30,11 +30,13 @@ from facesynth.typing import F64
 
 __all__ = [
     "DETECTION_MAX_SIDE",
+    "FACE_SELECTS",
     "RETRY_THRESHOLD",
     "RETRY_WIDTH_RANGE",
     "FaceDetection",
     "FaceSelect",
     "ViewDetections",
+    "check_face_select",
     "detect_faces",
     "detect_landmarks",
     "detect_views",
@@ -42,7 +44,9 @@ __all__ = [
     "landmarks_in_box",
 ]
 
+# Which face of a photograph with several (see :func:`detect_landmarks`).
 FaceSelect = Literal["dominant", "largest", "only"]
+FACE_SELECTS: tuple[FaceSelect, ...] = get_args(FaceSelect)
 
 # Faces are searched for on a copy whose longer side is at most this (pixels); the shape
 # predictor then runs on the full-resolution photograph. dlib's detector finds faces down to
@@ -180,6 +184,13 @@ def landmarks_in_box(image: NDArray[Any], box: F64, *, name: str = "image") -> F
     return FaceDetection(box=b, score=float("nan"), points=pts)
 
 
+def check_face_select(select: object, what: str, error: type[InputError] = InputError) -> None:
+    """Raise ``error``, naming ``what``, unless ``select`` is one of :data:`FACE_SELECTS`."""
+    if select not in FACE_SELECTS:
+        choices = ", ".join(repr(c) for c in FACE_SELECTS[:-1]) + f" or {FACE_SELECTS[-1]!r}"
+        raise error(f"{what}: expected {choices}, got {select!r}")
+
+
 def detect_landmarks(
     image: NDArray[Any], *, name: str = "image", select: FaceSelect = "dominant", upsample: int = 1
 ) -> FaceDetection:
@@ -197,8 +208,7 @@ def detect_landmarks(
         NoFaceError: no face.
         DetectionError: several faces the selection rule cannot choose between.
     """
-    if select not in ("dominant", "largest", "only"):
-        raise InputError(f"select: expected 'dominant', 'largest' or 'only', got {select!r}")
+    check_face_select(select, "select")
     faces = detect_faces(image, name=name, upsample=upsample)
     if not faces:
         raise NoFaceError(

@@ -25,9 +25,22 @@ from facesynth.errors import InputError
 from facesynth.landmarks.ncc import match_points
 from facesynth.typing import F32, F64
 
-__all__ = ["MIN_TRANSFER_CONFIDENCE", "TransferResult", "TransferredMark", "transfer_annotations"]
+__all__ = [
+    "MIN_TRANSFER_CONFIDENCE",
+    "TransferResult",
+    "TransferredMark",
+    "transfer_annotations",
+    "transfer_window",
+]
 
 MIN_TRANSFER_CONFIDENCE = 0.7
+
+
+def transfer_window(side_px: int) -> tuple[int, int]:
+    """(half_size, search_px) of the correlation search for photographs whose longest side is
+    ``side_px`` pixels: 1/85 and 1/40 of it, at least 6 and 8 (the project build's transfer
+    stage; the same part of the face at any resolution)."""
+    return max(6, round(side_px / 85)), max(8, round(side_px / 40))
 
 
 @dataclass(frozen=True)

@@ -20,13 +20,12 @@ from facesynth.camera import Camera
 from facesynth.checks import as_array
 from facesynth.errors import InputError, InsufficientDataError
 from facesynth.pose.init import START_FOCAL_FACTORS
+from facesynth.pose.photos import HUBER_PX
 from facesynth.pose.resection import resect_camera
 from facesynth.rotation import rodrigues
 from facesynth.typing import F64
 
 __all__ = ["LocateResult", "locate_camera"]
-
-HUBER_PX = 2.0
 
 
 @dataclass(frozen=True)

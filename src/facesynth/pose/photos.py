@@ -15,21 +15,25 @@ Used by the pose stage of ``facesynth build`` and by ``facesynth pose --photos``
 
 from __future__ import annotations
 
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from pathlib import Path
 
 import numpy as np
 
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
+from facesynth.camera_file import CameraSet
 from facesynth.errors import InputError, InsufficientDataError
+from facesynth.images import exif_focal_px
 from facesynth.pose.bundle import RobustLoss
 from facesynth.pose.init import DEFAULT_FOCAL_FACTOR, START_FOCAL_FACTORS
 from facesynth.pose.problem import FOCAL_MODES, FocalMode
 from facesynth.pose.recover import recover_pose
 from facesynth.pose.resection import resect_camera, resect_cameras, view_hint
 from facesynth.pose.result import PoseResult
-from facesynth.template import Template, load_template
+from facesynth.template import IBUG_POSE, Template, load_template
 from facesynth.typing import F64
 
 __all__ = [
@@ -54,7 +58,8 @@ OUTLIER_MEDIAN_FACTOR = 3.0
 # known focal lengths the depth is better determined and 1.0 cm is best (1.67 deg).
 SHAPE_SIGMA_CM = 0.5
 SHAPE_SIGMA_KNOWN_FOCAL_CM = 1.0
-# The Huber loss's scale (pixels): a stray mark a few pixels off must not decide the pose.
+# The Huber loss's scale (pixels): a stray mark a few pixels off must not decide the pose (also
+# :func:`facesynth.pose.locate.locate_camera`'s, which places a new photograph by its landmarks).
 HUBER_PX = 2.0
 # Detected landmarks err by several pixels; a start is rejected only when it reprojects far worse.
 MAX_RMS_PX = 20.0
@@ -114,6 +119,29 @@ class PhotoPoseOptions:
                 f"start_focal_factors: expected positive numbers, got {self.start_focal_factors!r}"
             )
 
+    @classmethod
+    def for_photos(
+        cls,
+        focal_mode: FocalMode,
+        known_focal_px: Mapping[str, float] | None,
+        photos: Mapping[str, str | os.PathLike[str] | None],
+    ) -> PhotoPoseOptions:
+        """The options ``facesynth build`` and ``facesynth pose --photos`` solve with.
+
+        Known focal lengths (a calibration) are held fixed (``focal_mode`` ``"fixed"``; no
+        EXIF is read). Otherwise ``focal_mode`` and, as a prior, the EXIF focal lengths of the
+        ``photos`` (image name -> the photograph's file) that exist and have one.
+        """
+        if known_focal_px is not None:
+            return cls(focal_mode="fixed", known_focal_px=known_focal_px)
+        found = {
+            name: exif_focal_px(path)
+            for name, path in photos.items()
+            if path is not None and Path(path).is_file()
+        }
+        exif = {name: f for name, f in found.items() if f is not None}
+        return cls(focal_mode=focal_mode, exif_focal_px=exif or None)
+
 
 @dataclass(frozen=True, eq=False)
 class PhotoPoseResult:
@@ -127,6 +155,7 @@ class PhotoPoseResult:
             outliers; 0 when none were or the second solve was not kept.
         first: the first solution, before any marks were dropped.
         annotations: the marks ``pose`` was solved from (``first``'s less the outliers).
+        focal_known: the focal lengths were given (``known_focal_px``), not solved for.
     """
 
     pose: PoseResult
@@ -134,6 +163,23 @@ class PhotoPoseResult:
     dropped: int
     first: PoseResult
     annotations: Annotations
+    focal_known: bool = False
+
+    @property
+    def focal_std_px(self) -> dict[str, float]:
+        """Image name -> standard deviation of its solved focal length in pixels, from the marks'
+        scatter (first order; finite ones only); empty when the focal lengths were known."""
+        if self.focal_known:
+            return {}
+        return {v: float(x) for v, x in self.pose.focal_std_px.items() if np.isfinite(x)}
+
+    def to_camera_set(self) -> CameraSet:
+        """``pose``'s cameras, with :attr:`focal_std_px` as ``extra["focal_std_px"]`` when any."""
+        cams = self.pose.to_camera_set()
+        std = self.focal_std_px
+        if std:
+            cams = replace(cams, extra={**cams.extra, "focal_std_px": std})
+        return cams
 
 
 @dataclass(frozen=True)
@@ -164,10 +210,7 @@ def hint_from_landmarks(
     longer side); the paper's solver only needs the rough direction (§2.1 starts from such a
     guess). (0, 0) when the resection fails.
     """
-    # Lazily: the iBUG point roles belong to the landmark stage, whose import loads the detector.
-    from facesynth.landmarks.annotate import IBUG_REFINE
-
-    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    ids = np.array(IBUG_POSE)
     pts = np.asarray(points68, dtype=np.float64)
     ids = ids[np.all(np.isfinite(pts[ids]), axis=1)]  # points left out by matching are NaN
     obj = template.vertices[template.landmarks68[ids]].astype(np.float64)
@@ -216,7 +259,14 @@ def recover_photo_pose(
             pose, used = second, drop.annotations
         else:
             dropped = 0
-    return PhotoPoseResult(pose=pose, start=start, dropped=dropped, first=first, annotations=used)
+    return PhotoPoseResult(
+        pose=pose,
+        start=start,
+        dropped=dropped,
+        first=first,
+        annotations=used,
+        focal_known=opts.known_focal_px is not None,
+    )
 
 
 def _best_of_starts(

@@ -1,6 +1,6 @@
 """Projects on disk and ``facesynth build``: photographs to a textured, animatable Subject."""
 
-from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project, hint_from_landmarks
+from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project
 from facesynth.project.model import (
     PROJECT_FILE,
     PROJECT_FORMAT,
@@ -25,7 +25,6 @@ __all__ = [
     "StageOutcome",
     "add_photos",
     "build_project",
-    "hint_from_landmarks",
     "init_project",
     "load_project",
     "save_project",

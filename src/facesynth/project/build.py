@@ -28,14 +28,13 @@ from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
 from facesynth.expression.io import save_subject
 from facesynth.expression.model import Expression, Subject
 from facesynth.images import load_image
-from facesynth.pose import hint_from_landmarks
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project, load_project
 from facesynth.project.stages import Builder, BuildLog, StagePlan
 from facesynth.project.state import BuildState, file_digest
 from facesynth.template import Template, load_template
 
-__all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project", "hint_from_landmarks"]
+__all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project"]
 
 STAGES = ("landmarks", "pose", "fit", "texture")
 
@@ -193,7 +192,7 @@ def _run_stage(
     stage = step.name
     inputs = step.inputs()  # digested now: after the stages before it have written their files
     if stage == "landmarks" and user_annotations:
-        msg = "using annotations.json as given (not written by the build; it is never overwritten)"
+        msg = f"using {folder.annotations.name} as given (not written by the build; it is never overwritten)"
         state.forget("landmarks")
         outcomes.append(StageOutcome(name, stage, "kept", 0.0, msg))
         log(f"{name}/{stage}: {msg}")

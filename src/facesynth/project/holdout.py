@@ -118,11 +118,10 @@ def holdout_check(
     """
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
-    from facesynth.landmarks.annotate import IBUG_REFINE
     from facesynth.pose.locate import locate_camera
     from facesynth.project.model import load_project
     from facesynth.render import render_textured
-    from facesynth.template import load_template
+    from facesynth.template import IBUG_POSE, load_template
     from facesynth.texture.materials import template_textures
     from facesynth.texture.photos import load_photos
 
@@ -137,7 +136,7 @@ def holdout_check(
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)
     region = face_region(face.points, w, h)
-    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    ids = np.array(IBUG_POSE)
     shared_f = float(np.median([c.f for c in cams.values()]))
     models = {"fit": folder.read_vertices(), "template": template.vertices}
     renders, scores, focal = {}, {}, {}

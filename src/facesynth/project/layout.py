@@ -22,6 +22,7 @@ studio's caches ``thumbnail_SIZE.*`` and ``view_textures_SIZE.*``.
 
 from __future__ import annotations
 
+import json
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
@@ -33,20 +34,20 @@ from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations, load_annotations
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
-from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_json
 from facesynth.images import save_image
 from facesynth.meshio import (
     PolygonTopology,
+    material_library,
     read_mtl_textures,
     read_obj_vertices,
-    texture_file_names,
     write_mtl,
     write_obj,
 )
 from facesynth.project.state import BuildState
 
 __all__ = [
+    "EXPORT_FILES",
     "PROJECT_FILE",
     "TEXTURE_STEM",
     "ExpressionFolder",
@@ -64,6 +65,8 @@ MTL = "mesh.mtl"
 BUILD_STATE = "build.json"
 LANDMARKS = "landmarks.json"
 TRANSFER = "transfer.json"
+LANDMARKS_FORMAT = "facesynth/landmarks@1"
+TRANSFER_FORMAT = "facesynth/transfer@1"
 
 SUBJECT_DIR = "subject"
 BUILD_LOG = "build.log"
@@ -71,6 +74,8 @@ DESIGN_FILE = "design.json"
 PAINT_FILE = "design_paint.npz"
 TIMELINE_FILE = "timeline.json"
 EXPORTS_DIR = "exports"
+# What the studio exports, by kind, into EXPORTS_DIR.
+EXPORT_FILES = {"video": "animation.mp4", "glb": "subject.glb"}
 
 
 @dataclass(frozen=True)
@@ -169,13 +174,11 @@ class ExpressionFolder:
         """The textures (material -> image, largest first) and ``mesh.mtl`` naming them; the
         ``materials`` without a texture (ICT's transparent overlay shells) are written
         transparent. Returns the files written, relative to the folder, MTL first."""
-        names = texture_file_names(TEXTURE_STEM, list(textures))
+        entries = material_library(TEXTURE_STEM, list(textures), materials)
         for material, image in textures.items():
-            save_image(self.root / names[material], image)
-        entries: dict[str, str | None] = dict(names)
-        entries.update({m: None for m in materials if m not in names})
+            save_image(self.root / str(entries[material]), image)
         write_mtl(self.mtl, entries)
-        return [MTL, *names.values()]
+        return [MTL, *(str(entries[m]) for m in textures)]
 
     def texture_files(self) -> dict[str, Path]:
         """material -> texture file, as ``mesh.mtl`` names them (empty without one)."""
@@ -191,12 +194,24 @@ class ExpressionFolder:
         """What the texture stage wrote (``mesh.mtl`` and its textures), for the build state."""
         return [MTL, *(p.name for p in self.texture_files().values())]
 
-    def write_json(self, which: str, doc: Mapping[str, Any]) -> None:
-        """``landmarks.json`` or ``transfer.json`` (``which``: ``"landmarks"`` or ``"transfer"``)."""
-        paths = {"landmarks": self.landmarks, "transfer": self.transfer}
-        if which not in paths:
-            raise ProjectError(f"which: expected one of {sorted(paths)}, got {which!r}")
-        atomic_write_json(paths[which], dict(doc))
+    def save_landmarks_report(self, reference: str, views: Mapping[str, Any]) -> None:
+        """``landmarks.json``: the raw detections per view (box, score, points, match scores)
+        and the view correlation matching started from."""
+        doc = {"format": LANDMARKS_FORMAT, "reference": reference, "views": views}
+        atomic_write_json(self.landmarks, doc)
+
+    def save_transfer_report(self, source: str, flagged: list[Any], marks: int) -> None:
+        """``transfer.json``: the expression the marks came from (§5), how many, and those
+        flagged for review (left out of the annotations)."""
+        doc = {"format": TRANSFER_FORMAT, "source": source, "flagged": flagged, "marks": marks}
+        atomic_write_json(self.transfer, doc)
+
+    def load_transfer_report(self) -> dict[str, Any]:
+        """``transfer.json`` as saved (an empty report when the marks were not transferred)."""
+        if not self.transfer.is_file():
+            return {"format": TRANSFER_FORMAT, "source": None, "flagged": [], "marks": 0}
+        doc: dict[str, Any] = json.loads(self.transfer.read_text(encoding="utf-8"))
+        return doc
 
 
 @dataclass(frozen=True)

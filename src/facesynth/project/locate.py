@@ -14,7 +14,7 @@ from facesynth.images import load_image
 from facesynth.lens import load_calibration, undistort_image
 from facesynth.pose.locate import LocateResult, locate_camera
 from facesynth.project.model import check_name, load_project
-from facesynth.template import Template, load_template
+from facesynth.template import IBUG_POSE, Template, load_template
 
 __all__ = ["Located", "locate_photo"]
 
@@ -47,7 +47,6 @@ def locate_photo(
     camera), else free.
     """
     from facesynth.landmarks import detect_landmarks
-    from facesynth.landmarks.annotate import IBUG_REFINE
 
     project = load_project(root)
     project.require(expression)
@@ -78,8 +77,8 @@ def locate_photo(
         raise ProjectError(f"focal: expected a number of pixels, 'auto' or 'free', got {focal!r}")
     elif focal == "free":
         known, source = None, "estimated from this photograph"
-    face = detect_landmarks(image, name=path.name, select=project.settings.face_select)  # type: ignore[arg-type]
-    ids = np.array([i for i in range(68) if i not in IBUG_REFINE])
+    face = detect_landmarks(image, name=path.name, select=project.settings.face_select)
+    ids = np.array(IBUG_POSE)
     result = locate_camera(
         vertices[tmpl.landmarks68[ids]], face.points[ids], w, h, focal_px=known, name=path.name
     )

@@ -28,6 +28,7 @@ from typing import Any, get_args
 
 from facesynth.errors import NotFoundError, ProjectError
 from facesynth.fileio import atomic_write_json
+from facesynth.landmarks.detect import FaceSelect, check_face_select
 from facesynth.pose.problem import FocalMode
 from facesynth.project.layout import PROJECT_FILE, ExpressionFolder, ProjectFiles
 
@@ -113,7 +114,7 @@ class BuildSettings:
     texture_size: int = 1024
     prior: tuple[str, ...] = ("identity",)
     smoothing: float = 0.01
-    face_select: str = "dominant"
+    face_select: FaceSelect = "dominant"
     stereo_points: int = 4000
 
     def __post_init__(self) -> None:
@@ -135,10 +136,7 @@ class BuildSettings:
             raise ProjectError(
                 f"settings.stereo_points: expected 0..100000 vertices, got {self.stereo_points!r}"
             )
-        if self.face_select not in ("dominant", "largest", "only"):
-            raise ProjectError(
-                f"settings.face_select: expected 'dominant', 'largest' or 'only', got {self.face_select!r}"
-            )
+        check_face_select(self.face_select, "settings.face_select", ProjectError)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -185,9 +183,6 @@ class Project:
     def folder(self, name: str) -> ExpressionFolder:
         """The folder of expression ``name`` (its files, and reading and writing them)."""
         return self.files.expression(check_name(name, "expression"))
-
-    def expression_dir(self, name: str) -> Path:
-        return self.folder(name).root
 
     def photo_path(self, photo: PhotoEntry) -> Path:
         return self.root / photo.path

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from facesynth.fit.surface import closest_points_on_mesh, icp_similarity
 from facesynth.geometry import Similarity
 from facesynth.meshio import read_obj, triangulate
-from facesynth.paths import data_root
+from facesynth.paths import LPS_HEAD_TO_CM, lps_head_dir
 from facesynth.template import Template
 from facesynth.typing import F64
 
@@ -23,9 +23,9 @@ ICP_ITERATIONS = 30
 
 @cache
 def _scan() -> tuple[F64, NDArray[np.int32]]:
-    mesh = read_obj(data_root() / "data" / "lps-head" / "head.obj")
+    mesh = read_obj(lps_head_dir() / "head.obj")
     tris, _, _ = triangulate(mesh.faces)
-    return mesh.vertices * 100.0, tris
+    return mesh.vertices * LPS_HEAD_TO_CM, tris
 
 
 def narrow_face_to_scan_mm(vertices: F64, template: Template) -> float:

@@ -199,7 +199,7 @@ class Builder:
         grays: dict[str, F32] = {}
         raw: dict[str, Any] = {}
         names = {v: f"{entry.name}/{Path(entry.photos[v].path).name}" for v in photos}
-        found = detect_views(photos, names=names, select=self.project.settings.face_select)  # type: ignore[arg-type]
+        found = detect_views(photos, names=names, select=self.project.settings.face_select)
         for view, image in photos.items():
             face = found.faces[view]
             detected[view] = face.points
@@ -243,7 +243,7 @@ class Builder:
         for view in images:
             raw[view]["match_score"] = views.score[view].tolist()
             raw[view]["replaced"] = views.replaced[view].tolist()
-        folder.write_json("landmarks", {"format": "facesynth/landmarks@1", "reference": ref, "views": raw})
+        folder.save_landmarks_report(ref, raw)
         folder.save_annotations(ann)
         moved = [
             float(np.median(views.moved_px[v][views.replaced[v]])) for v in images if views.replaced[v].any()
@@ -256,7 +256,7 @@ class Builder:
 
     def transfer(self, entry: ExpressionEntry, folder: ExpressionFolder, source_name: str) -> str:
         """§5: the user's annotations of ``source_name`` carried over by correlation search."""
-        from facesynth.landmarks import load_grays, to_gray, transfer_annotations
+        from facesynth.landmarks import load_grays, to_gray, transfer_annotations, transfer_window
 
         source_folder = self.project.folder(source_name)
         src_path = source_folder.annotations
@@ -274,56 +274,37 @@ class Builder:
             )
             for v, i in images.items()
         }
-        side = max(max(i.width, i.height) for i in images.values())
+        half_size, search_px = transfer_window(max(max(i.width, i.height) for i in images.values()))
         result = transfer_annotations(
             source,
             src_grays,
             {v: to_gray(p) for v, p in photos.items()},
             expression=entry.name,
             target_images=images,
-            half_size=max(6, round(side / 85)),
-            search_px=max(8, round(side / 40)),
+            half_size=half_size,
+            search_px=search_px,
         )
-        folder.write_json(
-            "transfer",
-            {
-                "format": "facesynth/transfer@1",
-                "source": source_name,
-                "flagged": result.review(),
-                "marks": len(result.marks),
-            },
-        )
+        folder.save_transfer_report(source_name, result.review(), len(result.marks))
         folder.save_annotations(result.annotations)
         conf = np.median([m.confidence for m in result.marks]) if result.marks else float("nan")
         return (
             f"transferred {len(result.marks)} marks from {source_name!r} (median confidence {conf:.2f}); "
-            f"{len(result.flagged)} flagged for review in transfer.json and left out"
+            f"{len(result.flagged)} flagged for review in {folder.transfer.name} and left out"
         )
 
     def pose(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
         ann = folder.load_annotations()
         known = None
-        mode = self.project.settings.focal_mode
         if self.calibration is not None:
             known = {v: self.intrinsics(v).f for v in ann.images}  # type: ignore[union-attr]
-            mode = "fixed"
-        exif = None
-        if known is None:
-            from facesynth.images import exif_focal_px
-
-            found = {v: exif_focal_px(self.project.photo_path(entry.photos[v])) for v in ann.images}
-            exif = {v: f for v, f in found.items() if f is not None} or None
-        options = PhotoPoseOptions(focal_mode=mode, known_focal_px=known, exif_focal_px=exif)
+        photos = {v: self.project.photo_path(entry.photos[v]) for v in ann.images}
+        options = PhotoPoseOptions.for_photos(self.project.settings.focal_mode, known, photos)
         solved = recover_photo_pose(ann, self.template, options)
         result, start, dropped = solved.pose, solved.start, solved.dropped
-        cams = result.to_camera_set()
-        std = {v: float(x) for v, x in result.focal_std_px.items() if np.isfinite(x)}
-        if std and known is None:
-            cams = replace(cams, extra={**cams.extra, "focal_std_px": std})
-        folder.save_cameras(cams)
+        folder.save_cameras(solved.to_camera_set())
+        std = solved.focal_std_px  # empty when the focal lengths are known
         focal = ", ".join(
-            f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std and known is None else "")
-            for v, c in result.cameras.items()
+            f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std else "") for v, c in result.cameras.items()
         )
         # The +- is the marks' scatter propagated (first order); detected landmarks also err
         # systematically, by more (benchmarks/accuracy_rig.py: 13-44 % on the UTwente rig).

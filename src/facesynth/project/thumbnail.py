@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from facesynth.camera import Camera
-from facesynth.errors import InputError, ProjectError
+from facesynth.errors import InputError, NotFoundError
 from facesynth.fileio import atomic_write_json
 from facesynth.project.model import load_project
 from facesynth.project.state import digest_files
@@ -28,11 +28,13 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     re-rendered only when the mesh or a texture changed.
 
     Raises:
-        ProjectError: the expression is unknown or not built up to its texture yet.
+        NotFoundError: (a ProjectError) the expression is unknown or not built up to its texture
+            yet.
     """
     from facesynth.images import load_image, save_image
     from facesynth.render import TexturedMesh, render_textured
     from facesynth.template import load_template
+    from facesynth.template.regions import face_centre
 
     if not (isinstance(size, int) and 32 <= size <= 1024):
         raise InputError(f"size: expected 32..1024 pixels, got {size!r}")
@@ -40,7 +42,7 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     project.require(expression)
     folder = project.folder(expression)
     if not (folder.mesh.is_file() and folder.mtl.is_file()):
-        raise ProjectError(f"expression {expression!r} is not built yet (no textured mesh)")
+        raise NotFoundError(f"expression {expression!r} is not built yet (no textured mesh)")
     by_material = folder.texture_files()
     files = list(by_material.values())
     digest = digest_files([folder.mesh, folder.mtl, *files], [size])
@@ -53,8 +55,7 @@ def expression_thumbnail(root: str | os.PathLike[str], expression: str, *, size:
     template = load_template()
     vertices = folder.read_vertices()
     mesh = TexturedMesh.from_template(template, vertices)
-    face = vertices[: template.regions["face"][1]]
-    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
+    centre = face_centre(vertices, template.regions)
     R = view_rotation(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)
     eye = centre + THUMB_DISTANCE * view_direction(THUMB_AZIMUTH_DEG, THUMB_ELEVATION_DEG)
     camera = Camera.centred(R, -R @ eye, THUMB_FOCAL_PER_512 * size / 512, size, size)

@@ -3,7 +3,8 @@ the studio's real-time view.
 
 For each photograph k of the expression, the face's texture from that photograph alone and its
 blending weight ``m_k = F_k P_k`` (feathering x positional certainty, §3.2) in the alpha
-channel, all in the face's UV square, side by side in one RGBA image
+channel (:func:`facesynth.texture.view_dependent.view_tiles`), all in the face's UV square, side
+by side in one RGBA image
 ``PROJECT/expressions/E/view_textures_SIZE.png`` (tile k covers u in [k/K, (k+1)/K]). With
 each photograph's direction (from the face's centre towards its camera, model frame) a renderer
 blends them per fragment with the paper's view weights: ``sum_k V_k m_k c_k / sum_k V_k m_k``
@@ -60,15 +61,16 @@ def expression_view_textures(
     from facesynth.images import save_image
     from facesynth.render import TexturedMesh
     from facesynth.template import load_template
-    from facesynth.texture.atlas import blend_points, finish_texture, prepare_views, texel_surface
+    from facesynth.template.regions import face_centre
     from facesynth.texture.photos import load_photos
+    from facesynth.texture.view_dependent import view_tiles
 
     project = load_project(root)
     project.require(expression)
     folder = project.folder(expression)
-    inputs = [folder.annotations, folder.cameras, folder.mesh]
-    if not all(p.is_file() for p in inputs):
+    if not (folder.annotations.is_file() and folder.is_posed()):
         raise ProjectError(f"expression {expression!r} has no fitted mesh and cameras yet")
+    inputs = [folder.annotations, folder.cameras, folder.mesh]
     ann = folder.load_annotations()
     cams = folder.load_cameras()
     photo_files = [p for v in ann.images if (p := ann.image_path(v)) is not None]
@@ -84,33 +86,16 @@ def expression_view_textures(
     vertices = folder.read_vertices()
     mesh = TexturedMesh.from_template(template, vertices)
     photos = load_photos(ann, cams, error=ProjectError)
-    groups = {name: (tris, u) for name, tris, u in mesh.texture_groups()}
-    if FACE_MATERIAL not in groups:
+    # The template, not the caller, decides the materials: a missing one is the project's error
+    # (the studio answers 404), checked here before the texture stage would call it an input error.
+    if FACE_MATERIAL not in {name for name, _, _ in mesh.texture_groups()}:
         raise ProjectError(f"the template has no {FACE_MATERIAL} material")
-    tris, u_offset = groups[FACE_MATERIAL]
-    # The face's texels and their surface points once; then the blend's colour corrections
-    # (as the view-independent texture has them) and each photograph's texture alone.
-    surface = texel_surface(mesh, size, triangles=tris, uv_offset=u_offset)
-    views = prepare_views(mesh, photos)
-    _, _, corrections = blend_points(surface.points, surface.normals, views)
-    tiles = []
-    for k, photo in enumerate(photos):
-        acc_w, acc_c, _ = blend_points(
-            surface.points, surface.normals, [views[k]], corrections={photo.name: corrections[photo.name]}
-        )
-        texture, seen, weight = finish_texture(surface.flat, acc_w, acc_c, size)
-        alpha = np.clip(weight, 0.0, 1.0) * seen
-        tiles.append(np.concatenate([texture, alpha[:, :, None]], axis=2))
-    save_image(out, np.concatenate(tiles, axis=1))
-    face = vertices[: template.regions["face"][1]]
-    centre = 0.5 * (face.min(axis=0) + face.max(axis=0))
-    directions: list[tuple[float, float, float]] = []
-    for photo in photos:
-        d = photo.camera.centre - centre
-        d = d / np.linalg.norm(d)
-        directions.append((float(d[0]), float(d[1]), float(d[2])))
-    names = tuple(p.name for p in photos)
-    atomic_write_json(
-        stamp, {"digest": digest, "views": list(names), "directions": [list(d) for d in directions]}
+    result = view_tiles(
+        mesh, photos, size=size, material=FACE_MATERIAL, centre=face_centre(vertices, template.regions)
     )
-    return ViewTextures(out, names, tuple(directions), size)
+    save_image(out, np.concatenate(result.tiles, axis=1))
+    directions = tuple((float(d[0]), float(d[1]), float(d[2])) for d in result.directions)
+    atomic_write_json(
+        stamp, {"digest": digest, "views": list(result.views), "directions": [list(d) for d in directions]}
+    )
+    return ViewTextures(out, result.views, directions, size)

@@ -30,6 +30,7 @@ from facesynth.annotations import Annotations
 from facesynth.errors import FacesynthError, InputError, NotFoundError, ProjectError
 from facesynth.expression.io import has_subject
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
+from facesynth.images import PHOTO_SUFFIXES
 from facesynth.project import STAGES, add_photos, load_project
 from facesynth.project.layout import ExpressionFolder, ProjectFiles
 from facesynth.project.model import check_name
@@ -41,7 +42,6 @@ __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 
 MAX_UPLOAD_BYTES = 40 * 1024 * 1024  # a 100 MP JPEG is about 30 MB
 MAX_JSON_BYTES = 8 * 1024 * 1024
-PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
 TIMELINE_KEY = ":timeline"  # not a valid expression name, so it cannot collide with one
 STATIC = Path(__file__).parent / "static"  # the built front end (scripts/setup.sh: npm run build)
 
@@ -174,7 +174,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         check_name(view, "view")
         if view not in entry.photos:
             return _error(404, f"expression {expression!r} has no view {view!r}")
-        path = (root / entry.photos[view].path).resolve()
+        path = project.photo_path(entry.photos[view]).resolve()
         if root.resolve() not in path.parents:
             return _error(400, "photo path leaves the project")  # a hand-edited project.json
         return FileResponse(path)
@@ -191,10 +191,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         from facesynth.project.thumbnail import expression_thumbnail
 
         check_name(expression, "expression")
-        try:
-            path = expression_thumbnail(root, expression, size=size)
-        except ProjectError as exc:
-            return _error(404, str(exc))
+        path = expression_thumbnail(root, expression, size=size)  # not built yet: NotFoundError, 404
         return FileResponse(path, media_type="image/png")
 
     @app.put("/api/expressions/{expression}/annotations")
@@ -302,7 +299,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         only = doc.get("only", []) if isinstance(doc, dict) else None
         if not isinstance(only, list) or not all(isinstance(n, str) for n in only):
             return _error(400, "build: 'only' must be a list of expression names")
-        until = doc.get("until", "texture")
+        until = doc.get("until", STAGES[-1])
         if until not in STAGES:
             return _error(400, f"build: 'until' must be one of {list(STAGES)}")
         project = load_project(root)
@@ -339,10 +336,6 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
                 await asyncio.sleep(0.2)
 
         return StreamingResponse(stream(), media_type="text/event-stream")
-
-    @app.exception_handler(ProjectError)
-    async def project_error(request: Request, exc: ProjectError) -> JSONResponse:
-        return _error(404 if isinstance(exc, NotFoundError) else 400, str(exc))
 
     app.include_router(studio_router(root, jobs, _json_body, save_edit))
 

@@ -10,6 +10,8 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from facesynth.project.build import STAGES
+
 __all__ = ["Job", "JobRunner"]
 
 
@@ -21,7 +23,7 @@ class Job:
 
     id: str
     only: tuple[str, ...] = ()
-    until: str = "texture"
+    until: str = STAGES[-1]
     kind: str = "build"
     result: dict[str, object] = field(default_factory=dict)
     status: str = "running"
@@ -62,7 +64,7 @@ class JobRunner:
     def busy(self) -> bool:
         return self._current is not None and self._current.status == "running"
 
-    def start(self, only: Sequence[str] = (), until: str = "texture") -> Job | None:
+    def start(self, only: Sequence[str] = (), until: str = STAGES[-1]) -> Job | None:
         """A new build job (the stages up to ``until``), or None when a job is already running."""
 
         def build(job: Job) -> None:

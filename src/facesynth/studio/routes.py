@@ -15,16 +15,15 @@ from fastapi.responses import FileResponse, JSONResponse, Response
 
 from facesynth.errors import InputError, ProjectError
 from facesynth.project import load_project
-from facesynth.project.layout import ProjectFiles
+from facesynth.project.layout import EXPORT_FILES, ProjectFiles
 from facesynth.project.model import check_name
 from facesynth.studio.design import PaintSession, design_weights, validate_design
 from facesynth.studio.jobs import Job, JobRunner
 from facesynth.studio.scene import SceneCache, b64
 
-__all__ = ["EXPORT_FILES", "studio_router"]
+__all__ = ["studio_router"]
 
 DESIGN_KEY = ":design"
-EXPORT_FILES = {"video": "animation.mp4", "glb": "subject.glb"}
 MAX_SAMPLE_FRAMES = 20_000
 
 
@@ -131,10 +130,7 @@ def studio_router(
         """The marks flagged for review when this expression's annotations were transferred (§5)."""
         project = load_project(root)
         project.require(check_name(expression, "expression"))
-        path = project.folder(expression).transfer
-        if not path.is_file():
-            return JSONResponse({"format": "facesynth/transfer@1", "source": None, "flagged": [], "marks": 0})
-        doc = json.loads(path.read_text())
+        doc = project.folder(expression).load_transfer_report()
         source = doc.get("source")
         points: list[Any] = []
         if isinstance(source, str) and source in project.expressions:

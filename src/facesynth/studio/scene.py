@@ -95,24 +95,19 @@ class SceneCache:
 
     def subject_files(self) -> set[str]:
         """File names the subject's textures use (the only ones served from its folder)."""
-        import json
-
-        from facesynth.expression.io import SUBJECT_FILE
+        from facesynth.expression.io import SUBJECT_FILE, subject_texture_files
 
         path = ProjectFiles(self.root).subject / SUBJECT_FILE
 
         def build() -> set[str]:
-            doc = json.loads(path.read_text())
-            return {f for e in doc["expressions"].values() for f in (e.get("textures") or {}).values()}
+            return {f for files in subject_texture_files(path.parent).values() for f in files.values()}
 
         return self._cached("subject_files", [path], build)  # type: ignore[no-any-return]
 
     def subject_geometry(self) -> dict[str, Any]:
         """The subject for real-time blending: seam-split topology and UVs, every expression's
         positions, each material's texture file per expression, and the six regions."""
-        import json
-
-        from facesynth.expression.io import SUBJECT_FILE
+        from facesynth.expression.io import SUBJECT_FILE, subject_texture_files
 
         path = ProjectFiles(self.root).subject / SUBJECT_FILE
         subject = self.subject()
@@ -127,10 +122,10 @@ class SceneCache:
                 raise ProjectError("the subject's meshes are not in the template's topology")
             split = TexturedMesh.from_template(t).split_corners()
             pts = t.vertices[split.vertex]
-            doc = json.loads(path.read_text())
+            listed = subject_texture_files(path.parent)
             files: dict[str, dict[str, str | None]] = {}
             for name in subject.names:
-                textures = doc["expressions"][name].get("textures") or {}
+                textures = listed[name]
                 only = next(iter(textures.values())) if len(textures) == 1 else None
                 files[name] = {m: textures.get(m, only) for m, _ in split.groups}
             return {

@@ -14,7 +14,7 @@ import numpy as np
 
 from facesynth.camera import Camera
 from facesynth.images import Photo, load_image
-from facesynth.paths import data_root
+from facesynth.paths import LPS_HEAD_TO_CM, lps_head_dir
 from facesynth.render import TexturedMesh, render_textured
 from facesynth.rotation import view_direction, view_rotation
 from facesynth.typing import F32
@@ -32,8 +32,8 @@ DEFAULT_VIEWS = ((-60.0, 5.0), (-30.0, -5.0), (0.0, 8.0), (30.0, -4.0), (60.0, 6
 @cache
 def load_lps_head(root: Path | None = None) -> tuple[TexturedMesh, F32]:
     """The scan (cm, +y up, face toward +z) and its texture (EXIF rotation ignored, as its tag is wrong)."""
-    folder = (data_root() if root is None else root) / "data" / "lps-head"
-    mesh = TexturedMesh.from_obj(folder / "head.obj", scale=100.0)
+    folder = lps_head_dir(root)
+    mesh = TexturedMesh.from_obj(folder / "head.obj", scale=LPS_HEAD_TO_CM)
     texture = load_image(folder / "lambertian.jpg", apply_exif=False)
     return mesh, texture
 

@@ -7,10 +7,13 @@ from facesynth.template.ict import (
     template_data,
     template_regions,
 )
+from facesynth.template.landmarks import IBUG_POSE, IBUG_REFINE
 from facesynth.template.model import LandmarkSet, Template, vertex_normals
 from facesynth.template.shape_model import compose_shape, mode_fields, random_identity
 
 __all__ = [
+    "IBUG_POSE",
+    "IBUG_REFINE",
     "LandmarkSet",
     "Template",
     "compose_shape",

@@ -6,7 +6,7 @@ from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.cylinder import CylinderMap, extract_cylindrical
 from facesynth.texture.parts import frontal_photo, opening_brightness, part_photos
 from facesynth.texture.photos import load_photos
-from facesynth.texture.view_dependent import ViewDependentRenderer, view_weights
+from facesynth.texture.view_dependent import ViewDependentRenderer, ViewTiles, view_tiles, view_weights
 from facesynth.texture.weights import PhotoWeights, cubic_ramp, feather_map, photo_weights
 
 __all__ = [
@@ -15,6 +15,7 @@ __all__ = [
     "Photo",
     "PhotoWeights",
     "ViewDependentRenderer",
+    "ViewTiles",
     "colour_corrections",
     "cubic_ramp",
     "extract_atlas",
@@ -25,5 +26,6 @@ __all__ = [
     "opening_brightness",
     "part_photos",
     "photo_weights",
+    "view_tiles",
     "view_weights",
 ]

@@ -9,6 +9,10 @@ cameras not in one plane, ``neighbours=N`` blends the N nearest with
 per pixel (the paper interpolated per-vertex weights in hardware). Pixels that the chosen
 photographs do not see fall back to every photograph's view-independent weights ``F_k P_k``,
 then to ``fallback_texture`` if given.
+
+For a renderer that does the blend itself (the studio's real-time view), :func:`view_tiles` gives
+one material's texture from each photograph alone, with its weight ``m_k = F_k P_k`` as alpha,
+and each photograph's direction.
 """
 
 from __future__ import annotations
@@ -24,11 +28,17 @@ from facesynth.errors import InputError
 from facesynth.images import Photo
 from facesynth.render import TexturedMesh, downsample, rasterize, render_textured
 from facesynth.texture import _kernel
-from facesynth.texture.atlas import _contribution
+from facesynth.texture.atlas import (
+    _contribution,
+    blend_points,
+    finish_texture,
+    prepare_views,
+    texel_surface,
+)
 from facesynth.texture.weights import RAMP_PX, feather_map
 from facesynth.typing import F64
 
-__all__ = ["ViewDependentRenderer", "view_weights"]
+__all__ = ["ViewDependentRenderer", "ViewTiles", "view_tiles", "view_weights"]
 
 
 def view_weights(d: ArrayLike, directions: ArrayLike, neighbours: int = 2) -> F64:
@@ -154,3 +164,75 @@ class ViewDependentRenderer:
         if supersample == 1:
             return colour_img, covered.astype(np.float64)
         return downsample(colour_img, supersample), downsample(covered.astype(np.float64), supersample)
+
+
+@dataclass(frozen=True, eq=False)
+class ViewTiles:
+    """One material's texture from each photograph alone, for view-dependent rendering (§3.3).
+
+    Attributes:
+        tiles: per photograph, a (S, S, 4) float64 RGBA tile in the material's UV square: the
+            photograph's colours (corrected by the same gains and offsets as the
+            view-independent texture, so the two agree where they overlap; unseen texels filled
+            as there) and as alpha its blending weight ``m_k = F_k P_k`` (feathering x
+            positional certainty, §3.2) clipped to [0, 1], 0 where it does not see the texel.
+        views: the photographs' names, in tile order.
+        directions: (K, 3) float64 unit directions from the given centre towards each camera
+            (for the view weights ``V_k``, :func:`view_weights`).
+    """
+
+    tiles: tuple[F64, ...]
+    views: tuple[str, ...]
+    directions: F64
+
+
+def view_tiles(
+    mesh: TexturedMesh,
+    photos: Sequence[Photo],
+    *,
+    size: int,
+    material: str,
+    centre: ArrayLike,
+) -> ViewTiles:
+    """Each photograph's texture of ``material`` alone, with its weight, and its direction.
+
+    A renderer blends the tiles per fragment with the paper's view weights:
+    ``sum_k V_k m_k c_k / sum_k V_k m_k`` (§3.3).
+
+    Args:
+        mesh: the textured mesh the photographs show (its UVs and materials).
+        photos: the photographs with their cameras, in tile order.
+        size: side of a tile, texels.
+        material: the material whose UV square (UDIM tile) the tiles cover, e.g. ``"M_Face"``.
+        centre: (3,) the point the directions are taken from (the face's centre,
+            :func:`facesynth.template.regions.face_centre`).
+
+    Raises:
+        InputError: no photographs, ``mesh`` has no ``material`` (or no UVs), a photograph that
+            sees nothing of the mesh.
+    """
+    if not photos:
+        raise InputError("photos: need at least one photograph")
+    groups = {name: (tris, u) for name, tris, u in mesh.texture_groups()}
+    if material not in groups:
+        raise InputError(f"material: the mesh has no {material!r} material (it has {sorted(groups)})")
+    tris, u_offset = groups[material]
+    # The texels and their surface points once; then the blend's colour corrections (as the
+    # view-independent texture has them) and each photograph's texture alone.
+    surface = texel_surface(mesh, size, triangles=tris, uv_offset=u_offset)
+    views = prepare_views(mesh, photos)
+    _, _, corrections = blend_points(surface.points, surface.normals, views)
+    tiles = []
+    for k, photo in enumerate(photos):
+        acc_w, acc_c, _ = blend_points(
+            surface.points, surface.normals, [views[k]], corrections={photo.name: corrections[photo.name]}
+        )
+        texture, seen, weight = finish_texture(surface.flat, acc_w, acc_c, size)
+        alpha = np.clip(weight, 0.0, 1.0) * seen
+        tiles.append(np.concatenate([texture, alpha[:, :, None]], axis=2))
+    c = np.asarray(centre, dtype=np.float64)
+    directions = np.zeros((len(photos), 3))
+    for k, photo in enumerate(photos):
+        d = photo.camera.centre - c
+        directions[k] = d / np.linalg.norm(d)  # one vector at a time: the cached JSON's exact floats
+    return ViewTiles(tuple(tiles), tuple(p.name for p in photos), directions)
