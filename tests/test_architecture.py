@@ -33,6 +33,7 @@ FLOORS: dict[str, int] = {
     "pose": 4,
     "landmarks": 4,
     "render": 4,
+    "masks": 4,
     "fit": 5,
     "texture": 5,
     "expression": 6,

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from PIL import Image, ImageOps
 
 from facesynth.camera import Camera
@@ -143,11 +143,20 @@ def save_image(path: str | os.PathLike[str], image: ArrayLike) -> None:
 
 @dataclass(frozen=True, eq=False)
 class Photo:
-    """A photograph and its camera. ``image``: (H, W, 3) float32 in [0, 1]."""
+    """A photograph and its camera.
+
+    Attributes:
+        name: the view's name.
+        camera: its camera (the image's size).
+        image: (H, W, 3) float32 in [0, 1].
+        mask: (H, W) bool, the person (True) against the background, or None (every pixel may
+            be the person). Texturing gives background pixels no weight.
+    """
 
     name: str
     camera: Camera
     image: F32
+    mask: NDArray[np.bool_] | None = None
 
     def __post_init__(self) -> None:
         h, w = self.image.shape[:2]
@@ -155,4 +164,9 @@ class Photo:
             raise InputError(
                 f"photo {self.name!r}: the image is {w}x{h} but its camera is "
                 f"{self.camera.width}x{self.camera.height}"
+            )
+        if self.mask is not None and (self.mask.shape != (h, w) or self.mask.dtype != np.bool_):
+            raise InputError(
+                f"photo {self.name!r}: mask: expected a ({h}, {w}) bool array, got "
+                f"{self.mask.shape} {self.mask.dtype}"
             )

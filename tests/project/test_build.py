@@ -14,6 +14,7 @@ from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
 from facesynth.errors import ProjectError
 from facesynth.expression.io import load_subject
+from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.meshio import read_obj_vertices
 from facesynth.paths import data_root
@@ -183,3 +184,28 @@ def test_build_until_a_stage(tmp_path: Path) -> None:
     assert report.subject_dir is None
     with pytest.raises(ProjectError, match="until"):
         build_project(root, until="paint")
+
+
+def test_person_masks_are_cut_and_the_users_own_are_kept(built: Built, tmp_path: Path) -> None:
+    folder = built.root / "expressions" / "neutral"
+    for view in VIEWS:
+        mask = load_image(folder / "masks" / f"{view}.png")[:, :, 0] > 0.5
+        # The person: more than the face, much less than the whole photograph.
+        assert 0.1 < mask.mean() < 0.9, view
+    state = json.loads((folder / "build.json").read_text())
+    assert "masks/left.png" in state["stages"]["texture"]["outputs"]
+    # The user replaces one mask (here: everything but a small square is background).
+    root = tmp_path / "copy"
+    shutil.copytree(built.root, root)
+    folder = root / "expressions" / "neutral"
+    own = np.zeros((1024, 1024), dtype=np.float64)
+    own[400:600, 400:600] = 1.0
+    save_image(folder / "masks" / "left.png", own)
+    before = (folder / "masks" / "left.png").read_bytes()
+    report = build_project(root)
+    status = {o.stage: o.status for o in report.outcomes}
+    assert status["texture"] == "done"  # the mask is an input: re-textured
+    assert "1 given" in next(o.message for o in report.outcomes if o.stage == "texture")
+    assert (folder / "masks" / "left.png").read_bytes() == before  # never overwritten
+    again = build_project(root)
+    assert all(o.status == "up to date" for o in again.outcomes)

@@ -112,3 +112,44 @@ def test_bad_input() -> None:
     no_uv = TexturedMesh(mesh.vertices, mesh.triangles, np.zeros((0, 2)), np.full((2, 3), -1))
     with pytest.raises(InputError, match="no texture coordinates"):
         extract_atlas(no_uv, [Photo("p", cam, np.zeros((64, 64, 3), dtype=np.float32))], size=32)
+
+
+def test_a_person_mask_gives_the_background_no_weight() -> None:
+    from facesynth.texture.weights import RAMP_PX, mask_feather
+
+    mask = np.zeros((100, 120), dtype=bool)
+    mask[20:80, 30:90] = True
+    w = mask_feather(mask)
+    assert np.all(w[~mask] == 0.0)
+    assert w[50, 60] == 1.0  # deep inside
+    assert 0.0 < w[20, 60] < 1.0  # at the outline: ramps in
+    assert w[20 + int(RAMP_PX) + 2, 60] == 1.0
+    assert np.all(mask_feather(np.ones((5, 5), dtype=bool)) == 1.0)
+    assert np.all(mask_feather(np.zeros((5, 5), dtype=bool)) == 0.0)
+
+
+def test_the_background_of_a_masked_photograph_never_reaches_the_texture() -> None:
+    # Two photographs of the square: one red ("the wall") where its person mask says background,
+    # one plain grey. Where the first's mask excludes the square, the texture is the second's.
+    mesh = square_mesh()
+    cams = [front_camera(64, 64, distance=10.0, f=100.0), front_camera(64, 64, distance=12.0, f=120.0)]
+    wall = np.zeros((64, 64, 3), dtype=np.float32)
+    wall[..., 0] = 1.0
+    grey = np.full((64, 64, 3), 0.5, dtype=np.float32)
+    plain = Photo("plain", cams[1], grey)
+
+    def redness(mask: np.ndarray | None) -> np.ndarray:
+        atlas = extract_atlas(
+            mesh, [Photo("walled", cams[0], wall, mask=mask), plain], size=64, colour_consistency=False
+        )
+        return (atlas.texture[..., 0] - atlas.texture[..., 1])[atlas.inside]
+
+    assert redness(None).mean() > 0.2  # without a mask the wall is blended in
+    person = np.zeros((64, 64), dtype=bool)
+    person[:, :2] = True  # the person is elsewhere: the square is background in this photograph
+    np.testing.assert_allclose(redness(person), 0.0, atol=1e-6)
+    half = np.zeros((64, 64), dtype=bool)
+    half[:, :32] = True
+    assert 0.0 < np.mean(redness(half) > 0.05) < np.mean(redness(None) > 0.05)
+    with pytest.raises(InputError, match="mask: expected a \\(64, 64\\) bool array"):
+        Photo("bad", cams[0], wall, mask=person[:10])

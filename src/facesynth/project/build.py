@@ -208,9 +208,7 @@ def _run_stage(
         state.forget(stage)
         raise type(exc)(f"{stage}: {exc}") from exc
     dt = time.perf_counter() - t0
-    files = list(step.outputs) if step.outputs is not None else None
-    if files is None:  # the texture stage: its files depend on the mesh's materials
-        files = folder.texture_outputs()
+    files = step.outputs() if callable(step.outputs) else list(step.outputs)
     state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
     outcomes.append(StageOutcome(name, stage, "done", dt, msg))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")

@@ -34,8 +34,9 @@ from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations, load_annotations
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
+from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_json
-from facesynth.images import save_image
+from facesynth.images import load_image, save_image
 from facesynth.meshio import (
     PolygonTopology,
     material_library,
@@ -44,7 +45,7 @@ from facesynth.meshio import (
     write_mtl,
     write_obj,
 )
-from facesynth.project.state import BuildState
+from facesynth.project.state import BuildState, file_digest
 
 __all__ = [
     "EXPORT_FILES",
@@ -65,6 +66,7 @@ MTL = "mesh.mtl"
 BUILD_STATE = "build.json"
 LANDMARKS = "landmarks.json"
 TRANSFER = "transfer.json"
+MASKS_DIR = "masks"
 LANDMARKS_FORMAT = "facesynth/landmarks@1"
 TRANSFER_FORMAT = "facesynth/transfer@1"
 
@@ -130,6 +132,42 @@ class ExpressionFolder:
     def photo_reference(photo_path: str | os.PathLike[str]) -> Path:
         """A project photograph's path (relative to the project) as seen from the folder."""
         return Path("..") / ".." / Path(photo_path)
+
+    @staticmethod
+    def mask_reference(view: str) -> str:
+        """``masks/VIEW.png``, relative to the folder (the person mask of ``view``)."""
+        return f"{MASKS_DIR}/{view}.png"
+
+    def mask(self, view: str) -> Path:
+        """The person mask of ``view`` (white: the person), the build's or the user's own."""
+        return self.root / self.mask_reference(view)
+
+    def load_mask(self, view: str, width: int, height: int) -> NDArray[np.bool_]:
+        """(height, width) bool person mask of ``view`` from its file (any image: above half
+        grey is the person); raises ProjectError naming the file when its size differs."""
+        path = self.mask(view)
+        grey = load_image(path).mean(axis=2)
+        if grey.shape != (height, width):
+            raise ProjectError(
+                f"{path}: the mask is {grey.shape[1]}x{grey.shape[0]}, its photograph {width}x{height}"
+            )
+        mask: NDArray[np.bool_] = grey > 0.5
+        return mask
+
+    def save_mask(self, view: str, mask: NDArray[np.bool_]) -> str:
+        """Write ``view``'s person mask (8-bit PNG, white on the person); returns its reference."""
+        save_image(self.mask(view), mask.astype(np.float64))
+        return self.mask_reference(view)
+
+    def user_masks(self, views: list[str]) -> list[Path]:
+        """The masks of ``views`` the build did not write (the user's own): used as given."""
+        state = self.state()
+        return [
+            self.mask(v)
+            for v in views
+            if (d := file_digest(self.mask(v))) is not None
+            and d != state.recorded_output("texture", self.mask_reference(v))
+        ]
 
     def thumbnail(self, size: int) -> tuple[Path, Path]:
         """(image, digest stamp) of the studio's thumbnail at ``size`` pixels."""

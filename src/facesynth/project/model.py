@@ -108,6 +108,9 @@ class BuildSettings:
             :func:`facesynth.landmarks.detect_landmarks`).
         stereo_points: face vertices tried as refine points found by correlation between the
             photographs (:mod:`facesynth.fit.stereo`); 0 turns it off.
+        person_masks: cut each photograph's person from its background
+            (:func:`facesynth.masks.person_mask`, saved as ``masks/VIEW.png``, replaceable by
+            the user's own) so the background never gets into a texture.
     """
 
     focal_mode: FocalMode = "shared"
@@ -116,6 +119,7 @@ class BuildSettings:
     smoothing: float = 0.01
     face_select: FaceSelect = "dominant"
     stereo_points: int = 4000
+    person_masks: bool = True
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -137,6 +141,8 @@ class BuildSettings:
                 f"settings.stereo_points: expected 0..100000 vertices, got {self.stereo_points!r}"
             )
         check_face_select(self.face_select, "settings.face_select", ProjectError)
+        if not isinstance(self.person_masks, bool):
+            raise ProjectError(f"settings.person_masks: expected true or false, got {self.person_masks!r}")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -146,6 +152,7 @@ class BuildSettings:
             "smoothing": self.smoothing,
             "face_select": self.face_select,
             "stereo_points": self.stereo_points,
+            "person_masks": self.person_masks,
         }
 
 
@@ -235,7 +242,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
     s = doc.get("settings") or {}
     if not isinstance(s, dict):
         raise ProjectError(f"{where}: 'settings' must be an object")
-    unknown = set(s) - {"focal_mode", "texture_size", "prior", "smoothing", "face_select", "stereo_points"}
+    unknown = set(s) - set(BuildSettings().to_json())
     if unknown:
         raise ProjectError(f"{where}: settings: unknown field(s) {sorted(unknown)}")
     defaults = BuildSettings()
@@ -249,6 +256,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         smoothing=s.get("smoothing", defaults.smoothing),
         face_select=s.get("face_select", defaults.face_select),
         stereo_points=s.get("stereo_points", defaults.stereo_points),
+        person_masks=s.get("person_masks", defaults.person_masks),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

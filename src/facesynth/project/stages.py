@@ -16,7 +16,7 @@ import numpy as np
 
 from facesynth.annotations import ImageInfo
 from facesynth.errors import ProjectError
-from facesynth.images import load_image, save_image
+from facesynth.images import Photo, load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
 from facesynth.pose import PhotoPoseOptions, hint_from_landmarks, recover_photo_pose
 from facesynth.project.layout import ExpressionFolder
@@ -37,13 +37,14 @@ class StagePlan:
         inputs: digests what the stage reads (files and settings); called just before it runs,
             after the stages before it have written theirs.
         outputs: the files it writes (relative to the expression folder), recorded in the build
-            state; None for the texture stage, whose files depend on the mesh's materials.
+            state; for the texture stage, whose files depend on the mesh's materials and on which
+            masks the user gave, a function called after it ran.
         run: the stage (a :class:`Builder` method); returns its one-line summary.
     """
 
     name: str
     inputs: Callable[[], str]
-    outputs: tuple[str, ...] | None
+    outputs: tuple[str, ...] | Callable[[], list[str]]
     run: Callable[[ExpressionEntry, ExpressionFolder], str]
 
 
@@ -87,6 +88,8 @@ class Builder:
         # An expression the user annotated by hand: the others start from its marks (§5).
         self.transfer_source: str | None = None
         self.calibration_digest: str | None = None
+        # Person masks the texture stage wrote, per expression (its outputs besides the textures).
+        self.masks_written: dict[str, list[str]] = {}
         if project.calibration is not None:
             path = project.root / project.calibration
             self.calibration = load_calibration(path)
@@ -115,6 +118,7 @@ class Builder:
         annotations the marks are transferred from (§5), or None when they are detected."""
         settings = self.project.settings.to_json()
         photos = self.photo_files(entry)
+        views = list(entry.photos)
         hints = {v: [p.azimuth_deg, p.elevation_deg] for v, p in entry.photos.items()}
         source = [source_digest] if source_digest is not None else []
         calib = self.calibration_digest
@@ -144,12 +148,12 @@ class Builder:
             ),
             StagePlan(
                 "texture",
-                partial(
-                    digest_files,
-                    [folder.annotations, folder.cameras, folder.mesh, *photos],
-                    [settings["texture_size"]],
+                # The user's own masks are inputs (a replaced mask re-textures); the build's are outputs.
+                lambda: digest_files(
+                    [folder.annotations, folder.cameras, folder.mesh, *photos, *folder.user_masks(views)],
+                    [settings["texture_size"], settings["person_masks"]],
                 ),
-                None,
+                lambda: [*folder.texture_outputs(), *self.masks_written.get(entry.name, [])],
                 self.texture,
             ),
         ]
@@ -344,9 +348,48 @@ class Builder:
         from facesynth.texture.photos import load_photos
 
         photos = load_photos(folder.load_annotations(), folder.load_cameras(), error=ProjectError)
-        _, textures = template_textures(
-            self.template, folder.read_vertices(), photos, self.project.settings.texture_size
-        )
+        vertices = folder.read_vertices()
+        masks = ""
+        if self.project.settings.person_masks:
+            photos, masks = self.person_masks(entry, folder, photos, vertices)
+        _, textures = template_textures(self.template, vertices, photos, self.project.settings.texture_size)
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
-        return f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area unseen"
+        return (
+            f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area "
+            f"unseen{masks}"
+        )
+
+    def person_masks(
+        self, entry: ExpressionEntry, folder: ExpressionFolder, photos: list[Photo], vertices: F64
+    ) -> tuple[list[Photo], str]:
+        """Each photograph with its person mask: the user's ``masks/VIEW.png`` as given, else cut
+        from the photograph started from the fitted model (:func:`facesynth.masks.person_mask`)
+        and saved there. Returns the photographs and a note for the stage's summary."""
+        from facesynth.masks import person_mask
+        from facesynth.render import TexturedMesh, rasterize
+
+        users = set(folder.user_masks([p.name for p in photos]))
+        mesh = TexturedMesh.from_template(self.template, vertices)
+        face = mesh.triangles[np.all(mesh.triangles < self.template.regions["face"][1], axis=1)]
+        written: list[str] = []
+        kept: list[float] = []
+        out = []
+        for photo in photos:
+            cam = photo.camera
+            if folder.mask(photo.name) in users:
+                mask = folder.load_mask(photo.name, cam.width, cam.height)
+            else:
+                silhouette = rasterize(cam, mesh.vertices, mesh.triangles).mask
+                core = rasterize(cam, mesh.vertices, face).mask
+                cut = person_mask(photo.image, silhouette, core)
+                mask = cut.mask
+                kept.append(cut.silhouette_kept)
+                written.append(folder.save_mask(photo.name, mask))
+            out.append(replace(photo, mask=mask))
+        self.masks_written[entry.name] = written
+        note = f"; person masks: {len(users)} given" if users else "; person masks"
+        if kept:
+            share = 100 * float(np.median(kept))
+            note += f", {len(kept)} cut (they keep {share:.0f} % of the model's silhouette)"
+        return out, note

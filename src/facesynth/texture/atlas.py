@@ -13,7 +13,7 @@ from facesynth.images import Photo
 from facesynth.render import TexturedMesh, rasterize, rasterize_uv
 from facesynth.texture import _kernel
 from facesynth.texture.consistency import colour_corrections
-from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map
+from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map, mask_feather
 from facesynth.typing import F32, F64
 
 __all__ = ["AtlasTexture", "extract_atlas"]
@@ -97,13 +97,17 @@ def prepare_views(
     ramp_px: float = RAMP_PX,
     tick: Callable[[str], None] | None = None,
 ) -> list[PreparedView]:
-    """Each photograph with its camera's z-buffer of the whole mesh and its feather map."""
+    """Each photograph with its camera's z-buffer of the whole mesh and its feather map (times
+    its person mask's, :func:`facesynth.texture.weights.mask_feather`, when it has one)."""
     views = []
     for photo in photos:
         frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
         if not frag.mask.any():
             raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
-        views.append((photo, frag.depth, feather_map(frag, ramp_px)))
+        feather = feather_map(frag, ramp_px)
+        if photo.mask is not None:
+            feather = feather * mask_feather(photo.mask, ramp_px)
+        views.append((photo, frag.depth, feather))
         if tick:
             tick(f"weights {photo.name}")
     return views

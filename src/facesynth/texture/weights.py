@@ -11,6 +11,11 @@ view-dependent rendering):
   distance to them in pixels, so it is smooth on the surface whatever the texture layout;
 * ``P_k = n . d_k``, the positional certainty (cosine between the normal and the direction to
   the camera), zero when back-facing.
+
+Beyond the paper: where a photograph has a person mask (:attr:`facesynth.images.Photo.mask`),
+``F_k`` is also zero on the background and ramps in from the mask's outline
+(:func:`mask_feather`): wherever the head model reaches past the person's outline (the skull, the
+ears) the wall behind never gets into the texture.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from facesynth.camera import Camera
 from facesynth.render.raster import Fragments
 from facesynth.typing import F64
 
-__all__ = ["PhotoWeights", "cubic_ramp", "feather_map", "photo_weights"]
+__all__ = ["PhotoWeights", "cubic_ramp", "feather_map", "mask_feather", "photo_weights"]
 
 # Depth tolerance of the visibility test, as a fraction of the depth.
 DEPTH_TOLERANCE = 0.01
@@ -74,6 +79,21 @@ def feather_map(fragments: Fragments, ramp_px: float = RAMP_PX, depth_jump: floa
     )
     out: F64 = np.where(covered, cubic_ramp(dist / ramp_px), 0.0)
     return out
+
+
+def mask_feather(mask: NDArray[np.bool_], ramp_px: float = RAMP_PX) -> F64:
+    """(H, W) weight of a person mask: 0 on the background, ramping (cubic) to 1 within
+    ``ramp_px`` pixels inside the outline, so colours at the outline (a mix of person and
+    background) count little and the blend stays smooth there."""
+    inside = np.asarray(mask, dtype=bool)
+    if not inside.any():
+        return np.zeros(inside.shape)
+    if inside.all():
+        return np.ones(inside.shape)
+    dist = 0.5 * (
+        distance_transform_cdt(inside, metric="chessboard") + distance_transform_cdt(inside, metric="taxicab")
+    )
+    return cubic_ramp(dist / ramp_px)
 
 
 @dataclass(frozen=True, eq=False)
