@@ -131,7 +131,7 @@ def holdout_check(
     ann = folder.load_annotations()
     camera_set = folder.load_cameras()
     cams = camera_set.cameras
-    photos = load_photos(ann, camera_set, error=ProjectError)
+    photos = folder.with_masks(load_photos(ann, camera_set, error=ProjectError))
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)

@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,7 @@ from facesynth.annotations import Annotations, load_annotations
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_json
-from facesynth.images import load_image, save_image
+from facesynth.images import Photo, load_image, save_image
 from facesynth.meshio import (
     PolygonTopology,
     material_library,
@@ -158,6 +158,20 @@ class ExpressionFolder:
         """Write ``view``'s person mask (8-bit PNG, white on the person); returns its reference."""
         save_image(self.mask(view), mask.astype(np.float64))
         return self.mask_reference(view)
+
+    def with_masks(self, photos: list[Photo]) -> list[Photo]:
+        """``photos`` with the person masks the folder holds (the build's or the user's), as the
+        texture stage used them; a photograph without a mask file stays unmasked."""
+        return [
+            replace(p, mask=self.load_mask(p.name, p.camera.width, p.camera.height))
+            if self.mask(p.name).is_file()
+            else p
+            for p in photos
+        ]
+
+    def mask_files(self, views: list[str]) -> list[Path]:
+        """The mask files of ``views`` that exist."""
+        return [self.mask(v) for v in views if self.mask(v).is_file()]
 
     def user_masks(self, views: list[str]) -> list[Path]:
         """The masks of ``views`` the build did not write (the user's own): used as given."""

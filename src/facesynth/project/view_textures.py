@@ -74,7 +74,8 @@ def expression_view_textures(
     ann = folder.load_annotations()
     cams = folder.load_cameras()
     photo_files = [p for v in ann.images if (p := ann.image_path(v)) is not None]
-    digest = digest_files([*inputs, *photo_files], [size, "view-textures@1"])
+    masks = folder.mask_files(list(ann.images))
+    digest = digest_files([*inputs, *photo_files, *masks], [size, "view-textures@1"])
     out, stamp = folder.view_textures(size)
     try:
         doc = json.loads(stamp.read_text())
@@ -85,7 +86,7 @@ def expression_view_textures(
     template = load_template()
     vertices = folder.read_vertices()
     mesh = TexturedMesh.from_template(template, vertices)
-    photos = load_photos(ann, cams, error=ProjectError)
+    photos = folder.with_masks(load_photos(ann, cams, error=ProjectError))
     # The template, not the caller, decides the materials: a missing one is the project's error
     # (the studio answers 404), checked here before the texture stage would call it an input error.
     if FACE_MATERIAL not in {name for name, _, _ in mesh.texture_groups()}:
