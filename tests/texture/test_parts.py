@@ -82,3 +82,29 @@ def test_view_dependent_rendering_honours_part_photos(template) -> None:
     seen = eye & (image.sum(axis=2) > 0)
     assert seen.sum() > 10
     np.testing.assert_allclose(np.median(image[seen], axis=0), photos[front].image[0, 0], atol=1e-3)
+
+
+def test_view_dependent_rendering_has_no_holes_with_a_per_material_fallback(template) -> None:
+    """Where no chosen (or allowed) photograph sees a pixel (inside the mouth, under the
+    eyelids, the back of the head from a new view), the view-independent textures fill it."""
+    from facesynth.render import rasterize
+    from facesynth.rotation import view_direction, view_rotation
+    from facesynth.texture import ViewDependentRenderer
+    from facesynth.texture.materials import template_textures
+
+    scene = make_scene(2, n_cameras=5, sigma_px=0.0, identity_sigma=0.0)
+    photos = flat_photos(scene, [(1, 0, 0), (0.5, 0.5, 0), (0, 0, 1), (0, 0.5, 0.5), (0, 1, 0)])
+    mesh, atlases = template_textures(template, template.vertices, photos, 128)
+    fallback = {name: a.texture for name, a in atlases.items()}
+    masks = part_photos(template, template.vertices, photos, triangles=mesh.triangles)
+    renderer = ViewDependentRenderer(mesh, photos, triangle_photos=masks)
+    R = view_rotation(120.0, 10.0)  # from behind the left ear: most of it no photograph sees
+    from facesynth.camera import Camera
+
+    cam = Camera.centred(R, -R @ (60.0 * view_direction(120.0, 10.0)), 900.0, 160, 160)
+    covered = rasterize(cam, mesh.vertices, mesh.triangles).mask
+    holes, _ = renderer.render(cam, supersample=2)
+    filled, _ = renderer.render(cam, supersample=2, fallback_texture=fallback)
+    black = filled.sum(axis=2) < 1e-6
+    assert (holes.sum(axis=2) < 1e-6)[covered].mean() > 0.05  # without a fallback: holes
+    assert black[covered].mean() < 0.01

@@ -169,8 +169,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
             neighbours=args.neighbours,
             triangle_photos=_part_photos_if_template(mesh, photos),
         )
-        if isinstance(texture, dict):
-            texture = None  # the fallback takes a single texture
+        # Where no photograph sees a pixel, the view-independent texture (one, or one per material).
         image, _ = renderer.render(camera, fallback_texture=texture)  # type: ignore[arg-type]
     else:
         if texture is None:

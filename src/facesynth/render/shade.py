@@ -60,8 +60,11 @@ def render_textured(
     corner_uvs = mesh.corner_uvs()
     if isinstance(texture, Mapping):
         # One texture per material: shade each material's fragments with its own texture.
-        colour = np.zeros((camera.height, camera.width, 3))
-        coverage = np.zeros((camera.height, camera.width))
+        # The output grid is the fragments' over ``supersample`` (given fragments may be finer
+        # than the camera: the view-dependent renderer's fallback shades its supersampled grid).
+        shape = (frag.triangle.shape[0] // supersample, frag.triangle.shape[1] // supersample)
+        colour = np.zeros((*shape, 3))
+        coverage = np.zeros(shape)
         for name, tris, u_offset in mesh.texture_groups():
             if name not in texture:
                 raise InputError(f"texture: no image for material {name!r} (have {sorted(texture)})")

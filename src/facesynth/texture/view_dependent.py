@@ -17,7 +17,7 @@ and each photograph's direction.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,7 +35,7 @@ from facesynth.texture.atlas import (
     prepare_views,
     texel_surface,
 )
-from facesynth.texture.weights import RAMP_PX, feather_map
+from facesynth.texture.weights import RAMP_PX, feather_map, mask_feather
 from facesynth.typing import F64
 
 __all__ = ["ViewDependentRenderer", "ViewTiles", "view_tiles", "view_weights"]
@@ -98,7 +98,10 @@ class ViewDependentRenderer:
             frag = rasterize(photo.camera, self.mesh.vertices, self.mesh.triangles)
             if not frag.mask.any():
                 raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
-            self._views.append((photo, frag.depth, np.ascontiguousarray(feather_map(frag, self.ramp_px))))
+            feather = feather_map(frag, self.ramp_px)
+            if photo.mask is not None:  # the background never shows (as in the atlas)
+                feather = feather * mask_feather(photo.mask, self.ramp_px)
+            self._views.append((photo, frag.depth, np.ascontiguousarray(feather)))
         self._centre = self.mesh.vertices.mean(axis=0)
         dirs = np.array([p.camera.centre - self._centre for p in self.photos])
         self._dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
@@ -109,9 +112,14 @@ class ViewDependentRenderer:
         *,
         supersample: int = 2,
         background: float = 0.0,
-        fallback_texture: ArrayLike | None = None,
+        fallback_texture: ArrayLike | Mapping[str, ArrayLike] | None = None,
     ) -> tuple[F64, F64]:
-        """Render from ``camera``: ((H, W, 3) colour, (H, W) coverage)."""
+        """Render from ``camera``: ((H, W, 3) colour, (H, W) coverage).
+
+        Where the chosen photographs do not see a pixel, every photograph's view-independent
+        weights are used; where none sees it (or none may: ``triangle_photos``), the
+        view-independent ``fallback_texture`` (one image, or one per material), so a mesh
+        with a fallback renders without holes."""
         frag = rasterize(camera, self.mesh.vertices, self.mesh.triangles, scale=supersample)
         covered = frag.mask
         flat = np.flatnonzero(covered)
