@@ -94,3 +94,16 @@ def test_other_detection_errors_get_no_second_look(monkeypatch: pytest.MonkeyPat
         _run(monkeypatch, fake, ("left", "middle"))
     assert not isinstance(error.value, NoFaceError)
     assert all(t == 0.0 for _, t in fake.calls)
+
+
+def test_a_view_without_a_face_can_be_left_out(monkeypatch: pytest.MonkeyPatch) -> None:
+    fake = FakeDetector(
+        found={"left": [_face(100, 0.5)], "middle": [], "right": [_face(110, 0.3)]},
+        retry={"middle": [_face(300, 0.9)]},  # a face, but not of the person's size
+    )
+    monkeypatch.setattr(detect_module, "detect_faces", fake)
+    found = detect_views({v: FakeDetector.image(v) for v in ("left", "middle", "right")}, skip_faceless=True)
+    assert list(found.faces) == ["left", "right"]
+    assert set(found.left_out) == {"middle"}
+    assert "no face found" in found.left_out["middle"]
+    assert found.second_look == frozenset()

@@ -209,3 +209,26 @@ def test_person_masks_are_cut_and_the_users_own_are_kept(built: Built, tmp_path:
     assert (folder / "masks" / "left.png").read_bytes() == before  # never overwritten
     again = build_project(root)
     assert all(o.status == "up to date" for o in again.outcomes)
+
+
+def test_a_photograph_without_a_face_is_left_out_and_the_build_goes_on(tmp_path: Path) -> None:
+    root = tmp_path / "p"
+    init_project(root, subject="subject1")
+    board = sorted((UT / "calibration1" / "left").glob("*.jpg"))[0]  # a checkerboard: no face
+    shutil.copyfile(board, tmp_path / "back.jpg")
+    photos = [UT / "subject1" / "neutral" / f"{v}.jpg" for v in ("left", "middle")]
+    add_photos(root, "neutral", [*photos, tmp_path / "back.jpg"])
+    report = build_project(root, until="pose")
+    assert report.ok, report.failed
+    folder = root / "expressions" / "neutral"
+    assert set(load_annotations(folder / "annotations.json").images) == {"left", "middle"}
+    assert set(load_cameras(folder / "cameras.json").cameras) == {"left", "middle"}
+    left_out = json.loads((folder / "landmarks.json").read_text())["left_out"]
+    assert set(left_out) == {"back"}
+    assert "no face found" in left_out["back"]
+    summary = next(o.message for o in report.outcomes if o.stage == "landmarks")
+    assert "left out (no face found): back" in summary
+    # With a face in only one photograph there is nothing to build from: said, not crashed.
+    add_photos(root, "smile", [UT / "subject1" / "smile" / "left.jpg", tmp_path / "back.jpg"])
+    report = build_project(root, only=["smile"], until="pose")
+    assert "a face was found in 1 of 2 photographs" in report.failed["smile"]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
 from typing import Any, Literal, get_args
@@ -235,10 +235,12 @@ class ViewDetections:
     Attributes:
         faces: view -> its face, in the order of the photographs.
         second_look: the views whose face was found only by the second look.
+        left_out: view -> why it has no face (with ``skip_faceless``: a profile, a back view).
     """
 
     faces: Mapping[str, FaceDetection]
     second_look: frozenset[str]
+    left_out: Mapping[str, str] = field(default_factory=dict)
 
 
 def detect_views(
@@ -248,6 +250,7 @@ def detect_views(
     select: FaceSelect = "dominant",
     retry_threshold: float = RETRY_THRESHOLD,
     width_range: tuple[float, float] = RETRY_WIDTH_RANGE,
+    skip_faceless: bool = False,
 ) -> ViewDetections:
     """The face of each of several photographs of one person (:func:`detect_landmarks`).
 
@@ -262,9 +265,12 @@ def detect_views(
         names: view -> how messages call its photograph (e.g. its file name); the view's name
             where not given.
         select: as for :func:`detect_landmarks`.
+        skip_faceless: a view without a face even at the second look is left out (listed in
+            :attr:`ViewDetections.left_out` with the reason) instead of raising.
 
     Raises:
-        NoFaceError: a view without a face even at the second look, or no face in any view.
+        NoFaceError: a view without a face even at the second look (unless ``skip_faceless``),
+            or no face in any view.
         DetectionError: as for :func:`detect_landmarks`.
     """
     lo, hi = width_range
@@ -276,6 +282,7 @@ def detect_views(
             faces[view] = detect_landmarks(image, name=name, select=select)
         except NoFaceError as error:
             missed[view] = error
+    left_out: dict[str, str] = {}
     for view, exc in missed.items():
         if not faces:
             raise exc
@@ -287,6 +294,13 @@ def detect_views(
             if lo * width <= f.width <= hi * width
         ]
         if not near:
-            raise exc
+            if not skip_faceless:
+                raise exc
+            left_out[view] = str(exc)
+            continue
         faces[view] = max(near, key=lambda f: f.score)
-    return ViewDetections(faces={v: faces[v] for v in images}, second_look=frozenset(missed))
+    return ViewDetections(
+        faces={v: faces[v] for v in images if v in faces},
+        second_look=frozenset(missed) - set(left_out),
+        left_out=left_out,
+    )

@@ -246,10 +246,15 @@ class ExpressionFolder:
         """What the texture stage wrote (``mesh.mtl`` and its textures), for the build state."""
         return [MTL, *(p.name for p in self.texture_files().values())]
 
-    def save_landmarks_report(self, reference: str, views: Mapping[str, Any]) -> None:
-        """``landmarks.json``: the raw detections per view (box, score, points, match scores)
-        and the view correlation matching started from."""
-        doc = {"format": LANDMARKS_FORMAT, "reference": reference, "views": views}
+    def save_landmarks_report(
+        self, reference: str, views: Mapping[str, Any], *, left_out: Mapping[str, str] | None = None
+    ) -> None:
+        """``landmarks.json``: the raw detections per view (box, score, points, match scores),
+        the view correlation matching started from, and the photographs left out (view -> why:
+        no face found), which no later stage uses."""
+        doc: dict[str, Any] = {"format": LANDMARKS_FORMAT, "reference": reference, "views": views}
+        if left_out:
+            doc["left_out"] = dict(left_out)
         atomic_write_json(self.landmarks, doc)
 
     def save_transfer_report(self, source: str, flagged: list[Any], marks: int) -> None:

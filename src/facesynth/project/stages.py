@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from facesynth.annotations import ImageInfo
-from facesynth.errors import ProjectError
+from facesynth.errors import InsufficientDataError, ProjectError
 from facesynth.images import Photo, load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
 from facesynth.pose import PhotoPoseOptions, hint_from_landmarks, recover_photo_pose
@@ -203,7 +203,20 @@ class Builder:
         grays: dict[str, F32] = {}
         raw: dict[str, Any] = {}
         names = {v: f"{entry.name}/{Path(entry.photos[v].path).name}" for v in photos}
-        found = detect_views(photos, names=names, select=self.project.settings.face_select)
+        found = detect_views(
+            photos, names=names, select=self.project.settings.face_select, skip_faceless=True
+        )
+        if found.left_out:
+            # A photograph without a face (a profile, a back view) is left out, and said; the
+            # others are built if there are enough of them.
+            if len(found.faces) < 2:
+                raise InsufficientDataError(
+                    f"a face was found in {len(found.faces)} of {len(photos)} photographs; building "
+                    f"needs 2 or more ({'; '.join(found.left_out.values())})"
+                )
+            entry = replace(entry, photos={v: p for v, p in entry.photos.items() if v in found.faces})
+            images = {v: i for v, i in images.items() if v in found.faces}
+            photos = {v: p for v, p in photos.items() if v in found.faces}
         for view, image in photos.items():
             face = found.faces[view]
             detected[view] = face.points
@@ -247,15 +260,20 @@ class Builder:
         for view in images:
             raw[view]["match_score"] = views.score[view].tolist()
             raw[view]["replaced"] = views.replaced[view].tolist()
-        folder.save_landmarks_report(ref, raw)
+        folder.save_landmarks_report(ref, raw, left_out=dict(found.left_out))
         folder.save_annotations(ann)
         moved = [
             float(np.median(views.moved_px[v][views.replaced[v]])) for v in images if views.replaced[v].any()
         ]
         n_rep = sum(int(views.replaced[v].sum()) for v in images if v != ref)
+        left = (
+            f"; left out (no face found): {', '.join(sorted(found.left_out))}, see {folder.landmarks.name}"
+            if found.left_out
+            else ""
+        )
         return (
             f"68 landmarks in {len(images)} views; {n_rep} side-view points re-matched to {ref!r} "
-            "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "")
+            "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "") + left
         )
 
     def transfer(self, entry: ExpressionEntry, folder: ExpressionFolder, source_name: str) -> str:
