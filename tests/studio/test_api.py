@@ -296,3 +296,25 @@ def test_flagged_transfer_marks_say_where_they_were(project: Path) -> None:
         }
     ]
     assert c.get("/api/expressions/neutral/transfer").json()["flagged"] == []  # none transferred
+
+
+def test_the_person_mask_outline_is_served_for_the_annotate_view(project: Path) -> None:
+    import base64
+
+    import numpy as np
+
+    from facesynth.images import save_image
+
+    c = TestClient(create_app(project), client=LOCAL)
+    assert c.get("/api/expressions/neutral/mask_outline/left").status_code == 404  # not cut yet
+    mask = np.zeros((1024, 1024))
+    mask[200:700, 300:650] = 1.0  # the user's own mask, a rectangle
+    save_image(project / "expressions" / "neutral" / "masks" / "left.png", mask)
+    doc = c.get("/api/expressions/neutral/mask_outline/left").json()
+    assert (doc["width"], doc["height"]) == (1024, 1024)
+    seg = np.frombuffer(base64.b64decode(doc["segments"]), dtype="<f4").reshape(-1, 4)
+    assert len(seg) >= 4
+    xs, ys = seg[:, [0, 2]].ravel(), seg[:, [1, 3]].ravel()
+    assert (xs.min(), xs.max(), ys.min(), ys.max()) == (300, 649, 200, 699)
+    assert c.get("/api/expressions/neutral/mask_outline/middle").status_code == 404
+    assert c.get("/api/expressions/nope/mask_outline/left").status_code == 404

@@ -2,5 +2,6 @@
 paper: its photographs had the background removed by hand)."""
 
 from facesynth.masks.grabcut import MaskOptions, PersonMask, person_mask
+from facesynth.masks.outline import mask_outline
 
-__all__ = ["MaskOptions", "PersonMask", "person_mask"]
+__all__ = ["MaskOptions", "PersonMask", "mask_outline", "person_mask"]

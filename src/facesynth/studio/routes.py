@@ -91,6 +91,26 @@ def studio_router(
         except ProjectError as exc:
             return JSONResponse({"error": str(exc)}, status_code=404)
 
+    @router.get("/api/expressions/{expression}/mask_outline/{view}")
+    def mask_outline_route(expression: str, view: str) -> Response:
+        """The outline of the photograph's person mask (the build's or the user's own
+        ``masks/VIEW.png``) as (S, 4) pixel segments, like the overlay."""
+        from facesynth.masks import mask_outline
+
+        project = load_project(root)
+        entry = project.require(check_name(expression, "expression"))
+        check_name(view, "view")
+        folder = project.folder(expression)
+        if view not in entry.photos or not folder.mask(view).is_file():
+            return JSONResponse(
+                {"error": f"{expression!r} has no person mask for {view!r} yet"}, status_code=404
+            )
+        from facesynth.images import image_size
+
+        width, height = image_size(project.photo_path(entry.photos[view]))
+        segments = mask_outline(folder.load_mask(view, width, height))
+        return JSONResponse({"view": view, "width": width, "height": height, "segments": b64(segments)})
+
     @router.get("/api/expressions/{expression}/view_textures")
     def view_textures(expression: str, size: int = 512) -> Response:
         """Per-photograph face textures with their blend weights, and the photographs'

@@ -96,7 +96,7 @@ export class AnnotateView {
       el("h3", {}, "Edit"),
       el("div", { class: "row" }, undo, redo, del, fit),
       el("label", { class: "row" }, "New points are ", this.useSelect, " points"),
-      el("label", { class: "row" }, this.overlayToggle, "fitted mesh over the photos"),
+      el("label", { class: "row" }, this.overlayToggle, "fitted mesh over the photos (person mask in pink)"),
       el("h3", {}, "Curves"),
       el("div", { class: "row" }, this.polylineSelect),
       el("div", { class: "row" }, this.curveButton, finish),
@@ -202,6 +202,12 @@ export class AnnotateView {
           p.segments = f32(o.segments);
         } catch {
           p.segments = null; // not fitted yet
+        }
+        try {
+          const m = await getJSON<{ segments: string }>(`/api/expressions/${e}/mask_outline/${p.view}`);
+          p.maskSegments = f32(m.segments);
+        } catch {
+          p.maskSegments = null; // no person mask yet (cut by the texture stage)
         }
       }),
     );

@@ -26,6 +26,8 @@ export class PhotoPanel {
   curves: { polyline: string; xy: [number, number][] }[] = [];
   draft: [number, number][] = [];
   segments: Float32Array | null = null;
+  /** The outline of the photograph's person mask, (S, 4) pixel segments, when it has one. */
+  maskSegments: Float32Array | null = null;
   showOverlay = true;
   selected = -1;
   scale = 1;
@@ -186,6 +188,17 @@ export class PhotoPanel {
       ctx.lineWidth = px;
       ctx.beginPath();
       const s = this.segments;
+      for (let i = 0; i < s.length; i += 4) {
+        ctx.moveTo(s[i], s[i + 1]);
+        ctx.lineTo(s[i + 2], s[i + 3]);
+      }
+      ctx.stroke();
+    }
+    if (this.maskSegments) {
+      ctx.strokeStyle = "rgba(255, 80, 200, 0.9)";
+      ctx.lineWidth = 1.5 * px;
+      ctx.beginPath();
+      const s = this.maskSegments;
       for (let i = 0; i < s.length; i += 4) {
         ctx.moveTo(s[i], s[i + 1]);
         ctx.lineTo(s[i + 2], s[i + 3]);
