@@ -105,6 +105,17 @@ def test_annotate_move_a_point_then_fit(page: Any, url: str, project: Path) -> N
         timeout=60_000,
     )
     assert _canvas_not_blank(page, ".photo[data-view=middle] canvas") > 10
+    # The person masks the texture stage cut are drawn as pink outlines over the photographs.
+    page.wait_for_function(
+        "window.studio.annotate.panels.every(p => p.maskSegments && p.maskSegments.length > 100)",
+        timeout=30_000,
+    )
+    from PIL import Image
+
+    shot = page.locator(".photo[data-view=middle] canvas").screenshot()
+    rgb = np.asarray(Image.open(io.BytesIO(shot)).convert("RGB"), dtype=np.float64)
+    pink = (rgb[..., 0] > 180) & (rgb[..., 1] < 140) & (rgb[..., 2] > 140)
+    assert pink.sum() > 200
     _shot(page, "annotate")
     mark = page.evaluate(
         """() => {
