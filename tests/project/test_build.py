@@ -194,10 +194,19 @@ def test_person_masks_are_cut_and_the_users_own_are_kept(built: Built, tmp_path:
         assert 0.1 < mask.mean() < 0.9, view
     state = json.loads((folder / "build.json").read_text())
     assert "masks/left.png" in state["stages"]["texture"]["outputs"]
-    # The user replaces one mask (here: everything but a small square is background).
     root = tmp_path / "copy"
     shutil.copytree(built.root, root)
     folder = root / "expressions" / "neutral"
+    # A texture stage that failed after cutting the masks forgets its record: its masks stay
+    # the build's (cut again), not taken for the user's.
+    doc = json.loads((folder / "build.json").read_text())
+    del doc["stages"]["texture"]
+    (folder / "build.json").write_text(json.dumps(doc))
+    redo = build_project(root)
+    message = next(o.message for o in redo.outcomes if o.stage == "texture")
+    assert "given" not in message
+    assert "3 cut" in message
+    # The user replaces one mask (here: everything but a small square is background).
     own = np.zeros((1024, 1024), dtype=np.float64)
     own[400:600, 400:600] = 1.0
     save_image(folder / "masks" / "left.png", own)

@@ -67,6 +67,8 @@ BUILD_STATE = "build.json"
 LANDMARKS = "landmarks.json"
 TRANSFER = "transfer.json"
 MASKS_DIR = "masks"
+MASKS_WRITTEN = "build.json"
+MASKS_FORMAT = "facesynth/masks-written@1"
 LANDMARKS_FORMAT = "facesynth/landmarks@1"
 TRANSFER_FORMAT = "facesynth/transfer@1"
 
@@ -155,9 +157,24 @@ class ExpressionFolder:
         return mask
 
     def save_mask(self, view: str, mask: NDArray[np.bool_]) -> str:
-        """Write ``view``'s person mask (8-bit PNG, white on the person); returns its reference."""
+        """Write ``view``'s person mask (8-bit PNG, white on the person) as the build's own;
+        returns its reference. The digest of what the build wrote is kept beside the masks
+        (``masks/build.json``), so a mask is told from the user's even when the stage that
+        wrote it failed later and its build state was forgotten."""
         save_image(self.mask(view), mask.astype(np.float64))
+        written = self._masks_written()
+        written[view] = file_digest(self.mask(view))
+        atomic_write_json(self.root / MASKS_DIR / MASKS_WRITTEN, {"format": MASKS_FORMAT, "written": written})
         return self.mask_reference(view)
+
+    def _masks_written(self) -> dict[str, Any]:
+        path = self.root / MASKS_DIR / MASKS_WRITTEN
+        try:
+            doc = json.loads(path.read_text(encoding="utf-8"))
+            written = doc.get("written") if doc.get("format") == MASKS_FORMAT else None
+            return dict(written) if isinstance(written, dict) else {}
+        except (OSError, ValueError, AttributeError):
+            return {}  # none yet, or damaged: every mask there counts as the user's
 
     def with_masks(self, photos: list[Photo]) -> list[Photo]:
         """``photos`` with the person masks the folder holds (the build's or the user's), as the
@@ -175,12 +192,11 @@ class ExpressionFolder:
 
     def user_masks(self, views: list[str]) -> list[Path]:
         """The masks of ``views`` the build did not write (the user's own): used as given."""
-        state = self.state()
+        written = self._masks_written()
         return [
             self.mask(v)
             for v in views
-            if (d := file_digest(self.mask(v))) is not None
-            and d != state.recorded_output("texture", self.mask_reference(v))
+            if (d := file_digest(self.mask(v))) is not None and d != written.get(v)
         ]
 
     def thumbnail(self, size: int) -> tuple[Path, Path]:
