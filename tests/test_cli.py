@@ -198,42 +198,23 @@ def test_fit_with_stereo_points_is_the_builds_fit(tmp_path: Path, capsys: pytest
     """`facesynth fit --stereo-points N` gives the mesh the build's fit stage computes (§2.3)."""
     from dataclasses import replace
 
-    import cv2
-
     from facesynth.annotations import load_annotations, save_annotations
     from facesynth.camera_file import save_cameras
     from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
     from facesynth.images import save_image
     from facesynth.landmarks import load_grays
     from facesynth.meshio import read_obj_vertices, write_obj
-    from facesynth.render import TexturedMesh, render_textured
     from facesynth.template import load_template
+    from tests.fit.helpers import photographed_scene
 
-    made = make_scene(
-        3,
-        n_cameras=3,
-        landmarks="ibug68",
-        sigma_px=0.0,
-        image_size=(512, 512),
-        azimuth_range=(-30.0, 30.0),
-        focal_range=(1000.0, 1500.0),
-        hint_error_deg=0.0,
-    )
     template = load_template()
-    cams = made.truth.camera_set()
-    rng = np.random.default_rng(1)
-    skin = cv2.GaussianBlur(rng.uniform(0, 1, (512, 512, 3)).astype(np.float32), (0, 0), 2.0)
-    mesh = TexturedMesh.from_template(template, made.truth.subject_vertices)
+    shot = photographed_scene(template)
+    cams = shot.cameras
     images = {}
-    for view, cam in cams.cameras.items():
-        image, _ = render_textured(cam, mesh, skin, supersample=1)
+    for view, image in shot.images.items():
         save_image(tmp_path / f"{view}.png", image)
-        images[view] = replace(made.annotations.images[view], path=f"{view}.png")
-    # Labelled as the detector labels them, so the stereo rounds drop the jawline as in a build.
-    points = tuple(
-        replace(p, label=(p.label or "").replace("ibug_", "ibug")) for p in made.annotations.points
-    )
-    save_annotations(tmp_path / "annotations.json", replace(made.annotations, images=images, points=points))
+        images[view] = replace(shot.annotations.images[view], path=f"{view}.png")
+    save_annotations(tmp_path / "annotations.json", replace(shot.annotations, images=images))
     save_cameras(tmp_path / "c.json", cams)
     out = tmp_path / "mesh.obj"
     args = ["fit", str(tmp_path / "annotations.json"), "--cameras", str(tmp_path / "c.json"), "-o", str(out)]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, replace
 
-import cv2
 import numpy as np
 import pytest
 
@@ -14,9 +13,8 @@ from facesynth.errors import InputError
 from facesynth.fit import FitResult, StereoRefineOptions, fit_annotations, refine_with_stereo
 from facesynth.fit.stereo import stereo_points
 from facesynth.landmarks import reference_view, to_gray
-from facesynth.render import TexturedMesh, render_textured
-from facesynth.synth import make_scene
 from facesynth.template import Template
+from tests.fit.helpers import photographed_scene
 
 SMOOTHING = 0.01
 PRIOR = ("identity",)
@@ -35,27 +33,9 @@ class Scene:
 def scene(template: Template) -> Scene:
     """Three views of a random subject with a random smooth texture, 68 landmarks labelled as
     the automatic ones are (``ibug0`` ...), the true cameras, and the first fit."""
-    made = make_scene(
-        3,
-        n_cameras=3,
-        landmarks="ibug68",
-        sigma_px=0.0,
-        image_size=(512, 512),
-        azimuth_range=(-30.0, 30.0),
-        focal_range=(1000.0, 1500.0),
-        hint_error_deg=0.0,
-    )
-    ann = made.annotations
-    points = tuple(replace(p, label=(p.label or "").replace("ibug_", "ibug")) for p in ann.points)
-    ann = replace(ann, points=points)
-    cams = made.truth.camera_set()
-    rng = np.random.default_rng(1)
-    texture = cv2.GaussianBlur(rng.uniform(0, 1, (512, 512, 3)).astype(np.float32), (0, 0), 2.0)
-    mesh = TexturedMesh.from_template(template, made.truth.subject_vertices)
-    grays = {}
-    for view, cam in cams.cameras.items():
-        image, _ = render_textured(cam, mesh, texture, supersample=1)
-        grays[view] = to_gray(image.astype(np.float32))
+    shot = photographed_scene(template)
+    ann, cams = shot.annotations, shot.cameras
+    grays = {view: to_gray(image.astype(np.float32)) for view, image in shot.images.items()}
     start = fit_annotations(ann, cams, template, smoothing=SMOOTHING, prior=PRIOR, refinements=2)
     return Scene(ann, cams, grays, start)
 

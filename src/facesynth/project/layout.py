@@ -156,16 +156,15 @@ class ExpressionFolder:
         mask: NDArray[np.bool_] = grey > 0.5
         return mask
 
-    def save_mask(self, view: str, mask: NDArray[np.bool_]) -> str:
-        """Write ``view``'s person mask (8-bit PNG, white on the person) as the build's own;
-        returns its reference. The digest of what the build wrote is kept beside the masks
+    def save_mask(self, view: str, mask: NDArray[np.bool_]) -> None:
+        """Write ``view``'s person mask (8-bit PNG, white on the person) as the build's own.
+        The digest of what the build wrote is kept beside the masks
         (``masks/build.json``), so a mask is told from the user's even when the stage that
         wrote it failed later and its build state was forgotten."""
         save_image(self.mask(view), mask.astype(np.float64))
         written = self._masks_written()
         written[view] = file_digest(self.mask(view))
         atomic_write_json(self.root / MASKS_DIR / MASKS_WRITTEN, {"format": MASKS_FORMAT, "written": written})
-        return self.mask_reference(view)
 
     def _masks_written(self) -> dict[str, Any]:
         path = self.root / MASKS_DIR / MASKS_WRITTEN
@@ -190,14 +189,19 @@ class ExpressionFolder:
         """The mask files of ``views`` that exist."""
         return [self.mask(v) for v in views if self.mask(v).is_file()]
 
+    def _mask_owners(self, views: list[str]) -> dict[str, bool]:
+        """view -> whether its mask file is the build's own (True) or the user's (False), for
+        the views that have one."""
+        written = self._masks_written()
+        return {v: d == written.get(v) for v in views if (d := file_digest(self.mask(v))) is not None}
+
     def user_masks(self, views: list[str]) -> list[Path]:
         """The masks of ``views`` the build did not write (the user's own): used as given."""
-        written = self._masks_written()
-        return [
-            self.mask(v)
-            for v in views
-            if (d := file_digest(self.mask(v))) is not None and d != written.get(v)
-        ]
+        return [self.mask(v) for v, own in self._mask_owners(views).items() if not own]
+
+    def build_masks(self, views: list[str]) -> list[str]:
+        """The masks of ``views`` the build wrote, relative to the folder (texture-stage outputs)."""
+        return [self.mask_reference(v) for v, own in self._mask_owners(views).items() if own]
 
     def thumbnail(self, size: int) -> tuple[Path, Path]:
         """(image, digest stamp) of the studio's thumbnail at ``size`` pixels."""
@@ -236,17 +240,14 @@ class ExpressionFolder:
         """``mesh.obj`` in ``topology`` (the template's), naming ``mesh.mtl``."""
         write_obj(self.mesh, topology, vertices, comment=comment, mtllib=MTL)
 
-    def write_textures(
-        self, textures: Mapping[str, NDArray[np.float32]], materials: tuple[str, ...]
-    ) -> list[str]:
+    def write_textures(self, textures: Mapping[str, NDArray[np.float32]], materials: tuple[str, ...]) -> None:
         """The textures (material -> image, largest first) and ``mesh.mtl`` naming them; the
         ``materials`` without a texture (ICT's transparent overlay shells) are written
-        transparent. Returns the files written, relative to the folder, MTL first."""
+        transparent."""
         entries = material_library(TEXTURE_STEM, list(textures), materials)
         for material, image in textures.items():
             save_image(self.root / str(entries[material]), image)
         write_mtl(self.mtl, entries)
-        return [MTL, *(str(entries[m]) for m in textures)]
 
     def texture_files(self) -> dict[str, Path]:
         """material -> texture file, as ``mesh.mtl`` names them (empty without one)."""

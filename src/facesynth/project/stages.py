@@ -88,8 +88,6 @@ class Builder:
         # An expression the user annotated by hand: the others start from its marks (§5).
         self.transfer_source: str | None = None
         self.calibration_digest: str | None = None
-        # Person masks the texture stage wrote, per expression (its outputs besides the textures).
-        self.masks_written: dict[str, list[str]] = {}
         if project.calibration is not None:
             path = project.root / project.calibration
             self.calibration = load_calibration(path)
@@ -153,7 +151,7 @@ class Builder:
                     [folder.annotations, folder.cameras, folder.mesh, *photos, *folder.user_masks(views)],
                     [settings["texture_size"], settings["person_masks"]],
                 ),
-                lambda: [*folder.texture_outputs(), *self.masks_written.get(entry.name, [])],
+                lambda: [*folder.texture_outputs(), *folder.build_masks(views)],
                 self.texture,
             ),
         ]
@@ -369,7 +367,7 @@ class Builder:
         vertices = folder.read_vertices()
         masks = ""
         if self.project.settings.person_masks:
-            photos, masks = self.person_masks(entry, folder, photos, vertices)
+            photos, masks = self.person_masks(folder, photos, vertices)
         _, textures = template_textures(self.template, vertices, photos, self.project.settings.texture_size)
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
@@ -379,7 +377,7 @@ class Builder:
         )
 
     def person_masks(
-        self, entry: ExpressionEntry, folder: ExpressionFolder, photos: list[Photo], vertices: F64
+        self, folder: ExpressionFolder, photos: list[Photo], vertices: F64
     ) -> tuple[list[Photo], str]:
         """Each photograph with its person mask: the user's ``masks/VIEW.png`` as given, else cut
         from the photograph started from the fitted model (:func:`facesynth.masks.person_mask`)
@@ -390,7 +388,6 @@ class Builder:
         users = set(folder.user_masks([p.name for p in photos]))
         mesh = TexturedMesh.from_template(self.template, vertices)
         face = mesh.triangles[np.all(mesh.triangles < self.template.regions["face"][1], axis=1)]
-        written: list[str] = []
         kept: list[float] = []
         out = []
         for photo in photos:
@@ -403,9 +400,8 @@ class Builder:
                 cut = person_mask(photo.image, silhouette, core)
                 mask = cut.mask
                 kept.append(cut.silhouette_kept)
-                written.append(folder.save_mask(photo.name, mask))
+                folder.save_mask(photo.name, mask)
             out.append(replace(photo, mask=mask))
-        self.masks_written[entry.name] = written
         note = f"; person masks: {len(users)} given" if users else "; person masks"
         if kept:
             share = 100 * float(np.median(kept))

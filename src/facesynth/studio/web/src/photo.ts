@@ -17,6 +17,18 @@ export interface PanelHandlers {
   curveClick(xy: [number, number]): void;
 }
 
+/** Stroke (S, 4) segments ``x0, y0, x1, y1`` (image pixels) in one path. */
+function strokeSegments(ctx: CanvasRenderingContext2D, s: Float32Array, style: string, width: number): void {
+  ctx.strokeStyle = style;
+  ctx.lineWidth = width;
+  ctx.beginPath();
+  for (let i = 0; i < s.length; i += 4) {
+    ctx.moveTo(s[i], s[i + 1]);
+    ctx.lineTo(s[i + 2], s[i + 3]);
+  }
+  ctx.stroke();
+}
+
 export class PhotoPanel {
   readonly root: HTMLDivElement;
   readonly canvas: HTMLCanvasElement;
@@ -183,28 +195,8 @@ export class PhotoPanel {
     ctx.imageSmoothingEnabled = this.scale < 2;
     ctx.drawImage(this.image, 0, 0);
     const px = 1 / this.scale;
-    if (this.showOverlay && this.segments) {
-      ctx.strokeStyle = "rgba(80, 230, 255, 0.2)";
-      ctx.lineWidth = px;
-      ctx.beginPath();
-      const s = this.segments;
-      for (let i = 0; i < s.length; i += 4) {
-        ctx.moveTo(s[i], s[i + 1]);
-        ctx.lineTo(s[i + 2], s[i + 3]);
-      }
-      ctx.stroke();
-    }
-    if (this.maskSegments) {
-      ctx.strokeStyle = "rgba(255, 80, 200, 0.9)";
-      ctx.lineWidth = 1.5 * px;
-      ctx.beginPath();
-      const s = this.maskSegments;
-      for (let i = 0; i < s.length; i += 4) {
-        ctx.moveTo(s[i], s[i + 1]);
-        ctx.lineTo(s[i + 2], s[i + 3]);
-      }
-      ctx.stroke();
-    }
+    if (this.showOverlay && this.segments) strokeSegments(ctx, this.segments, "rgba(80, 230, 255, 0.2)", px);
+    if (this.maskSegments) strokeSegments(ctx, this.maskSegments, "rgba(255, 80, 200, 0.9)", 1.5 * px);
     ctx.lineWidth = 2 * px;
     for (const c of [...this.curves, ...(this.draft.length ? [{ polyline: "", xy: this.draft }] : [])]) {
       ctx.strokeStyle = c.polyline ? "#ffd54f" : "#fff";
