@@ -12,6 +12,19 @@ build``'s landmark and pose stages run on the three photographs, in three settin
 * ``known-intrinsics``: the calibration's focal lengths and distortion given (the photographs are
   undistorted first), the poses unknown.
 
+and the session camera models (issue 13, ``settings.camera_model``), which solve the five
+expressions together:
+
+* ``same-intrinsics``: uncalibrated, one focal length shared by every photograph of the session;
+* ``fixed-rig``: uncalibrated, moreover one rig (the cameras' poses relative to each other) for
+  every expression;
+* ``fixed-rig, known-intrinsics``: the rig shared, the calibration's intrinsics given;
+* ``fixed-rig, undistorted``: a diagnostic. The photographs are undistorted with the
+  calibration's lens model first but the focal length stays unknown: what the uncalibrated
+  session would give with a lens free of distortion. It separates the part of the focal error
+  that the lens's barrel distortion causes (which landmarks in the middle of the image cannot
+  tell apart from perspective) from the rest.
+
 Printed per expression: the error of the recovered rotation of the left and right cameras
 relative to the middle one (degrees; the rig's are about 20 deg), and each focal length's error
 (percent; not applicable with known intrinsics).
@@ -29,7 +42,8 @@ from pathlib import Path
 import numpy as np
 
 from facesynth.camera_file import load_cameras
-from facesynth.lens import calibrate_checkerboard, save_calibration
+from facesynth.images import load_image, save_image
+from facesynth.lens import Intrinsics, calibrate_checkerboard, save_calibration, undistort_image
 from facesynth.paths import data_root
 from facesynth.project import BuildSettings, add_photos, init_project
 from facesynth.project.build import build_project
@@ -56,19 +70,30 @@ def main() -> None:
     }
     for side, R in truth.items():
         print(f"  {side} relative to middle: {float(rotation_angle_deg(R, np.eye(3))):.2f} deg")
+    rigged = BuildSettings(camera_model="fixed-rig")
+    # label -> (settings, calibrated, photographs undistorted beforehand)
     settings = {
-        "uncalibrated": (BuildSettings(), False),
-        "uncalibrated-per-camera": (BuildSettings(focal_mode="per-camera"), False),
-        "known-intrinsics": (BuildSettings(), True),
+        "uncalibrated": (BuildSettings(), False, False),
+        "uncalibrated-per-camera": (BuildSettings(focal_mode="per-camera"), False, False),
+        "known-intrinsics": (BuildSettings(), True, False),
+        "same-intrinsics": (BuildSettings(camera_model="same-intrinsics"), False, False),
+        "fixed-rig": (rigged, False, False),
+        "fixed-rig, known-intrinsics": (rigged, True, False),
+        "fixed-rig, undistorted": (rigged, False, True),
     }
     with tempfile.TemporaryDirectory() as tmp:
         save_calibration(Path(tmp) / "calibration.json", rig)
         rows: list[tuple[str, str, tuple[dict[str, float], dict[str, float]] | None, str]] = []
-        for label, (s, calibrated) in settings.items():
-            root = Path(tmp) / label
+        for label, (s, calibrated, undistorted) in settings.items():
+            root = Path(tmp) / label.replace(", ", "-")
             init_project(root, settings=s, calibration=Path(tmp) / "calibration.json" if calibrated else None)
             for expr in args.expressions:
-                add_photos(root, expr, [ut / "subject1" / expr / f"{v}.jpg" for v in VIEWS])
+                photos = [ut / "subject1" / expr / f"{v}.jpg" for v in VIEWS]
+                if undistorted:
+                    photos = [
+                        _undistorted(p, rig.cameras[p.stem], Path(tmp) / "undistorted" / expr) for p in photos
+                    ]
+                add_photos(root, expr, photos)
             t0 = time.perf_counter()
             report = _pose_only(root)
             elapsed = time.perf_counter() - t0
@@ -93,7 +118,7 @@ def main() -> None:
             print(f"{label:>24} {expr:>13}  failed: {why}")
             continue
         rot, foc = res
-        focs = " ".join(f"{foc[v]:+7.1f}" for v in VIEWS) if label != "known-intrinsics" else "    (known)"
+        focs = " ".join(f"{foc[v]:+7.1f}" for v in VIEWS) if "known" not in label else "    (known)"
         print(f"{label:>24} {expr:>13} {rot['left']:7.2f} {rot['right']:7.2f} {focs}")
     for label in settings:
         done = [r[2] for r in rows if r[0] == label and r[2] is not None]
@@ -105,9 +130,17 @@ def main() -> None:
         fe = [max(abs(x) for x in foc.values()) for _, foc in done]
         line = f"{label:>24}: worst rotation error {max(errs):.2f} deg, median {np.median(errs):.2f} deg"
         line += f", {n_failed} failed" if n_failed else ""
-        if label != "known-intrinsics":
+        if "known" not in label:
             line += f"; worst focal error {max(fe):.1f} %, median {np.median(fe):.1f} %"
         print(line)
+
+
+def _undistorted(photo: Path, intrinsics: Intrinsics, folder: Path) -> Path:
+    """``photo`` resampled as the calibration's ideal pinhole sees it, saved under ``folder``."""
+    folder.mkdir(parents=True, exist_ok=True)
+    out = folder / f"{photo.stem}.png"
+    save_image(out, undistort_image(load_image(photo), intrinsics))
+    return out
 
 
 def _pose_only(root: Path) -> dict[str, str]:

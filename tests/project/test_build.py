@@ -18,7 +18,7 @@ from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.meshio import read_obj_vertices
 from facesynth.paths import data_root
-from facesynth.project import BuildReport, add_photos, build_project, init_project
+from facesynth.project import BuildReport, BuildSettings, add_photos, build_project, init_project
 from facesynth.project import stages as stages_module
 from facesynth.rotation import rotation_angle_deg
 
@@ -241,3 +241,37 @@ def test_a_photograph_without_a_face_is_left_out_and_the_build_goes_on(tmp_path:
     add_photos(root, "smile", [UT / "subject1" / "smile" / "left.jpg", tmp_path / "back.jpg"])
     report = build_project(root, only=["smile"], until="pose")
     assert "a face was found in 1 of 2 photographs" in report.failed["smile"]
+
+
+def test_a_fixed_rig_is_solved_once_for_every_expression(built: Built, tmp_path: Path) -> None:
+    """``camera_model: fixed-rig``: the expressions share one rig (one focal length, the same
+    relative poses), it matches the checkerboard's, and a second build finds it up to date."""
+    root = tmp_path / "rig"
+    init_project(root, subject="subject1", settings=BuildSettings(camera_model="fixed-rig"))
+    exprs = ("neutral", "smile")
+    for e in exprs:
+        add_photos(root, e, [UT / "subject1" / e / f"{v}.jpg" for v in VIEWS])
+    report = build_project(root, until="pose")
+    assert report.ok, report.failed
+    docs = {e: load_cameras(root / "expressions" / e / "cameras.json") for e in exprs}
+    focals = [c.f for d in docs.values() for c in d.cameras.values()]
+    assert np.ptp(focals) <= 1e-9 * focals[0]
+    for side in ("left", "right"):
+        rel = [d.cameras[side].R @ d.cameras["middle"].R.T for d in docs.values()]
+        assert float(rotation_angle_deg(rel[0], rel[1])) <= 1e-6
+        truth = built.calibration.cameras[side].R_cam_rig @ built.calibration.cameras["middle"].R_cam_rig.T  # type: ignore[operator, union-attr]
+        err = float(rotation_angle_deg(rel[0], truth))
+        assert err <= MAX_RELATIVE_ROTATION_ERR_DEG, f"{side}: {err:.2f} deg"
+    assert all(d.extra["camera_model"] == "fixed-rig" for d in docs.values())
+    again = build_project(root, until="pose")
+    assert {(o.expression, o.stage, o.status) for o in again.outcomes} == {
+        (e, s, "up to date") for e in exprs for s in ("landmarks", "pose")
+    }
+    # Back to each expression on its own: the pose is solved again, and the focal lengths part.
+    doc = json.loads((root / "project.json").read_text())
+    doc["settings"]["camera_model"] = "per-photo"
+    (root / "project.json").write_text(json.dumps(doc))
+    alone = build_project(root, until="pose")
+    assert [o.status for o in alone.outcomes if o.stage == "pose"] == ["done", "done"]
+    f_alone = [load_cameras(root / "expressions" / e / "cameras.json").cameras["middle"].f for e in exprs]
+    assert abs(f_alone[0] - f_alone[1]) > 1.0

@@ -13,9 +13,19 @@ from facesynth.pose.photos import (
 from facesynth.pose.problem import FocalMode, PoseProblem, build_problem
 from facesynth.pose.recover import recover_pose
 from facesynth.pose.result import PoseFailure, PoseResult
+from facesynth.pose.session import (
+    CAMERA_MODELS,
+    CameraModel,
+    RigCamera,
+    SessionPoseOptions,
+    SessionPoseResult,
+    recover_session_pose,
+)
 
 __all__ = [
+    "CAMERA_MODELS",
     "BundleInfo",
+    "CameraModel",
     "FocalMode",
     "OutlierDrop",
     "PhotoPoseOptions",
@@ -24,6 +34,9 @@ __all__ = [
     "PoseFailure",
     "PoseProblem",
     "PoseResult",
+    "RigCamera",
+    "SessionPoseOptions",
+    "SessionPoseResult",
     "build_problem",
     "bundle_adjust",
     "compare_poses",
@@ -31,4 +44,5 @@ __all__ = [
     "hint_from_landmarks",
     "recover_photo_pose",
     "recover_pose",
+    "recover_session_pose",
 ]

@@ -152,18 +152,25 @@ def build_project(
 
         bar = tqdm(total=len(names) * (last + 1), desc="build", unit="stage", file=sys.stderr, leave=False)
     log(f"build of {project.subject!r}: {', '.join(names)}")
-    for name in names:
+    plans: dict[str, list[StagePlan]] = {}
+
+    def run(name: str, first: int, stop: int) -> None:
+        """Stages ``first`` .. ``stop - 1`` of expression ``name``; a failure is recorded."""
+        if name in failed:
+            return
         entry = project.expressions[name]
         folder = project.folder(name)
-        folder.root.mkdir(parents=True, exist_ok=True)
         state = folder.state()
         try:
-            _check_expression(project, entry)
-            user_annotations = name in annotated
-            transferring = builder.transfer_source is not None and not user_annotations
-            plan = builder.plan(entry, folder, source_digest=source_digest if transferring else None)
-            for step in plan[: last + 1]:
-                keep = step.name == "landmarks" and user_annotations
+            if name not in plans:
+                folder.root.mkdir(parents=True, exist_ok=True)
+                _check_expression(project, entry)
+                transferring = builder.transfer_source is not None and name not in annotated
+                plans[name] = builder.plan(
+                    entry, folder, source_digest=source_digest if transferring else None
+                )
+            for step in plans[name][first:stop]:
+                keep = step.name == "landmarks" and name in annotated
                 _run_stage(step, name, entry, folder, state, log, outcomes, keep)
                 if bar is not None:
                     bar.update()
@@ -171,6 +178,20 @@ def build_project(
             failed[name] = str(exc)
             log(f"{name}: FAILED: {exc}")
             outcomes.append(StageOutcome(name, "build", "failed", 0.0, str(exc)))
+
+    if project.settings.camera_model == "per-photo" or last < STAGES.index("pose"):
+        for name in names:
+            run(name, 0, last + 1)
+    else:
+        # The cameras are the session's: every expression's marks first, then one joint pose.
+        pose = STAGES.index("pose")
+        for name in names:
+            run(name, 0, pose)
+        _run_session_pose(builder, project, [n for n in names if n not in failed], log, outcomes, failed)
+        if bar is not None:
+            bar.update(len(names))
+        for name in names:
+            run(name, pose + 1, last + 1)
     if bar is not None:
         bar.close()
     subject_dir = _write_subject(project, tmpl, log)
@@ -212,6 +233,45 @@ def _run_stage(
     state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
     outcomes.append(StageOutcome(name, stage, "done", dt, msg))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
+
+
+def _run_session_pose(
+    builder: Builder,
+    project: Project,
+    names: Sequence[str],
+    log: BuildLog,
+    outcomes: list[StageOutcome],
+    failed: dict[str, str],
+) -> None:
+    """The pose stage of ``names`` together (``settings.camera_model`` shared): up to date only
+    when every one of them is, with the same inputs (any expression's marks change all the
+    cameras)."""
+    if not names:
+        return
+    entries = {n: project.expressions[n] for n in names}
+    inputs = builder.session_inputs(entries)
+    states = {n: project.folder(n).state() for n in names}
+    if all(state.up_to_date("pose", inputs) for state in states.values()):
+        for n in names:
+            outcomes.append(StageOutcome(n, "pose", "up to date", 0.0))
+            log(f"{n}/pose: up to date")
+        return
+    t0 = time.perf_counter()
+    for state in states.values():
+        state.forget("pose")  # a crash below must not leave an old record passing for the new cameras
+    session = builder.session_pose(entries)
+    dt = time.perf_counter() - t0
+    for n in names:
+        folder = project.folder(n)
+        if n in session.failed:
+            failed[n] = session.failed[n]
+            log(f"{n}: FAILED: {session.failed[n]}")
+            outcomes.append(StageOutcome(n, "build", "failed", 0.0, session.failed[n]))
+            continue
+        msg = session.summaries[n]
+        states[n].record("pose", inputs, [folder.cameras.name], {"seconds": round(dt, 2), "summary": msg})
+        outcomes.append(StageOutcome(n, "pose", "done", dt, msg))
+        log(f"{n}/pose: {msg} ({dt:.1f} s for the session)")
 
 
 def _write_subject(project: Project, template: Template, log: BuildLog) -> Path | None:

@@ -30,6 +30,7 @@ from facesynth.errors import NotFoundError, ProjectError
 from facesynth.fileio import atomic_write_json
 from facesynth.landmarks.detect import FaceSelect, check_face_select
 from facesynth.pose.problem import FocalMode
+from facesynth.pose.session import CAMERA_MODELS, CameraModel
 from facesynth.project.layout import PROJECT_FILE, ExpressionFolder, ProjectFiles
 
 __all__ = [
@@ -111,6 +112,13 @@ class BuildSettings:
         person_masks: cut each photograph's person from its background
             (:func:`facesynth.masks.person_mask`, saved as ``masks/VIEW.png``, replaceable by
             the user's own) so the background never gets into a texture.
+        camera_model: whether the expressions were photographed with the same cameras
+            (:mod:`facesynth.pose.session`): ``"per-photo"`` (default: each expression's cameras
+            are recovered from its own photographs, as in the paper), ``"same-intrinsics"``
+            (a photograph named ``V`` was taken with the same camera, hence focal length, in
+            every expression) or ``"fixed-rig"`` (also the cameras' poses relative to each
+            other are the same in every expression). The shared unknowns are then estimated
+            jointly over all the expressions built together.
     """
 
     focal_mode: FocalMode = "shared"
@@ -120,6 +128,7 @@ class BuildSettings:
     face_select: FaceSelect = "dominant"
     stereo_points: int = 4000
     person_masks: bool = True
+    camera_model: CameraModel = "per-photo"
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -143,6 +152,11 @@ class BuildSettings:
         check_face_select(self.face_select, "settings.face_select", ProjectError)
         if not isinstance(self.person_masks, bool):
             raise ProjectError(f"settings.person_masks: expected true or false, got {self.person_masks!r}")
+        if self.camera_model not in CAMERA_MODELS:
+            raise ProjectError(
+                f"settings.camera_model: expected one of {', '.join(CAMERA_MODELS)}, "
+                f"got {self.camera_model!r}"
+            )
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -153,6 +167,7 @@ class BuildSettings:
             "face_select": self.face_select,
             "stereo_points": self.stereo_points,
             "person_masks": self.person_masks,
+            "camera_model": self.camera_model,
         }
 
 
@@ -257,6 +272,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         face_select=s.get("face_select", defaults.face_select),
         stereo_points=s.get("stereo_points", defaults.stereo_points),
         person_masks=s.get("person_masks", defaults.person_masks),
+        camera_model=s.get("camera_model", defaults.camera_model),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

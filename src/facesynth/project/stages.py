@@ -6,7 +6,7 @@ pose, fit, texture; each reads the files of the stages before it and writes its 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
@@ -14,18 +14,25 @@ from typing import Any
 
 import numpy as np
 
-from facesynth.annotations import ImageInfo
-from facesynth.errors import InsufficientDataError, ProjectError
+from facesynth.annotations import Annotations, ImageInfo
+from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
 from facesynth.images import Photo, load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
-from facesynth.pose import PhotoPoseOptions, hint_from_landmarks, recover_photo_pose
+from facesynth.pose import (
+    PhotoPoseOptions,
+    PhotoPoseResult,
+    SessionPoseOptions,
+    hint_from_landmarks,
+    recover_photo_pose,
+    recover_session_pose,
+)
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project
 from facesynth.project.state import digest_files, file_digest
 from facesynth.template import Template
 from facesynth.typing import F32, F64
 
-__all__ = ["BuildLog", "Builder", "StagePlan"]
+__all__ = ["BuildLog", "Builder", "SessionPose", "StagePlan"]
 
 
 @dataclass(frozen=True)
@@ -46,6 +53,15 @@ class StagePlan:
     inputs: Callable[[], str]
     outputs: tuple[str, ...] | Callable[[], list[str]]
     run: Callable[[ExpressionEntry, ExpressionFolder], str]
+
+
+@dataclass(frozen=True)
+class SessionPose:
+    """What :meth:`Builder.session_pose` did: expression -> its one-line summary, and
+    expression -> why its cameras could not be recovered."""
+
+    summaries: Mapping[str, str]
+    failed: Mapping[str, str]
 
 
 class BuildLog:
@@ -312,27 +328,89 @@ class Builder:
             f"{len(result.flagged)} flagged for review in {folder.transfer.name} and left out"
         )
 
-    def pose(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
-        ann = folder.load_annotations()
+    def _pose_options(self, entry: ExpressionEntry, ann: Annotations) -> PhotoPoseOptions:
         known = None
         if self.calibration is not None:
             known = {v: self.intrinsics(v).f for v in ann.images}  # type: ignore[union-attr]
         photos = {v: self.project.photo_path(entry.photos[v]) for v in ann.images}
-        options = PhotoPoseOptions.for_photos(self.project.settings.focal_mode, known, photos)
+        return PhotoPoseOptions.for_photos(self.project.settings.focal_mode, known, photos)
+
+    def pose(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
+        ann = folder.load_annotations()
+        options = self._pose_options(entry, ann)
         solved = recover_photo_pose(ann, self.template, options)
-        result, start, dropped = solved.pose, solved.start, solved.dropped
         folder.save_cameras(solved.to_camera_set())
-        std = solved.focal_std_px  # empty when the focal lengths are known
-        focal = ", ".join(
-            f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std else "") for v, c in result.cameras.items()
-        )
-        # The +- is the marks' scatter propagated (first order); detected landmarks also err
-        # systematically, by more (benchmarks/accuracy_rig.py: 13-44 % on the UTwente rig).
-        focal += " px (known)" if known is not None else " px (+- from the marks' scatter only)"
-        return (
-            f"RMS {result.rms_px:.2f} px (start: {start}), {dropped} outlier mark(s) dropped, "
-            f"focal lengths {focal}"
-        )
+        return _pose_summary(solved)
+
+    # --- the session's cameras (settings.camera_model other than "per-photo") --------------
+    def session_inputs(self, entries: Mapping[str, ExpressionEntry]) -> str:
+        """Digest of what the session's pose reads: every expression's annotations and
+        photographs, the settings, the calibration and which expressions take part."""
+        files: list[Path] = []
+        for name, entry in entries.items():
+            files += [self.project.folder(name).annotations, *self.photo_files(entry)]
+        s = self.project.settings
+        return digest_files(files, [s.focal_mode, s.camera_model, self.calibration_digest, list(entries)])
+
+    def session_pose(self, entries: Mapping[str, ExpressionEntry]) -> SessionPose:
+        """The pose stage of every expression at once, under the project's camera model
+        (:func:`facesynth.pose.recover_session_pose`): each expression's own solution first
+        (:func:`facesynth.pose.recover_photo_pose`, which also drops the outlying marks), then
+        the joint one, whose cameras are saved. An expression whose own solution fails is
+        reported and left out; when the joint solution fails its checks, each expression keeps
+        its own cameras and the summary says why."""
+        model = self.project.settings.camera_model
+        starts: dict[str, PhotoPoseResult] = {}
+        failed: dict[str, str] = {}
+        exif: dict[str, Mapping[str, float]] = {}
+        for name, entry in entries.items():
+            folder = self.project.folder(name)
+            try:
+                ann = folder.load_annotations()
+                options = self._pose_options(entry, ann)
+                starts[name] = recover_photo_pose(ann, self.template, options)
+            except FacesynthError as exc:
+                failed[name] = f"pose: {exc}"
+                continue
+            if options.exif_focal_px:
+                exif[name] = options.exif_focal_px
+        summaries: dict[str, str] = {}
+        if not starts:
+            return SessionPose(summaries, failed)
+        known = None
+        if self.calibration is not None:
+            known = {v: c.f for v, c in self.calibration.cameras.items()}
+        why_alone = None
+        if known is not None and model == "same-intrinsics":
+            why_alone = "the calibration gives the intrinsics: nothing more to share"
+        else:
+            result = recover_session_pose(
+                starts,
+                self.template,
+                SessionPoseOptions(
+                    camera_model=model,
+                    focal_mode="fixed" if known is not None else self.project.settings.focal_mode,
+                    known_focal_px=known,
+                    exif_focal_px=exif or None,
+                ),
+            )
+            if result.failure is not None:
+                why_alone = f"the joint solution was not kept: {result.failure.message}"
+        for name, solved in starts.items():
+            folder = self.project.folder(name)
+            if why_alone is not None:
+                folder.save_cameras(solved.to_camera_set())
+                summaries[name] = f"{_pose_summary(solved)}; its own cameras ({why_alone})"
+                continue
+            folder.save_cameras(result.camera_set(name))
+            focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras[name].items())
+            summaries[name] = (
+                f"{model} over {len(starts)} expression(s): RMS {result.expression_rms_px[name]:.2f} px "
+                f"(alone {result.start_rms_px[name]:.2f} px, start: {solved.start}), "
+                f"{solved.dropped} outlier mark(s) dropped, focal lengths {focal} px"
+                + (" (known)" if known is not None else " (shared by the session)")
+            )
+        return SessionPose(summaries, failed)
 
     def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
         from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
@@ -407,3 +485,19 @@ class Builder:
             share = 100 * float(np.median(kept))
             note += f", {len(kept)} cut (they keep {share:.0f} % of the model's silhouette)"
         return out, note
+
+
+def _pose_summary(solved: PhotoPoseResult) -> str:
+    """The pose stage's one line for one expression solved alone."""
+    result = solved.pose
+    std = solved.focal_std_px  # empty when the focal lengths are known
+    focal = ", ".join(
+        f"{v} {c.f:.0f}" + (f" +- {std[v]:.0f}" if v in std else "") for v, c in result.cameras.items()
+    )
+    # The +- is the marks' scatter propagated (first order); detected landmarks also err
+    # systematically, by more (benchmarks/accuracy_rig.py: 13-44 % on the UTwente rig).
+    focal += " px (known)" if solved.focal_known else " px (+- from the marks' scatter only)"
+    return (
+        f"RMS {result.rms_px:.2f} px (start: {solved.start}), {solved.dropped} outlier mark(s) dropped, "
+        f"focal lengths {focal}"
+    )
