@@ -267,6 +267,9 @@ def test_a_fixed_rig_is_solved_once_for_every_expression(built: Built, tmp_path:
     assert {(o.expression, o.stage, o.status) for o in again.outcomes} == {
         (e, s, "up to date") for e in exprs for s in ("landmarks", "pose")
     }
+    # Building one expression still solves (here: checks) the session's cameras over both.
+    one = build_project(root, only=["smile"], until="pose")
+    assert ("neutral", "pose", "up to date") in {(o.expression, o.stage, o.status) for o in one.outcomes}
     # Back to each expression on its own: the pose is solved again, and the focal lengths part.
     doc = json.loads((root / "project.json").read_text())
     doc["settings"]["camera_model"] = "per-photo"

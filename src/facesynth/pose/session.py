@@ -29,7 +29,7 @@ from __future__ import annotations
 from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from typing import Literal, get_args
+from typing import Any, Literal, get_args
 
 import numpy as np
 import scipy.sparse
@@ -606,21 +606,30 @@ def _solve(model: _Model) -> SessionPoseResult:
         J = model.jacobian(x)
         return J.toarray() if dense else J
 
-    result = least_squares(
-        model.residuals,
-        model.x0(),
-        jac=jac,
-        method="trf",
-        tr_solver="exact" if dense else "lsmr",
-        tr_options={} if dense else {"atol": 1e-12, "btol": 1e-12},
-        x_scale="jac",
-        loss=opts.loss,
-        f_scale=opts.loss_scale_px,
-        ftol=1e-8,
-        xtol=1e-8,
-        gtol=1e-12,
-        max_nfev=opts.max_evaluations,
-    )
+    def run(x0: F64, loss: RobustLoss) -> Any:
+        return least_squares(
+            model.residuals,
+            x0,
+            jac=jac,
+            method="trf",
+            tr_solver="exact" if dense else "lsmr",
+            tr_options={} if dense else {"atol": 1e-12, "btol": 1e-12},
+            x_scale="jac",
+            loss=loss,
+            f_scale=opts.loss_scale_px,
+            ftol=1e-8,
+            xtol=1e-8,
+            gtol=1e-12,
+            max_nfev=opts.max_evaluations,
+        )
+
+    # Least squares first, then the robust loss from there: started tens of pixels off (the
+    # expressions' own solutions disagree), the robust loss alone treats every mark as an
+    # outlier and stalls (measured: 38 px RMS left on two UTwente expressions). The marks were
+    # already cleaned of outliers by each expression's own solve.
+    result = run(model.x0(), "linear")
+    if opts.loss != "linear" and np.all(np.isfinite(result.x)):
+        result = run(result.x, opts.loss)
     x = result.x if np.all(np.isfinite(result.x)) else model.x0()
     return _result(model, x, bool(result.status > 0), str(result.message))
 

@@ -187,7 +187,14 @@ def build_project(
         pose = STAGES.index("pose")
         for name in names:
             run(name, 0, pose)
-        _run_session_pose(builder, project, [n for n in names if n not in failed], log, outcomes, failed)
+        # Expressions not being built but already marked take part too (their cameras are the
+        # session's as well): ``--only smile`` must not shrink the session to one expression.
+        others = [
+            n for n in project.expressions if n not in names and project.folder(n).annotations.is_file()
+        ]
+        taking_part = {n for n in names if n not in failed} | set(others)
+        session = [n for n in project.expressions if n in taking_part]  # one order, one digest
+        _run_session_pose(builder, project, session, log, outcomes, failed, set(others))
         if bar is not None:
             bar.update(len(names))
         for name in names:
@@ -242,10 +249,11 @@ def _run_session_pose(
     log: BuildLog,
     outcomes: list[StageOutcome],
     failed: dict[str, str],
+    others: set[str],
 ) -> None:
     """The pose stage of ``names`` together (``settings.camera_model`` shared): up to date only
     when every one of them is, with the same inputs (any expression's marks change all the
-    cameras)."""
+    cameras). ``others``: those among ``names`` not being built, whose failure is only logged."""
     if not names:
         return
     entries = {n: project.expressions[n] for n in names}
@@ -263,6 +271,9 @@ def _run_session_pose(
     dt = time.perf_counter() - t0
     for n in names:
         folder = project.folder(n)
+        if n in session.failed and n in others:
+            log(f"{n}: left out of the session's cameras: {session.failed[n]}")
+            continue
         if n in session.failed:
             failed[n] = session.failed[n]
             log(f"{n}: FAILED: {session.failed[n]}")
