@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from facesynth.checks import as_array
 from facesynth.errors import InputError, ProjectError
+from facesynth.texture.atlas import TextureBlend
 from facesynth.texture.metrics import psnr, ssim
 from facesynth.typing import F64
 
@@ -26,7 +27,9 @@ __all__ = [
     "HoldoutResult",
     "HoldoutScore",
     "face_region",
+    "gradient_energy",
     "holdout_check",
+    "inner_face_region",
     "save_side_by_side",
     "score_render",
 ]
@@ -35,12 +38,14 @@ __all__ = [
 @dataclass(frozen=True)
 class HoldoutScore:
     """PSNR (dB) and SSIM over ``pixels`` pixels of the face region; ``coverage``: the share of
-    the region the model covered."""
+    the region the model covered; ``sharpness``: the render's mean gradient magnitude over the
+    photograph's in the inner face (:func:`inner_face_region`; 1 is as sharp, NaN without one)."""
 
     psnr_db: float
     ssim: float
     pixels: int
     coverage: float
+    sharpness: float = float("nan")
 
 
 def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
@@ -55,17 +60,50 @@ def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
     return out
 
 
-def score_render(render: F64, coverage: F64, photo: F64, region: NDArray[np.bool_]) -> HoldoutScore:
-    """Compare a render with the photograph over ``region``."""
+def inner_face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
+    """(H, W) mask inside the convex hull of the eyebrows, eyes, nose and mouth (iBUG 17-67):
+    where a texture's detail shows (and ghosts when photographs are averaged out of register)."""
+    import cv2
+
+    p = as_array(points68, "points68", (68, 2))[17:]
+    hull = cv2.convexHull(np.round(p).astype(np.int32))
+    mask = np.zeros((height, width), dtype=np.uint8)
+    cv2.fillConvexPoly(mask, hull, 1)
+    out: NDArray[np.bool_] = mask.astype(bool)
+    return out
+
+
+def gradient_energy(image: F64, region: NDArray[np.bool_]) -> float:
+    """Mean gradient magnitude (Sobel, of the grey image) over ``region``."""
+    import cv2
+
+    grey = np.asarray(image, dtype=np.float32).mean(axis=2)
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    return float(np.sqrt(gx * gx + gy * gy)[region].mean())
+
+
+def score_render(
+    render: F64,
+    coverage: F64,
+    photo: F64,
+    region: NDArray[np.bool_],
+    inner: NDArray[np.bool_] | None = None,
+) -> HoldoutScore:
+    """Compare a render with the photograph over ``region`` (and its sharpness over ``inner``)."""
     if render.shape != photo.shape or region.shape != photo.shape[:2]:
         raise InputError(
             f"render, photo, region: shapes differ ({render.shape}, {photo.shape}, {region.shape})"
         )
+    sharpness = float("nan")
+    if inner is not None and inner.any():
+        sharpness = gradient_energy(render, inner) / max(gradient_energy(photo, inner), 1e-12)
     return HoldoutScore(
         psnr_db=psnr(render, photo, region),
         ssim=ssim(render, photo, region),
         pixels=int(region.sum()),
         coverage=float(np.mean(coverage[region] > 0.5)),
+        sharpness=sharpness,
     )
 
 
@@ -108,6 +146,7 @@ def holdout_check(
     photo_path: str | os.PathLike[str],
     *,
     texture_size: int = 1024,
+    blend: TextureBlend = "multiband",
 ) -> HoldoutResult:
     """Render the built ``expression`` and, for comparison, the untouched template textured the
     same way (same cameras, same photographs) into a held-out photograph; score both.
@@ -136,12 +175,13 @@ def holdout_check(
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)
     region = face_region(face.points, w, h)
+    inner = inner_face_region(face.points, w, h)
     ids = np.array(IBUG_POSE)
     shared_f = float(np.median([c.f for c in cams.values()]))
     models = {"fit": folder.read_vertices(), "template": template.vertices}
     renders, scores, focal = {}, {}, {}
     for label, vertices in models.items():
-        mesh, textures = template_textures(template, vertices, photos, texture_size)
+        mesh, textures = template_textures(template, vertices, photos, texture_size, blend=blend)
         located = locate_camera(
             vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
         )
@@ -149,6 +189,6 @@ def holdout_check(
             located.camera, mesh, {name: t.texture for name, t in textures.items()}
         )
         renders[label] = render
-        scores[label] = score_render(render, coverage, image, region)
+        scores[label] = score_render(render, coverage, image, region, inner)
         focal[label] = located.camera.f
     return HoldoutResult(photo=image, region=region, renders=renders, scores=scores, focal_px=focal)

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
@@ -16,7 +17,19 @@ from facesynth.texture.consistency import colour_corrections
 from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map, mask_feather
 from facesynth.typing import F32, F64
 
-__all__ = ["AtlasTexture", "extract_atlas"]
+__all__ = ["BLENDS", "AtlasTexture", "TextureBlend", "extract_atlas"]
+
+TextureBlend = Literal["multiband", "paper"]
+BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
+
+# The multi-band blend (Burt & Adelson 1983; for textures from photographs, Baumberg 2002): each
+# photograph is split at a Gaussian of this standard deviation (its pixels) into a low band,
+# blended with the paper's weights (§3.2), and the detail above it, taken per texel from the
+# photographs weighted by m_k ** DETAIL_POWER, i.e. nearly all from the best-placed one. Cameras
+# and shape err by a few pixels between photographs: averaged, the detail of the eyes and mouth
+# ghosts; taken from one photograph it stays sharp, while the low band still hides the seams.
+BAND_SIGMA_PX = 2.0
+DETAIL_POWER = 8.0
 
 CONSISTENCY_SAMPLES = 60000
 
@@ -122,10 +135,14 @@ def blend_points(
     corrections: dict[str, tuple[F64, F64]] | None = None,
     allowed: NDArray[np.int64] | None = None,
     tick: Callable[[str], None] | None = None,
+    blend: TextureBlend = "paper",
 ) -> tuple[F64, F64, dict[str, tuple[F64, F64]]]:
     """Sums ``sum m_k`` (N,) and ``sum m_k (g_k I_k + o_k)`` (N, 3) over the photographs, for
     surface points with unit normals, and the colour corrections used (estimated from a random
-    subset of the points unless given)."""
+    subset of the points unless given). With ``blend="multiband"`` the colour sums are those of
+    the multi-band blend (:data:`BAND_SIGMA_PX`): ``acc_c / acc_w`` is still the texel's colour."""
+    if blend not in BLENDS:
+        raise InputError(f"blend: expected one of {BLENDS}, got {blend!r}")
     N = len(points)
     names = [view[0].name for view in views]
     if corrections is None:
@@ -143,6 +160,9 @@ def blend_points(
             corrections = colour_corrections(names, W, C)
     acc_w = np.zeros(N)
     acc_c = np.zeros((N, 3))
+    if blend == "multiband":
+        _blend_bands(points, normals, views, corrections, allowed, acc_w, acc_c, tick)
+        return acc_w, acc_c, corrections
     for k, (photo, zbuf, feather) in enumerate(views):
         gain, offset = corrections[photo.name]
         _contribution(
@@ -152,6 +172,52 @@ def blend_points(
         if tick:
             tick(f"blend {photo.name}")
     return acc_w, acc_c, corrections
+
+
+def split_bands(image: F32, sigma_px: float = BAND_SIGMA_PX) -> tuple[F32, F32]:
+    """(low, detail) of an (H, W, 3) image: its Gaussian blur of ``sigma_px`` and the rest."""
+    import cv2
+
+    low: F32 = np.asarray(
+        cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.float32), (0, 0), sigma_px), dtype=np.float32
+    )
+    return low, (image - low).astype(np.float32)
+
+
+def _blend_bands(
+    points: F64,
+    normals: F64,
+    views: Sequence[PreparedView],
+    corrections: dict[str, tuple[F64, F64]],
+    allowed: NDArray[np.int64] | None,
+    acc_w: F64,
+    acc_c: F64,
+    tick: Callable[[str], None] | None,
+) -> None:
+    """The multi-band blend into ``acc_w``, ``acc_c`` (see :data:`BAND_SIGMA_PX`): on return
+    ``acc_c / acc_w`` is the low bands' paper blend plus the detail of the best views."""
+    N = len(points)
+    detail_w = np.zeros(N)
+    detail_c = np.zeros((N, 3))
+    for k, (photo, zbuf, feather) in enumerate(views):
+        gain, offset = corrections[photo.name]
+        low, detail = split_bands(photo.image)
+        w, c_low = _contribution(
+            replace(photo, image=low), zbuf, feather, points, normals, store=True, allowed=allowed, bit=k
+        )
+        _, c_detail = _contribution(
+            replace(photo, image=detail), zbuf, feather, points, normals, store=True, allowed=allowed, bit=k
+        )
+        w64 = w.astype(np.float64)
+        acc_w += w64
+        acc_c += w64[:, None] * (c_low * gain + offset)
+        sharp = w64**DETAIL_POWER
+        detail_w += sharp
+        detail_c += sharp[:, None] * (c_detail * gain)
+        if tick:
+            tick(f"blend {photo.name}")
+    seen = detail_w > 0
+    acc_c[seen] += acc_w[seen, None] * (detail_c[seen] / detail_w[seen, None])
 
 
 def finish_texture(
@@ -216,6 +282,7 @@ def extract_atlas(
     uv_offset: float = 0.0,
     views: list[PreparedView] | None = None,
     corrections: dict[str, tuple[F64, F64]] | None = None,
+    blend: TextureBlend = "multiband",
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -234,6 +301,11 @@ def extract_atlas(
     ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`) and ``corrections``
     reuse work done for another part.
 
+    ``blend``: ``"multiband"`` (default; beyond the paper: the low frequencies blended with the
+    paper's weights, the detail from the best-placed photographs, so that many photographs give a
+    sharper texture, not a blurrier one; :data:`BAND_SIGMA_PX`) or ``"paper"`` (§3.2's weighted
+    average of the colours).
+
     Raises:
         InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
     """
@@ -241,6 +313,8 @@ def extract_atlas(
         raise InputError("photos: need at least one photograph")
     if not (isinstance(size, int) and 16 <= size <= 16384):
         raise InputError(f"size: expected a texture size between 16 and 16384, got {size!r}")
+    if blend not in BLENDS:
+        raise InputError(f"blend: expected one of {BLENDS}, got {blend!r}")
     surface = texel_surface(mesh, size, triangles=triangles, uv_offset=uv_offset)
     flat, texel_tri, inside, points, normals = (
         surface.flat, surface.triangle, surface.inside, surface.points, surface.normals
@@ -261,7 +335,7 @@ def extract_atlas(
 
     acc_w, acc_c, corrections = blend_points(
         points, normals, views, colour_consistency=colour_consistency, corrections=corrections,
-        allowed=allowed, tick=tick,
+        allowed=allowed, tick=tick, blend=blend,
     )  # fmt: skip
     texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)
     tick("fill")

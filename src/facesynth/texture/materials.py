@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from facesynth.images import Photo
 from facesynth.render import TexturedMesh
 from facesynth.template import Template
-from facesynth.texture.atlas import AtlasTexture, extract_atlas, prepare_views
+from facesynth.texture.atlas import AtlasTexture, TextureBlend, extract_atlas, prepare_views
 from facesynth.texture.parts import part_photos
 from facesynth.texture.weights import RAMP_PX
 
@@ -26,13 +26,14 @@ def extract_material_textures(
     ramp_px: float = RAMP_PX,
     progress: Callable[[str], None] | None = None,
     triangle_photos: NDArray[np.int64] | None = None,
+    blend: TextureBlend = "multiband",
 ) -> dict[str, AtlasTexture]:
     """A texture per material (:meth:`TexturedMesh.texture_groups`), largest first.
 
     The photographs' z-buffers are of the whole mesh (parts hide one another); colour
     corrections are estimated on the largest material and applied to all. A single-material
     mesh gives one texture under the name ``""``. ``triangle_photos``: see
-    :func:`facesynth.texture.atlas.extract_atlas`.
+    :func:`facesynth.texture.atlas.extract_atlas`, and so is ``blend``.
     """
     views = prepare_views(mesh, photos, ramp_px, progress)
     out: dict[str, AtlasTexture] = {}
@@ -49,6 +50,7 @@ def extract_material_textures(
             views=views,
             corrections=corrections,
             triangle_photos=triangle_photos,
+            blend=blend,
         )
         corrections = atlas.corrections
         out[name] = atlas
@@ -56,16 +58,23 @@ def extract_material_textures(
 
 
 def template_textures(
-    template: Template, vertices: NDArray[np.float64], photos: Sequence[Photo], size: int
+    template: Template,
+    vertices: NDArray[np.float64],
+    photos: Sequence[Photo],
+    size: int,
+    *,
+    blend: TextureBlend = "multiband",
 ) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
     """The mesh ``vertices`` (template topology, (V, 3) float64) and its textures per material
     from ``photos`` (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the
-    side: :func:`facesynth.texture.parts.part_photos`)."""
+    side: :func:`facesynth.texture.parts.part_photos`), blended by ``blend``
+    (:func:`facesynth.texture.atlas.extract_atlas`)."""
     mesh = TexturedMesh.from_template(template, vertices)
     textures = extract_material_textures(
         mesh,
         photos,
         size=size,
         triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
+        blend=blend,
     )
     return mesh, textures
