@@ -5,8 +5,11 @@ only (automatic landmarks, nothing known about the cameras), then the right came
 from the right photograph's landmarks alone (``facesynth locate``; focal length: the build's),
 the model rendered into it and compared with the real right photograph over the face (the
 polygon of its detected jawline and eyebrows): PSNR and SSIM, against the same for the untouched
-template textured the same way. Side-by-side pictures (photograph | fit | template) go to
-``artifacts/holdout_EXPR.png``.
+template textured the same way, and the sharpness of the fit's render (mean gradient
+magnitude in the inner face, render over photograph). The fit is textured twice: as the build
+does (photographs registered to each other, multi-band blend) and as it did before issue 13
+(the paper's blend of the photographs as the pose stage placed them). Side-by-side pictures
+(photograph | fit | template) go to ``artifacts/holdout_EXPR.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_holdout.py [--expressions neutral smile ...]``
 """
@@ -49,17 +52,20 @@ def main() -> None:
                 print(f"{e}: build failed: {report.failed[e]}")
                 continue
             r = holdout_check(root, e, subject / e / "right.jpg")
+            plain = holdout_check(root, e, subject / e / "right.jpg", blend="paper", register=False)
             save_side_by_side(out / f"holdout_{e}.png", r.photo, r.renders, r.region)
-            rows.append((e, r))
-    head = ("fit PSNR", "tmpl PSNR", "gain dB", "fit SSIM", "tmpl SSIM")
-    print(f"{'expression':>13} " + " ".join(f"{h:>9}" for h in head) + f" {'pixels':>7}")
-    for e, r in rows:
+            rows.append((e, r, plain.scores["fit"]))
+    head = ("fit PSNR", "tmpl PSNR", "gain dB", "fit SSIM", "tmpl SSIM", "sharp", "paper PSNR", "sharp")
+    print(f"{'expression':>13} " + " ".join(f"{h:>10}" for h in head) + f" {'pixels':>7}")
+    for e, r, p in rows:
         f, t = r.scores["fit"], r.scores["template"]
         gain = f.psnr_db - t.psnr_db
         print(
-            f"{e:>13} {f.psnr_db:9.2f} {t.psnr_db:9.2f} {gain:+9.2f} {f.ssim:9.3f} {t.ssim:9.3f} "
-            f"{f.pixels:7d}"
+            f"{e:>13} {f.psnr_db:10.2f} {t.psnr_db:10.2f} {gain:+10.2f} {f.ssim:10.3f} {t.ssim:10.3f} "
+            f"{f.sharpness:10.3f} {p.psnr_db:10.2f} {p.sharpness:10.3f} {f.pixels:7d}"
         )
+    print("sharp: the fit's render's inner-face gradient energy over the photograph's; paper: the")
+    print("fit textured with the paper's blend, photographs as placed (before issue 13)")
     print(f"side-by-side pictures (photograph | fit | template) in {out}/holdout_*.png")
 
 

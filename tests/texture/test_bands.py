@@ -2,26 +2,24 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
 from facesynth.errors import InputError
-from facesynth.images import Photo
-from facesynth.project.holdout import gradient_energy
-from facesynth.render import rasterize, render_textured
-from facesynth.rotation import rodrigues
+from facesynth.images import save_image
+from facesynth.project import add_photos, build_project, init_project
+from facesynth.project.holdout import holdout_check
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import extract_atlas, split_bands
 from facesynth.texture.atlas import blend_points, prepare_views, texel_surface
-from facesynth.texture.metrics import psnr
 
-# Cameras turned by this much (a few pixels at the face) stand for the misregistration of
-# recovered cameras and shapes.
-MISREGISTRATION_DEG = 0.35
-# The multi-band texture is sharper than the paper's average (gradient energy ratio) ...
-MIN_SHARPER = 1.05
+# The multi-band texture is sharper than the paper's average (held-out gradient energy ratio;
+# benchmarks/accuracy_many_views.py measured 0.802 against 0.744 from 3 views) ...
+MIN_SHARPER = 1.04
 # ... and reproduces the held-out view no worse than it, within this (dB).
 PSNR_SLACK_DB = 0.3
 
@@ -50,25 +48,25 @@ def test_one_photograph_gives_the_same_texture_either_way(scene) -> None:  # typ
 
 
 @pytest.mark.slow
-def test_misregistered_photographs_blend_sharper_in_bands(scene) -> None:  # type: ignore[no-untyped-def]
-    """Four photographs whose cameras are slightly off: the paper's average ghosts the detail;
-    the multi-band blend keeps it, and re-renders a held-out view at least as faithfully."""
-    rng = np.random.default_rng(1)
-    train = []
-    for photo in scene.photos[:4]:
-        turn = rodrigues(np.radians(MISREGISTRATION_DEG) * rng.normal(size=3) / np.sqrt(3))
-        train.append(Photo(photo.name, photo.camera.replace(R=turn @ photo.camera.R), photo.image))
-    held = scene.photos[4]
-    frag = rasterize(held.camera, scene.mesh.vertices, scene.mesh.triangles)
-    pts = frag.interpolate(scene.mesh.vertices, scene.mesh.triangles)
-    face = frag.mask & (pts[..., 2] > -2.0) & (pts[..., 1] > -12.0) & (pts[..., 1] < 8.0)
-    renders = {}
-    for blend in ("paper", "multiband"):
-        atlas = extract_atlas(scene.mesh, train, size=1024, blend=blend)  # type: ignore[arg-type]
-        renders[blend], _ = render_textured(held.camera, scene.mesh, atlas.texture)
-    sharp = {b: gradient_energy(r, face) / gradient_energy(held.image, face) for b, r in renders.items()}
+def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    """The LPS scan built from three of its renders (cameras and shape recovered, a few pixels
+    out of register), rendered into a fourth: the multi-band texture keeps more of the detail
+    than the paper's average, and reproduces the view as faithfully."""
+    files = []
+    for photo in scene.photos:
+        files.append(tmp_path / f"{photo.name}.png")
+        save_image(files[-1], photo.image)
+    root = tmp_path / "lps"
+    init_project(root, subject="lps")
+    add_photos(root, "neutral", [files[0], files[2], files[3]])
+    report = build_project(root)
+    assert report.ok, report.failed
+    scores = {
+        b: holdout_check(root, "neutral", files[4], blend=b).scores["fit"] for b in ("paper", "multiband")
+    }
+    sharp = {b: s.sharpness for b, s in scores.items()}
     assert sharp["multiband"] >= MIN_SHARPER * sharp["paper"], sharp
-    db = {b: psnr(r, held.image, face) for b, r in renders.items()}
+    db = {b: s.psnr_db for b, s in scores.items()}
     assert db["multiband"] >= db["paper"] - PSNR_SLACK_DB, db
 
 

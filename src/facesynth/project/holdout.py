@@ -147,13 +147,15 @@ def holdout_check(
     *,
     texture_size: int = 1024,
     blend: TextureBlend = "multiband",
+    register: bool = True,
 ) -> HoldoutResult:
     """Render the built ``expression`` and, for comparison, the untouched template textured the
     same way (same cameras, same photographs) into a held-out photograph; score both.
 
     Each model locates the held-out camera from the photograph's landmarks against its own
     landmark vertices (``facesynth locate``), so a model whose shape is wrong is also placed
-    worse, as it would be in use.
+    worse, as it would be in use. ``blend`` and ``register``: how the textures are made
+    (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
     """
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
@@ -181,7 +183,9 @@ def holdout_check(
     models = {"fit": folder.read_vertices(), "template": template.vertices}
     renders, scores, focal = {}, {}, {}
     for label, vertices in models.items():
-        mesh, textures = template_textures(template, vertices, photos, texture_size, blend=blend)
+        mesh, textures = template_textures(
+            template, vertices, photos, texture_size, blend=blend, register=register
+        )
         located = locate_camera(
             vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
         )

@@ -32,6 +32,7 @@ from facesynth.landmarks.detect import FaceSelect, check_face_select
 from facesynth.pose.problem import FocalMode
 from facesynth.pose.session import CAMERA_MODELS, CameraModel
 from facesynth.project.layout import PROJECT_FILE, ExpressionFolder, ProjectFiles
+from facesynth.texture.atlas import BLENDS, TextureBlend
 
 __all__ = [
     "PROJECT_FILE",
@@ -119,6 +120,13 @@ class BuildSettings:
             every expression) or ``"fixed-rig"`` (also the cameras' poses relative to each
             other are the same in every expression). The shared unknowns are then estimated
             jointly over all the expressions built together.
+        texture_blend: ``"multiband"`` (default: the low frequencies blended with the paper's
+            weights, the detail from the best-placed photographs) or ``"paper"`` (§3.2's
+            weighted average); :func:`facesynth.texture.extract_atlas`.
+        register_photos: before blending, turn and shift each photograph's camera slightly so
+            that its colours agree with the others' on the fitted mesh
+            (:func:`facesynth.texture.registration.register_photos`; the texture only, the
+            cameras saved by the pose stage stay as they are).
     """
 
     focal_mode: FocalMode = "shared"
@@ -129,6 +137,8 @@ class BuildSettings:
     stereo_points: int = 4000
     person_masks: bool = True
     camera_model: CameraModel = "per-photo"
+    texture_blend: TextureBlend = "multiband"
+    register_photos: bool = True
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -157,6 +167,14 @@ class BuildSettings:
                 f"settings.camera_model: expected one of {', '.join(CAMERA_MODELS)}, "
                 f"got {self.camera_model!r}"
             )
+        if self.texture_blend not in BLENDS:
+            raise ProjectError(
+                f"settings.texture_blend: expected one of {', '.join(BLENDS)}, got {self.texture_blend!r}"
+            )
+        if not isinstance(self.register_photos, bool):
+            raise ProjectError(
+                f"settings.register_photos: expected true or false, got {self.register_photos!r}"
+            )
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -168,6 +186,8 @@ class BuildSettings:
             "stereo_points": self.stereo_points,
             "person_masks": self.person_masks,
             "camera_model": self.camera_model,
+            "texture_blend": self.texture_blend,
+            "register_photos": self.register_photos,
         }
 
 
@@ -273,6 +293,8 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         stereo_points=s.get("stereo_points", defaults.stereo_points),
         person_masks=s.get("person_masks", defaults.person_masks),
         camera_model=s.get("camera_model", defaults.camera_model),
+        texture_blend=s.get("texture_blend", defaults.texture_blend),
+        register_photos=s.get("register_photos", defaults.register_photos),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

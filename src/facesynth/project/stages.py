@@ -165,7 +165,12 @@ class Builder:
                 # The user's own masks are inputs (a replaced mask re-textures); the build's are outputs.
                 lambda: digest_files(
                     [folder.annotations, folder.cameras, folder.mesh, *photos, *folder.user_masks(views)],
-                    [settings["texture_size"], settings["person_masks"]],
+                    [
+                        settings["texture_size"],
+                        settings["person_masks"],
+                        settings["texture_blend"],
+                        settings["register_photos"],
+                    ],
                 ),
                 lambda: [*folder.texture_outputs(), *folder.build_masks(views)],
                 self.texture,
@@ -446,12 +451,28 @@ class Builder:
         masks = ""
         if self.project.settings.person_masks:
             photos, masks = self.person_masks(folder, photos, vertices)
-        _, textures = template_textures(self.template, vertices, photos, self.project.settings.texture_size)
+        s = self.project.settings
+        registered = ""
+        if s.register_photos:
+            from facesynth.render import TexturedMesh
+            from facesynth.texture.registration import register_photos
+
+            reg = register_photos(TexturedMesh.from_template(self.template, vertices), photos)
+            photos = reg.photos
+            registered = (
+                f"; photographs registered (median shift {np.median(list(reg.shift_px.values())):.1f} px, "
+                f"colour disagreement {reg.rms_before:.3f} -> {reg.rms_after:.3f}"
+                + (f"; kept as they were: {', '.join(reg.kept)}" if reg.kept else "")
+                + ")"
+            )
+        _, textures = template_textures(
+            self.template, vertices, photos, s.texture_size, blend=s.texture_blend, register=False
+        )
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
         return (
-            f"{len(textures)} texture(s), {100 * first.unseen_fraction:.1f} % of the skin's UV area "
-            f"unseen{masks}"
+            f"{len(textures)} texture(s) ({s.texture_blend} blend), {100 * first.unseen_fraction:.1f} % "
+            f"of the skin's UV area unseen{masks}{registered}"
         )
 
     def person_masks(

@@ -28,8 +28,15 @@ BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
 # photographs weighted by m_k ** DETAIL_POWER, i.e. nearly all from the best-placed one. Cameras
 # and shape err by a few pixels between photographs: averaged, the detail of the eyes and mouth
 # ghosts; taken from one photograph it stays sharp, while the low band still hides the seams.
-BAND_SIGMA_PX = 2.0
-DETAIL_POWER = 8.0
+# Measured (benchmarks/accuracy_many_views.py's builds, photographs registered, held-out
+# sharpness / PSNR): 16 views: paper 0.660 / 23.06 dB; sigma 2, power 8: 0.672 / 23.07;
+# 4, 32: 0.693 / 23.09; 8, 64: 0.718 / 23.06. 3 views: paper 0.744 / 23.06; 4, 32: 0.802 /
+# 23.03; 8, 64: 0.839 / 23.02. But with the true cameras and shape (the LPS scan's own renders)
+# the wider detail band costs PSNR, where the best photograph changes from texel to texel:
+# 43.43 dB with the paper's blend, 43.41 at 2, 8; 42.78 at 4, 32; 40.08 at 8, 64. 4, 32 is
+# the compromise kept.
+BAND_SIGMA_PX = 4.0
+DETAIL_POWER = 32.0
 
 CONSISTENCY_SAMPLES = 60000
 
@@ -174,10 +181,12 @@ def blend_points(
     return acc_w, acc_c, corrections
 
 
-def split_bands(image: F32, sigma_px: float = BAND_SIGMA_PX) -> tuple[F32, F32]:
-    """(low, detail) of an (H, W, 3) image: its Gaussian blur of ``sigma_px`` and the rest."""
+def split_bands(image: F32, sigma_px: float | None = None) -> tuple[F32, F32]:
+    """(low, detail) of an (H, W, 3) image: its Gaussian blur of ``sigma_px`` (default
+    :data:`BAND_SIGMA_PX`) and the rest."""
     import cv2
 
+    sigma_px = BAND_SIGMA_PX if sigma_px is None else sigma_px
     low: F32 = np.asarray(
         cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.float32), (0, 0), sigma_px), dtype=np.float32
     )

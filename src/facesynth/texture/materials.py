@@ -64,12 +64,18 @@ def template_textures(
     size: int,
     *,
     blend: TextureBlend = "multiband",
+    register: bool = True,
 ) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
     """The mesh ``vertices`` (template topology, (V, 3) float64) and its textures per material
     from ``photos`` (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the
     side: :func:`facesynth.texture.parts.part_photos`), blended by ``blend``
-    (:func:`facesynth.texture.atlas.extract_atlas`)."""
+    (:func:`facesynth.texture.atlas.extract_atlas`), after ``register``-ing the photographs
+    to each other on the mesh (:func:`facesynth.texture.registration.register_photos`)."""
     mesh = TexturedMesh.from_template(template, vertices)
+    if register:
+        from facesynth.texture.registration import register_photos
+
+        photos = register_photos(mesh, photos).photos
     textures = extract_material_textures(
         mesh,
         photos,

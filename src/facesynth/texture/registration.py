@@ -1,0 +1,258 @@
+"""Photographs registered to each other on the surface before they are blended (beyond the paper).
+
+Recovered cameras and shapes err by a few pixels between photographs. §3.2's weighted average
+then blends the same feature from several places: the more photographs, the more ghosted the
+eyes and mouth (on 16 renders of the LPS scan the texture re-rendered into a held-out view keeps
+half the image's gradient energy, against two thirds from 3 of them). Following the colour-map
+optimisation of Zhou and Koltun (SIGGRAPH 2014), restricted to each camera's pose:
+:func:`register_photos` turns and shifts each photograph's camera slightly so that the colours
+it gives points of the surface agree with the blend of the other photographs there, and repeats
+with the blend of the moved cameras. The cameras are used for the texture only; the pose
+stage's stay as they were.
+
+Each camera's correction is a small rigid motion in its own frame (3 rotation, 3 translation
+unknowns), found by :func:`scipy.optimize.least_squares` (a robust loss, Jacobian by finite
+differences) on the colour differences at a few thousand visible surface points, first on
+blurred photographs (a wider basin), then on sharper ones.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import least_squares
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.images import Photo
+from facesynth.render import TexturedMesh
+from facesynth.rotation import rodrigues
+from facesynth.texture.atlas import _contribution, prepare_views
+from facesynth.texture.consistency import colour_corrections
+from facesynth.typing import F32, F64
+
+__all__ = ["Registration", "register_photos"]
+
+# Surface points the colours are compared at (a random subset of the visible mesh vertices and
+# triangle centres is plenty for 6 unknowns a photograph).
+SAMPLES = 20000
+# Gaussian blur (pixels of each photograph) of the coarse and the fine pass.
+BLUR_PX = (3.0, 1.0)
+# Colour differences beyond this (linear [0, 1] units) are down-weighted (soft L1): specular
+# highlights and the background at the silhouette must not pull a camera.
+LOSS_SCALE = 0.05
+# A correction that moves the photograph's points by more than this (median, pixels) is not a
+# registration but a different pose: it is refused and the camera kept.
+MAX_SHIFT_PX = 12.0
+# A photograph sharing fewer visible points with the others than this is left where it is.
+MIN_POINTS = 50
+
+
+@dataclass(frozen=True, eq=False)
+class Registration:
+    """What :func:`register_photos` did.
+
+    Attributes:
+        photos: the photographs with their registered cameras (same order and names).
+        shift_px: photo name -> median displacement of its surface points in its image, pixels.
+        kept: names of the photographs whose correction was refused (kept as they were).
+        rms_before, rms_after: RMS colour difference from the others' blend, over the samples.
+    """
+
+    photos: list[Photo]
+    shift_px: dict[str, float]
+    kept: tuple[str, ...]
+    rms_before: float
+    rms_after: float
+
+
+def _sample_points(mesh: TexturedMesh, n: int) -> tuple[F64, F64]:
+    """Up to ``n`` surface points (vertices and triangle centres) with unit normals."""
+    tri = mesh.triangles
+    centres = mesh.vertices[tri].mean(axis=1)
+    normals = np.cross(
+        mesh.vertices[tri[:, 1]] - mesh.vertices[tri[:, 0]],
+        mesh.vertices[tri[:, 2]] - mesh.vertices[tri[:, 0]],
+    )
+    length = np.linalg.norm(normals, axis=1)
+    ok = length > 0
+    points = np.concatenate([mesh.vertices, centres[ok]])
+    norms = np.concatenate([mesh.normals, normals[ok] / length[ok, None]])
+    if len(points) > n:
+        pick = np.random.default_rng(0).choice(len(points), n, replace=False)
+        points, norms = points[pick], norms[pick]
+    return np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(norms, dtype=np.float64)
+
+
+def _blurred(photo: Photo, sigma: float) -> Photo:
+    import cv2
+
+    image: F32 = np.asarray(cv2.GaussianBlur(photo.image, (0, 0), sigma), dtype=np.float32)
+    return replace(photo, image=image)
+
+
+def _sample(image: F32, xy: F64) -> F64:
+    """Bilinear colours (N, 3) at pixel positions (N, 2), clamped at the border. Exact in the
+    position (OpenCV's remap rounds it to 1/32 pixel, which would hide the small steps that
+    the finite-difference Jacobians take)."""
+    h, w = image.shape[:2]
+    x = np.clip(xy[:, 0], 0.0, w - 1.0)
+    y = np.clip(xy[:, 1], 0.0, h - 1.0)
+    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2)
+    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
+    ax, ay = (x - x0)[:, None], (y - y0)[:, None]
+    top = image[y0, x0] * (1 - ax) + image[y0, x0 + 1] * ax
+    bottom = image[y0 + 1, x0] * (1 - ax) + image[y0 + 1, x0 + 1] * ax
+    out: F64 = (top * (1 - ay) + bottom * ay).astype(np.float64)
+    return out
+
+
+def register_photos(
+    mesh: TexturedMesh,
+    photos: Sequence[Photo],
+    *,
+    blur_px: Sequence[float] = BLUR_PX,
+) -> Registration:
+    """Each photograph's camera corrected to agree in colour with the others on ``mesh``.
+
+    One pass per entry of ``blur_px`` (the photographs blurred by that many pixels; coarse to
+    fine), each against the blend of the cameras the pass before left. (Zhou and Koltun also
+    warp each image by a smooth 2D lattice for what a camera's motion cannot explain; tried
+    here, a 5 x 5 lattice left the held-out sharpness of the 16-view LPS build unchanged, 0.709
+    against 0.711, for twice the time, and was left out.)
+
+    Preconditions: ``mesh`` is what the photographs show, in their cameras' frame; with fewer
+    than two photographs there is nothing to agree with and they are returned as they are.
+
+    Raises:
+        InputError: ``blur_px`` is empty or not positive, or a photograph sees nothing of the mesh.
+    """
+    if not blur_px or not all(np.isfinite(b) and b > 0 for b in blur_px):
+        raise InputError(f"blur_px: expected positive numbers of pixels, got {blur_px!r}")
+    current = list(photos)
+    if len(current) < 2:
+        return Registration(current, {p.name: 0.0 for p in current}, (), 0.0, 0.0)
+    points, normals = _sample_points(mesh, SAMPLES)
+    views = prepare_views(mesh, current)
+    K = len(current)
+    W = np.zeros((K, len(points)))
+    C = np.zeros((K, len(points), 3))
+    for k, (photo, zbuf, feather) in enumerate(views):
+        W[k], C[k] = _contribution(photo, zbuf, feather, points, normals, store=True)
+    names = [p.name for p in current]
+    corr = colour_corrections(names, W, C)
+    gains = np.array([corr[n][0] for n in names])
+    offsets = np.array([corr[n][1] for n in names])
+    # The visibility and weights stay those of the starting cameras: the motions are small.
+    seen = W > 0
+    motions = [_Motion(p) for p in current]
+    rms_before = _disagreement(motions, current, blur_px[-1], points, seen, W, gains, offsets)
+    for sigma in blur_px:
+        blurred = [_blurred(p, sigma) for p in current]
+        colours = np.zeros_like(C)
+        for k, p in enumerate(blurred):
+            colours[k, seen[k]] = _sample(p.image, motions[k].pixels(points[seen[k]]))
+        corrected = colours * gains[:, None, :] + offsets[:, None, :]
+        sum_w = W.sum(axis=0)
+        sum_c = np.einsum("kn,knc->nc", W, corrected)
+        for k, p in enumerate(blurred):
+            idx = np.nonzero(seen[k])[0]
+            others = sum_w[idx] - W[k, idx]
+            ok = others > 1e-6
+            idx = idx[ok]
+            if len(idx) < MIN_POINTS:
+                continue
+            target = (sum_c[idx] - W[k, idx, None] * corrected[k, idx]) / others[ok, None]
+            weight = np.sqrt(W[k, idx] * others[ok] / (W[k, idx] + others[ok]))[:, None]
+            motions[k].fit(p.image, points[idx], target, weight, gains[k], offsets[k])
+    moved: list[Photo] = []
+    shift: dict[str, float] = {}
+    kept = []
+    for k, p in enumerate(current):
+        pts = points[seen[k]]
+        d = np.linalg.norm(motions[k].pixels(pts) - p.camera.project(pts), axis=1)
+        shift[p.name] = float(np.median(d)) if len(d) else 0.0
+        if shift[p.name] > MAX_SHIFT_PX:
+            kept.append(p.name)
+            motions[k] = _Motion(p)
+            moved.append(p)
+        else:
+            moved.append(motions[k].apply(p))
+    rms_after = _disagreement(motions, current, blur_px[-1], points, seen, W, gains, offsets)
+    return Registration(moved, shift, tuple(kept), rms_before, rms_after)
+
+
+class _Motion:
+    """One photograph's correction: a rigid motion of its camera, ``x``: a rotation vector and
+    a translation in the camera's frame."""
+
+    def __init__(self, photo: Photo) -> None:
+        self.photo = photo
+        self.x = np.zeros(6)
+
+    def camera(self, x: F64 | None = None) -> Camera:
+        x = self.x if x is None else x
+        cam = self.photo.camera
+        turn = rodrigues(x[:3])
+        return cam.replace(R=turn @ cam.R, t=turn @ cam.t + x[3:])
+
+    def pixels(self, points: F64, x: F64 | None = None) -> F64:
+        return self.camera(x).project(points)
+
+    def fit(self, image: F32, pts: F64, target: F64, weight: F64, g: F64, o: F64) -> None:
+        def rows(x: F64) -> F64:
+            out: F64 = ((_sample(image, self.pixels(pts, x)) * g + o - target) * weight).ravel()
+            return out
+
+        fit = least_squares(
+            rows, self.x, x_scale=_pose_scale(self.photo, pts), loss="soft_l1", f_scale=LOSS_SCALE,
+            max_nfev=60, diff_step=np.full(6, 1e-3),
+        )  # fmt: skip
+        self.x = fit.x
+
+    def apply(self, photo: Photo) -> Photo:
+        return replace(photo, camera=self.camera())
+
+
+def _disagreement(
+    motions: Sequence[_Motion],
+    photos: Sequence[Photo],
+    sigma: float,
+    points: F64,
+    seen: NDArray[np.bool_],
+    W: F64,
+    gains: F64,
+    offsets: F64,
+) -> float:
+    """RMS colour difference of each photograph from the others' blend, through ``motions``."""
+    C = np.zeros((len(photos), len(points), 3))
+    for k, p in enumerate(photos):
+        C[k, seen[k]] = _sample(_blurred(p, sigma).image, motions[k].pixels(points[seen[k]]))
+    return _rms(W, C, gains, offsets)
+
+
+def _pose_scale(photo: Photo, points: F64) -> F64:
+    """Typical sizes of the 6 unknowns: the turn and shift that move the points by a pixel."""
+    cam = photo.camera
+    depth = float(np.median(cam.depth(points)))
+    turn = 1.0 / cam.f
+    return np.array([turn, turn, turn, depth / cam.f, depth / cam.f, depth / cam.f * 10.0])
+
+
+def _rms(W: F64, C: F64, gains: F64, offsets: F64) -> float:
+    """RMS difference of each photograph's corrected colours from the others' weighted mean."""
+    corrected = C * gains[:, None, :] + offsets[:, None, :]
+    sum_w = W.sum(axis=0)
+    sum_c = np.einsum("kn,knc->nc", W, corrected)
+    errs, weights = [], []
+    for k in range(len(W)):
+        others = sum_w - W[k]
+        ok = (W[k] > 0) & (others > 1e-6)
+        target = (sum_c[ok] - W[k, ok, None] * corrected[k, ok]) / others[ok, None]
+        errs.append(np.sum((corrected[k, ok] - target) ** 2, axis=1))
+        weights.append(W[k, ok])
+    e, w = np.concatenate(errs), np.concatenate(weights)
+    return float(np.sqrt(np.sum(w * e) / max(np.sum(w), 1e-12) / 3.0))

@@ -1,0 +1,85 @@
+"""Photographs registered to each other on the surface before blending (Zhou & Koltun 2014)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from facesynth.errors import InputError
+from facesynth.images import Photo
+from facesynth.project.holdout import gradient_energy
+from facesynth.render import rasterize, render_textured
+from facesynth.rotation import rodrigues, rotation_angle_deg
+from facesynth.synth.scan import lps_scene
+from facesynth.texture import extract_atlas
+from facesynth.texture.metrics import psnr
+from facesynth.texture.registration import register_photos
+
+pytestmark = pytest.mark.slow
+
+# Cameras turned by this much: several pixels at the face, as recovered cameras err.
+MISREGISTRATION_DEG = 0.6
+# Registered, a held-out view re-renders this much sharper (inner-face gradient energy over the
+# image's; 0.84 misregistered, 0.87 with the true cameras) ...
+MIN_SHARPNESS_GAIN = 0.015
+# ... and no less faithfully (dB): the photographs register to each other, so the texture as a
+# whole may sit a fraction of a pixel off the truth, which the held-out camera does not share.
+PSNR_SLACK_DB = 0.3
+# ... and the cameras' directions relative to one another come this much nearer the truth.
+MAX_RELATIVE_ERROR_SHARE = 0.6
+
+
+@pytest.fixture(scope="module")
+def scene():  # type: ignore[no-untyped-def]
+    return lps_scene(((-30.0, 5.0), (-10.0, -4.0), (10.0, 6.0), (30.0, -3.0), (0.0, 2.0)), size=512)
+
+
+def _relative_errors(photos: list[Photo], truth: list[Photo]) -> list[float]:
+    """Error of each camera's rotation relative to the first, against the truth's (degrees)."""
+    out = []
+    for p, t in zip(photos[1:], truth[1:], strict=True):
+        rel = p.camera.R @ photos[0].camera.R.T
+        rel_true = t.camera.R @ truth[0].camera.R.T
+        out.append(float(rotation_angle_deg(rel, rel_true)))
+    return out
+
+
+def test_misregistered_cameras_are_pulled_into_register(scene) -> None:  # type: ignore[no-untyped-def]
+    rng = np.random.default_rng(3)
+    truth = scene.photos[:4]
+    off = []
+    for photo in truth:
+        axis = rng.normal(size=3)
+        turn = rodrigues(np.radians(MISREGISTRATION_DEG) * axis / np.linalg.norm(axis))
+        off.append(Photo(photo.name, photo.camera.replace(R=turn @ photo.camera.R), photo.image))
+    reg = register_photos(scene.mesh, off)
+    assert [p.name for p in reg.photos] == [p.name for p in off]
+    assert reg.rms_after < reg.rms_before
+    assert not reg.kept
+    assert all(0.0 < s < 12.0 for s in reg.shift_px.values())
+    before, after = _relative_errors(off, truth), _relative_errors(reg.photos, truth)
+    assert np.mean(after) <= MAX_RELATIVE_ERROR_SHARE * np.mean(before), (before, after)
+    held = scene.photos[4]
+    frag = rasterize(held.camera, scene.mesh.vertices, scene.mesh.triangles)
+    pts = frag.interpolate(scene.mesh.vertices, scene.mesh.triangles)
+    face = frag.mask & (pts[..., 2] > -2.0) & (pts[..., 1] > -12.0) & (pts[..., 1] < 8.0)
+    db, sharp = {}, {}
+    for label, photos in (("off", off), ("registered", reg.photos)):
+        atlas = extract_atlas(scene.mesh, photos, size=1024, blend="paper")
+        render, _ = render_textured(held.camera, scene.mesh, atlas.texture)
+        db[label] = psnr(render, held.image, face)
+        sharp[label] = gradient_energy(render, face) / gradient_energy(held.image, face)
+    assert sharp["registered"] >= sharp["off"] + MIN_SHARPNESS_GAIN, sharp
+    assert db["registered"] >= db["off"] - PSNR_SLACK_DB, db
+
+
+def test_one_photograph_has_nothing_to_agree_with(scene) -> None:  # type: ignore[no-untyped-def]
+    reg = register_photos(scene.mesh, scene.photos[:1])
+    assert reg.photos[0] is scene.photos[0]
+    assert reg.shift_px == {scene.photos[0].name: 0.0}
+
+
+@pytest.mark.parametrize("blur", [(), (0.0,), (-1.0, 1.0), (float("nan"),)])
+def test_bad_blurs_are_refused(scene, blur: tuple[float, ...]) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(InputError, match="blur_px"):
+        register_photos(scene.mesh, scene.photos[:2], blur_px=blur)
