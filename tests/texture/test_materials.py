@@ -95,7 +95,9 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
         )
         == 0
     )
-    assert "one texture per material" in capsys.readouterr().out
+    said = capsys.readouterr().out
+    assert "one texture per material" in said
+    assert "photographs registered" in said
     # One naming scheme with the build (facesynth.meshio.texture_file_names): the largest
     # material's texture is the output itself, the others STEM_MATERIAL.png, all in the MTL.
     mtl = read_mtl_textures(tmp_path / "skin.mtl")
@@ -124,3 +126,16 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
     )
     expect, cov = render_textured(cams["novel"], mesh, truth)
     assert psnr(load_image(out), expect, cov > 0.99) > 30.0
+    # The paper's blend of the photographs as placed, on request.
+    plain = [
+        "texture",
+        "--annotations",
+        str(tmp_path / "photos.json"),
+        *common,
+        "-o",
+        str(tmp_path / "p.png"),
+    ]
+    capsys.readouterr()
+    assert main([*plain, "--size", "128", "--blend", "paper", "--no-register"]) == 0
+    assert "registered" not in capsys.readouterr().out
+    assert (tmp_path / "p.png").is_file()

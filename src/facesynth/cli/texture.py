@@ -59,6 +59,12 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     start = time.perf_counter()
     consistency = not args.no_colour_consistency
     note = ""
+    if not args.no_register and args.kind == "atlas":
+        from facesynth.texture.registration import register_photos
+
+        reg = register_photos(mesh, photos)
+        photos = reg.photos
+        note = f"; photographs registered (median shift {np.median(list(reg.shift_px.values())):.1f} px)"
     bar = tqdm(total=2 + 2 * len(photos), desc="texture", unit="step", file=sys.stderr, leave=False)
 
     def progress(label: str) -> None:
@@ -79,7 +85,7 @@ def _cmd_texture(args: argparse.Namespace) -> int:
             cyl_mesh.triangle_uvs,
             texture_file=Path(args.output).name,
         )
-        note = f"; the mesh with cylindrical UVs is {obj}"
+        note += f"; the mesh with cylindrical UVs is {obj}"
     elif len(mesh.texture_groups()) > 1:
         from facesynth.meshio import material_library, write_mtl
         from facesynth.texture.materials import extract_material_textures
@@ -91,6 +97,7 @@ def _cmd_texture(args: argparse.Namespace) -> int:
             colour_consistency=consistency,
             progress=progress,
             triangle_photos=_part_photos_if_template(mesh, photos),
+            blend=args.blend,
         )
         out = Path(args.output)
         # The same MTL as the build's: the untextured materials (ICT's overlay shells) transparent.
@@ -99,12 +106,14 @@ def _cmd_texture(args: argparse.Namespace) -> int:
             save_image(out.with_name(str(entries[name])), tex_m.texture)
         write_mtl(out.with_suffix(".mtl"), entries)
         atlas = next(iter(textures.values()))
-        note = (
+        note += (
             f"; one texture per material ({len(textures)}): {out.name} and {out.stem}_<material>.png, "
             f"listed in {out.with_suffix('.mtl').name}"
         )
     else:
-        atlas = extract_atlas(mesh, photos, size=args.size, colour_consistency=consistency, progress=progress)
+        atlas = extract_atlas(
+            mesh, photos, size=args.size, colour_consistency=consistency, progress=progress, blend=args.blend
+        )
     bar.close()
     elapsed = time.perf_counter() - start
     save_image(args.output, atlas.texture)
@@ -203,6 +212,19 @@ def register_texture(sub: Subcommands) -> None:
     )
     tex.add_argument(
         "--no-colour-consistency", action="store_true", help="blend photographs without gain/offset matching"
+    )
+    tex.add_argument(
+        "--blend",
+        choices=["multiband", "paper"],
+        default="multiband",
+        help="multiband: low frequencies blended with the paper's weights, detail from the best-placed "
+        "photographs (default); paper: the paper's weighted average (§3.2)",
+    )
+    tex.add_argument(
+        "--no-register",
+        action="store_true",
+        help="blend the photographs as their cameras place them (default: first register them to each "
+        "other on the mesh; atlas textures only)",
     )
     tex.set_defaults(func=_cmd_texture)
 
