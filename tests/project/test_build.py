@@ -278,3 +278,47 @@ def test_a_fixed_rig_is_solved_once_for_every_expression(built: Built, tmp_path:
     assert [o.status for o in alone.outcomes if o.stage == "pose"] == ["done", "done"]
     f_alone = [load_cameras(root / "expressions" / e / "cameras.json").cameras["middle"].f for e in exprs]
     assert abs(f_alone[0] - f_alone[1]) > 1.0
+
+
+def _turntables(root: Path, expression: str) -> np.ndarray:
+    """Before (the paper's blend of unmasked photographs as placed) over after (the build's
+    texture: person masks, registration, multi-band blend), each a turntable strip."""
+    from facesynth.project.model import load_project
+    from facesynth.render import TexturedMesh, turntable
+    from facesynth.template import load_template
+    from facesynth.texture.materials import template_textures
+    from facesynth.texture.photos import load_photos
+
+    folder = load_project(root).folder(expression)
+    template = load_template()
+    vertices = folder.read_vertices()
+    photos = load_photos(folder.load_annotations(), folder.load_cameras(), error=ProjectError)
+    mesh, before = template_textures(template, vertices, photos, 1024, blend="paper", register=False)
+    after = {m: load_image(p) for m, p in folder.texture_files().items()}
+    mesh = TexturedMesh.from_template(template, vertices)
+    rows = [
+        turntable(mesh, {m: t.texture for m, t in before.items()}, size=256),
+        turntable(mesh, after, size=256),
+    ]
+    return np.concatenate(rows, axis=0)
+
+
+def test_turntables_before_and_after(built: Built, tmp_path: Path) -> None:
+    """Turntable pictures for a person to look at (artifacts/turntable_*.png): subject1's neutral
+    and nersemble-038's laugh, the texture before issue 13 (top) and the build's (bottom)."""
+    root = tmp_path / "nersemble"
+    init_project(root, subject="nersemble-038")
+    ner = data_root() / "data" / "nersemble-038"
+    add_photos(root, "laugh", sorted(ner.glob("view*.png")))
+    report = build_project(root)
+    assert report.ok, report.failed
+    out = Path(__file__).resolve().parents[2] / "artifacts"
+    out.mkdir(exist_ok=True)
+    for name, (r, e) in {"subject1": (built.root, "neutral"), "nersemble038": (root, "laugh")}.items():
+        strip = _turntables(r, e)
+        assert strip.shape == (512, 6 * 256, 3)
+        assert np.all(np.isfinite(strip))
+        # The frontal panel (the third) shows the head, not the grey backdrop, at its centre.
+        front = strip[256 + 96 : 256 + 160, 2 * 256 + 96 : 2 * 256 + 160]
+        assert np.abs(front - 0.5).max() > 0.05
+        save_image(out / f"turntable_{name}.png", strip)

@@ -3,6 +3,7 @@
 from facesynth.render.mesh import CornerSplit, TexturedMesh
 from facesynth.render.raster import Fragments, rasterize, rasterize_uv
 from facesynth.render.shade import downsample, render_lambert, render_textured, sample_texture
+from facesynth.render.turntable import turntable
 
 __all__ = [
     "CornerSplit",
@@ -14,4 +15,5 @@ __all__ = [
     "render_lambert",
     "render_textured",
     "sample_texture",
+    "turntable",
 ]
