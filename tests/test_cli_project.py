@@ -116,3 +116,13 @@ def test_project_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixtu
         == 1
     )
     assert "VIEW=DEGREES" in capsys.readouterr().err
+
+
+def test_init_takes_the_session_camera_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["init", str(tmp_path / "rig"), "--camera-model", "fixed-rig"]) == 0
+    assert "cameras fixed-rig" in capsys.readouterr().out
+    doc = json.loads((tmp_path / "rig" / "project.json").read_text())
+    assert doc["settings"]["camera_model"] == "fixed-rig"
+    with pytest.raises(SystemExit):
+        main(["init", str(tmp_path / "bad"), "--camera-model", "tripod"])
+    assert not (tmp_path / "bad").exists()

@@ -34,10 +34,13 @@ def _hints(values: list[str] | None, flag: str) -> dict[str, float]:
 
 
 def _cmd_init(args: argparse.Namespace) -> int:
-    from facesynth.project import init_project
+    from facesynth.project import BuildSettings, init_project
 
-    project = init_project(args.project, subject=args.subject, calibration=args.calibration)
-    print(f"created {project.file} (subject {project.subject!r})")
+    settings = BuildSettings(camera_model=args.camera_model)
+    project = init_project(
+        args.project, subject=args.subject, calibration=args.calibration, settings=settings
+    )
+    print(f"created {project.file} (subject {project.subject!r}, cameras {settings.camera_model})")
     return 0
 
 
@@ -166,6 +169,14 @@ def register_init(sub: Subcommands) -> None:
     init.add_argument("project", help="folder to create the project in")
     init.add_argument("--subject", help="the person's name (default: the folder's name)")
     init.add_argument("--calibration", help="facesynth/calibration@1 file of the cameras (copied in)")
+    init.add_argument(
+        "--camera-model",
+        choices=["per-photo", "same-intrinsics", "fixed-rig"],
+        default="per-photo",
+        help="were the expressions photographed with the same cameras? per-photo: each expression's "
+        "cameras on their own (default); same-intrinsics: a photograph's name is its camera, focal "
+        "length shared; fixed-rig: also the cameras' poses relative to each other shared",
+    )
     init.set_defaults(func=_cmd_init)
 
 
