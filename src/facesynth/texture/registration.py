@@ -47,6 +47,11 @@ LOSS_SCALE = 0.05
 # A correction that moves the photograph's points by more than this (median, pixels) is not a
 # registration but a different pose: it is refused and the camera kept.
 MAX_SHIFT_PX = 12.0
+# Fewer photographs than this are returned as they are. Two only have each other: measured on
+# UTwente subject1 built from two views (the third held out), registering them cost 1.03 dB on
+# tongue-side and 0.14 dB on smile, and sharpness; with 3 and 16 renders of the LPS scan it
+# gained 0.4 and 0.3 dB and 14 % and 33 % sharpness (benchmarks/accuracy_many_views.py).
+MIN_PHOTOS = 3
 # A photograph sharing fewer visible points with the others than this is left where it is.
 MIN_POINTS = 50
 
@@ -119,13 +124,16 @@ def register_photos(
     """Each photograph's camera corrected to agree in colour with the others on ``mesh``.
 
     One pass per entry of ``blur_px`` (the photographs blurred by that many pixels; coarse to
-    fine), each against the blend of the cameras the pass before left. (Zhou and Koltun also
+    fine), each against the blend of the cameras the pass before left. (Taking the corrections'
+    common part out, as a mean motion of the world, was tried: on renders of the LPS scan with
+    their true cameras it cost 2.2 dB more than it saved; the common part also slides the
+    photographs over the mesh toward where its shape agrees with them.) (Zhou and Koltun also
     warp each image by a smooth 2D lattice for what a camera's motion cannot explain; tried
     here, a 5 x 5 lattice left the held-out sharpness of the 16-view LPS build unchanged, 0.709
     against 0.711, for twice the time, and was left out.)
 
-    Preconditions: ``mesh`` is what the photographs show, in their cameras' frame; with fewer
-    than two photographs there is nothing to agree with and they are returned as they are.
+    Preconditions: ``mesh`` is what the photographs show, in their cameras' frame; fewer than
+    :data:`MIN_PHOTOS` photographs are returned as they are.
 
     Raises:
         InputError: ``blur_px`` is empty or not positive, or a photograph sees nothing of the mesh.
@@ -133,7 +141,7 @@ def register_photos(
     if not blur_px or not all(np.isfinite(b) and b > 0 for b in blur_px):
         raise InputError(f"blur_px: expected positive numbers of pixels, got {blur_px!r}")
     current = list(photos)
-    if len(current) < 2:
+    if len(current) < MIN_PHOTOS:
         return Registration(current, {p.name: 0.0 for p in current}, (), 0.0, 0.0)
     points, normals = _sample_points(mesh, SAMPLES)
     views = prepare_views(mesh, current)
