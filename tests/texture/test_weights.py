@@ -153,3 +153,20 @@ def test_the_background_of_a_masked_photograph_never_reaches_the_texture() -> No
     assert 0.0 < np.mean(redness(half) > 0.05) < np.mean(redness(None) > 0.05)
     with pytest.raises(InputError, match="mask: expected a \\(64, 64\\) bool array"):
         Photo("bad", cams[0], wall, mask=person[:10])
+
+
+def test_push_pull_fills_smoothly_between_what_is_known() -> None:
+    """Red known at the left edge, blue at the right: the fill between them ramps, without the
+    flat squares a nearest-pixel pull leaves (steps of half the range at the middle)."""
+    from facesynth.texture.atlas import push_pull_fill
+
+    image = np.zeros((64, 64, 3))
+    known = np.zeros((64, 64), dtype=bool)
+    image[:, 0] = (1.0, 0.0, 0.0)
+    image[:, -1] = (0.0, 0.0, 1.0)
+    known[:, [0, -1]] = True
+    push_pull_fill(image, known)
+    assert np.array_equal(image[:, 0], np.tile([1.0, 0.0, 0.0], (64, 1)))  # known pixels kept
+    steps = np.abs(np.diff(image[32, :, 0]))
+    assert steps.max() < 0.15, steps.max()
+    assert image[32, 16, 0] > image[32, 48, 0]  # redder nearer the red

@@ -166,6 +166,21 @@ def _push(colour: F64, weight: F64) -> tuple[F64, F64]:
     return out_c, out_w
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _upsampled(coarse: F64, y: int, x: int, c: int) -> float:
+    """The coarser level's colour at fine pixel (y, x), bilinear between the coarse pixels'
+    centres (nearest-pixel lookups made the fill blocky: flat squares of 2^k texels)."""
+    h, w = coarse.shape[0], coarse.shape[1]
+    fy = min(max((y + 0.5) * 0.5 - 0.5, 0.0), h - 1.0)
+    fx = min(max((x + 0.5) * 0.5 - 0.5, 0.0), w - 1.0)
+    y0, x0 = int(fy), int(fx)
+    y1, x1 = min(y0 + 1, h - 1), min(x0 + 1, w - 1)
+    ay, ax = fy - y0, fx - x0
+    top = coarse[y0, x0, c] * (1.0 - ax) + coarse[y0, x1, c] * ax
+    bottom = coarse[y1, x0, c] * (1.0 - ax) + coarse[y1, x1, c] * ax
+    return top * (1.0 - ay) + bottom * ay
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def _pull(fine_colour: F64, fine_weight: F64, coarse: F64) -> F64:
     H, W = fine_weight.shape
@@ -175,7 +190,7 @@ def _pull(fine_colour: F64, fine_weight: F64, coarse: F64) -> F64:
         for x in range(W):
             wt = fine_weight[y, x]
             for c in range(C):
-                out[y, x, c] = wt * fine_colour[y, x, c] + (1.0 - wt) * coarse[y // 2, x // 2, c]
+                out[y, x, c] = wt * fine_colour[y, x, c] + (1.0 - wt) * _upsampled(coarse, y, x, c)
     return out
 
 
@@ -204,7 +219,7 @@ def _pull_into(image: NDArray[np.floating], known: NDArray[np.bool_], coarse: F6
         for x in range(W):
             if not known[y, x]:
                 for c in range(image.shape[2]):
-                    image[y, x, c] = coarse[y // 2, x // 2, c]
+                    image[y, x, c] = _upsampled(coarse, y, x, c)
 
 
 @numba.njit(cache=True)
