@@ -66,8 +66,9 @@ MAX_RMS_PX = 20.0
 # its left and right photographs swapped rises from 0.70 to 3.08 px.
 MISFIT_FACTOR = 2.0
 MISFIT_MIN_PX = 1.0
-# Up to this many unknowns the trust-region steps are solved exactly (dense SVD); above it
-# iteratively on the sparse Jacobian.
+# Up to this many unknowns (about 10 expressions of 3 photographs) the trust-region steps are
+# solved exactly (dense SVD); above it iteratively on the sparse Jacobian (LSMR), which
+# converges far more slowly here (not within 2000 evaluations on the 5 UTwente expressions).
 DENSE_LIMIT = 2500
 
 

@@ -178,7 +178,7 @@ def _upsampled(coarse: F64, y: int, x: int, c: int) -> float:
     ay, ax = fy - y0, fx - x0
     top = coarse[y0, x0, c] * (1.0 - ax) + coarse[y0, x1, c] * ax
     bottom = coarse[y1, x0, c] * (1.0 - ax) + coarse[y1, x1, c] * ax
-    return top * (1.0 - ay) + bottom * ay
+    return float(top * (1.0 - ay) + bottom * ay)
 
 
 @numba.njit(cache=True, parallel=True, error_model="numpy")
