@@ -13,7 +13,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 
 from facesynth.typing import F64
 
@@ -21,12 +20,24 @@ __all__ = ["colour_corrections"]
 
 # Both photographs need at least this weight at a point for it to count as overlap.
 OVERLAP_WEIGHT = 0.2
-MAX_SAMPLES = 20000
 PRIOR = 1e-3
+# Pairs overlapping at fewer points than this are not compared.
+MIN_OVERLAP = 50
+# Overlaps darker than this (linear colour) in a channel are not compared in it.
+MIN_MEAN = 1e-3
 
 
 def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict[str, tuple[F64, F64]]:
-    """Gain and offset per photograph and channel.
+    """Gain per photograph and channel (offsets zero), from the mean colours of the overlaps.
+
+    Exposure and white balance scale colours: for each pair of photographs that both see
+    points well, ``g_a mean_a = g_b mean_b`` over their overlap, in logarithms, solved in least
+    squares over all pairs (each weighted by its overlap's size) with the reference photograph
+    fixed and a weak prior at 1. Means, not point-by-point agreement: photographs out of
+    register by a few pixels disagree point by point, and a least-squares fit of gains and
+    offsets to the colours there shrinks the gains (regression dilution: gains of 0.24-0.7 and
+    offsets of +0.2 measured on the LPS builds of benchmarks/accuracy_many_views.py, halving
+    the texture's contrast), while the overlap's mean colour does not depend on the register.
 
     Args:
         names: (K,) photograph names.
@@ -37,43 +48,32 @@ def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict
     """
     K = len(names)
     ref = int(np.argmax(weights.sum(axis=1)))
-    rng = np.random.default_rng(0)
-    rows: list[tuple[int, int, NDArray[np.int64]]] = []
+    pairs: list[tuple[int, int, int, F64, F64]] = []  # a, b, overlap size, mean_a, mean_b
     for a in range(K):
         for b in range(a + 1, K):
             both = np.nonzero((weights[a] > OVERLAP_WEIGHT) & (weights[b] > OVERLAP_WEIGHT))[0]
-            if len(both) > MAX_SAMPLES:
-                both = rng.choice(both, MAX_SAMPLES, replace=False)
-            if len(both):
-                rows.append((a, b, both))
+            if len(both) < MIN_OVERLAP:
+                continue
+            pairs.append((a, b, len(both), colours[a, both].mean(0), colours[b, both].mean(0)))
     out = {n: (np.ones(3), np.zeros(3)) for n in names}
-    if not rows:
+    if not pairs:
         return out
-    gains = np.ones((K, 3))
-    offsets = np.zeros((K, 3))
     free = [k for k in range(K) if k != ref]
     col = {k: j for j, k in enumerate(free)}
+    gains = np.ones((K, 3))
+    lam = np.sqrt(PRIOR * sum(p[2] for p in pairs))
     for ch in range(3):
-        blocks_A, blocks_b = [], []
-        for a, b, idx in rows:
-            ca, cb = colours[a, idx, ch], colours[b, idx, ch]
-            A = np.zeros((len(idx), 2 * len(free)))
-            rhs = np.zeros(len(idx))
-            # g_a ca + o_a - g_b cb - o_b = 0, with the reference's (g, o) = (1, 0) moved right.
-            for k, c, sign in ((a, ca, 1.0), (b, cb, -1.0)):
-                if k == ref:
-                    rhs -= sign * c
-                else:
-                    A[:, 2 * col[k]] = sign * c
-                    A[:, 2 * col[k] + 1] = sign
-            blocks_A.append(A)
-            blocks_b.append(rhs)
-        A = np.vstack(blocks_A)
-        rhs = np.concatenate(blocks_b)
-        lam = np.sqrt(PRIOR * len(rhs))
-        prior_A = lam * np.eye(2 * len(free))
-        prior_b = lam * np.tile([1.0, 0.0], len(free))
-        sol, *_ = np.linalg.lstsq(np.vstack([A, prior_A]), np.concatenate([rhs, prior_b]), rcond=None)
+        rows, rhs = [lam * np.eye(len(free))], [np.zeros(len(free))]
+        for a, b, n, mean_a, mean_b in pairs:
+            if min(mean_a[ch], mean_b[ch]) < MIN_MEAN:
+                continue  # a black overlap says nothing about a gain
+            row = np.zeros((1, len(free)))
+            for k, sign in ((a, 1.0), (b, -1.0)):
+                if k != ref:
+                    row[0, col[k]] = sign
+            rows.append(np.sqrt(n) * row)
+            rhs.append(np.sqrt(n) * np.array([np.log(mean_b[ch]) - np.log(mean_a[ch])]))
+        log_g, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
         for k in free:
-            gains[k, ch], offsets[k, ch] = sol[2 * col[k]], sol[2 * col[k] + 1]
-    return {n: (gains[k].copy(), offsets[k].copy()) for k, n in enumerate(names)}
+            gains[k, ch] = np.exp(log_g[col[k]])
+    return {n: (gains[k].copy(), np.zeros(3)) for k, n in enumerate(names)}
