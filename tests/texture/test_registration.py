@@ -7,12 +7,11 @@ import pytest
 
 from facesynth.errors import InputError
 from facesynth.images import Photo
-from facesynth.project.holdout import gradient_energy
 from facesynth.render import rasterize, render_textured
 from facesynth.rotation import rodrigues, rotation_angle_deg
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import extract_atlas
-from facesynth.texture.metrics import psnr
+from facesynth.texture.metrics import gradient_energy, psnr
 from facesynth.texture.registration import register_photos
 
 pytestmark = pytest.mark.slow

@@ -376,6 +376,7 @@ class _Model:
             np.nonzero(np.isfinite(self.exif))[0] if self.n_focal else np.zeros(0, dtype=np.int64)
         )
         self.n_res = 2 * self.M + 3 * self.P + len(self.exif_cams)
+        self.pattern = self.sparsity()  # fixed: every Jacobian fills it in
 
     def _init_rig(self, R_start: F64, t_start: F64) -> None:
         """Start the rig from the per-expression solutions: each camera's pose relative to the
@@ -503,7 +504,7 @@ class _Model:
         vals = [u_vals, v_vals, np.full(3 * self.P, 1.0 / self.sigma)]
         if len(self.exif_cams):
             vals.append(np.full(len(self.exif_cams), 1.0 / self.options.focal_prior_sigma))
-        pattern = self.sparsity()
+        pattern = self.pattern
         return scipy.sparse.csr_matrix(
             (np.concatenate(vals), (pattern.row, pattern.col)), shape=pattern.shape
         )

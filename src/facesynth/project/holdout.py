@@ -20,14 +20,13 @@ from numpy.typing import NDArray
 from facesynth.checks import as_array
 from facesynth.errors import InputError, ProjectError
 from facesynth.texture.atlas import TextureBlend
-from facesynth.texture.metrics import psnr, ssim
+from facesynth.texture.metrics import gradient_energy, psnr, ssim
 from facesynth.typing import F64
 
 __all__ = [
     "HoldoutResult",
     "HoldoutScore",
     "face_region",
-    "gradient_energy",
     "holdout_check",
     "inner_face_region",
     "save_side_by_side",
@@ -71,16 +70,6 @@ def inner_face_region(points68: F64, width: int, height: int) -> NDArray[np.bool
     cv2.fillConvexPoly(mask, hull, 1)
     out: NDArray[np.bool_] = mask.astype(bool)
     return out
-
-
-def gradient_energy(image: F64, region: NDArray[np.bool_]) -> float:
-    """Mean gradient magnitude (Sobel, of the grey image) over ``region``."""
-    import cv2
-
-    grey = np.asarray(image, dtype=np.float32).mean(axis=2)
-    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
-    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
-    return float(np.sqrt(gx * gx + gy * gy)[region].mean())
 
 
 def score_render(

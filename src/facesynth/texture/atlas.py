@@ -102,6 +102,8 @@ def _contribution(
 
 
 PreparedView = tuple[Photo, F64, F64]
+# A photograph's (low, detail) images for the multi-band blend (:func:`split_bands`).
+Bands = tuple[F32, F32]
 
 
 def push_pull_fill(image: NDArray[np.floating], known: NDArray[np.bool_]) -> NDArray[np.floating]:
@@ -143,11 +145,13 @@ def blend_points(
     allowed: NDArray[np.int64] | None = None,
     tick: Callable[[str], None] | None = None,
     blend: TextureBlend = "paper",
+    bands: Sequence[Bands] | None = None,
 ) -> tuple[F64, F64, dict[str, tuple[F64, F64]]]:
     """Sums ``sum m_k`` (N,) and ``sum m_k (g_k I_k + o_k)`` (N, 3) over the photographs, for
     surface points with unit normals, and the colour corrections used (estimated from a random
     subset of the points unless given). With ``blend="multiband"`` the colour sums are those of
-    the multi-band blend (:data:`BAND_SIGMA_PX`): ``acc_c / acc_w`` is still the texel's colour."""
+    the multi-band blend (:data:`BAND_SIGMA_PX`): ``acc_c / acc_w`` is still the texel's colour;
+    ``bands``: each view's :func:`split_bands`, when already made (for another material)."""
     if blend not in BLENDS:
         raise InputError(f"blend: expected one of {BLENDS}, got {blend!r}")
     N = len(points)
@@ -168,7 +172,9 @@ def blend_points(
     acc_w = np.zeros(N)
     acc_c = np.zeros((N, 3))
     if blend == "multiband":
-        _blend_bands(points, normals, views, corrections, allowed, acc_w, acc_c, tick)
+        if bands is None:
+            bands = [split_bands(view[0].image) for view in views]
+        _blend_bands(points, normals, views, bands, corrections, allowed, acc_w, acc_c, tick)
         return acc_w, acc_c, corrections
     for k, (photo, zbuf, feather) in enumerate(views):
         gain, offset = corrections[photo.name]
@@ -181,12 +187,10 @@ def blend_points(
     return acc_w, acc_c, corrections
 
 
-def split_bands(image: F32, sigma_px: float | None = None) -> tuple[F32, F32]:
-    """(low, detail) of an (H, W, 3) image: its Gaussian blur of ``sigma_px`` (default
-    :data:`BAND_SIGMA_PX`) and the rest."""
+def split_bands(image: F32, sigma_px: float = BAND_SIGMA_PX) -> tuple[F32, F32]:
+    """(low, detail) of an (H, W, 3) image: its Gaussian blur of ``sigma_px`` and the rest."""
     import cv2
 
-    sigma_px = BAND_SIGMA_PX if sigma_px is None else sigma_px
     low: F32 = np.asarray(
         cv2.GaussianBlur(np.ascontiguousarray(image, dtype=np.float32), (0, 0), sigma_px), dtype=np.float32
     )
@@ -197,6 +201,7 @@ def _blend_bands(
     points: F64,
     normals: F64,
     views: Sequence[PreparedView],
+    bands: Sequence[Bands],
     corrections: dict[str, tuple[F64, F64]],
     allowed: NDArray[np.int64] | None,
     acc_w: F64,
@@ -208,9 +213,8 @@ def _blend_bands(
     N = len(points)
     detail_w = np.zeros(N)
     detail_c = np.zeros((N, 3))
-    for k, (photo, zbuf, feather) in enumerate(views):
+    for k, ((photo, zbuf, feather), (low, detail)) in enumerate(zip(views, bands, strict=True)):
         gain, offset = corrections[photo.name]
-        low, detail = split_bands(photo.image)
         w, c_low = _contribution(
             replace(photo, image=low), zbuf, feather, points, normals, store=True, allowed=allowed, bit=k
         )
@@ -292,6 +296,7 @@ def extract_atlas(
     views: list[PreparedView] | None = None,
     corrections: dict[str, tuple[F64, F64]] | None = None,
     blend: TextureBlend = "multiband",
+    bands: Sequence[Bands] | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -307,7 +312,8 @@ def extract_atlas(
 
     For meshes whose parts have their own textures (:func:`extract_material_textures`):
     ``triangles`` restricts the texture to a subset of triangles whose UVs are shifted by
-    ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`) and ``corrections``
+    ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`), ``corrections`` and
+    ``bands`` (:func:`split_bands`, one per view)
     reuse work done for another part.
 
     ``blend``: ``"multiband"`` (default; beyond the paper: the low frequencies blended with the
@@ -344,7 +350,7 @@ def extract_atlas(
 
     acc_w, acc_c, corrections = blend_points(
         points, normals, views, colour_consistency=colour_consistency, corrections=corrections,
-        allowed=allowed, tick=tick, blend=blend,
+        allowed=allowed, tick=tick, blend=blend, bands=bands,
     )  # fmt: skip
     texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)
     tick("fill")

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from facesynth.images import Photo
 from facesynth.render import TexturedMesh
 from facesynth.template import Template
-from facesynth.texture.atlas import AtlasTexture, TextureBlend, extract_atlas, prepare_views
+from facesynth.texture.atlas import AtlasTexture, TextureBlend, extract_atlas, prepare_views, split_bands
 from facesynth.texture.parts import part_photos
 from facesynth.texture.weights import RAMP_PX
 
@@ -36,6 +36,7 @@ def extract_material_textures(
     :func:`facesynth.texture.atlas.extract_atlas`, and so is ``blend``.
     """
     views = prepare_views(mesh, photos, ramp_px, progress)
+    bands = [split_bands(p.image) for p in photos] if blend == "multiband" else None
     out: dict[str, AtlasTexture] = {}
     corrections = None
     for name, tris, u_offset in mesh.texture_groups():
@@ -51,6 +52,7 @@ def extract_material_textures(
             corrections=corrections,
             triangle_photos=triangle_photos,
             blend=blend,
+            bands=bands,
         )
         corrections = atlas.corrections
         out[name] = atlas

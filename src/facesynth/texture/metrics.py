@@ -1,4 +1,4 @@
-"""Image comparison for texture tests: PSNR, SSIM and a UV-seam visibility metric."""
+"""Image comparison for texture tests: PSNR, SSIM, sharpness and a UV-seam visibility metric."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from skimage.metrics import structural_similarity
 from facesynth.errors import InputError
 from facesynth.render import Fragments, TexturedMesh
 
-__all__ = ["psnr", "seam_ratio", "ssim", "uv_islands"]
+__all__ = ["gradient_energy", "psnr", "seam_ratio", "ssim", "uv_islands"]
 
 
 def psnr(image: ArrayLike, reference: ArrayLike, mask: ArrayLike) -> float:
@@ -81,3 +81,13 @@ def seam_ratio(
     if not on.any() or not off.any():
         return 1.0
     return float(energy[on].mean() / energy[off].mean())
+
+
+def gradient_energy(image: ArrayLike, region: NDArray[np.bool_]) -> float:
+    """Mean gradient magnitude (Sobel, of the grey image) over ``region``."""
+    import cv2
+
+    grey = np.asarray(image, dtype=np.float32).mean(axis=2)
+    gx = cv2.Sobel(grey, cv2.CV_32F, 1, 0, ksize=3)
+    gy = cv2.Sobel(grey, cv2.CV_32F, 0, 1, ksize=3)
+    return float(np.sqrt(gx * gx + gy * gy)[region].mean())

@@ -28,7 +28,7 @@ from scipy.optimize import least_squares
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.images import Photo
-from facesynth.render import TexturedMesh
+from facesynth.render import TexturedMesh, _sample_kernel
 from facesynth.rotation import rodrigues
 from facesynth.texture.atlas import _contribution, prepare_views
 from facesynth.texture.consistency import colour_corrections
@@ -92,27 +92,36 @@ def _sample_points(mesh: TexturedMesh, n: int) -> tuple[F64, F64]:
     return np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(norms, dtype=np.float64)
 
 
-def _blurred(photo: Photo, sigma: float) -> Photo:
+def _blurred(image: F32, sigma: float) -> F32:
     import cv2
 
-    image: F32 = np.asarray(cv2.GaussianBlur(photo.image, (0, 0), sigma), dtype=np.float32)
-    return replace(photo, image=image)
+    out: F32 = np.asarray(cv2.GaussianBlur(image, (0, 0), sigma), dtype=np.float32)
+    return out
 
 
 def _sample(image: F32, xy: F64) -> F64:
-    """Bilinear colours (N, 3) at pixel positions (N, 2), clamped at the border. Exact in the
-    position (OpenCV's remap rounds it to 1/32 pixel, which would hide the small steps that
-    the finite-difference Jacobians take)."""
-    h, w = image.shape[:2]
-    x = np.clip(xy[:, 0], 0.0, w - 1.0)
-    y = np.clip(xy[:, 1], 0.0, h - 1.0)
-    x0 = np.minimum(np.floor(x).astype(np.int64), w - 2)
-    y0 = np.minimum(np.floor(y).astype(np.int64), h - 2)
-    ax, ay = (x - x0)[:, None], (y - y0)[:, None]
-    top = image[y0, x0] * (1 - ax) + image[y0, x0 + 1] * ax
-    bottom = image[y0 + 1, x0] * (1 - ax) + image[y0 + 1, x0 + 1] * ax
-    out: F64 = (top * (1 - ay) + bottom * ay).astype(np.float64)
+    """Bilinear colours (N, 3) at pixel positions (N, 2), clamped at the border (the render's
+    kernel: exact in the position, where OpenCV's remap rounds it to 1/32 pixel and would hide
+    the small steps the finite-difference Jacobians take)."""
+    out = _sample_kernel.bilinear(image, np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))
+    return out.astype(np.float64)
+
+
+def _colours(images: Sequence[F32], motions: Sequence[_Motion], points: F64, seen: NDArray[np.bool_]) -> F64:
+    """(K, N, 3) each photograph's colour at the points it sees, through its motion."""
+    out = np.zeros((len(images), len(points), 3))
+    for k, image in enumerate(images):
+        out[k, seen[k]] = _sample(image, motions[k].pixels(points[seen[k]]))
     return out
+
+
+def _others(W: F64, corrected: F64, k: int) -> tuple[NDArray[np.int64], F64, F64]:
+    """The points photograph ``k`` and some other see, the others' blend of their corrected
+    colours there (M, 3), and the others' total weight (M,)."""
+    others = W.sum(axis=0) - W[k]
+    idx = np.nonzero((W[k] > 0) & (others > 1e-6))[0]
+    blend = np.einsum("kn,knc->nc", W[:, idx], corrected[:, idx]) - W[k, idx, None] * corrected[k, idx]
+    return idx, blend / others[idx, None], others[idx]
 
 
 def register_photos(
@@ -157,25 +166,22 @@ def register_photos(
     # The visibility and weights stay those of the starting cameras: the motions are small.
     seen = W > 0
     motions = [_Motion(p) for p in current]
-    rms_before = _disagreement(motions, current, blur_px[-1], points, seen, W, gains, offsets)
+    blurred = {sigma: [_blurred(p.image, sigma) for p in current] for sigma in set(blur_px)}
+    final = blurred[blur_px[-1]]
+
+    def disagreement() -> float:
+        return _rms(W, _colours(final, motions, points, seen) * gains[:, None, :] + offsets[:, None, :])
+
+    rms_before = disagreement()
     for sigma in blur_px:
-        blurred = [_blurred(p, sigma) for p in current]
-        colours = np.zeros_like(C)
-        for k, p in enumerate(blurred):
-            colours[k, seen[k]] = _sample(p.image, motions[k].pixels(points[seen[k]]))
-        corrected = colours * gains[:, None, :] + offsets[:, None, :]
-        sum_w = W.sum(axis=0)
-        sum_c = np.einsum("kn,knc->nc", W, corrected)
-        for k, p in enumerate(blurred):
-            idx = np.nonzero(seen[k])[0]
-            others = sum_w[idx] - W[k, idx]
-            ok = others > 1e-6
-            idx = idx[ok]
+        images = blurred[sigma]
+        corrected = _colours(images, motions, points, seen) * gains[:, None, :] + offsets[:, None, :]
+        for k, image in enumerate(images):
+            idx, target, others = _others(W, corrected, k)
             if len(idx) < MIN_POINTS:
                 continue
-            target = (sum_c[idx] - W[k, idx, None] * corrected[k, idx]) / others[ok, None]
-            weight = np.sqrt(W[k, idx] * others[ok] / (W[k, idx] + others[ok]))[:, None]
-            motions[k].fit(p.image, points[idx], target, weight, gains[k], offsets[k])
+            weight = np.sqrt(W[k, idx] * others / (W[k, idx] + others))[:, None]
+            motions[k].fit(image, points[idx], target, weight, gains[k], offsets[k])
     moved: list[Photo] = []
     shift: dict[str, float] = {}
     kept = []
@@ -189,8 +195,7 @@ def register_photos(
             moved.append(p)
         else:
             moved.append(motions[k].apply(p))
-    rms_after = _disagreement(motions, current, blur_px[-1], points, seen, W, gains, offsets)
-    return Registration(moved, shift, tuple(kept), rms_before, rms_after)
+    return Registration(moved, shift, tuple(kept), rms_before, disagreement())
 
 
 class _Motion:
@@ -225,23 +230,6 @@ class _Motion:
         return replace(photo, camera=self.camera())
 
 
-def _disagreement(
-    motions: Sequence[_Motion],
-    photos: Sequence[Photo],
-    sigma: float,
-    points: F64,
-    seen: NDArray[np.bool_],
-    W: F64,
-    gains: F64,
-    offsets: F64,
-) -> float:
-    """RMS colour difference of each photograph from the others' blend, through ``motions``."""
-    C = np.zeros((len(photos), len(points), 3))
-    for k, p in enumerate(photos):
-        C[k, seen[k]] = _sample(_blurred(p, sigma).image, motions[k].pixels(points[seen[k]]))
-    return _rms(W, C, gains, offsets)
-
-
 def _pose_scale(photo: Photo, points: F64) -> F64:
     """Typical sizes of the 6 unknowns: the turn and shift that move the points by a pixel."""
     cam = photo.camera
@@ -250,17 +238,12 @@ def _pose_scale(photo: Photo, points: F64) -> F64:
     return np.array([turn, turn, turn, depth / cam.f, depth / cam.f, depth / cam.f * 10.0])
 
 
-def _rms(W: F64, C: F64, gains: F64, offsets: F64) -> float:
-    """RMS difference of each photograph's corrected colours from the others' weighted mean."""
-    corrected = C * gains[:, None, :] + offsets[:, None, :]
-    sum_w = W.sum(axis=0)
-    sum_c = np.einsum("kn,knc->nc", W, corrected)
+def _rms(W: F64, corrected: F64) -> float:
+    """RMS difference of each photograph's corrected colours from the others' blend."""
     errs, weights = [], []
     for k in range(len(W)):
-        others = sum_w - W[k]
-        ok = (W[k] > 0) & (others > 1e-6)
-        target = (sum_c[ok] - W[k, ok, None] * corrected[k, ok]) / others[ok, None]
-        errs.append(np.sum((corrected[k, ok] - target) ** 2, axis=1))
-        weights.append(W[k, ok])
+        idx, target, _ = _others(W, corrected, k)
+        errs.append(np.sum((corrected[k, idx] - target) ** 2, axis=1))
+        weights.append(W[k, idx])
     e, w = np.concatenate(errs), np.concatenate(weights)
     return float(np.sqrt(np.sum(w * e) / max(np.sum(w), 1e-12) / 3.0))
