@@ -5,11 +5,13 @@ only (automatic landmarks, nothing known about the cameras), then the right came
 from the right photograph's landmarks alone (``facesynth locate``; focal length: the build's),
 the model rendered into it and compared with the real right photograph over the face (the
 polygon of its detected jawline and eyebrows): PSNR and SSIM, against the same for the untouched
-template textured the same way, and the sharpness of the fit's render (mean gradient
-magnitude in the inner face, render over photograph). The fit is textured twice: as the build
-does (photographs registered to each other, multi-band blend) and as it did before issue 13
-(the paper's blend of the photographs as the pose stage placed them). Side-by-side pictures
-(photograph | fit | template) go to ``artifacts/holdout_EXPR.png``.
+template textured the same way, the sharpness of the fit's render (mean gradient
+magnitude in the inner face, render over photograph) and the head outline's IoU above the chin
+against the held-out photograph's person mask (cut without any model). Built twice: as the
+build does (silhouettes in the fit) and fitted to the marks and stereo points alone. The
+marks-only fit is also textured as the build did before issue 13 (the paper's blend of the
+photographs as the pose stage placed them). Side-by-side pictures (photograph | marks-only |
+fit | template, the person mask outlined in blue) go to ``artifacts/holdout_EXPR.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_holdout.py [--expressions neutral smile ...]``
 """
@@ -22,7 +24,7 @@ import time
 from pathlib import Path
 
 from facesynth.paths import data_root
-from facesynth.project import add_photos, build_project, init_project
+from facesynth.project import BuildSettings, add_photos, build_project, init_project
 from facesynth.project.holdout import holdout_check, save_side_by_side
 
 EXPRESSIONS = ("neutral", "smile", "tongue-out", "tongue-side", "lips-pressed")
@@ -38,35 +40,57 @@ def main() -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp) / "p"
-        init_project(root, subject="subject1")
+        reports = {}
+        for label, silhouettes in (("outline", True), ("marks", False)):
+            root = Path(tmp) / label
+            init_project(root, subject="subject1", settings=BuildSettings(silhouettes=silhouettes))
+            for e in args.expressions:
+                add_photos(root, e, [subject / e / "left.jpg", subject / e / "middle.jpg"])
+            t0 = time.perf_counter()
+            reports[label] = build_project(root)
+            print(
+                f"build from left + middle ({label}), {len(args.expressions)} expressions: "
+                f"{time.perf_counter() - t0:.1f} s"
+            )
         for e in args.expressions:
-            add_photos(root, e, [subject / e / "left.jpg", subject / e / "middle.jpg"])
-        t0 = time.perf_counter()
-        report = build_project(root)
-        print(
-            f"build from left + middle, {len(args.expressions)} expressions: {time.perf_counter() - t0:.1f} s"
-        )
-        for e in args.expressions:
-            if e in report.failed:
-                print(f"{e}: build failed: {report.failed[e]}")
+            failed = [label for label, rep in reports.items() if e in rep.failed]
+            if failed:
+                print(f"{e}: build failed ({failed}): {[reports[f].failed[e] for f in failed]}")
                 continue
-            r = holdout_check(root, e, subject / e / "right.jpg")
-            plain = holdout_check(root, e, subject / e / "right.jpg", blend="paper", register=False)
-            save_side_by_side(out / f"holdout_{e}.png", r.photo, r.renders, r.region)
-            rows.append((e, r, plain.scores["fit"]))
-    head = ("fit PSNR", "tmpl PSNR", "gain dB", "fit SSIM", "tmpl SSIM", "sharp", "paper PSNR", "sharp")
+            r = holdout_check(Path(tmp) / "outline", e, subject / e / "right.jpg")
+            marks = holdout_check(Path(tmp) / "marks", e, subject / e / "right.jpg")
+            plain = holdout_check(
+                Path(tmp) / "marks", e, subject / e / "right.jpg", blend="paper", register=False
+            )
+            renders = {"marks": marks.renders["fit"], **r.renders}
+            save_side_by_side(out / f"holdout_{e}.png", r.photo, renders, r.region, r.mask)
+            rows.append((e, r, marks.scores["fit"], plain.scores["fit"]))
+    head = (
+        "fit PSNR",
+        "marks",
+        "tmpl PSNR",
+        "fit SSIM",
+        "sharp",
+        "head IoU",
+        "marks",
+        "tmpl",
+        "paper PSNR",
+        "sharp",
+    )
     print(f"{'expression':>13} " + " ".join(f"{h:>10}" for h in head) + f" {'pixels':>7}")
-    for e, r, p in rows:
-        f, t = r.scores["fit"], r.scores["template"]
-        gain = f.psnr_db - t.psnr_db
+    for e, result, m, p in rows:
+        f, t = result.scores["fit"], result.scores["template"]
         print(
-            f"{e:>13} {f.psnr_db:10.2f} {t.psnr_db:10.2f} {gain:+10.2f} {f.ssim:10.3f} {t.ssim:10.3f} "
-            f"{f.sharpness:10.3f} {p.psnr_db:10.2f} {p.sharpness:10.3f} {f.pixels:7d}"
+            f"{e:>13} {f.psnr_db:10.2f} {m.psnr_db:10.2f} {t.psnr_db:10.2f} {f.ssim:10.3f} "
+            f"{f.sharpness:10.3f} {f.head_iou:10.3f} {m.head_iou:10.3f} {t.head_iou:10.3f} "
+            f"{p.psnr_db:10.2f} {p.sharpness:10.3f} {f.pixels:7d}"
         )
-    print("sharp: the fit's render's inner-face gradient energy over the photograph's; paper: the")
-    print("fit textured with the paper's blend, photographs as placed (before issue 13)")
-    print(f"side-by-side pictures (photograph | fit | template) in {out}/holdout_*.png")
+    print("fit: the build (silhouettes in the fit); marks: the build without silhouettes (fitted to")
+    print("marks and stereo points only); tmpl: the untouched template textured the same way; sharp: the")
+    print("render's inner-face gradient energy over the photograph's; head IoU: model coverage against")
+    print("the held-out photograph's person mask above the chin; paper: the marks-only fit textured with")
+    print("the paper's blend, photographs as placed (before issue 13)")
+    print(f"side-by-side pictures (photograph | marks | fit | template) in {out}/holdout_*.png")
 
 
 if __name__ == "__main__":

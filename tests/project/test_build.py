@@ -193,17 +193,22 @@ def test_person_masks_are_cut_and_the_users_own_are_kept(built: Built, tmp_path:
         # The person: more than the face, much less than the whole photograph.
         assert 0.1 < mask.mean() < 0.9, view
     state = json.loads((folder / "build.json").read_text())
-    assert "masks/left.png" in state["stages"]["texture"]["outputs"]
+    # The fit cuts them (it pulls the head's outline onto theirs); the texture stage reads them.
+    assert "masks/left.png" in state["stages"]["fit"]["outputs"]
+    assert "masks/left.png" not in state["stages"]["texture"]["outputs"]
+    fit_message = next(o.message for o in built.resumed.outcomes if o.stage == "fit")
+    assert "silhouettes" in fit_message
+    assert "IoU" in fit_message
     root = tmp_path / "copy"
     shutil.copytree(built.root, root)
     folder = root / "expressions" / "neutral"
-    # A texture stage that failed after cutting the masks forgets its record: its masks stay
+    # A fit stage that failed after cutting the masks forgets its record: its masks stay
     # the build's (cut again), not taken for the user's.
     doc = json.loads((folder / "build.json").read_text())
-    del doc["stages"]["texture"]
+    del doc["stages"]["fit"]
     (folder / "build.json").write_text(json.dumps(doc))
     redo = build_project(root)
-    message = next(o.message for o in redo.outcomes if o.stage == "texture")
+    message = next(o.message for o in redo.outcomes if o.stage == "fit")
     assert "given" not in message
     assert "3 cut" in message
     # The user replaces one mask (here: everything but a small square is background).
@@ -213,8 +218,9 @@ def test_person_masks_are_cut_and_the_users_own_are_kept(built: Built, tmp_path:
     before = (folder / "masks" / "left.png").read_bytes()
     report = build_project(root)
     status = {o.stage: o.status for o in report.outcomes}
-    assert status["texture"] == "done"  # the mask is an input: re-textured
-    assert "1 given" in next(o.message for o in report.outcomes if o.stage == "texture")
+    assert status["fit"] == "done"  # the mask is an input: refitted and re-textured
+    assert status["texture"] == "done"
+    assert "1 given" in next(o.message for o in report.outcomes if o.stage == "fit")
     assert (folder / "masks" / "left.png").read_bytes() == before  # never overwritten
     again = build_project(root)
     assert all(o.status == "up to date" for o in again.outcomes)

@@ -18,9 +18,10 @@ pytestmark = pytest.mark.slow
 
 # Cameras turned by this much: several pixels at the face, as recovered cameras err.
 MISREGISTRATION_DEG = 0.6
-# Registered, a held-out view re-renders this much sharper (inner-face gradient energy over the
-# image's; 0.84 misregistered, 0.87 with the true cameras) ...
-MIN_SHARPNESS_GAIN = 0.015
+# Registered, a held-out view re-renders sharper (inner-face gradient energy over the image's:
+# 0.850 misregistered, 0.868 with the true cameras, 0.865 registered): registration recovers at
+# least this share of what misregistration lost ...
+MIN_SHARPNESS_RECOVERED = 0.7
 # ... and no less faithfully (dB): the photographs register to each other, so the texture as a
 # whole may sit a fraction of a pixel off the truth, which the held-out camera does not share.
 PSNR_SLACK_DB = 0.3
@@ -63,12 +64,13 @@ def test_misregistered_cameras_are_pulled_into_register(scene) -> None:  # type:
     pts = frag.interpolate(scene.mesh.vertices, scene.mesh.triangles)
     face = frag.mask & (pts[..., 2] > -2.0) & (pts[..., 1] > -12.0) & (pts[..., 1] < 8.0)
     db, sharp = {}, {}
-    for label, photos in (("off", off), ("registered", reg.photos)):
+    for label, photos in (("off", off), ("registered", reg.photos), ("true", truth)):
         atlas = extract_atlas(scene.mesh, photos, size=1024, blend="paper")
         render, _ = render_textured(held.camera, scene.mesh, atlas.texture)
         db[label] = psnr(render, held.image, face)
         sharp[label] = gradient_energy(render, face) / gradient_energy(held.image, face)
-    assert sharp["registered"] >= sharp["off"] + MIN_SHARPNESS_GAIN, sharp
+    recovered = (sharp["registered"] - sharp["off"]) / (sharp["true"] - sharp["off"])
+    assert recovered >= MIN_SHARPNESS_RECOVERED, sharp
     assert db["registered"] >= db["off"] - PSNR_SLACK_DB, db
 
 

@@ -1,9 +1,18 @@
-"""Fitting the generic head to the photographs (§2.2 scattered-data interpolation, §2.3 refinement)."""
+"""Fitting the generic head to the photographs (§2.2 scattered-data interpolation, §2.3 refinement,
+and the head's outline against person masks)."""
 
 from facesynth.fit.evaluate import face_error_mm
 from facesynth.fit.pipeline import FitResult, FitStage, fit_annotations
 from facesynth.fit.rbf import KERNELS, RBFInterpolant, fit_rbf, merge_coincident
 from facesynth.fit.rigid import rigidify
+from facesynth.fit.silhouette import (
+    SilhouetteMarks,
+    SilhouetteOptions,
+    SilhouetteRefinement,
+    refine_with_silhouettes,
+    silhouette_iou,
+    silhouette_marks,
+)
 from facesynth.fit.stereo import (
     StereoPoints,
     StereoRefinement,
@@ -19,6 +28,9 @@ __all__ = [
     "FitResult",
     "FitStage",
     "RBFInterpolant",
+    "SilhouetteMarks",
+    "SilhouetteOptions",
+    "SilhouetteRefinement",
     "StereoPoints",
     "StereoRefineOptions",
     "StereoRefinement",
@@ -29,8 +41,11 @@ __all__ = [
     "fit_annotations",
     "fit_rbf",
     "merge_coincident",
+    "refine_with_silhouettes",
     "refine_with_stereo",
     "rigidify",
+    "silhouette_iou",
+    "silhouette_marks",
     "stereo_points",
     "triangulate",
     "warp_template",

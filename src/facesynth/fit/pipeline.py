@@ -62,7 +62,9 @@ class FitResult:
     warp: WarpResult | None = None
 
 
-def _reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[str, Camera]) -> float:
+def reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[str, Camera]) -> float:
+    """RMS distance (px) between every marked point and its vertex of ``vertices`` projected
+    into the same image (0 without marks)."""
     errs = []
     for p in annotations.points:
         for name, xy in p.at.items():
@@ -139,7 +141,7 @@ def fit_annotations(
             targets[p.vertex] = np.asarray(cameras.points[p.vertex], dtype=np.float64)
         elif len(p.at) >= 2:
             targets[p.vertex] = triangulate_marks(cams, p.at, name=f"pose point {p.vertex}").point
-    stages = [FitStage("template", 0, _reprojection_rms(template.vertices, annotations, cams))]
+    stages = [FitStage("template", 0, reprojection_rms(template.vertices, annotations, cams))]
 
     def warp_to(points: dict[int, F64]) -> WarpResult:
         base = fit_shape_prior(template, points, modes=prior).vertices if prior else None
@@ -148,7 +150,7 @@ def fit_annotations(
         )
 
     warp = warp_to(targets)
-    stages.append(FitStage("pose points", len(targets), _reprojection_rms(warp.vertices, annotations, cams)))
+    stages.append(FitStage("pose points", len(targets), reprojection_rms(warp.vertices, annotations, cams)))
     refine_pts = annotations.points_for("refine")
     for curve in annotations.curves:
         template.polyline(curve.polyline)  # unknown names fail before any work
@@ -187,7 +189,7 @@ def fit_annotations(
             FitStage(
                 f"refinement {round_}",
                 len(all_targets),
-                _reprojection_rms(warp.vertices, annotations, cams),
+                reprojection_rms(warp.vertices, annotations, cams),
                 float(np.sqrt(np.mean(np.square(tri_err)))) if tri_err else 0.0,
                 single,
                 len(from_curves),

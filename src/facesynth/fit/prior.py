@@ -26,13 +26,14 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.optimize import lsq_linear
 
+from facesynth.checks import as_array
 from facesynth.errors import InputError, InsufficientDataError
 from facesynth.geometry import similarity_align
 from facesynth.template import Template
 from facesynth.template.shape_model import add_modes, mode_fields
 from facesynth.typing import F64
 
-__all__ = ["ShapePrior", "fit_shape_prior", "shape_modes"]
+__all__ = ["ShapePrior", "fit_shape_change", "fit_shape_prior", "shape_modes"]
 
 # Prior standard deviations of the coefficients: identity modes are unit-variance by
 # construction of the ICT model; an expression is absent unless the points ask for it.
@@ -132,5 +133,50 @@ def fit_shape_prior(
     return ShapePrior(
         vertices=vertices,
         coefficients={n: float(c) for n, c in zip(names, coeffs, strict=True)},
+        residual_cm=residual,
+    )
+
+
+def fit_shape_change(
+    template: Template,
+    start: ArrayLike,
+    targets: Mapping[int, ArrayLike],
+    *,
+    modes: Sequence[str] = ("identity",),
+    data_sigma_cm: float = DATA_SIGMA_CM,
+) -> ShapePrior:
+    """A change of the shape-mode coefficients that moves the mesh ``start`` towards ``targets``.
+
+    For a refinement that adds constraints to a fit already made (the head's outline,
+    :mod:`facesynth.fit.silhouette`): the coefficients' change ``d`` minimises
+
+        |B d - (p - start)|^2 / sigma_data^2 + sum_j (d_j / sigma_j)^2
+
+    over the targets (those that hold a vertex where it is say ``B d = 0`` there), and the mesh
+    becomes ``start + sum_j d_j mode_j``. No similarity is solved for: ``start`` is already in
+    the targets' frame. ``coefficients`` are the changes, ``residual_cm`` the targets' RMS
+    distance from the moved mesh.
+
+    Args:
+        start: (V, 3) the mesh being refined (template topology).
+        targets: vertex id -> (3,) target position, at least one.
+    """
+    v0 = as_array(start, "start", template.vertices.shape)
+    if not targets:
+        raise InsufficientDataError("targets: the shape change needs at least one point")
+    if not data_sigma_cm > 0:
+        raise InputError(f"data_sigma_cm: expected a positive length, got {data_sigma_cm}")
+    names, fields, sigmas = shape_modes(modes)
+    ids = np.array(sorted(targets), dtype=np.int64)
+    goal = np.array([np.asarray(targets[int(v)], dtype=np.float64) for v in ids])
+    B = fields[:, ids, :].reshape(len(names), -1).T  # (3n, M)
+    A = np.vstack([B / data_sigma_cm, np.diag(1.0 / sigmas)])
+    b = np.concatenate([(goal - v0[ids]).ravel() / data_sigma_cm, np.zeros(len(names))])
+    change, *_ = np.linalg.lstsq(A, b, rcond=None)
+    vertices = add_modes(v0, change, fields)
+    residual = float(np.sqrt(np.mean(np.sum((vertices[ids] - goal) ** 2, axis=1))))
+    return ShapePrior(
+        vertices=vertices,
+        coefficients={n: float(c) for n, c in zip(names, change, strict=True)},
         residual_cm=residual,
     )

@@ -174,6 +174,7 @@ def build_project(
                 _run_stage(step, name, entry, folder, state, log, outcomes, keep)
                 if bar is not None:
                     bar.update()
+            state.set_photos(builder.photo_usage(entry, folder))
         except FacesynthError as exc:
             failed[name] = str(exc)
             log(f"{name}: FAILED: {exc}")

@@ -11,7 +11,7 @@ of the region, the render is black there, which counts against it.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -29,6 +29,7 @@ __all__ = [
     "face_region",
     "holdout_check",
     "inner_face_region",
+    "reference_mask",
     "save_side_by_side",
     "score_render",
 ]
@@ -38,13 +39,16 @@ __all__ = [
 class HoldoutScore:
     """PSNR (dB) and SSIM over ``pixels`` pixels of the face region; ``coverage``: the share of
     the region the model covered; ``sharpness``: the render's mean gradient magnitude over the
-    photograph's in the inner face (:func:`inner_face_region`; 1 is as sharp, NaN without one)."""
+    photograph's in the inner face (:func:`inner_face_region`; 1 is as sharp, NaN without one);
+    ``head_iou``: the model's coverage against the photograph's person mask
+    (:func:`reference_mask`) above the chin (:func:`facesynth.fit.silhouette_iou`)."""
 
     psnr_db: float
     ssim: float
     pixels: int
     coverage: float
     sharpness: float = float("nan")
+    head_iou: float = float("nan")
 
 
 def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
@@ -72,6 +76,28 @@ def inner_face_region(points68: F64, width: int, height: int) -> NDArray[np.bool
     return out
 
 
+def reference_mask(image: F64, points68: F64) -> NDArray[np.bool_]:
+    """(H, W) the person in a held-out photograph, cut without any model: GrabCut
+    (:func:`facesynth.masks.person_mask`) started from the detected face (the jawline-and-brows
+    polygon, :func:`face_region`, certainly the person) and an ellipse around it as large as a
+    head (probably the person), so no model being judged shapes the mask it is judged by."""
+    import cv2
+
+    from facesynth.masks import person_mask
+
+    h, w = image.shape[:2]
+    core = face_region(points68, w, h)
+    p = as_array(points68, "points68", (68, 2))
+    x0, x1 = p[:, 0].min(), p[:, 0].max()
+    y_brow, y_chin = p[17:27, 1].min(), p[8, 1]
+    # A head is about 1.5 face widths wide (with the ears) and reaches a face height above the brows.
+    centre = (round(0.5 * (x0 + x1)), round(0.5 * (y_brow + y_chin) - 0.25 * (y_chin - y_brow)))
+    axes = (round(0.75 * (x1 - x0)), round(0.95 * (y_chin - y_brow)))
+    guess = np.zeros((h, w), dtype=np.uint8)
+    cv2.ellipse(guess, centre, axes, 0.0, 0.0, 360.0, 1, -1)
+    return person_mask(image, guess.astype(bool) | core, core).mask
+
+
 def score_render(
     render: F64,
     coverage: F64,
@@ -97,33 +123,49 @@ def score_render(
 
 
 def save_side_by_side(
-    path: str | os.PathLike[str], photo: F64, renders: dict[str, F64], region: NDArray[np.bool_]
+    path: str | os.PathLike[str],
+    photo: F64,
+    renders: dict[str, F64],
+    region: NDArray[np.bool_],
+    mask: NDArray[np.bool_] | None = None,
 ) -> None:
-    """Photograph | each render, cropped to the face region's box, with the region outlined."""
+    """Photograph | each render, cropped to the face region's box (the person mask's, when
+    given), with the region outlined in green and the mask in blue."""
+    import cv2
+
     from facesynth.images import save_image
 
-    ys, xs = np.nonzero(region)
+    ys, xs = np.nonzero(region if mask is None else region | mask)
     pad = 20
     y0, y1 = max(0, ys.min() - pad), min(region.shape[0], ys.max() + pad)
     x0, x1 = max(0, xs.min() - pad), min(region.shape[1], xs.max() + pad)
-    import cv2
 
-    edge = cv2.morphologyEx(region.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+    def edge(m: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        out: NDArray[np.bool_] = (
+            cv2.morphologyEx(m.astype(np.uint8), cv2.MORPH_GRADIENT, np.ones((3, 3), np.uint8)) > 0
+        )
+        return out
+
+    lines = [(edge(region), (0.0, 1.0, 0.0))]
+    if mask is not None:
+        lines.append((edge(mask), (0.0, 0.3, 1.0)))
     panels = []
     for img in [photo, *renders.values()]:
         p = np.array(img, dtype=np.float64)
-        p[edge] = (0.0, 1.0, 0.0)
+        for e, colour in lines:
+            p[e] = colour
         panels.append(p[y0:y1, x0:x1])
     save_image(Path(path), np.concatenate(panels, axis=1))
 
 
 @dataclass(frozen=True)
 class HoldoutResult:
-    """The held-out photograph, its face region, and per model (``"fit"``, ``"template"``) the
-    render, the located camera and the score."""
+    """The held-out photograph, its face region and person mask (:func:`reference_mask`), and
+    per model (``"fit"``, ``"template"``) the render, the located camera and the score."""
 
     photo: F64
     region: NDArray[np.bool_]
+    mask: NDArray[np.bool_]
     renders: dict[str, F64]
     scores: dict[str, HoldoutScore]
     focal_px: dict[str, float]
@@ -146,6 +188,7 @@ def holdout_check(
     worse, as it would be in use. ``blend`` and ``register``: how the textures are made
     (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
     """
+    from facesynth.fit.silhouette import head_triangles, silhouette_iou
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.pose.locate import locate_camera
@@ -167,6 +210,8 @@ def holdout_check(
     face = detect_landmarks(image, name=Path(photo_path).name)
     region = face_region(face.points, w, h)
     inner = inner_face_region(face.points, w, h)
+    mask = reference_mask(image, face.points)
+    head = head_triangles(template)
     ids = np.array(IBUG_POSE)
     shared_f = float(np.median([c.f for c in cams.values()]))
     models = {"fit": folder.read_vertices(), "template": template.vertices}
@@ -182,6 +227,10 @@ def holdout_check(
             located.camera, mesh, {name: t.texture for name, t in textures.items()}
         )
         renders[label] = render
-        scores[label] = score_render(render, coverage, image, region, inner)
+        score = score_render(render, coverage, image, region, inner)
+        head_iou = silhouette_iou(located.camera, vertices, head, mask, vertices[template.landmarks68[8]])
+        scores[label] = replace(score, head_iou=head_iou)
         focal[label] = located.camera.f
-    return HoldoutResult(photo=image, region=region, renders=renders, scores=scores, focal_px=focal)
+    return HoldoutResult(
+        photo=image, region=region, mask=mask, renders=renders, scores=scores, focal_px=focal
+    )

@@ -16,8 +16,10 @@ An expression folder holds, in DESIGN.md's formats: ``annotations.json``, ``came
 ``mesh.obj`` + ``mesh.mtl``, the textures the MTL names (:func:`facesynth.meshio.texture_file_names`
 with the stem ``texture``: ``texture.png`` for the skin, ``texture_MATERIAL.png`` for the others),
 ``build.json`` (the build state), ``landmarks.json`` (raw detections) or ``transfer.json`` (marks
-carried over from another expression, §5), ``undistorted/VIEW.png`` with a calibration, and the
-studio's caches ``thumbnail_SIZE.*`` and ``view_textures_SIZE.*``.
+carried over from another expression, §5), ``masks/VIEW.png`` (person masks, the build's or the
+user's), ``placed.json`` (photographs without a readable face, placed by feature matches),
+``undistorted/VIEW.png`` with a calibration, and the studio's caches ``thumbnail_SIZE.*`` and
+``view_textures_SIZE.*``.
 """
 
 from __future__ import annotations
@@ -33,6 +35,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.annotations import Annotations, load_annotations
+from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_json
@@ -66,6 +69,8 @@ MTL = "mesh.mtl"
 BUILD_STATE = "build.json"
 LANDMARKS = "landmarks.json"
 TRANSFER = "transfer.json"
+PLACED = "placed.json"
+PLACED_FORMAT = "facesynth/placed@1"
 MASKS_DIR = "masks"
 MASKS_WRITTEN = "build.json"
 MASKS_FORMAT = "facesynth/masks-written@1"
@@ -120,6 +125,43 @@ class ExpressionFolder:
     @property
     def transfer(self) -> Path:
         return self.root / TRANSFER
+
+    @property
+    def placed(self) -> Path:
+        return self.root / PLACED
+
+    def save_placed(
+        self, cameras: Mapping[str, Camera], left_out: Mapping[str, str], report: Mapping[str, Any]
+    ) -> None:
+        """``placed.json``: the photographs without a readable face that the fit placed by
+        feature matches (view -> camera), those it could not (view -> why), and per view what
+        the placement measured."""
+        doc = {
+            "format": PLACED_FORMAT,
+            "cameras": {v: c.to_json() for v, c in cameras.items()},
+            "left_out": dict(left_out),
+            "report": dict(report),
+        }
+        atomic_write_json(self.placed, doc)
+
+    def load_placed(self) -> tuple[dict[str, Camera], dict[str, str]]:
+        """The placed photographs' cameras and the reasons of those left out (both empty when
+        ``placed.json`` is missing)."""
+        if not self.placed.is_file():
+            return {}, {}
+        doc = json.loads(self.placed.read_text(encoding="utf-8"))
+        if not isinstance(doc, dict) or doc.get("format") != PLACED_FORMAT:
+            raise ProjectError(f"{self.placed}: not a {PLACED_FORMAT} file")
+        cams = {v: Camera.from_json(c, f"{self.placed}: {v}") for v, c in doc.get("cameras", {}).items()}
+        return cams, {str(v): str(w) for v, w in doc.get("left_out", {}).items()}
+
+    def faceless(self) -> dict[str, str]:
+        """The photographs the landmark stage left out (view -> why), from ``landmarks.json``."""
+        if not self.landmarks.is_file():
+            return {}
+        doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
+        left = doc.get("left_out") if isinstance(doc, dict) else None
+        return {str(v): str(w) for v, w in left.items()} if isinstance(left, dict) else {}
 
     def undistorted(self, view: str) -> Path:
         """The undistorted photograph of ``view`` (written with a calibration)."""

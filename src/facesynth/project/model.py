@@ -127,6 +127,10 @@ class BuildSettings:
             that its colours agree with the others' on the fitted mesh
             (:func:`facesynth.texture.registration.register_photos`; the texture only, the
             cameras saved by the pose stage stay as they are).
+        silhouettes: with person masks, pull the model's outline in every photograph onto
+            the mask's outline (:func:`facesynth.fit.silhouette.refine_with_silhouettes`), so
+            the skull, hair volume, ears and jaw take the person's shape; the fit stage then
+            cuts the masks (from the fit to the marks) and the texture stage uses them.
     """
 
     focal_mode: FocalMode = "shared"
@@ -139,6 +143,7 @@ class BuildSettings:
     camera_model: CameraModel = "per-photo"
     texture_blend: TextureBlend = "multiband"
     register_photos: bool = True
+    silhouettes: bool = True
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -175,6 +180,13 @@ class BuildSettings:
             raise ProjectError(
                 f"settings.register_photos: expected true or false, got {self.register_photos!r}"
             )
+        if not isinstance(self.silhouettes, bool):
+            raise ProjectError(f"settings.silhouettes: expected true or false, got {self.silhouettes!r}")
+
+    @property
+    def fit_cuts_masks(self) -> bool:
+        """Whether the fit stage cuts the person masks (for the silhouettes), not the texture stage."""
+        return self.person_masks and self.silhouettes
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -188,6 +200,7 @@ class BuildSettings:
             "camera_model": self.camera_model,
             "texture_blend": self.texture_blend,
             "register_photos": self.register_photos,
+            "silhouettes": self.silhouettes,
         }
 
 
@@ -295,6 +308,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         camera_model=s.get("camera_model", defaults.camera_model),
         texture_blend=s.get("texture_blend", defaults.texture_blend),
         register_photos=s.get("register_photos", defaults.register_photos),
+        silhouettes=s.get("silhouettes", defaults.silhouettes),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

@@ -10,11 +10,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 from functools import partial
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from facesynth.annotations import Annotations, ImageInfo
+from facesynth.camera import Camera
+from facesynth.camera_file import CameraSet
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
 from facesynth.images import Photo, load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
@@ -31,6 +33,9 @@ from facesynth.project.model import ExpressionEntry, Project
 from facesynth.project.state import digest_files, file_digest
 from facesynth.template import Template
 from facesynth.typing import F32, F64
+
+if TYPE_CHECKING:
+    from facesynth.fit import FitResult
 
 __all__ = ["BuildLog", "Builder", "SessionPose", "StagePlan"]
 
@@ -137,6 +142,7 @@ class Builder:
         source = [source_digest] if source_digest is not None else []
         calib = self.calibration_digest
         landmarks_extra = [hints, calib, settings["face_select"], *source]
+        fit_masks = self.project.settings.fit_cuts_masks
         return [
             StagePlan(
                 "landmarks",
@@ -152,19 +158,42 @@ class Builder:
             ),
             StagePlan(
                 "fit",
-                partial(
-                    digest_files,
-                    [folder.annotations, folder.cameras, *photos],
-                    [settings["prior"], settings["smoothing"], settings["stereo_points"]],
+                # The user's own masks are inputs (a replaced mask refits); the build's are outputs
+                # of the stage that cuts them: this one when the fit pulls silhouettes.
+                lambda: digest_files(
+                    [
+                        folder.annotations,
+                        folder.cameras,
+                        folder.landmarks,
+                        *photos,
+                        *folder.user_masks(views),
+                    ],
+                    [
+                        settings["prior"],
+                        settings["smoothing"],
+                        settings["stereo_points"],
+                        settings["person_masks"],
+                        settings["silhouettes"],
+                    ],
                 ),
-                (folder.mesh.name,),
+                lambda: [
+                    folder.mesh.name,
+                    folder.placed.name,
+                    *(folder.build_masks(views) if fit_masks else []),
+                ],
                 self.fit,
             ),
             StagePlan(
                 "texture",
-                # The user's own masks are inputs (a replaced mask re-textures); the build's are outputs.
                 lambda: digest_files(
-                    [folder.annotations, folder.cameras, folder.mesh, *photos, *folder.user_masks(views)],
+                    [
+                        folder.annotations,
+                        folder.cameras,
+                        folder.mesh,
+                        folder.placed,
+                        *photos,
+                        *(folder.mask_files(views) if fit_masks else folder.user_masks(views)),
+                    ],
                     [
                         settings["texture_size"],
                         settings["person_masks"],
@@ -172,7 +201,7 @@ class Builder:
                         settings["register_photos"],
                     ],
                 ),
-                lambda: [*folder.texture_outputs(), *folder.build_masks(views)],
+                lambda: [*folder.texture_outputs(), *([] if fit_masks else folder.build_masks(views))],
                 self.texture,
             ),
         ]
@@ -435,11 +464,150 @@ class Builder:
             options = StereoRefineOptions(points=s.stereo_points, smoothing=s.smoothing, prior=s.prior)
             stereo = refine_with_stereo(ann, cams, self.template, grays, result, options)
             result, n_stereo = stereo.fit, stereo.stereo_points
+        placed, placed_note = self.place_faceless(entry, folder, ann, cams, result.vertices)
+        outline = ""
+        if s.fit_cuts_masks:
+            result, outline = self.silhouettes(folder, ann, cams, result, placed)
         folder.write_mesh(self.template, result.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         return (
             f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
-            f"reproject at {last.reprojection_rms_px:.2f} px RMS"
+            f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}"
+        )
+
+    def photo_image(self, entry: ExpressionEntry, folder: ExpressionFolder, view: str) -> F32:
+        """A photograph as the stages see it (undistorted with a calibration)."""
+        if self.calibration is not None and folder.undistorted(view).is_file():
+            return load_image(folder.undistorted(view))
+        return load_image(self.project.photo_path(entry.photos[view]))
+
+    def place_faceless(
+        self,
+        entry: ExpressionEntry,
+        folder: ExpressionFolder,
+        ann: Annotations,
+        cams: CameraSet,
+        vertices: F64,
+    ) -> tuple[list[Photo], str]:
+        """Place each photograph the landmark stage left out (no face found) against the fitted
+        model (:func:`facesynth.pose.place.place_photo`), nearest first: the one with the most
+        agreeing matches is placed, then serves the next. Saves ``placed.json`` (also when
+        there is nothing to place, so no stale placement survives); returns the placed
+        photographs and a note for the stage's summary."""
+        faceless = {v: why for v, why in folder.faceless().items() if v in entry.photos}
+        cameras: dict[str, Camera] = {}
+        left_out: dict[str, str] = {}
+        report: dict[str, Any] = {}
+        out: list[Photo] = []
+        if faceless:
+            from facesynth.fit.silhouette import head_triangles
+            from facesynth.pose.place import place_photo
+            from facesynth.texture.photos import load_photos
+
+            known = load_photos(ann, cams, error=ProjectError)
+            triangles = head_triangles(self.template)
+            remaining = {v: self.photo_image(entry, folder, v) for v in faceless}
+            while remaining:
+                tries = {}
+                for v, image in remaining.items():
+                    tries[v] = place_photo(
+                        image,
+                        vertices,
+                        triangles,
+                        [*known, *out],
+                        focal_px=self._focal_for(v, image, cams),
+                        name=v,
+                    )
+                good = [v for v, t in tries.items() if t.camera is not None]
+                if not good:
+                    for v, t in tries.items():
+                        left_out[v] = f"{faceless[v]}; not placed: {t.failure}"
+                        report[v] = {"matches": t.matches, "inliers": t.inliers}
+                    break
+                best = max(good, key=lambda v: tries[v].inliers)
+                t = tries[best]
+                assert t.camera is not None
+                cameras[best] = t.camera
+                out.append(Photo(name=best, camera=t.camera, image=remaining.pop(best)))
+                report[best] = {
+                    "matches": t.matches,
+                    "inliers": t.inliers,
+                    "rms_px": round(t.rms_px, 3),
+                    "per_view": t.per_view,
+                }
+        folder.save_placed(cameras, left_out, report)
+        if not faceless:
+            return out, ""
+        note = f"; {len(cameras)} of {len(faceless)} photograph(s) without a face placed by feature matches"
+        if cameras:
+            note += " (" + ", ".join(f"{v}: {report[v]['inliers']} matches agree" for v in cameras) + ")"
+        if left_out:
+            note += f"; left out: {', '.join(sorted(left_out))} (see {folder.placed.name})"
+        return out, note
+
+    def _focal_for(self, view: str, image: F32, cams: CameraSet) -> float:
+        """The focal length (pixels) to place ``view`` with: its calibrated one, else the
+        others' median scaled to its size (one camera, or a rig of identical ones)."""
+        if self.calibration is not None and view in self.calibration.cameras:
+            return float(self.calibration.cameras[view].f)
+        ref = list(cams.cameras.values())
+        f = float(np.median([c.f / max(c.width, c.height) for c in ref]))
+        return f * float(max(image.shape[:2]))
+
+    def placed_photos(self, entry: ExpressionEntry, folder: ExpressionFolder) -> list[Photo]:
+        """The photographs the fit placed (``placed.json``), with their images."""
+        cameras, _ = folder.load_placed()
+        return [
+            Photo(name=v, camera=c, image=self.photo_image(entry, folder, v))
+            for v, c in cameras.items()
+            if v in entry.photos
+        ]
+
+    def photo_usage(self, entry: ExpressionEntry, folder: ExpressionFolder) -> dict[str, dict[str, Any]]:
+        """Per photograph: the stages that used it and, where some did not, why (for ``build.json``)."""
+        annotated = set(folder.load_annotations().images) if folder.annotations.is_file() else set()
+        faceless = folder.faceless()
+        placed, left_out = folder.load_placed()
+        out: dict[str, dict[str, Any]] = {}
+        for v in entry.photos:
+            if v in annotated:
+                out[v] = {"used_by": ["landmarks", "pose", "fit", "texture"]}
+            elif v in placed:
+                out[v] = {
+                    "used_by": ["fit (placed by feature matches; silhouettes)", "texture"],
+                    "why_not": f"landmarks and pose: {faceless.get(v, 'no face found')}",
+                }
+            elif v in left_out:
+                out[v] = {"used_by": [], "why_not": left_out[v]}
+            elif v in faceless:
+                out[v] = {"used_by": [], "why_not": faceless[v]}
+        return out
+
+    def silhouettes(
+        self,
+        folder: ExpressionFolder,
+        ann: Annotations,
+        cams: CameraSet,
+        start: FitResult,
+        placed: list[Photo],
+    ) -> tuple[FitResult, str]:
+        """Cut the person masks from the fit to the marks, then pull the model's outline onto
+        theirs (:func:`facesynth.fit.silhouette.refine_with_silhouettes`). Returns the refined
+        fit and a note for the stage's summary."""
+        from facesynth.fit import SilhouetteOptions, refine_with_silhouettes
+        from facesynth.texture.photos import load_photos
+
+        photos = [*load_photos(ann, cams, error=ProjectError), *placed]
+        photos, note = self.person_masks(folder, photos, start.vertices)
+        masks = {p.name: p.mask for p in photos if p.mask is not None}
+        cameras = {p.name: p.camera for p in photos}
+        options = SilhouetteOptions(smoothing=self.project.settings.smoothing)
+        refined = refine_with_silhouettes(ann, self.template, cameras, masks, start, options)
+        before = float(np.median(list(refined.iou_before.values())))
+        after = float(np.median(list(refined.iou_after.values())))
+        return refined.fit, (
+            f"; {note.removeprefix('; ')}; silhouettes: {refined.marks_per_round[-1]} outline "
+            f"constraints, head outline IoU above the chin {before:.3f} -> {after:.3f} (median)"
         )
 
     def texture(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
@@ -447,11 +615,14 @@ class Builder:
         from facesynth.texture.photos import load_photos
 
         photos = load_photos(folder.load_annotations(), folder.load_cameras(), error=ProjectError)
+        photos += self.placed_photos(entry, folder)
         vertices = folder.read_vertices()
         masks = ""
-        if self.project.settings.person_masks:
-            photos, masks = self.person_masks(folder, photos, vertices)
         s = self.project.settings
+        if s.fit_cuts_masks:
+            photos, masks = folder.with_masks(photos), "; the fit's person masks"
+        elif s.person_masks:
+            photos, masks = self.person_masks(folder, photos, vertices)
         registered = ""
         if s.register_photos:
             from facesynth.render import TexturedMesh

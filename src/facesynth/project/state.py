@@ -53,6 +53,8 @@ class BuildState:
     def __init__(self, path: Path) -> None:
         self.path = path
         self.stages: dict[str, dict[str, Any]] = {}
+        # view -> which stages used the photograph and, where some did not, why.
+        self.photos: dict[str, dict[str, Any]] = {}
         try:
             doc = json.loads(path.read_text(encoding="utf-8"))
             if (
@@ -61,6 +63,8 @@ class BuildState:
                 and isinstance(doc.get("stages"), dict)
             ):
                 self.stages = doc["stages"]
+                if isinstance(doc.get("photos"), dict):
+                    self.photos = doc["photos"]
         except (OSError, ValueError):
             pass  # no state, or a damaged one: every stage is redone
 
@@ -84,8 +88,21 @@ class BuildState:
             "outputs": {name: file_digest(self.path.parent / name) for name in outputs},
             **dict(info or {}),
         }
-        atomic_write_json(self.path, {"format": STATE_FORMAT, "stages": self.stages})
+        self._write()
+
+    def set_photos(self, photos: Mapping[str, Mapping[str, Any]]) -> None:
+        """Record, per photograph, the stages that used it and why the others did not."""
+        new = {v: dict(u) for v, u in photos.items()}
+        if new != self.photos:
+            self.photos = new
+            self._write()
+
+    def _write(self) -> None:
+        doc: dict[str, Any] = {"format": STATE_FORMAT, "stages": self.stages}
+        if self.photos:
+            doc["photos"] = self.photos
+        atomic_write_json(self.path, doc)
 
     def forget(self, stage: str) -> None:
         if self.stages.pop(stage, None) is not None:
-            atomic_write_json(self.path, {"format": STATE_FORMAT, "stages": self.stages})
+            self._write()

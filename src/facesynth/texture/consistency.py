@@ -1,11 +1,14 @@
 """Colour consistency between photographs (the paper's first future-work item, §7).
 
 Photographs of one face differ in exposure and white balance. Before blending, each photograph
-k gets a per-channel gain and offset, ``c' = g_k c + o_k``, chosen so that where two photographs
-both see a point well, their corrected colours agree in the least-squares sense. The reference
-photograph (the one with the most total weight, usually the frontal one) keeps ``g = 1, o = 0``,
-which fixes the overall colour; a weak prior holds every gain near 1 and offset near 0 so
-photographs that overlap little stay as they are.
+k gets a per-channel gain, ``c' = g_k c``, chosen so that where two photographs both see a
+point well, their corrected colours agree. The gains' geometric mean, weighted by how much of
+the surface each photograph textures, is 1, which fixes the overall colour: the texture's
+exposure is the photographs' average, and it changes smoothly with the geometry. (Fixing one
+reference photograph's gain at 1 instead made the whole texture jump by the photographs'
+exposure difference, 5 % on UTwente, whenever a small change of the mesh made another
+photograph the one with the most weight.) A weak prior holds every gain near 1 so photographs
+that overlap little stay as they are.
 """
 
 from __future__ import annotations
@@ -32,9 +35,10 @@ def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict
 
     Exposure and white balance scale colours: for each pair of photographs that both see
     points well, ``g_a mean_a = g_b mean_b`` over their overlap, in logarithms, solved in least
-    squares over all pairs (each weighted by its overlap's size) with the reference photograph
-    fixed and a weak prior at 1. Means, not point-by-point agreement: photographs out of
-    register by a few pixels disagree point by point, and a least-squares fit of gains and
+    squares over all pairs (each weighted by its overlap's size) with a weak prior at 1, then
+    scaled so that their geometric mean, weighted by each photograph's total weight, is 1.
+    Means, not point-by-point agreement: photographs out of register by a few pixels disagree
+    point by point, and a least-squares fit of gains and
     offsets to the colours there shrinks the gains (regression dilution: gains of 0.24-0.7 and
     offsets of +0.2 measured on the LPS builds of benchmarks/accuracy_many_views.py, halving
     the texture's contrast), while the overlap's mean colour does not depend on the register.
@@ -76,4 +80,7 @@ def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict
         log_g, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
         for k in free:
             gains[k, ch] = np.exp(log_g[col[k]])
+    share = weights.sum(axis=1)
+    share = share / share.sum() if share.sum() > 0 else np.full(K, 1.0 / K)
+    gains /= np.exp(share @ np.log(gains))
     return {n: (gains[k].copy(), np.zeros(3)) for k, n in enumerate(names)}

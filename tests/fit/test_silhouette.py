@@ -1,0 +1,145 @@
+"""Head silhouettes in the fit: a synthetic head whose skull the landmarks cannot see."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+
+from facesynth.annotations import Annotations
+from facesynth.camera_file import CameraSet
+from facesynth.errors import InputError
+from facesynth.fit import (
+    FitResult,
+    SilhouetteOptions,
+    fit_annotations,
+    refine_with_silhouettes,
+    silhouette_iou,
+    silhouette_marks,
+)
+from facesynth.fit.silhouette import head_triangles, silhouette_vertices
+from facesynth.render import rasterize
+from facesynth.synth import make_scene
+from facesynth.template import Template
+
+PRIOR = ("identity",)
+SMOOTHING = 0.01
+# How much farther out the true skull is behind the ears than the subject's modes put it, cm.
+SKULL_BULGE_CM = 1.0
+# The outline in each view matches the truth's this well after the refinement ...
+IOU_AFTER = 0.97
+# ... and the marks the fit started from still reproject within this (pixels).
+MARKS_RMS_PX = 1.0
+
+
+@dataclass(frozen=True, eq=False)
+class Head:
+    annotations: Annotations
+    cameras: CameraSet
+    truth: np.ndarray
+    masks: dict[str, np.ndarray]
+    start: FitResult
+
+
+@pytest.fixture(scope="module")
+def head(template: Template) -> Head:
+    """A random subject whose back of the skull bulges out (behind the ears, where no landmark
+    is), photographed from three views within 70 degrees; exact masks and marks."""
+    made = make_scene(
+        3,
+        n_cameras=3,
+        landmarks="ibug68",
+        sigma_px=0.0,
+        image_size=(384, 384),
+        azimuth_range=(-70.0, 70.0),
+        focal_range=(1000.0, 1500.0),
+        hint_error_deg=0.0,
+    )
+    subject = made.truth.subject_vertices
+    behind = np.clip((2.0 - template.vertices[:, 2]) / 6.0, 0.0, 1.0)
+    behind[template.regions["head_and_neck"][1] :] = 0.0
+    truth = subject + SKULL_BULGE_CM * behind[:, None] * template.vertex_normals(subject)
+    cams = made.truth.camera_set()
+    tris = head_triangles(template)
+    masks = {v: rasterize(c, truth, tris).mask for v, c in cams.cameras.items()}
+    start = fit_annotations(made.annotations, cams, template, smoothing=SMOOTHING, prior=PRIOR, refinements=2)
+    return Head(made.annotations, cams, truth, masks, start)
+
+
+def test_the_outline_takes_the_person_shape(head: Head, template: Template) -> None:
+    refined = refine_with_silhouettes(
+        head.annotations,
+        template,
+        head.cameras.cameras,
+        head.masks,
+        head.start,
+        SilhouetteOptions(smoothing=SMOOTHING, prior=PRIOR),
+    )
+    # The marks alone leave the skull as the modes guess it: the outline is visibly off.
+    assert min(refined.iou_before.values()) < 0.95
+    assert min(refined.iou_after.values()) >= IOU_AFTER
+    above = silhouette_vertices(template)
+
+    def error_mm(vertices: np.ndarray) -> float:
+        return float(10 * np.linalg.norm(vertices[above] - head.truth[above], axis=1).mean())
+
+    assert error_mm(refined.fit.vertices) < 0.85 * error_mm(head.start.vertices)
+    assert refined.fit.stages[-1].name == f"silhouettes {SilhouetteOptions().rounds}"
+    assert refined.fit.stages[-1].reprojection_rms_px < MARKS_RMS_PX
+    # The marked vertices keep their targets; the outline only adds.
+    assert set(head.start.targets) <= set(refined.fit.targets)
+    assert all(n > 50 for n in refined.marks_per_round)
+
+
+def test_marks_on_the_true_outline_do_not_move(head: Head, template: Template) -> None:
+    tris = head_triangles(template)
+    allowed = silhouette_vertices(template)
+    for view, cam in head.cameras.cameras.items():
+        own = rasterize(cam, head.truth, tris).mask
+        marks = silhouette_marks(cam, head.truth, tris, own, allowed)
+        assert len(marks.vertex) > 50
+        assert np.median(marks.shift_px) <= 1.0, view
+        assert np.all(allowed[marks.vertex])
+
+
+def test_marks_point_outward_to_a_larger_person(head: Head, template: Template) -> None:
+    """A person mask grown by 6 px everywhere: the marks above the chin point 6 px out."""
+    import cv2
+
+    tris = head_triangles(template)
+    cam = head.cameras.cameras["view1"]
+    own = rasterize(cam, head.truth, tris).mask
+    grown = cv2.dilate(own.astype(np.uint8), cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (13, 13))) > 0
+    marks = silhouette_marks(cam, head.truth, tris, grown, silhouette_vertices(template))
+    assert np.median(marks.shift_px) == pytest.approx(6.0, abs=1.0)
+    # Outward: each target lies outside the model's own coverage.
+    xy = np.round(marks.target_px + 0.0).astype(int)
+    outside = ~own[np.clip(xy[:, 1], 0, 383), np.clip(xy[:, 0], 0, 383)]
+    assert outside.mean() > 0.9
+
+
+def test_iou_of_the_truth_with_its_own_mask_is_one(head: Head, template: Template) -> None:
+    cam = head.cameras.cameras["view0"]
+    tris = head_triangles(template)
+    chin = head.truth[template.landmarks68[8]]
+    assert silhouette_iou(cam, head.truth, tris, head.masks["view0"], chin) == pytest.approx(1.0)
+    assert silhouette_iou(cam, head.truth, tris, np.zeros_like(head.masks["view0"]), chin) == 0.0
+
+
+def test_misuse_is_named(head: Head, template: Template) -> None:
+    cams = head.cameras.cameras
+    with pytest.raises(InputError, match="mask: expected shape"):
+        silhouette_marks(
+            cams["view0"],
+            head.truth,
+            head_triangles(template),
+            np.zeros((10, 10), bool),
+            silhouette_vertices(template),
+        )
+    with pytest.raises(InputError, match="no camera for view 'nope'"):
+        refine_with_silhouettes(head.annotations, template, cams, {"nope": head.masks["view0"]}, head.start)
+    with pytest.raises(InputError, match="no views"):
+        refine_with_silhouettes(head.annotations, template, cams, {}, head.start)
+    with pytest.raises(InputError, match="max_shift"):
+        SilhouetteOptions(max_shift=0.0)

@@ -1,0 +1,76 @@
+"""Placing a photograph without a readable face by feature matches lifted onto the mesh."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from facesynth.errors import InputError
+from facesynth.images import Photo
+from facesynth.pose.place import PlaceOptions, place_photo
+from facesynth.render import render_textured
+from facesynth.rotation import rotation_angle_deg
+from facesynth.synth.scan import load_lps_head, lps_camera
+
+pytestmark = pytest.mark.slow
+
+SIZE = 512
+# A profile placed against renders of the true surface: its camera this near the truth.
+MAX_ROTATION_ERR_DEG = 0.5
+MAX_CENTRE_ERR_CM = 1.0
+MAX_RMS_PX = 1.5
+
+
+def _render(az: float, el: float) -> Photo:
+    mesh, texture = load_lps_head()
+    cam = lps_camera(az, el, SIZE)
+    image, cover = render_textured(cam, mesh, texture, supersample=2)
+    image = np.where(cover[..., None] > 0.5, image, np.array([0.0, 1.0, 0.0]))
+    return Photo(name=f"az{az:+.0f}", camera=cam, image=image.astype(np.float32))
+
+
+@pytest.fixture(scope="module")
+def placed() -> list[Photo]:
+    return [_render(0.0, 5.0), _render(35.0, -3.0)]
+
+
+def test_a_profile_is_placed_from_its_neighbours(placed: list[Photo]) -> None:
+    mesh, _ = load_lps_head()
+    target = _render(70.0, 2.0)
+    result = place_photo(
+        target.image, mesh.vertices, mesh.triangles, placed, focal_px=target.camera.f, name="profile"
+    )
+    assert result.failure is None
+    assert result.camera is not None
+    assert result.inliers >= 100
+    assert result.per_view["az+35"] > result.per_view["az+0"]  # the nearer view shares more
+    assert result.rms_px < MAX_RMS_PX
+    assert rotation_angle_deg(result.camera.R, target.camera.R) < MAX_ROTATION_ERR_DEG
+    assert np.linalg.norm(result.camera.centre - target.camera.centre) < MAX_CENTRE_ERR_CM
+
+
+def test_a_photograph_that_shares_nothing_is_not_placed(placed: list[Photo]) -> None:
+    mesh, _ = load_lps_head()
+    rng = np.random.default_rng(0)
+    noise = rng.random((SIZE, SIZE, 3)).astype(np.float32)  # features, but none of this head
+    result = place_photo(noise, mesh.vertices, mesh.triangles, placed, focal_px=1000.0)
+    assert result.camera is None
+    assert result.failure is not None
+    assert "agree" in result.failure or "matches" in result.failure
+    plain = np.full((SIZE, SIZE, 3), 0.5, dtype=np.float32)
+    result = place_photo(plain, mesh.vertices, mesh.triangles, placed, focal_px=1000.0)
+    assert result.camera is None
+    assert "too plain" in (result.failure or "")
+
+
+def test_misuse_is_named(placed: list[Photo]) -> None:
+    mesh, _ = load_lps_head()
+    image = placed[0].image
+    with pytest.raises(InputError, match="no placed photographs"):
+        place_photo(image, mesh.vertices, mesh.triangles, [], focal_px=1000.0)
+    with pytest.raises(InputError, match="focal_px"):
+        place_photo(image, mesh.vertices, mesh.triangles, placed, focal_px=-1.0)
+    with pytest.raises(InputError, match="expected an"):
+        place_photo(image[..., 0], mesh.vertices, mesh.triangles, placed, focal_px=1000.0)
+    with pytest.raises(InputError, match="ratio"):
+        PlaceOptions(ratio=1.5)
