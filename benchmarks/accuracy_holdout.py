@@ -1,8 +1,9 @@
 """Leave one view out on real photographs: issue 6's second "Show" item.
 
-UTwente ``subject1``, per expression: ``facesynth build`` from the left and middle photographs
-only (automatic landmarks, nothing known about the cameras), then the right camera is located
-from the right photograph's landmarks alone (``facesynth locate``; focal length: the build's),
+UTwente ``subject1``, per expression, and ``nersemble-038`` (one laugh, three simultaneous views):
+``facesynth build`` from the left and middle (centre) photographs only (automatic landmarks,
+nothing known about the cameras), then the right camera is located from the right
+photograph's landmarks alone (``facesynth locate``; focal length: the build's),
 the model rendered into it and compared with the real right photograph over the face (the
 polygon of its detected jawline and eyebrows): PSNR and SSIM, against the same for the untouched
 template textured the same way, the sharpness of the fit's render (mean gradient
@@ -35,7 +36,13 @@ def main() -> None:
     parser.add_argument("--expressions", nargs="*", default=list(EXPRESSIONS))
     parser.add_argument("--artifacts", default="artifacts")
     args = parser.parse_args()
-    subject = data_root() / "data" / "utwente-3cam" / "subject1"
+    ut = data_root() / "data" / "utwente-3cam" / "subject1"
+    ner = data_root() / "data" / "nersemble-038"
+    # expression -> (photographs to build from, the held-out photograph)
+    cases = {
+        e: ([ut / e / "left.jpg", ut / e / "middle.jpg"], ut / e / "right.jpg") for e in args.expressions
+    }
+    cases["nersemble-038"] = ([ner / "view0_left.png", ner / "view1_center.png"], ner / "view2_right.png")
     out = Path(args.artifacts)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -43,25 +50,20 @@ def main() -> None:
         reports = {}
         for label, silhouettes in (("outline", True), ("marks", False)):
             root = Path(tmp) / label
-            init_project(root, subject="subject1", settings=BuildSettings(silhouettes=silhouettes))
-            for e in args.expressions:
-                add_photos(root, e, [subject / e / "left.jpg", subject / e / "middle.jpg"])
+            init_project(root, subject="holdout", settings=BuildSettings(silhouettes=silhouettes))
+            for e, (train, _) in cases.items():
+                add_photos(root, e, train)
             t0 = time.perf_counter()
             reports[label] = build_project(root)
-            print(
-                f"build from left + middle ({label}), {len(args.expressions)} expressions: "
-                f"{time.perf_counter() - t0:.1f} s"
-            )
-        for e in args.expressions:
+            print(f"build ({label}), {len(cases)} expressions: {time.perf_counter() - t0:.1f} s")
+        for e, (_, held) in cases.items():
             failed = [label for label, rep in reports.items() if e in rep.failed]
             if failed:
                 print(f"{e}: build failed ({failed}): {[reports[f].failed[e] for f in failed]}")
                 continue
-            r = holdout_check(Path(tmp) / "outline", e, subject / e / "right.jpg")
-            marks = holdout_check(Path(tmp) / "marks", e, subject / e / "right.jpg")
-            plain = holdout_check(
-                Path(tmp) / "marks", e, subject / e / "right.jpg", blend="paper", register=False
-            )
+            r = holdout_check(Path(tmp) / "outline", e, held)
+            marks = holdout_check(Path(tmp) / "marks", e, held)
+            plain = holdout_check(Path(tmp) / "marks", e, held, blend="paper", register=False)
             renders = {"marks": marks.renders["fit"], **r.renders}
             save_side_by_side(out / f"holdout_{e}.png", r.photo, renders, r.region, r.mask)
             rows.append((e, r, marks.scores["fit"], plain.scores["fit"]))

@@ -30,6 +30,25 @@ def test_exact_mode_combinations_are_recovered(template) -> None:
     assert face_error_mm(prior.vertices, truth) < 0.2
 
 
+def test_a_shape_change_moves_a_fit_by_the_modes(template) -> None:
+    """From a mesh already fitted (here: one mode away from the truth), the change of the
+    coefficients that the new points ask for; points that hold still ask for none."""
+    from facesynth.fit.prior import fit_shape_change
+    from facesynth.template import load_ict_shape
+
+    start = template.vertices + 0.5 * (load_ict_shape("identity001") - template.vertices)
+    truth = start + 1.0 * (load_ict_shape("identity004") - template.vertices)
+    ids = template.landmark_set("dense112").vertices
+    change = fit_shape_change(template, start, {int(v): truth[v] for v in ids})
+    assert change.coefficients["identity004"] == pytest.approx(1.0, abs=0.1)
+    assert abs(change.coefficients["identity001"]) < 0.1
+    assert face_error_mm(change.vertices, truth) < 0.2
+    still = fit_shape_change(template, start, {int(v): start[v] for v in ids})
+    assert np.allclose(still.vertices, start)
+    with pytest.raises(InsufficientDataError, match="at least one"):
+        fit_shape_change(template, start, {})
+
+
 def test_prior_input_errors(template) -> None:
     with pytest.raises(InsufficientDataError, match="at least 4"):
         fit_shape_prior(template, {0: template.vertices[0]})

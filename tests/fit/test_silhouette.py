@@ -67,14 +67,15 @@ def head(template: Template) -> Head:
     return Head(made.annotations, cams, truth, masks, start)
 
 
-def test_the_outline_takes_the_person_shape(head: Head, template: Template) -> None:
+@pytest.mark.parametrize("prior", [(), PRIOR], ids=["rbf", "modes-then-rbf"])
+def test_the_outline_takes_the_person_shape(head: Head, template: Template, prior: tuple[str, ...]) -> None:
     refined = refine_with_silhouettes(
         head.annotations,
         template,
         head.cameras.cameras,
         head.masks,
         head.start,
-        SilhouetteOptions(smoothing=SMOOTHING, prior=PRIOR),
+        SilhouetteOptions(smoothing=SMOOTHING, prior=prior),
     )
     # The marks alone leave the skull as the modes guess it: the outline is visibly off.
     assert min(refined.iou_before.values()) < 0.95
