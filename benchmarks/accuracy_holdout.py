@@ -70,6 +70,8 @@ def main() -> None:
     head = (
         "fit PSNR",
         "marks",
+        "matched",
+        "marks",
         "tmpl PSNR",
         "fit SSIM",
         "sharp",
@@ -83,7 +85,8 @@ def main() -> None:
     for e, result, m, p in rows:
         f, t = result.scores["fit"], result.scores["template"]
         print(
-            f"{e:>13} {f.psnr_db:10.2f} {m.psnr_db:10.2f} {t.psnr_db:10.2f} {f.ssim:10.3f} "
+            f"{e:>13} {f.psnr_db:10.2f} {m.psnr_db:10.2f} {f.psnr_matched_db:10.2f} "
+            f"{m.psnr_matched_db:10.2f} {t.psnr_db:10.2f} {f.ssim:10.3f} "
             f"{f.sharpness:10.3f} {f.head_iou:10.3f} {m.head_iou:10.3f} {t.head_iou:10.3f} "
             f"{p.psnr_db:10.2f} {p.sharpness:10.3f} {f.pixels:7d}"
         )
@@ -91,7 +94,8 @@ def main() -> None:
     print("marks and stereo points only); tmpl: the untouched template textured the same way; sharp: the")
     print("render's inner-face gradient energy over the photograph's; head IoU: model coverage against")
     print("the held-out photograph's person mask above the chin; paper: the marks-only fit textured with")
-    print("the paper's blend, photographs as placed (before issue 13)")
+    print("the paper's blend, photographs as placed (before issue 13); matched: PSNR once the render's")
+    print("exposure is matched to the held-out photograph's (a gain per channel over the face)")
     print(f"side-by-side pictures (photograph | marks | fit | template) in {out}/holdout_*.png")
 
 

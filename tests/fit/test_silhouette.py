@@ -31,6 +31,9 @@ SKULL_BULGE_CM = 1.0
 IOU_AFTER = 0.97
 # ... and the marks the fit started from still reproject within this (pixels).
 MARKS_RMS_PX = 1.0
+# The held inner face moves at most this on average (the RBF's smoothing; with the modes first,
+# what the modes change there the RBF takes back only up to its smoothing), mm.
+HELD_MOVE_MM = 0.15
 
 
 @dataclass(frozen=True, eq=False)
@@ -90,6 +93,10 @@ def test_the_outline_takes_the_person_shape(head: Head, template: Template, prio
     assert refined.fit.stages[-1].reprojection_rms_px < MARKS_RMS_PX
     # The marked vertices keep their targets; the outline only adds.
     assert set(head.start.targets) <= set(refined.fit.targets)
+    # The inner face stays as the marks put it.
+    held = template.region("narrow_face")[:: SilhouetteOptions().hold_every]
+    moved = np.linalg.norm(refined.fit.vertices[held] - head.start.vertices[held], axis=1)
+    assert 10 * moved.mean() < HELD_MOVE_MM
     assert all(n > 50 for n in refined.marks_per_round)
 
 
@@ -144,3 +151,7 @@ def test_misuse_is_named(head: Head, template: Template) -> None:
         refine_with_silhouettes(head.annotations, template, cams, {}, head.start)
     with pytest.raises(InputError, match="max_shift"):
         SilhouetteOptions(max_shift=0.0)
+    with pytest.raises(InputError, match="hold: expected one of the template's regions"):
+        refine_with_silhouettes(
+            head.annotations, template, cams, head.masks, head.start, SilhouetteOptions(hold="nope")
+        )

@@ -286,25 +286,34 @@ def test_a_fixed_rig_is_solved_once_for_every_expression(built: Built, tmp_path:
     assert abs(f_alone[0] - f_alone[1]) > 1.0
 
 
-def _turntables(root: Path, expression: str) -> np.ndarray:
-    """Before (the paper's blend of unmasked photographs as placed) over after (the build's
-    texture: person masks, registration, multi-band blend), each a turntable strip."""
+def _turntables(root: Path, expression: str, tmp: Path) -> np.ndarray:
+    """Before issue 13 (the head fitted to the marks alone, textured with the paper's blend of
+    unmasked photographs as placed) over after (the build: silhouettes in the fit, person masks,
+    registration, multi-band blend), each a turntable strip."""
     from facesynth.project.model import load_project
     from facesynth.render import TexturedMesh, turntable
     from facesynth.template import load_template
     from facesynth.texture.materials import template_textures
     from facesynth.texture.photos import load_photos
 
-    folder = load_project(root).folder(expression)
+    # The same project rebuilt without silhouettes: only its fit and texture stages run again.
+    old = tmp / "before"
+    shutil.copytree(root, old)
+    doc = json.loads((old / "project.json").read_text())
+    doc.setdefault("settings", {})["silhouettes"] = False
+    (old / "project.json").write_text(json.dumps(doc))
+    assert build_project(old, only=[expression]).ok
     template = load_template()
-    vertices = folder.read_vertices()
+    folder = load_project(old).folder(expression)
     photos = load_photos(folder.load_annotations(), folder.load_cameras(), error=ProjectError)
-    mesh, before = template_textures(template, vertices, photos, 1024, blend="paper", register=False)
-    after = {m: load_image(p) for m, p in folder.texture_files().items()}
-    mesh = TexturedMesh.from_template(template, vertices)
+    mesh, before = template_textures(
+        template, folder.read_vertices(), photos, 1024, blend="paper", register=False
+    )
+    now = load_project(root).folder(expression)
+    after = {m: load_image(p) for m, p in now.texture_files().items()}
     rows = [
         turntable(mesh, {m: t.texture for m, t in before.items()}, size=256),
-        turntable(mesh, after, size=256),
+        turntable(TexturedMesh.from_template(template, now.read_vertices()), after, size=256),
     ]
     return np.concatenate(rows, axis=0)
 
@@ -321,7 +330,7 @@ def test_turntables_before_and_after(built: Built, tmp_path: Path) -> None:
     out = Path(__file__).resolve().parents[2] / "artifacts"
     out.mkdir(exist_ok=True)
     for name, (r, e) in {"subject1": (built.root, "neutral"), "nersemble038": (root, "laugh")}.items():
-        strip = _turntables(r, e)
+        strip = _turntables(r, e, tmp_path / name)
         assert strip.shape == (512, 6 * 256, 3)
         assert np.all(np.isfinite(strip))
         # The frontal panel (the third) shows the head, not the grey backdrop, at its centre.

@@ -72,6 +72,13 @@ class SilhouetteOptions:
             model's height in the photograph; farther, the step is left out (a mask error, a
             hand, the image's edge).
         contour_px: how near an outline step a contour generator vertex must project.
+        hold: a template region (:attr:`Template.regions`) whose every ``hold_every``-th vertex
+            is held where the start put it (None: only the start's constrained vertices are).
+            The marks and stereo points hold the inner face only at their vertices; between
+            them the outline's displacement field still moved it by 0.5 mm on average, which
+            cost 0.6 dB in a held-out view of UTwente (lips-pressed: 27.80 against 28.38 dB
+            fitted to the marks alone; 28.36 with the narrow face held) for an outline IoU of
+            0.891 against 0.887.
         smoothing, prior, kernel: as :func:`facesynth.fit.fit_annotations`.
     """
 
@@ -79,6 +86,8 @@ class SilhouetteOptions:
     spacing_px: float = 6.0
     max_shift: float = 0.08
     contour_px: float = 2.5
+    hold: str | None = "narrow_face"
+    hold_every: int = 12
     smoothing: float = 0.0
     prior: tuple[str, ...] = ()
     kernel: KernelName = "paper"
@@ -92,6 +101,8 @@ class SilhouetteOptions:
             raise InputError(f"max_shift: expected a fraction in (0, 0.5], got {self.max_shift!r}")
         if not 0.5 <= self.contour_px <= 20.0:
             raise InputError(f"contour_px: expected 0.5..20 pixels, got {self.contour_px!r}")
+        if not (isinstance(self.hold_every, int) and self.hold_every >= 1):
+            raise InputError(f"hold_every: expected a positive count, got {self.hold_every!r}")
 
 
 @dataclass(frozen=True, eq=False)
@@ -351,8 +362,9 @@ def refine_with_silhouettes(
     """Pull the model's outline onto the person masks' outlines (the module's steps), keeping
     every constraint of ``start`` (landmarks, curves, stereo points) as it is.
 
-    A vertex that ``start`` already constrains is not pulled (its marks say more than an
-    outline). A vertex on the outline in two photographs gets the mean of its two points.
+    A vertex that ``start`` already constrains, or that ``options.hold`` holds, is not pulled
+    (its marks say more than an outline) and stays where it is. A vertex on the outline in two
+    photographs gets the mean of its two points.
 
     Args:
         annotations: the marks ``start`` was fitted to (each stage reports how far they
@@ -374,10 +386,17 @@ def refine_with_silhouettes(
             raise InputError(f"views: no mask for view {v!r}")
     if not names:
         raise InputError("masks: no views to take silhouettes from")
+    if opts.hold is not None and opts.hold not in template.regions:
+        raise InputError(
+            f"hold: expected one of the template's regions {sorted(template.regions)}, got {opts.hold!r}"
+        )
     triangles = head_triangles(template)
     edges = _edges(triangles)
+    held_ids = set(start.targets)
+    if opts.hold is not None:
+        held_ids |= set(template.region(opts.hold)[:: opts.hold_every].tolist())
     allowed = silhouette_vertices(template)
-    allowed[list(start.targets)] = False
+    allowed[list(held_ids)] = False
     chin = int(template.landmarks68[8])
 
     def iou(vertices: F64) -> dict[str, float]:
@@ -414,7 +433,7 @@ def refine_with_silhouettes(
         targets.update({vid: np.mean(p, axis=0) for vid, p in pulled.items()})
         # The outline adds a displacement of the start's mesh that is zero at every vertex the
         # start constrains: the marks and stereo points keep what they said.
-        held = {vid: start.vertices[vid] for vid in start.targets}
+        held = {vid: start.vertices[vid] for vid in held_ids}
         held.update({vid: np.mean(p, axis=0) for vid, p in pulled.items()})
         base = start.vertices
         if opts.prior:

@@ -41,7 +41,10 @@ class HoldoutScore:
     the region the model covered; ``sharpness``: the render's mean gradient magnitude over the
     photograph's in the inner face (:func:`inner_face_region`; 1 is as sharp, NaN without one);
     ``head_iou``: the model's coverage against the photograph's person mask
-    (:func:`reference_mask`) above the chin (:func:`facesynth.fit.silhouette_iou`)."""
+    (:func:`reference_mask`) above the chin (:func:`facesynth.fit.silhouette_iou`);
+    ``psnr_matched_db``: the PSNR once the render's exposure is matched to the photograph's (a
+    gain per channel, least squares over the region): a held-out camera's exposure and white
+    balance are its own, which no texture can know."""
 
     psnr_db: float
     ssim: float
@@ -49,6 +52,7 @@ class HoldoutScore:
     coverage: float
     sharpness: float = float("nan")
     head_iou: float = float("nan")
+    psnr_matched_db: float = float("nan")
 
 
 def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
@@ -113,8 +117,11 @@ def score_render(
     sharpness = float("nan")
     if inner is not None and inner.any():
         sharpness = gradient_energy(render, inner) / max(gradient_energy(photo, inner), 1e-12)
+    r, p = render[region], photo[region]
+    gain = np.sum(r * p, axis=0) / np.maximum(np.sum(r * r, axis=0), 1e-12)
     return HoldoutScore(
         psnr_db=psnr(render, photo, region),
+        psnr_matched_db=psnr(np.clip(render * gain, 0.0, 1.0), photo, region),
         ssim=ssim(render, photo, region),
         pixels=int(region.sum()),
         coverage=float(np.mean(coverage[region] > 0.5)),

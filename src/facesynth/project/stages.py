@@ -624,7 +624,11 @@ class Builder:
         elif s.person_masks:
             photos, masks = self.person_masks(folder, photos, vertices)
         registered = ""
-        if s.register_photos:
+        from facesynth.texture.registration import MIN_PHOTOS
+
+        if s.register_photos and len(photos) < MIN_PHOTOS:
+            registered = f"; not registered (fewer than {MIN_PHOTOS} photographs)"
+        elif s.register_photos:
             from facesynth.render import TexturedMesh
             from facesynth.texture.registration import register_photos
 
