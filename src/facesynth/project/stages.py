@@ -458,16 +458,18 @@ class Builder:
             ann, cams, self.template, smoothing=s.smoothing, prior=s.prior, refinements=2
         )
         n_stereo = 0
+        fitted = ann
         if s.stereo_points and len(ann.images) >= 2:
             # §2.3 refinement with points found between the photographs (model-based stereo).
             grays = load_grays(ann, where=str(ann_path), error=ProjectError)
             options = StereoRefineOptions(points=s.stereo_points, smoothing=s.smoothing, prior=s.prior)
             stereo = refine_with_stereo(ann, cams, self.template, grays, result, options)
             result, n_stereo = stereo.fit, stereo.stereo_points
+            fitted = stereo.annotations  # the marks less the detected jawline, plus the stereo points
         placed, placed_note = self.place_faceless(entry, folder, ann, cams, result.vertices)
         outline = ""
         if s.fit_cuts_masks:
-            result, outline = self.silhouettes(folder, ann, cams, result, placed)
+            result, outline = self.silhouettes(folder, fitted, cams, result, placed)
         folder.write_mesh(self.template, result.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         return (
