@@ -18,9 +18,12 @@ every photograph. Each round here:
    the point of that pixel's viewing ray nearest to where it is (it moves across the ray only:
    an outline says nothing about depth);
 
-and refits with every landmark and stereo constraint plus these, through the shape prior and
-the RBF (:func:`facesynth.fit.pipeline.fit_annotations`' warp). The outline moves over the
-surface as the mesh moves, so the rounds repeat, each finding the contour generator again.
+and adds the displacement the RBF interpolates between these and zero at every vertex already
+constrained (marks, stereo points) or held (the inner face), optionally after a change of the
+shape modes (:func:`facesynth.fit.prior.fit_shape_change`; off in the build, where it measured
+no better). The outline moves over the surface as the mesh moves, so the rounds repeat from
+the start's mesh, each finding the contour generator again on the last round's mesh; a round's
+outline constraints replace the previous round's.
 """
 
 from __future__ import annotations
@@ -79,7 +82,9 @@ class SilhouetteOptions:
             cost 0.6 dB in a held-out view of UTwente (lips-pressed: 27.80 against 28.38 dB
             fitted to the marks alone; 28.36 with the narrow face held) for an outline IoU of
             0.891 against 0.887.
-        smoothing, prior, kernel: as :func:`facesynth.fit.fit_annotations`.
+        prior: shape modes changed first (:func:`facesynth.fit.prior.fit_shape_change`), ``()``
+            for the RBF alone (the build's choice: LPS whole head 2.28 mm, 2.32 with the modes).
+        smoothing, kernel: as :func:`facesynth.fit.fit_annotations`.
     """
 
     rounds: int = 3
@@ -220,7 +225,7 @@ def _outward(mask: B, points: F64, tangent: F64) -> F64:
 def _person_edge(mask: B, start: F64, normal: F64, reach: float) -> F64:
     """(n,) the signed distance along ``normal`` from each ``start`` to the nearest place where
     ``mask`` goes from person to background walking outward; NaN where there is none within
-    ``reach`` or where the image's edge is nearer than that place."""
+    ``reach``. A change at the image's edge does not count (the person may go on beyond it)."""
     h, w = mask.shape
     step = 0.5
     t = np.arange(-reach, reach + step, step)

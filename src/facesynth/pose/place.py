@@ -107,6 +107,13 @@ def _grey(image: NDArray[np.floating], scale: float) -> NDArray[np.uint8]:
     return out
 
 
+def _unscaled(xy: F64, scale: float) -> F64:
+    """Pixel positions in an image resized by ``scale`` (cv2.resize's pixel-centre mapping)
+    back in the original image."""
+    out: F64 = (xy + 0.5) / scale - 0.5
+    return out
+
+
 def place_photo(
     image: NDArray[np.floating],
     vertices: F64,
@@ -145,14 +152,16 @@ def place_photo(
     kp, desc = sift.detectAndCompute(_grey(img, scale), None)
     if desc is None or len(kp) < opts.min_inliers:
         return Placement(None, 0, 0, float("nan"), failure=f"{len(kp)} features in it: too plain to match")
-    xy_new = np.array([k.pt for k in kp], dtype=np.float64) / scale
+    xy_new = _unscaled(np.array([k.pt for k in kp], dtype=np.float64), scale)
     matcher = cv2.BFMatcher(cv2.NORM_L2)
     obj: list[F64] = []
     pix: list[F64] = []
     source: list[str] = []
     for photo in placed:
         cam = photo.camera
-        frag = rasterize(cam, vertices, triangles)
+        # Back faces culled: a feature seen through the eyes' or mouth's opening of the head
+        # surface would otherwise be lifted onto the inside of the skull.
+        frag = rasterize(cam, vertices, triangles, cull_backfaces=True)
         cover = frag.mask if photo.mask is None else frag.mask & photo.mask
         s = opts.work_side / max(cam.width, cam.height)
         small = cv2.resize(cover.astype(np.uint8), None, fx=s, fy=s, interpolation=cv2.INTER_NEAREST)
@@ -164,7 +173,7 @@ def place_photo(
         good = [m[0] for m in pairs if len(m) == 2 and m[0].distance < opts.ratio * m[1].distance]
         if not good:
             continue
-        xy_o = np.array([kp_o[m.trainIdx].pt for m in good], dtype=np.float64) / s
+        xy_o = _unscaled(np.array([kp_o[m.trainIdx].pt for m in good], dtype=np.float64), s)
         col = np.clip(np.round(xy_o[:, 0]).astype(np.int64), 0, cam.width - 1)
         row = np.clip(np.round(xy_o[:, 1]).astype(np.int64), 0, cam.height - 1)
         tri = frag.triangle[row, col]

@@ -149,8 +149,16 @@ class ExpressionFolder:
         ``placed.json`` is missing)."""
         if not self.placed.is_file():
             return {}, {}
-        doc = json.loads(self.placed.read_text(encoding="utf-8"))
-        if not isinstance(doc, dict) or doc.get("format") != PLACED_FORMAT:
+        try:
+            doc = json.loads(self.placed.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ProjectError(f"{self.placed}: unreadable ({exc}); build again to rewrite it") from exc
+        if (
+            not isinstance(doc, dict)
+            or doc.get("format") != PLACED_FORMAT
+            or not isinstance(doc.get("cameras", {}), dict)
+            or not isinstance(doc.get("left_out", {}), dict)
+        ):
             raise ProjectError(f"{self.placed}: not a {PLACED_FORMAT} file")
         cams = {v: Camera.from_json(c, f"{self.placed}: {v}") for v, c in doc.get("cameras", {}).items()}
         return cams, {str(v): str(w) for v, w in doc.get("left_out", {}).items()}
@@ -159,7 +167,10 @@ class ExpressionFolder:
         """The photographs the landmark stage left out (view -> why), from ``landmarks.json``."""
         if not self.landmarks.is_file():
             return {}
-        doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
+        try:
+            doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ProjectError(f"{self.landmarks}: unreadable ({exc}); build again to rewrite it") from exc
         left = doc.get("left_out") if isinstance(doc, dict) else None
         return {str(v): str(w) for v, w in left.items()} if isinstance(left, dict) else {}
 
@@ -310,7 +321,7 @@ class ExpressionFolder:
     ) -> None:
         """``landmarks.json``: the raw detections per view (box, score, points, match scores),
         the view correlation matching started from, and the photographs left out (view -> why:
-        no face found), which no later stage uses."""
+        no face found), which the fit stage then tries to place (:meth:`faceless`)."""
         doc: dict[str, Any] = {"format": LANDMARKS_FORMAT, "reference": reference, "views": views}
         if left_out:
             doc["left_out"] = dict(left_out)

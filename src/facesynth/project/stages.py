@@ -496,7 +496,11 @@ class Builder:
         agreeing matches is placed, then serves the next. Saves ``placed.json`` (also when
         there is nothing to place, so no stale placement survives); returns the placed
         photographs and a note for the stage's summary."""
-        faceless = {v: why for v, why in folder.faceless().items() if v in entry.photos}
+        # landmarks.json is the landmark stage's: stale when the marks are the user's or
+        # transferred, so a view marked since then is not placed again.
+        faceless = {
+            v: why for v, why in folder.faceless().items() if v in entry.photos and v not in ann.images
+        }
         cameras: dict[str, Camera] = {}
         left_out: dict[str, str] = {}
         report: dict[str, Any] = {}
@@ -559,10 +563,11 @@ class Builder:
     def placed_photos(self, entry: ExpressionEntry, folder: ExpressionFolder) -> list[Photo]:
         """The photographs the fit placed (``placed.json``), with their images."""
         cameras, _ = folder.load_placed()
+        marked = set(folder.load_annotations().images)
         return [
             Photo(name=v, camera=c, image=self.photo_image(entry, folder, v))
             for v, c in cameras.items()
-            if v in entry.photos
+            if v in entry.photos and v not in marked
         ]
 
     def photo_usage(self, entry: ExpressionEntry, folder: ExpressionFolder) -> dict[str, dict[str, Any]]:
@@ -570,13 +575,15 @@ class Builder:
         annotated = set(folder.load_annotations().images) if folder.annotations.is_file() else set()
         faceless = folder.faceless()
         placed, left_out = folder.load_placed()
+        fit_masks = self.project.settings.fit_cuts_masks
         out: dict[str, dict[str, Any]] = {}
         for v in entry.photos:
             if v in annotated:
                 out[v] = {"used_by": ["landmarks", "pose", "fit", "texture"]}
             elif v in placed:
+                fit = "fit (placed by feature matches" + ("; silhouettes)" if fit_masks else ")")
                 out[v] = {
-                    "used_by": ["fit (placed by feature matches; silhouettes)", "texture"],
+                    "used_by": [fit, "texture"],
                     "why_not": f"landmarks and pose: {faceless.get(v, 'no face found')}",
                 }
             elif v in left_out:
@@ -605,8 +612,8 @@ class Builder:
         cameras = {p.name: p.camera for p in photos}
         options = SilhouetteOptions(smoothing=self.project.settings.smoothing)
         refined = refine_with_silhouettes(ann, self.template, cameras, masks, start, options)
-        before = float(np.median(list(refined.iou_before.values())))
-        after = float(np.median(list(refined.iou_after.values())))
+        before = float(np.nanmedian(list(refined.iou_before.values())))
+        after = float(np.nanmedian(list(refined.iou_after.values())))
         return refined.fit, (
             f"; {note.removeprefix('; ')}; silhouettes: {refined.marks_per_round[-1]} outline "
             f"constraints, head outline IoU above the chin {before:.3f} -> {after:.3f} (median)"

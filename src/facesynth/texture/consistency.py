@@ -7,8 +7,8 @@ the surface each photograph textures, is 1, which fixes the overall colour: the 
 exposure is the photographs' average, and it changes smoothly with the geometry. (Fixing one
 reference photograph's gain at 1 instead made the whole texture jump by the photographs'
 exposure difference, 5 % on UTwente, whenever a small change of the mesh made another
-photograph the one with the most weight.) A weak prior holds every gain near 1 so photographs
-that overlap little stay as they are.
+photograph the one with the most weight.) A weak prior holds every gain near 1, so a
+photograph that overlaps little keeps its colours relative to the others'.
 """
 
 from __future__ import annotations
@@ -51,7 +51,6 @@ def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict
         name -> (gain (3,), offset (3,)).
     """
     K = len(names)
-    ref = int(np.argmax(weights.sum(axis=1)))
     pairs: list[tuple[int, int, int, F64, F64]] = []  # a, b, overlap size, mean_a, mean_b
     for a in range(K):
         for b in range(a + 1, K):
@@ -62,24 +61,21 @@ def colour_corrections(names: Sequence[str], weights: F64, colours: F64) -> dict
     out = {n: (np.ones(3), np.zeros(3)) for n in names}
     if not pairs:
         return out
-    free = [k for k in range(K) if k != ref]
-    col = {k: j for j, k in enumerate(free)}
+    # Every photograph's log-gain is unknown, each held weakly at 0 (no photograph is special);
+    # the pairs fix their differences, the normalisation below their common level.
     gains = np.ones((K, 3))
     lam = np.sqrt(PRIOR * sum(p[2] for p in pairs))
     for ch in range(3):
-        rows, rhs = [lam * np.eye(len(free))], [np.zeros(len(free))]
+        rows, rhs = [lam * np.eye(K)], [np.zeros(K)]
         for a, b, n, mean_a, mean_b in pairs:
             if min(mean_a[ch], mean_b[ch]) < MIN_MEAN:
                 continue  # a black overlap says nothing about a gain
-            row = np.zeros((1, len(free)))
-            for k, sign in ((a, 1.0), (b, -1.0)):
-                if k != ref:
-                    row[0, col[k]] = sign
+            row = np.zeros((1, K))
+            row[0, a], row[0, b] = 1.0, -1.0
             rows.append(np.sqrt(n) * row)
             rhs.append(np.sqrt(n) * np.array([np.log(mean_b[ch]) - np.log(mean_a[ch])]))
         log_g, *_ = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)
-        for k in free:
-            gains[k, ch] = np.exp(log_g[col[k]])
+        gains[:, ch] = np.exp(log_g)
     share = weights.sum(axis=1)
     share = share / share.sum() if share.sum() > 0 else np.full(K, 1.0 / K)
     gains /= np.exp(share @ np.log(gains))
