@@ -155,3 +155,26 @@ def test_misuse_is_named(head: Head, template: Template) -> None:
         refine_with_silhouettes(
             head.annotations, template, cams, head.masks, head.start, SilhouetteOptions(hold="nope")
         )
+
+
+def test_points_on_the_outline_pull_the_nearest_contour_vertex(head: Head, template: Template) -> None:
+    """The true jaw outline's points (the truth's lower-face contour generators, projected)
+    become targets on their viewing rays for the start's contour vertices nearest them."""
+    from facesynth.fit.silhouette import _contour_generator, _edges, outline_point_targets
+
+    cam = head.cameras.cameras["view0"]
+    tris = head_triangles(template)
+    gen = _contour_generator(cam, head.truth, tris, *_edges(tris))
+    lower = gen[(gen < template.regions["narrow_face"][1]) & (template.vertices[gen, 1] < 0.0)]
+    points = cam.project(head.truth[lower[:: max(1, len(lower) // 12)]])
+    points = np.vstack([points, [[np.nan, np.nan]]])  # a point left out is skipped
+    targets = outline_point_targets(
+        template, {"view0": cam}, head.start.vertices, {"view0": points, "nowhere": points}
+    )
+    assert 0 < len(targets) <= len(points) - 1
+    vids = np.array(sorted(targets))
+    assert np.all(template.vertices[vids, 1] < 0.0)
+    # Each target lies on the ray of one of the points: it projects onto it.
+    projected = cam.project(np.array([targets[v] for v in vids]))
+    nearest = np.min(np.linalg.norm(projected[:, None, :] - points[None, :-1, :], axis=2), axis=1)
+    assert np.all(nearest < 1e-6)

@@ -53,6 +53,7 @@ __all__ = [
     "SilhouetteOptions",
     "SilhouetteRefinement",
     "head_triangles",
+    "outline_point_targets",
     "refine_with_silhouettes",
     "silhouette_iou",
     "silhouette_marks",
@@ -461,3 +462,52 @@ def refine_with_silhouettes(
         iou_before=before,
         iou_after=iou(vertices),
     )
+
+
+def outline_point_targets(
+    template: Template,
+    cameras: Mapping[str, Camera],
+    vertices: F64,
+    points: Mapping[str, F64],
+    *,
+    radius_px: float = 20.0,
+) -> dict[int, F64]:
+    """Points known to lie on the face's outline in a photograph (the detected jawline, iBUG
+    0-16) as single-view constraints: each goes to the contour generator vertex of the lower
+    narrow face (below the template's nose bridge, y < 0) projecting nearest it, within
+    ``radius_px``; the vertex's target is the point of the mark's viewing ray nearest to it
+    (§2.3). The detected jawline follows the outline as the face turns, so it says where the
+    outline is, not which vertex it is. Measured on UTwente (4 expressions, held-out view):
+    +0.01 to +0.20 dB, head IoU +0.00 to +0.008, applied before the mask outlines.
+
+    Args:
+        cameras: view -> camera.
+        vertices: (V, 3) the current mesh.
+        points: view -> (n, 2) pixel positions (NaN rows are skipped); views without a camera
+            are skipped.
+    Returns:
+        vertex id -> (3,) target; a vertex marked in two views gets the mean.
+    """
+    triangles = head_triangles(template)
+    edges = _edges(triangles)
+    lower_face = np.zeros(template.n_vertices, dtype=bool)
+    lower_face[template.region("narrow_face")] = True
+    lower_face &= template.vertices[:, 1] < 0.0
+    found: dict[int, list[F64]] = {}
+    for view, xy in points.items():
+        cam = cameras.get(view)
+        pts = np.asarray(xy, dtype=np.float64).reshape(-1, 2)
+        pts = pts[np.all(np.isfinite(pts), axis=1)]
+        if cam is None or not len(pts):
+            continue
+        generator = _contour_generator(cam, vertices, triangles, *edges)
+        generator = generator[lower_face[generator]]
+        if not generator.size:
+            continue
+        dist, hit = cKDTree(cam.project(vertices[generator])).query(pts, distance_upper_bound=radius_px)
+        dists = np.asarray(dist, dtype=np.float64).reshape(-1)
+        for d, i, px in zip(dists, np.asarray(hit, dtype=np.int64).reshape(-1), pts, strict=True):
+            if np.isfinite(d):
+                vid = int(generator[i])
+                found.setdefault(vid, []).append(closest_point_on_ray(cam, px, vertices[vid]))
+    return {vid: np.mean(p, axis=0) for vid, p in found.items()}

@@ -163,6 +163,23 @@ class ExpressionFolder:
         cams = {v: Camera.from_json(c, f"{self.placed}: {v}") for v, c in doc.get("cameras", {}).items()}
         return cams, {str(v): str(w) for v, w in doc.get("left_out", {}).items()}
 
+    def detected_jawlines(self) -> dict[str, NDArray[np.float64]]:
+        """view -> (17, 2) the detected jawline (iBUG 0-16) of each view in ``landmarks.json``
+        (empty when the marks were not detected: the user's own, or transferred)."""
+        if not self.landmarks.is_file() or not self.annotations.is_file():
+            return {}
+        try:
+            doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise ProjectError(f"{self.landmarks}: unreadable ({exc}); build again to rewrite it") from exc
+        views = doc.get("views") if isinstance(doc, dict) else None
+        out: dict[str, NDArray[np.float64]] = {}
+        for view, entry in (views or {}).items():
+            pts = entry.get("points") if isinstance(entry, dict) else None
+            if isinstance(pts, list) and len(pts) == 68:
+                out[str(view)] = np.asarray(pts, dtype=np.float64)[0:17]
+        return out
+
     def faceless(self) -> dict[str, str]:
         """The photographs the landmark stage left out (view -> why), from ``landmarks.json``."""
         if not self.landmarks.is_file():

@@ -603,20 +603,35 @@ class Builder:
         """Cut the person masks from the fit to the marks, then pull the model's outline onto
         theirs (:func:`facesynth.fit.silhouette.refine_with_silhouettes`). Returns the refined
         fit and a note for the stage's summary."""
-        from facesynth.fit import SilhouetteOptions, refine_with_silhouettes
+        from facesynth.fit import SilhouetteOptions, refine_with_silhouettes, warp_template
+        from facesynth.fit.silhouette import outline_point_targets
         from facesynth.texture.photos import load_photos
 
         photos = [*load_photos(ann, cams, error=ProjectError), *placed]
         photos, note = self.person_masks(folder, photos, start.vertices)
         masks = {p.name: p.mask for p in photos if p.mask is not None}
         cameras = {p.name: p.camera for p in photos}
-        options = SilhouetteOptions(smoothing=self.project.settings.smoothing)
+        smoothing = self.project.settings.smoothing
+        jaw = folder.detected_jawlines()
+        n_jaw = 0
+        if jaw:
+            # The detected jawline in every view says where the face's outline is (the stereo
+            # refinement dropped it as fixed-vertex marks).
+            outline = outline_point_targets(self.template, cams.cameras, start.vertices, jaw)
+            held = {v: start.vertices[v] for v in start.targets}
+            warp = warp_template(
+                self.template, {**held, **outline}, smoothing=smoothing, base_vertices=start.vertices
+            )
+            start = replace(start, vertices=warp.vertices, targets={**start.targets, **outline}, warp=warp)
+            n_jaw = len(outline)
+        options = SilhouetteOptions(smoothing=smoothing)
         refined = refine_with_silhouettes(ann, self.template, cameras, masks, start, options)
         before = float(np.nanmedian(list(refined.iou_before.values())))
         after = float(np.nanmedian(list(refined.iou_after.values())))
         return refined.fit, (
             f"; {note.removeprefix('; ')}; silhouettes: {refined.marks_per_round[-1]} outline "
-            f"constraints, head outline IoU above the chin {before:.3f} -> {after:.3f} (median)"
+            f"constraints ({n_jaw} from the detected jawlines), head outline IoU above the chin "
+            f"{before:.3f} -> {after:.3f} (median)"
         )
 
     def texture(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
