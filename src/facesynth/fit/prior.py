@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy.optimize import lsq_linear
 
 from facesynth.checks import as_array
@@ -85,6 +85,18 @@ def _similarity_basis(points: F64) -> F64:
     return out
 
 
+def _mode_system(
+    targets: Mapping[int, ArrayLike], modes: Sequence[str]
+) -> tuple[tuple[str, ...], F64, F64, NDArray[np.int64], F64, F64]:
+    """The modes (names, (M, V, 3) fields, (M,) sigmas), the targets' sorted vertex ids and
+    (n, 3) positions, and the (3n, M) modes at those vertices."""
+    names, fields, sigmas = shape_modes(modes)
+    ids = np.array(sorted(targets), dtype=np.int64)
+    goal = np.array([np.asarray(targets[int(v)], dtype=np.float64) for v in ids])
+    B = fields[:, ids, :].reshape(len(names), -1).T
+    return names, fields, sigmas, ids, goal, B
+
+
 def fit_shape_prior(
     template: Template,
     targets: Mapping[int, ArrayLike],
@@ -100,10 +112,7 @@ def fit_shape_prior(
         )
     if not data_sigma_cm > 0:
         raise InputError(f"data_sigma_cm: expected a positive length, got {data_sigma_cm}")
-    names, fields, sigmas = shape_modes(modes)
-    ids = np.array(sorted(targets), dtype=np.int64)
-    goal = np.array([np.asarray(targets[int(v)], dtype=np.float64) for v in ids])
-    B = fields[:, ids, :].reshape(len(names), -1).T  # (3n, M)
+    names, fields, sigmas, ids, goal, B = _mode_system(targets, modes)
     expression = np.array([not n.startswith("identity") for n in names])
     lower = np.where(expression, 0.0, -4.0 * sigmas)
     upper = np.where(expression, 1.0, 4.0 * sigmas)
@@ -166,10 +175,7 @@ def fit_shape_change(
         raise InsufficientDataError("targets: the shape change needs at least one point")
     if not data_sigma_cm > 0:
         raise InputError(f"data_sigma_cm: expected a positive length, got {data_sigma_cm}")
-    names, fields, sigmas = shape_modes(modes)
-    ids = np.array(sorted(targets), dtype=np.int64)
-    goal = np.array([np.asarray(targets[int(v)], dtype=np.float64) for v in ids])
-    B = fields[:, ids, :].reshape(len(names), -1).T  # (3n, M)
+    names, fields, sigmas, ids, goal, B = _mode_system(targets, modes)
     A = np.vstack([B / data_sigma_cm, np.diag(1.0 / sigmas)])
     b = np.concatenate([(goal - v0[ids]).ravel() / data_sigma_cm, np.zeros(len(names))])
     change, *_ = np.linalg.lstsq(A, b, rcond=None)

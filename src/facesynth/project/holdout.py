@@ -196,7 +196,7 @@ def holdout_check(
     (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
     """
     from facesynth.fit.silhouette import head_triangles, silhouette_iou
-    from facesynth.images import Photo, load_image
+    from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.pose.locate import locate_camera
     from facesynth.project.model import load_project
@@ -213,13 +213,8 @@ def holdout_check(
     cams = camera_set.cameras
     photos = load_photos(ann, camera_set, error=ProjectError)
     # The photographs the build placed by feature matches texture the model too.
-    placed, _ = folder.load_placed()
     entry = project.expressions[expression]
-    for view, cam in placed.items():
-        if view in entry.photos and view not in ann.images:
-            path = folder.undistorted(view)
-            path = path if path.is_file() else project.photo_path(entry.photos[view])
-            photos.append(Photo(name=view, camera=cam, image=load_image(path)))
+    photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
     photos = folder.with_masks(photos)
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     h, w = image.shape[:2]

@@ -87,6 +87,14 @@ EXPORTS_DIR = "exports"
 EXPORT_FILES = {"video": "animation.mp4", "glb": "subject.glb"}
 
 
+def _read_report(path: Path) -> Any:
+    """A JSON file the build wrote; a damaged one is a :class:`ProjectError` naming it."""
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ProjectError(f"{path}: unreadable ({exc}); build again to rewrite it") from exc
+
+
 @dataclass(frozen=True)
 class ExpressionFolder:
     """``PROJECT/expressions/NAME/``: the paths of its files, and reading and writing them.
@@ -149,10 +157,7 @@ class ExpressionFolder:
         ``placed.json`` is missing)."""
         if not self.placed.is_file():
             return {}, {}
-        try:
-            doc = json.loads(self.placed.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ProjectError(f"{self.placed}: unreadable ({exc}); build again to rewrite it") from exc
+        doc = _read_report(self.placed)
         if (
             not isinstance(doc, dict)
             or doc.get("format") != PLACED_FORMAT
@@ -163,15 +168,26 @@ class ExpressionFolder:
         cams = {v: Camera.from_json(c, f"{self.placed}: {v}") for v, c in doc.get("cameras", {}).items()}
         return cams, {str(v): str(w) for v, w in doc.get("left_out", {}).items()}
 
+    def placed_photos(self, originals: Mapping[str, Path]) -> list[Photo]:
+        """The photographs the fit placed (``placed.json``) with their images: the undistorted
+        one where the build wrote it, else ``originals[view]``. Views not in ``originals``, or
+        marked since (in the annotations), are skipped."""
+        cameras, _ = self.load_placed()
+        marked = set(self.load_annotations().images) if self.annotations.is_file() else set()
+        out = []
+        for view, cam in cameras.items():
+            if view in originals and view not in marked:
+                path = self.undistorted(view)
+                image = load_image(path if path.is_file() else originals[view])
+                out.append(Photo(name=view, camera=cam, image=image))
+        return out
+
     def detected_jawlines(self) -> dict[str, NDArray[np.float64]]:
         """view -> (17, 2) the detected jawline (iBUG 0-16) of each view in ``landmarks.json``
         (empty when the marks were not detected: the user's own, or transferred)."""
         if not self.landmarks.is_file() or not self.annotations.is_file():
             return {}
-        try:
-            doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ProjectError(f"{self.landmarks}: unreadable ({exc}); build again to rewrite it") from exc
+        doc = _read_report(self.landmarks)
         views = doc.get("views") if isinstance(doc, dict) else None
         out: dict[str, NDArray[np.float64]] = {}
         for view, entry in (views or {}).items():
@@ -184,10 +200,7 @@ class ExpressionFolder:
         """The photographs the landmark stage left out (view -> why), from ``landmarks.json``."""
         if not self.landmarks.is_file():
             return {}
-        try:
-            doc = json.loads(self.landmarks.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
-            raise ProjectError(f"{self.landmarks}: unreadable ({exc}); build again to rewrite it") from exc
+        doc = _read_report(self.landmarks)
         left = doc.get("left_out") if isinstance(doc, dict) else None
         return {str(v): str(w) for v, w in left.items()} if isinstance(left, dict) else {}
 

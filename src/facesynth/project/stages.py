@@ -562,13 +562,7 @@ class Builder:
 
     def placed_photos(self, entry: ExpressionEntry, folder: ExpressionFolder) -> list[Photo]:
         """The photographs the fit placed (``placed.json``), with their images."""
-        cameras, _ = folder.load_placed()
-        marked = set(folder.load_annotations().images)
-        return [
-            Photo(name=v, camera=c, image=self.photo_image(entry, folder, v))
-            for v, c in cameras.items()
-            if v in entry.photos and v not in marked
-        ]
+        return folder.placed_photos({v: self.project.photo_path(p) for v, p in entry.photos.items()})
 
     def photo_usage(self, entry: ExpressionEntry, folder: ExpressionFolder) -> dict[str, dict[str, Any]]:
         """Per photograph: the stages that used it and, where some did not, why (for ``build.json``)."""
