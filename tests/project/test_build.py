@@ -14,6 +14,7 @@ from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
 from facesynth.errors import ProjectError
 from facesynth.expression.io import load_subject
+from facesynth.fit import teeth_in_front
 from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.meshio import read_obj_vertices
@@ -21,6 +22,7 @@ from facesynth.paths import data_root
 from facesynth.project import BuildReport, BuildSettings, add_photos, build_project, init_project
 from facesynth.project import stages as stages_module
 from facesynth.rotation import rotation_angle_deg
+from facesynth.template import Template
 
 pytestmark = pytest.mark.slow
 
@@ -70,7 +72,7 @@ def built(tmp_path_factory: pytest.TempPathFactory) -> Built:
     return Built(root, calibration, None, first, resumed, again)
 
 
-def test_build_writes_every_stage_in_its_format(built: Built) -> None:
+def test_build_writes_every_stage_in_its_format(built: Built, template: Template) -> None:
     folder = built.root / "expressions" / "neutral"
     ann = load_annotations(folder / "annotations.json")
     assert set(ann.images) == set(VIEWS)
@@ -83,6 +85,9 @@ def test_build_writes_every_stage_in_its_format(built: Built) -> None:
     v = read_obj_vertices(folder / "mesh.obj")
     assert v.shape == (26719, 3)
     assert np.all(np.isfinite(v))
+    # No tooth shows through the lips from any side (before the teeth were seated, 0.8 % of the
+    # upper teeth's vertices did here; 12 % in a smile built from two photographs).
+    assert teeth_in_front(template, v) == {"teeth_upper": 0.0, "teeth_lower": 0.0}
     assert (folder / "texture.png").is_file()
     assert "map_Kd texture.png" in (folder / "mesh.mtl").read_text()
     subject = load_subject(built.root / "subject")

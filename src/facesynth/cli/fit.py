@@ -14,7 +14,7 @@ __all__ = ["register_fit"]
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
-    from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
+    from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo, seat_teeth
     from facesynth.landmarks import load_grays
     from facesynth.meshio import write_obj
     from facesynth.template import load_template
@@ -66,7 +66,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 f"{stage.name:>14}: {stage.constraints:4d} constraints, marks reproject at "
                 f"{stage.reprojection_rms_px:.3f} px RMS{extra}"
             )
-    write_obj(args.output, template, result.vertices, comment=f"fitted to {args.annotations}")
+    vertices = result.vertices
+    if not args.no_rigid:
+        vertices = seat_teeth(template, vertices).vertices  # as the build does: behind the lips
+    write_obj(args.output, template, vertices, comment=f"fitted to {args.annotations}")
     print(
         f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints"
         f"{stereo_note}, {elapsed * 1e3:.0f} ms)"

@@ -20,6 +20,7 @@ from facesynth.fit.stereo import (
     refine_with_stereo,
     stereo_points,
 )
+from facesynth.fit.teeth import TeethSeating, seat_teeth, teeth_in_front
 from facesynth.fit.triangulate import Triangulated, closest_point_on_ray, triangulate
 from facesynth.fit.warp import WarpResult, warp_template
 
@@ -34,6 +35,7 @@ __all__ = [
     "StereoPoints",
     "StereoRefineOptions",
     "StereoRefinement",
+    "TeethSeating",
     "Triangulated",
     "WarpResult",
     "closest_point_on_ray",
@@ -44,9 +46,11 @@ __all__ = [
     "refine_with_silhouettes",
     "refine_with_stereo",
     "rigidify",
+    "seat_teeth",
     "silhouette_iou",
     "silhouette_marks",
     "stereo_points",
+    "teeth_in_front",
     "triangulate",
     "warp_template",
 ]

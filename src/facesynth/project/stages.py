@@ -447,7 +447,7 @@ class Builder:
         return SessionPose(summaries, failed)
 
     def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
-        from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo
+        from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo, seat_teeth
         from facesynth.landmarks import load_grays
 
         ann_path = folder.annotations
@@ -470,11 +470,20 @@ class Builder:
         outline = ""
         if s.fit_cuts_masks:
             result, outline = self.silhouettes(folder, fitted, cams, result, placed)
-        folder.write_mesh(self.template, result.vertices, comment=f"{self.project.subject}: {entry.name}")
+        seated = seat_teeth(self.template, result.vertices)
+        folder.write_mesh(self.template, seated.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
+        moved = {k: v for k, v in seated.shift_cm.items() if v > 0}
+        teeth = (
+            "; teeth moved back behind the lips ("
+            + ", ".join(f"{k.removeprefix('teeth_')} {v:.2f} cm" for k, v in moved.items())
+            + ")"
+            if moved
+            else ""
+        )
         return (
             f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
-            f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}"
+            f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}{teeth}"
         )
 
     def photo_image(self, entry: ExpressionEntry, folder: ExpressionFolder, view: str) -> F32:
