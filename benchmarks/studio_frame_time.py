@@ -26,7 +26,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from tests.studio.browser import CHROMIUM, CHROMIUM_ARGS, require_browser, serve
+from tests.studio.browser import CHROMIUM, CHROMIUM_ARGS, TOKEN, require_browser, serve
 
 from facesynth.expression import synthetic_subject
 from facesynth.expression.io import save_subject
@@ -104,7 +104,7 @@ def main() -> None:
         with serve(root) as url, sync_playwright() as p:
             browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS + args.chromium_arg)
             page = browser.new_page(viewport={"width": args.width, "height": args.height})
-            page.goto(f"{url}#design")
+            page.goto(f"{url}?token={TOKEN}#design")
             page.wait_for_function("document.body.dataset.ready === 'design'", timeout=120_000)
             size = page.evaluate(
                 "[window.studio.renderer.canvas.width, window.studio.renderer.canvas.height]"
@@ -180,7 +180,7 @@ def main() -> None:
             )
 
             # Playback of the 8-expression timeline with a head turn.
-            page.goto(f"{url}#timeline")
+            page.goto(f"{url}?token={TOKEN}#timeline")
             page.wait_for_function("document.body.dataset.ready === 'timeline'", timeout=120_000)
             page.evaluate("window.studio.renderer.continuous = true")
             page.click("#play")

@@ -34,10 +34,14 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
         raise
 
 
+def json_bytes(document: dict[str, Any]) -> bytes:
+    """``document`` serialized as :func:`atomic_write_json` writes it (indented, UTF-8)."""
+    return (json.dumps(document, indent=2, allow_nan=False) + "\n").encode("utf-8")
+
+
 def atomic_write_json(path: str | os.PathLike[str], document: dict[str, Any]) -> None:
     """Serialize ``document`` as indented JSON and write it atomically."""
-    text = json.dumps(document, indent=2, allow_nan=False) + "\n"
-    atomic_write_bytes(path, text.encode("utf-8"))
+    atomic_write_bytes(path, json_bytes(document))
 
 
 def read_versioned_json(path: str | os.PathLike[str], expected_format: str) -> dict[str, Any]:

@@ -24,11 +24,16 @@ CHROMIUM_ARGS = [
     "--autoplay-policy=no-user-gesture-required",
 ]
 STATIC = Path(__file__).resolve().parents[2] / "src" / "facesynth" / "studio" / "static"
+# The studio's token in these tests (facesynth.studio.trust): the page is opened at
+# ``URL?token=TOKEN`` as the address ``facesynth studio`` prints, and the API is asked with it.
+TOKEN = "browser-tests-token-0123456789"
+AUTH = {"X-Facesynth-Token": TOKEN}
 
 
 @contextmanager
 def serve(project: Path) -> Iterator[str]:
-    """The studio for ``project`` at ``http://127.0.0.1:PORT/`` while the block runs."""
+    """The studio for ``project`` at ``http://127.0.0.1:PORT/`` while the block runs (its token
+    is :data:`TOKEN`)."""
     import uvicorn
 
     from facesynth.studio import create_app
@@ -36,7 +41,7 @@ def serve(project: Path) -> Iterator[str]:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         port = int(s.getsockname()[1])
-    app = create_app(project)
+    app = create_app(project, token=TOKEN)
     server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

@@ -8,15 +8,14 @@ import shutil
 from pathlib import Path
 
 import pytest
-from fastapi.testclient import TestClient
 
 from facesynth.paths import data_root
 from facesynth.project import add_photos, init_project
 from facesynth.studio import create_app
 from facesynth.studio.jobs import JobRunner
+from tests.studio.client import local_client
 
 SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
-LOCAL = ("127.0.0.1", 50000)
 
 
 @pytest.fixture
@@ -37,16 +36,16 @@ def _annotations(expression: str = "neutral") -> dict:
 
 
 def test_remote_clients_are_refused(project: Path) -> None:
-    remote = TestClient(create_app(project), client=("192.168.1.7", 40000))
+    remote = local_client(create_app(project), client=("192.168.1.7", 40000))
     r = remote.get("/api/project")
     assert r.status_code == 403
     assert "allow-remote" in r.json()["error"]
-    allowed = TestClient(create_app(project, allow_remote=True), client=("192.168.1.7", 40000))
+    allowed = local_client(create_app(project, allow_remote=True), client=("192.168.1.7", 40000))
     assert allowed.get("/api/project").status_code == 200
 
 
 def test_project_and_photos(project: Path) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     doc = c.get("/api/project").json()
     assert doc["subject"] == "s1"
     assert list(doc["expressions"]["neutral"]["photos"]) == ["left", "middle"]
@@ -59,7 +58,7 @@ def test_project_and_photos(project: Path) -> None:
 
 @pytest.mark.parametrize("bad", ["..%2F..%2Fetc", "..", "a%2Fb", ".hidden"])
 def test_path_traversal_is_refused(project: Path, bad: str) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     r = c.get(f"/api/expressions/neutral/photos/{bad}")
     assert r.status_code in (400, 404)
     r = c.get(f"/api/expressions/{bad}/annotations")
@@ -67,7 +66,7 @@ def test_path_traversal_is_refused(project: Path, bad: str) -> None:
 
 
 def test_edits_are_saved_at_once_and_undone(project: Path) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     path = project / "expressions" / "neutral" / "annotations.json"
     first = _annotations()
     assert c.put("/api/expressions/neutral/annotations", json=first).json()["undo"] == 1
@@ -87,7 +86,7 @@ def test_edits_are_saved_at_once_and_undone(project: Path) -> None:
 
 
 def test_bad_annotations_get_4xx_and_write_nothing(project: Path) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     path = project / "expressions" / "neutral" / "annotations.json"
     c.put("/api/expressions/neutral/annotations", json=_annotations())
     saved = path.read_bytes()
@@ -109,7 +108,7 @@ def test_bad_annotations_get_4xx_and_write_nothing(project: Path) -> None:
 
 
 def test_uploads_are_checked(project: Path, tmp_path: Path) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     good = (SUBJECT / "neutral" / "right.jpg").read_bytes()
     r = c.post("/api/expressions/neutral/photos", files={"file": ("right.jpg", good, "image/jpeg")})
     assert r.status_code == 200
@@ -133,7 +132,7 @@ def test_upload_size_limit(project: Path, monkeypatch: pytest.MonkeyPatch) -> No
     import facesynth.studio.app as app_module
 
     monkeypatch.setattr(app_module, "MAX_UPLOAD_BYTES", 10_000)
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     big = (SUBJECT / "neutral" / "right.jpg").read_bytes()
     r = c.post("/api/expressions/neutral/photos", files={"file": ("right.jpg", big, "image/jpeg")})
     assert r.status_code == 413
@@ -149,7 +148,7 @@ def test_build_runs_in_the_background(project: Path) -> None:
 
     app = create_app(project)
     app.state.jobs.__init__(project, build=fake_build)  # type: ignore[misc]
-    c = TestClient(app, client=LOCAL)
+    c = local_client(app)
     r = c.post("/api/build", json={"only": ["neutral"], "until": "pose"})
     assert r.status_code == 202
     job = app.state.jobs.wait(r.json()["job"])
@@ -189,7 +188,7 @@ def test_thumbnails_render_built_expressions(project: Path, template) -> None:  
     from facesynth.images import load_image, save_image
     from facesynth.meshio import write_obj
 
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     assert c.get("/api/expressions/neutral/thumbnail").status_code == 404  # not built yet
     folder = project / "expressions" / "neutral"
     write_obj(folder / "mesh.obj", template, template.vertices, mtllib="mesh.mtl")
@@ -207,7 +206,7 @@ def test_thumbnails_render_built_expressions(project: Path, template) -> None:  
 
 
 def test_timeline_is_validated_saved_and_undone(project: Path) -> None:
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     assert c.get("/api/timeline").status_code == 404
     doc = {
         "format": "facesynth/timeline@1",
@@ -240,7 +239,7 @@ def test_blend_render(tmp_path: Path, template) -> None:  # type: ignore[no-unty
 
     root = tmp_path / "p"
     init_project(root)
-    c = TestClient(create_app(root), client=LOCAL)
+    c = local_client(create_app(root))
     assert c.post("/api/render/blend", json={"weights": {}}).status_code == 400  # no subject yet
     save_subject(
         root / "subject", synthetic_subject(1, template=template, textures=True, texture_size=64), template
@@ -266,7 +265,7 @@ def test_flagged_transfer_marks_say_where_they_were(project: Path) -> None:
     """Marks the transfer between expressions was unsure of (§5) come with their vertex, label
     and position in the source expression, so the annotate view can show them for review."""
     add_photos(project, "smile", [SUBJECT / "smile" / "left.jpg", SUBJECT / "smile" / "middle.jpg"])
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     assert c.put("/api/expressions/neutral/annotations", json=_annotations()).status_code == 200
     folder = project / "expressions" / "smile"
     folder.mkdir(parents=True, exist_ok=True)
@@ -305,7 +304,7 @@ def test_the_person_mask_outline_is_served_for_the_annotate_view(project: Path) 
 
     from facesynth.images import save_image
 
-    c = TestClient(create_app(project), client=LOCAL)
+    c = local_client(create_app(project))
     assert c.get("/api/expressions/neutral/mask_outline/left").status_code == 404  # not cut yet
     mask = np.zeros((1024, 1024))
     mask[200:700, 300:650] = 1.0  # the user's own mask, a rectangle

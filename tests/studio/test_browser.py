@@ -21,7 +21,7 @@ import pytest
 
 from facesynth.paths import data_root
 from facesynth.project import BuildSettings, add_photos, build_project, init_project
-from tests.studio.browser import CHROMIUM, CHROMIUM_ARGS, require_browser, serve
+from tests.studio.browser import AUTH, CHROMIUM, CHROMIUM_ARGS, TOKEN, require_browser, serve
 
 pytestmark = [pytest.mark.slow, pytest.mark.browser]
 
@@ -76,7 +76,7 @@ def page(browser: Any) -> Iterator[Any]:
 
 
 def _open(page: Any, url: str, tab: str) -> None:
-    page.goto(f"{url}#{tab}")
+    page.goto(f"{url}?token={TOKEN}#{tab}")
     page.wait_for_function(f"document.body.dataset.ready === '{tab}'", timeout=120_000)
 
 
@@ -274,7 +274,7 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     page.click("button[data-region=lower_face_left]")
     page.locator("input[data-expression=smile]").fill("1")
     page.wait_for_timeout(500)
-    design = httpx2.get(f"{url}api/design").json()
+    design = httpx2.get(f"{url}api/design", headers=AUTH).json()
     assert design["mode"] == "regional"
     assert design["regional"]["lower_face_left"]["smile"] == 1.0
     _shot(page, "design_regional")
@@ -291,7 +291,7 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     page.mouse.up()
     page.wait_for_function("window.studio.design.strokes >= 3", timeout=20_000)
     page.wait_for_timeout(500)
-    r = httpx2.get(f"{url}api/design/weights")
+    r = httpx2.get(f"{url}api/design/weights", headers=AUTH)
     names = json.loads(r.headers["x-expressions"])
     W = np.frombuffer(r.content, dtype="<f4").reshape(len(names), -1)
     smile = W[names.index("smile")]
@@ -342,7 +342,7 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     )  # fmt: skip
     page.wait_for_function("(window.studio.timeline.doc.tracks.blend || []).length === 2", timeout=10_000)
     page.wait_for_timeout(300)
-    saved = httpx2.get(f"{url}api/timeline").json()
+    saved = httpx2.get(f"{url}api/timeline", headers=AUTH).json()
     keys = saved["tracks"]["blend"]
     assert len(keys) == 2
     assert keys[1]["value"] == {"smile": 1.0}
@@ -356,7 +356,7 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     page.mouse.move(bezier["x"] + margin + 0.1 * side, bezier["y"] + 160 - margin - 0.8 * side, steps=5)
     page.mouse.up()
     page.wait_for_timeout(500)
-    easing = httpx2.get(f"{url}api/timeline").json()["tracks"]["blend"][1]["easing"]
+    easing = httpx2.get(f"{url}api/timeline", headers=AUTH).json()["tracks"]["blend"][1]["easing"]
     np.testing.assert_allclose(easing[:2], [0.1, 0.8], atol=0.02)
     np.testing.assert_allclose(easing[2:], [0.58, 1.0], atol=1e-9)
     # An audio track for synchronisation: its waveform is drawn on the audio row.
@@ -375,7 +375,7 @@ def test_timeline_keyframes_playback_and_export(page: Any, url: str, project: Pa
     # Exports run on the server; their links appear when done.
     page.click("#export-glb")
     page.wait_for_selector("#download-glb", timeout=JOB_TIMEOUT_MS)
-    r = httpx2.get(f"{url}api/exports/subject.glb")
+    r = httpx2.get(f"{url}api/exports/subject.glb", headers=AUTH)
     assert r.status_code == 200
     assert r.content[:4] == b"glTF"
     page.click("#export-video")
@@ -395,7 +395,7 @@ def test_gallery_drop_onto_the_design_view(page: Any, url: str) -> None:
         " return r.weights[e * r.V] === 1; })()",
         timeout=10_000,
     )
-    assert httpx2.get(f"{url}api/design").json()["global"] == {"smile": 1.0}
+    assert httpx2.get(f"{url}api/design", headers=AUTH).json()["global"] == {"smile": 1.0}
 
 
 def test_photos_added_from_the_browser(page: Any, url: str, project: Path, tmp_path: Path) -> None:

@@ -17,8 +17,7 @@ from facesynth.expression.io import save_subject
 from facesynth.project import init_project
 from facesynth.studio import create_app
 from facesynth.template import Template
-
-LOCAL = ("127.0.0.1", 50000)
+from tests.studio.client import local_client
 
 
 @pytest.fixture(scope="module")
@@ -31,7 +30,7 @@ def client(tmp_path: Path, subject: Subject, template: Template) -> TestClient:
     root = tmp_path / "p"
     init_project(root, subject="syn")
     save_subject(root / "subject", subject, template)
-    return TestClient(create_app(root), client=LOCAL)
+    return local_client(create_app(root))
 
 
 def _f32(s: str) -> np.ndarray:
@@ -135,7 +134,7 @@ def test_painting_changes_weights_and_is_undone(client: TestClient, subject: Sub
     saved = tmp_path / "p" / "design_paint.npz"
     assert saved.is_file()
     # A new server (the studio restarted) reads the painting back.
-    again = TestClient(create_app(tmp_path / "p"), client=LOCAL)
+    again = local_client(create_app(tmp_path / "p"))
     np.testing.assert_allclose(_weights(again)[1], W, atol=1e-6)
     assert client.post("/api/design/paint/undo").status_code == 200
     _, W0 = _weights(client)

@@ -31,8 +31,10 @@ def _cmd_studio(args: argparse.Namespace) -> int:
         with socket.socket() as s:
             s.bind((args.host, 0))
             port = int(s.getsockname()[1])
-    url = f"http://{args.host}:{port}/"
-    print(f"facesynth studio: serving {args.project} at {url} (Ctrl-C to stop)")
+    # The token is the key to the user's photographs: only the page opened at this address (and
+    # whoever is shown it) can use the studio (facesynth.studio.trust).
+    url = f"http://{args.host}:{port}/?token={app.state.token}"
+    print(f"facesynth studio: serving {args.project} at {url} (Ctrl-C to stop)", flush=True)
     if not args.no_browser:
         webbrowser.open(url)
     uvicorn.run(app, host=args.host, port=port, log_level="warning")

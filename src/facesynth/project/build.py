@@ -70,10 +70,7 @@ def _user_annotated(project: Project) -> list[str]:
     out = []
     for name in project.expressions:
         folder = project.folder(name)
-        digest = file_digest(folder.annotations)
-        if digest is not None and digest != folder.state().recorded_output(
-            "landmarks", folder.annotations.name
-        ):
+        if folder.annotations.is_file() and not folder.state().is_generated(folder.annotations.name):
             out.append(name)
     return out
 

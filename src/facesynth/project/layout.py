@@ -24,6 +24,7 @@ user's), ``placed.json`` (photographs without a readable face, placed by feature
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 from collections.abc import Mapping
@@ -38,7 +39,7 @@ from facesynth.annotations import Annotations, load_annotations
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet, load_cameras, save_cameras
 from facesynth.errors import ProjectError
-from facesynth.fileio import atomic_write_json
+from facesynth.fileio import atomic_write_bytes, atomic_write_json, json_bytes
 from facesynth.images import Photo, load_image, save_image
 from facesynth.meshio import (
     PolygonTopology,
@@ -303,7 +304,11 @@ class ExpressionFolder:
         return load_annotations(self.annotations)
 
     def save_annotations(self, annotations: Annotations) -> None:
-        atomic_write_json(self.annotations, annotations.to_json())
+        """Write the build's annotations, noted in ``build.json`` first: a kill or a failed
+        stage after the write never makes them look like the user's."""
+        data = json_bytes(annotations.to_json())
+        self.state().note_generated(self.annotations.name, hashlib.sha256(data).hexdigest())
+        atomic_write_bytes(self.annotations, data)
 
     def load_cameras(self) -> CameraSet:
         return load_cameras(self.cameras)

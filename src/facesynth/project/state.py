@@ -6,6 +6,11 @@ up to date when its inputs digest is unchanged and every output still has its re
 anything else (a new photograph, a changed setting, an edited or deleted file, a stage that was
 killed before it recorded itself) makes it run again. Outputs are written atomically before the
 state records them, so a kill at any moment leaves either the old or the new, never half.
+
+It also remembers, apart from the stages (a failed stage is forgotten, this is not), the digests of
+the files the build wrote where a user may put a file of their own (``annotations.json``), each
+noted *before* the file is written: a file the build wrote is never taken for the user's, whatever
+happened after it was written.
 """
 
 from __future__ import annotations
@@ -19,6 +24,10 @@ from typing import Any
 from facesynth.fileio import atomic_write_json
 
 __all__ = ["BuildState", "digest_files", "digest_json", "file_digest"]
+
+# How many of the build's versions of one file are remembered (an edit that happens to restore
+# an older generated version is then still the build's).
+GENERATED_KEPT = 16
 
 STATE_FORMAT = "facesynth/build-state@1"
 # Bumped when a stage's algorithm changes in a way that should redo old builds.
@@ -55,18 +64,38 @@ class BuildState:
         self.stages: dict[str, dict[str, Any]] = {}
         # view -> which stages used the photograph and, where some did not, why.
         self.photos: dict[str, dict[str, Any]] = {}
+        # file name -> digests of the versions of it the build wrote (oldest first)
+        self.generated: dict[str, list[str]] = {}
+        doc = self._read()
+        if doc is not None:
+            self.stages = doc["stages"]
+            if isinstance(doc.get("photos"), dict):
+                self.photos = doc["photos"]
+            self.generated = _generated_of(doc)
+
+    def _read(self) -> dict[str, Any] | None:
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
-            if (
-                isinstance(doc, dict)
-                and doc.get("format") == STATE_FORMAT
-                and isinstance(doc.get("stages"), dict)
-            ):
-                self.stages = doc["stages"]
-                if isinstance(doc.get("photos"), dict):
-                    self.photos = doc["photos"]
+            doc = json.loads(self.path.read_text(encoding="utf-8"))
         except (OSError, ValueError):
-            pass  # no state, or a damaged one: every stage is redone
+            return None  # no state, or a damaged one: every stage is redone
+        ok = isinstance(doc, dict) and doc.get("format") == STATE_FORMAT
+        return doc if ok and isinstance(doc.get("stages"), dict) else None
+
+    def note_generated(self, name: str, digest: str) -> None:
+        """Remember that the build is about to write ``digest``'s content to the file ``name``
+        (beside ``build.json``): call before writing it."""
+        kept = [d for d in self.generated.get(name, []) if d != digest]
+        self.generated[name] = [*kept, digest][-GENERATED_KEPT:]
+        self._write()
+
+    def is_generated(self, name: str) -> bool:
+        """Whether the file ``name`` (beside ``build.json``) holds what the build wrote there (it
+        exists, and its digest was noted or recorded as a stage's output)."""
+        digest = file_digest(self.path.parent / name)
+        if digest is None:
+            return False
+        recorded = {(rec.get("outputs") or {}).get(name) for rec in self.stages.values()}
+        return digest in self.generated.get(name, []) or digest in recorded
 
     def up_to_date(self, stage: str, inputs: str) -> bool:
         rec = self.stages.get(stage)
@@ -98,11 +127,31 @@ class BuildState:
             self._write()
 
     def _write(self) -> None:
+        # Another BuildState of the same file may have noted a generated file since this one
+        # was read: keep both's notes.
+        on_disk = self._read()
+        if on_disk is not None:
+            for name, digests in _generated_of(on_disk).items():
+                mine = self.generated.get(name, [])
+                self.generated[name] = ([d for d in digests if d not in mine] + mine)[-GENERATED_KEPT:]
         doc: dict[str, Any] = {"format": STATE_FORMAT, "stages": self.stages}
         if self.photos:
             doc["photos"] = self.photos
+        if self.generated:
+            doc["generated"] = self.generated
         atomic_write_json(self.path, doc)
 
     def forget(self, stage: str) -> None:
         if self.stages.pop(stage, None) is not None:
             self._write()
+
+
+def _generated_of(doc: dict[str, Any]) -> dict[str, list[str]]:
+    raw = doc.get("generated")
+    if not isinstance(raw, dict):
+        return {}
+    return {
+        str(name): [d for d in digests if isinstance(d, str)]
+        for name, digests in raw.items()
+        if isinstance(digests, list)
+    }

@@ -5,20 +5,20 @@ browser only renders. Edits are saved at once and atomically (no "save" button t
 be undone and redone. Long stages (the build) run in a background thread; clients poll
 ``/api/jobs/ID`` or follow ``/api/jobs/ID/events`` (server-sent events).
 
-Safety: only loopback clients are served unless the app is created with ``allow_remote=True``;
-every name in a URL must be a plain project name (no ``/``, no ``..``), so no path leaves the
-project folder; uploads are limited to :data:`MAX_UPLOAD_BYTES` and must decode as images;
-malformed JSON and invalid annotations get a 4xx with a message, and nothing is written then.
+Safety: :mod:`facesynth.studio.trust` (loopback clients and Host names unless the app is created
+with ``allow_remote=True``, the studio's own page only, a token on every request); every name in a
+URL must be a plain project name (no ``/``, no ``..``), so no path leaves the project folder;
+uploads are limited to :data:`MAX_UPLOAD_BYTES` and must decode as images; malformed JSON and
+invalid annotations get a 4xx with a message, and nothing is written then.
 """
 
 from __future__ import annotations
 
 import asyncio
-import ipaddress
 import json
 import os
 import tempfile
-from collections.abc import AsyncIterator, Awaitable, Callable
+from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ from facesynth.project.model import check_name
 from facesynth.studio.history import EditHistory
 from facesynth.studio.jobs import JobRunner
 from facesynth.studio.routes import DESIGN_KEY, studio_router
+from facesynth.studio.trust import new_token, trust_middleware
 
 __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 
@@ -59,8 +60,14 @@ class _BodyError(Exception):
 
 
 async def _json_body(request: Request, what: str, *, empty: object = None) -> Any:
-    """The request's JSON document (``empty`` for a blank body when given), or a 413 / 400."""
+    """The request's JSON document (``empty`` for a blank body when given), or a 413 / 415 / 400.
+
+    The body must say it is JSON: a ``text/plain`` or form body is what another site's page
+    can send without asking first."""
     body = await request.body()
+    kind = request.headers.get("content-type", "").split(";")[0].strip().lower()
+    if body.strip() and kind != "application/json":
+        raise _BodyError(415, f"{what}: expected Content-Type: application/json, got {kind or 'none'!r}")
     if len(body) > MAX_JSON_BYTES:
         raise _BodyError(413, f"{what}: larger than {MAX_JSON_BYTES // (1024 * 1024)} MB")
     if empty is not None and not body.strip():
@@ -71,13 +78,30 @@ async def _json_body(request: Request, what: str, *, empty: object = None) -> An
         raise _BodyError(400, f"{what}: not valid JSON ({exc})") from None
 
 
-def _is_loopback(host: str | None) -> bool:
-    if host is None:
-        return False
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
+def _without_paths(message: str, root: Path) -> str:
+    """``message`` with the project's folder and the server's temporary folder left out of every
+    path in it: a page is told which file, never where the disk keeps it."""
+    for folder, name in ((root.resolve(), "<project>"), (root.absolute(), "<project>")):
+        message = message.replace(str(folder), name)
+    return message.replace(str(Path(tempfile.gettempdir()).resolve()), "<upload>").replace(
+        tempfile.gettempdir(), "<upload>"
+    )
+
+
+def _check_image_paths(ann: Annotations, root: Path) -> None:
+    """Every image file the annotations name must lie inside the project: the studio reads and
+    serves what they name, so a document from the browser must not reach other files. The
+    message names no path on the disk (it would tell a page what exists)."""
+    inside = root.resolve()
+    for view in ann.images:
+        path = ann.image_path(view)
+        if path is None:
+            continue
+        if inside not in path.resolve().parents:
+            raise InputError(
+                f"annotations: images.{view}.path must name a photograph inside the project "
+                "(as the build writes it, relative to the expression's folder)"
+            )
 
 
 def _render_blend(root: Path, weights: dict[str, Any], size: int, azimuth: Any, elevation: Any) -> bytes:
@@ -118,23 +142,25 @@ def _render_blend(root: Path, weights: dict[str, Any], size: int, azimuth: Any, 
     return buf.getvalue()
 
 
-def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = False) -> FastAPI:
-    """The studio's API for the project at ``project_root`` (which must exist)."""
+def create_app(
+    project_root: str | os.PathLike[str], *, allow_remote: bool = False, token: str | None = None
+) -> FastAPI:
+    """The studio's API for the project at ``project_root`` (which must exist).
+
+    ``token``: what every request must carry (:mod:`facesynth.studio.trust`; default: a new
+    random one); it is ``app.state.token``, for the address to print.
+    """
     root = Path(project_root)
     load_project(root)  # fail now, with the project's own message, if it is not one
+    if token is not None and len(token) < 16:
+        raise InputError("token: expected at least 16 characters")
     app = FastAPI(title="facesynth studio", docs_url=None, redoc_url=None)
+    app.state.token = new_token() if token is None else token
     history = EditHistory()
     jobs = JobRunner(root)
     app.state.jobs = jobs
 
-    @app.middleware("http")
-    async def loopback_only(
-        request: Request, call_next: Callable[[Request], Awaitable[Response]]
-    ) -> Response:
-        client = request.client.host if request.client else None
-        if not allow_remote and not _is_loopback(client):
-            return _error(403, "facesynth studio serves this computer only (start it with --allow-remote)")
-        return await call_next(request)
+    app.middleware("http")(trust_middleware(app.state.token, allow_remote=allow_remote))
 
     @app.exception_handler(_BodyError)
     async def body_error(request: Request, exc: _BodyError) -> JSONResponse:
@@ -150,7 +176,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
 
     @app.exception_handler(FacesynthError)
     async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:
-        return _error(404 if isinstance(exc, NotFoundError) else 400, str(exc))
+        return _error(404 if isinstance(exc, NotFoundError) else 400, _without_paths(str(exc), root))
 
     files = ProjectFiles(root)
 
@@ -201,6 +227,7 @@ def create_app(project_root: str | os.PathLike[str], *, allow_remote: bool = Fal
         ann = Annotations.from_json(doc, where="annotations", base_dir=folder.root)  # raises a 400 if bad
         if ann.expression != expression:
             raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
+        _check_image_paths(ann, root)
         return save_edit(folder.annotations, expression, ann.to_json())
 
     def _restore(expression: str, which: str) -> Response:
