@@ -38,3 +38,22 @@ def test_versioned_reader_names_the_problem(tmp_path) -> None:
     path.write_text(json.dumps({"format": "other@1"}))
     with pytest.raises(FormatError, match="expected 'facesynth/x@1'"):
         read_versioned_json(path, "facesynth/x@1")
+
+
+@pytest.mark.parametrize(("umask", "mode"), [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_new_files_get_the_users_umask(tmp_path, umask: int, mode: int) -> None:
+    old = os.umask(umask)
+    try:
+        atomic_write_bytes(tmp_path / "a.json", b"{}")
+    finally:
+        os.umask(old)
+    assert (tmp_path / "a.json").stat().st_mode & 0o777 == mode
+
+
+def test_an_existing_files_permissions_are_kept(tmp_path) -> None:
+    path = tmp_path / "a.json"
+    path.write_bytes(b"{}")
+    path.chmod(0o640)
+    atomic_write_bytes(path, b'{"b": 1}')
+    assert path.stat().st_mode & 0o777 == 0o640
+    assert path.read_bytes() == b'{"b": 1}'

@@ -2,7 +2,9 @@
 
 Every file facesynth saves goes through :func:`atomic_write_bytes`: the data is written to a
 temporary file in the destination folder, flushed to disk, then renamed over the target, so a
-crash mid-write never leaves a truncated file where the user's data was.
+crash mid-write never leaves a truncated file where the user's data was. The file gets the
+permissions an ordinary write would give it: an existing file's, else ``0666`` less the umask
+(the temporary file itself is created ``0600``).
 """
 
 from __future__ import annotations
@@ -18,12 +20,34 @@ from facesynth.errors import FormatError
 __all__ = ["atomic_write_bytes", "atomic_write_json", "read_versioned_json"]
 
 
+def _umask() -> int:
+    """The process's umask (read without changing it where Linux says it, else set and reset)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
+def _mode_for(target: Path) -> int:
+    try:
+        return target.stat().st_mode & 0o7777
+    except FileNotFoundError:
+        return 0o666 & ~_umask()
+
+
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temporary file in the same folder, then rename)."""
     target = Path(path)
     target.parent.mkdir(parents=True, exist_ok=True)
+    mode = _mode_for(target)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
     try:
+        os.fchmod(fd, mode)
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
