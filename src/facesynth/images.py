@@ -22,15 +22,17 @@ __all__ = [
     "MAX_IMAGE_PIXELS",
     "PHOTO_SUFFIXES",
     "Photo",
+    "check_image",
     "exif_focal_px",
     "image_size",
     "load_image",
     "save_image",
 ]
 
-# Largest photograph facesynth reads (pixels): 100 MP is beyond any camera a face is shot with,
-# and a float32 RGB copy of it already takes 1.2 GB. Larger files are refused before decoding.
-MAX_IMAGE_PIXELS = 100_000_000
+# Largest photograph facesynth reads (pixels): 50 MP is beyond nearly every camera a face is
+# shot with (a face needs a few MP), and a float32 RGB copy of it takes 600 MB, several of which
+# a build holds at once. Larger files are refused from their header, before decoding.
+MAX_IMAGE_PIXELS = 50_000_000
 # File suffixes (lower case) taken for photographs: studio uploads, calibration frames.
 PHOTO_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".webp")
 
@@ -58,6 +60,23 @@ def _open_checked(p: Path) -> Image.Image:
             f"{MAX_IMAGE_PIXELS / 1e6:.0f} MP. Downscale it (a face needs no more than a few MP)."
         )
     return opened
+
+
+def check_image(path: str | os.PathLike[str]) -> tuple[int, int]:
+    """(width, height) as :func:`image_size`, after decoding the whole file (without converting
+    it): a truncated or damaged photograph is refused now, not halfway through a build.
+
+    Raises:
+        InputError: not an image, damaged, or larger than :data:`MAX_IMAGE_PIXELS`.
+    """
+    p = Path(path)
+    opened = _open_checked(p)
+    try:
+        with opened:
+            opened.load()
+    except (OSError, SyntaxError, ValueError) as exc:
+        raise InputError(f"{p}: not a readable image ({exc})") from None
+    return image_size(p)
 
 
 def image_size(path: str | os.PathLike[str], *, apply_exif: bool = True) -> tuple[int, int]:

@@ -122,9 +122,12 @@ def test_failures_are_reported_and_lose_nothing(built: Built, tmp_path: Path) ->
 
     save_image(blank, np.full((1024, 1024, 3), 0.5))
     add_photos(root, "noface", [blank, UT / "subject1" / "smile" / "middle.jpg"])
-    corrupt = tmp_path / "right.jpg"
-    corrupt.write_bytes((UT / "subject1" / "smile" / "right.jpg").read_bytes()[:3000])
-    add_photos(root, "corrupt", [corrupt, UT / "subject1" / "smile" / "middle.jpg"])
+    # ``add`` refuses a truncated photograph; one damaged in the project afterwards fails its build.
+    add_photos(
+        root, "corrupt", [UT / "subject1" / "smile" / "right.jpg", UT / "subject1" / "smile" / "middle.jpg"]
+    )
+    damaged = root / "photos" / "corrupt" / "right.jpg"
+    damaged.write_bytes(damaged.read_bytes()[:3000])
     report = build_project(root)
     assert "at least 2 views" in report.failed["one"]
     assert "no face found" in report.failed["noface"]

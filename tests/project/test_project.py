@@ -114,8 +114,10 @@ def test_bad_photographs_change_nothing(tmp_path: Path) -> None:
         add_photos(root, "neutral", [huge])
     with pytest.raises(InputError, match="not a readable image"):
         add_photos(root, "neutral", [garbage])
-    # A truncated JPEG's header is fine; it fails when decoded, which the build does.
-    add_photos(root, "smile", [corrupt, SUBJECT / "smile" / "middle.jpg"])
+    # A truncated JPEG's header is fine: it is decoded whole when added, and refused then.
+    with pytest.raises(InputError, match="truncated"):
+        add_photos(root, "smile", [corrupt, SUBJECT / "smile" / "middle.jpg"])
+    assert "smile" not in json.loads((root / "project.json").read_text())["expressions"]
     assert (
         json.loads((root / "project.json").read_text())["expressions"]["neutral"]
         == json.loads(before)["expressions"]["neutral"]

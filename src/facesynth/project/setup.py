@@ -9,7 +9,7 @@ from pathlib import Path
 
 from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_bytes
-from facesynth.images import image_size
+from facesynth.images import check_image
 from facesynth.lens import load_calibration
 from facesynth.project.layout import CALIBRATION_FILE, PROJECT_FILE
 from facesynth.project.model import (
@@ -75,7 +75,7 @@ def add_photos(
         view = check_name(path.stem, f"photograph {path}")
         if view in sources:
             raise ProjectError(f"photographs {sources[view]} and {path} both give the view name {view!r}")
-        image_size(path)  # readable, not absurdly large
+        check_image(path)  # decodes whole, not absurdly large
         sources[view] = path
     unknown = (set(hints_a) | set(hints_e)) - set(sources)
     if unknown:

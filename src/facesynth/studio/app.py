@@ -23,6 +23,7 @@ from pathlib import Path
 from typing import Any
 
 from fastapi import FastAPI, Request, UploadFile
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse, Response, StreamingResponse
 from fastapi.staticfiles import StaticFiles
 
@@ -36,6 +37,7 @@ from facesynth.project.layout import ExpressionFolder, ProjectFiles
 from facesynth.project.model import check_name
 from facesynth.studio.history import EditHistory
 from facesynth.studio.jobs import JobRunner
+from facesynth.studio.limits import BodyLimit
 from facesynth.studio.routes import DESIGN_KEY, studio_router
 from facesynth.studio.trust import new_token, trust_middleware
 
@@ -76,6 +78,13 @@ async def _json_body(request: Request, what: str, *, empty: object = None) -> An
         return json.loads(body)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _BodyError(400, f"{what}: not valid JSON ({exc})") from None
+
+
+def _body_limit(method: str, path: str) -> tuple[int, str]:
+    """(bytes, what) a request body may be: a photograph's upload, or any other (JSON) body."""
+    if method == "POST" and path.startswith("/api/expressions/") and path.endswith("/photos"):
+        return MAX_UPLOAD_BYTES, "photo"
+    return MAX_JSON_BYTES, "request"
 
 
 def _without_paths(message: str, root: Path) -> str:
@@ -161,6 +170,7 @@ def create_app(
     app.state.jobs = jobs
 
     app.middleware("http")(trust_middleware(app.state.token, allow_remote=allow_remote))
+    app.add_middleware(BodyLimit, limit_for=_body_limit)
 
     @app.exception_handler(_BodyError)
     async def body_error(request: Request, exc: _BodyError) -> JSONResponse:
@@ -284,10 +294,10 @@ def create_app(
                     if size > MAX_UPLOAD_BYTES:
                         return _error(413, f"photo: larger than {MAX_UPLOAD_BYTES // (1024 * 1024)} MB")
                     fh.write(chunk)
-            from facesynth.images import load_image
-
-            load_image(dest)  # decodes: a truncated or fake image is refused before the project changes
-            project = add_photos(root, expression, [dest])
+            # Decoding a large photograph takes seconds: not on the event loop, which serves the
+            # other requests meanwhile. add_photos decodes it whole (a truncated file is refused
+            # before the project changes).
+            project = await run_in_threadpool(add_photos, root, expression, [dest])
         return JSONResponse({"views": list(project.expressions[expression].photos)})
 
     @app.get("/api/timeline")
