@@ -11,6 +11,8 @@ open between texture islands.
 
 from __future__ import annotations
 
+import threading
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -18,6 +20,10 @@ from facesynth.checks import as_array
 from facesynth.errors import InputError
 
 __all__ = ["coarser_triangles"]
+
+# fast-simplification is not safe to call from two threads at once (concurrent calls raised
+# IndexError in the studio's server): one simplification at a time.
+_SIMPLIFY = threading.Lock()
 
 
 def coarser_triangles(vertices: ArrayLike, triangles: ArrayLike, keep: float) -> NDArray[np.int64]:
@@ -33,9 +39,10 @@ def coarser_triangles(vertices: ArrayLike, triangles: ArrayLike, keep: float) ->
         return tris.copy()
     used, local = np.unique(tris, return_inverse=True)
     local = local.reshape(-1, 3)
-    _, _, collapses = fast_simplification.simplify(
-        pts[used], local, target_reduction=1.0 - keep, return_collapses=True, preserve_border=True
-    )
+    with _SIMPLIFY:
+        _, _, collapses = fast_simplification.simplify(
+            pts[used], local, target_reduction=1.0 - keep, return_collapses=True, preserve_border=True
+        )
     # collapses[i] = [i0, i1]: i1 merged into i0. Follow the chains to each survivor.
     survivor = np.arange(len(used), dtype=np.int64)
     c = np.asarray(collapses, dtype=np.int64).reshape(-1, 2)

@@ -18,6 +18,7 @@ import asyncio
 import json
 import os
 import tempfile
+import threading
 from collections.abc import AsyncIterator
 from pathlib import Path
 from typing import Any
@@ -40,6 +41,7 @@ from facesynth.studio.jobs import JobRunner
 from facesynth.studio.limits import BodyLimit
 from facesynth.studio.routes import DESIGN_KEY, studio_router
 from facesynth.studio.trust import new_token, trust_middleware
+from facesynth.studio.versions import version_of
 
 __all__ = ["MAX_UPLOAD_BYTES", "create_app"]
 
@@ -176,13 +178,29 @@ def create_app(
     async def body_error(request: Request, exc: _BodyError) -> JSONResponse:
         return _error(exc.status, str(exc))
 
-    def save_edit(path: Path, key: str, document: dict[str, Any]) -> JSONResponse:
-        """Write ``document`` atomically, remembering the previous file for undo."""
-        before = path.read_bytes() if path.is_file() else None
-        atomic_write_json(path, document)
-        history.record(key, before)
-        undo, redo = history.depth(key)
-        return JSONResponse({"saved": True, "undo": undo, "redo": redo})
+    # One edit at a time: a save or an undo reads the file, steps the history and writes the file
+    # as one step (ten concurrent undos used to restore the wrong versions and lose some).
+    edits = threading.Lock()
+
+    def save_edit(
+        path: Path, key: str, document: dict[str, Any], if_match: str | None = None
+    ) -> JSONResponse:
+        """Write ``document`` atomically, remembering the previous file for undo. With
+        ``if_match`` (the request's ``If-Match``), only over that version of the file: an edit
+        made from a version since replaced gets a 409 and changes nothing."""
+        with edits:
+            before = path.read_bytes() if path.is_file() else None
+            if if_match is not None and if_match.strip() not in ("*", version_of(before)):
+                return JSONResponse(
+                    {"error": f"{path.name} changed since this version was read: reload, then edit"},
+                    status_code=409,
+                    headers={"ETag": version_of(before)},
+                )
+            atomic_write_json(path, document)
+            history.record(key, before)
+            undo, redo = history.depth(key)
+            after = path.read_bytes()
+        return JSONResponse({"saved": True, "undo": undo, "redo": redo}, headers={"ETag": version_of(after)})
 
     @app.exception_handler(FacesynthError)
     async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:
@@ -220,7 +238,8 @@ def create_app(
         path = expr_folder(expression).annotations
         if not path.is_file():
             return _error(404, f"expression {expression!r} has no annotations yet")
-        return Response(path.read_bytes(), media_type="application/json")
+        data = path.read_bytes()
+        return Response(data, media_type="application/json", headers={"ETag": version_of(data)})
 
     @app.get("/api/expressions/{expression}/thumbnail")
     def get_thumbnail(expression: str, size: int = 256) -> Response:
@@ -238,7 +257,7 @@ def create_app(
         if ann.expression != expression:
             raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
         _check_image_paths(ann, root)
-        return save_edit(folder.annotations, expression, ann.to_json())
+        return save_edit(folder.annotations, expression, ann.to_json(), request.headers.get("if-match"))
 
     def _restore(expression: str, which: str) -> Response:
         if expression == TIMELINE_KEY:
@@ -247,16 +266,17 @@ def create_app(
             path = files.design
         else:
             path = expr_folder(expression).annotations
-        current = path.read_bytes() if path.is_file() else None
-        ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
-        if not ok:
-            return _error(409, f"nothing to {which} for {expression!r}")
-        if contents is None:
-            path.unlink(missing_ok=True)
-        else:
-            atomic_write_bytes(path, contents)
-        undo, redo = history.depth(expression)
-        return JSONResponse({which: True, "undo": undo, "redo": redo})
+        with edits:
+            current = path.read_bytes() if path.is_file() else None
+            ok, contents = (history.undo if which == "undo" else history.redo)(expression, current)
+            if not ok:
+                return _error(409, f"nothing to {which} for {expression!r}")
+            if contents is None:
+                path.unlink(missing_ok=True)
+            else:
+                atomic_write_bytes(path, contents)
+            undo, redo = history.depth(expression)
+        return JSONResponse({which: True, "undo": undo, "redo": redo}, headers={"ETag": version_of(contents)})
 
     def history_routes(which: str) -> None:
         """POST .../undo and .../redo for the annotations, the timeline and the design."""
@@ -305,7 +325,8 @@ def create_app(
         path = files.timeline
         if not path.is_file():
             return _error(404, "the project has no timeline yet")
-        return Response(path.read_bytes(), media_type="application/json")
+        data = path.read_bytes()
+        return Response(data, media_type="application/json", headers={"ETag": version_of(data)})
 
     @app.put("/api/timeline")
     async def put_timeline(request: Request) -> Response:
@@ -313,7 +334,7 @@ def create_app(
 
         doc = await _json_body(request, "timeline")
         timeline = Timeline.from_json(doc, where="timeline")  # a 400 naming the field if bad
-        return save_edit(files.timeline, TIMELINE_KEY, timeline.to_json())
+        return save_edit(files.timeline, TIMELINE_KEY, timeline.to_json(), request.headers.get("if-match"))
 
     @app.post("/api/render/blend")
     async def render_blend_image(request: Request) -> Response:

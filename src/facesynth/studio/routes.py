@@ -20,6 +20,7 @@ from facesynth.project.model import check_name
 from facesynth.studio.design import PaintSession, design_weights, validate_design
 from facesynth.studio.jobs import Job, JobRunner
 from facesynth.studio.scene import SceneCache, b64
+from facesynth.studio.versions import version_of
 
 __all__ = ["studio_router"]
 
@@ -40,7 +41,7 @@ def studio_router(
     root: Path,
     jobs: JobRunner,
     json_body: Callable[..., Awaitable[Any]],
-    save_edit: Callable[[Path, str, dict[str, Any]], JSONResponse],
+    save_edit: Callable[[Path, str, dict[str, Any], str | None], JSONResponse],
 ) -> APIRouter:
     """Routes over the project at ``root``; ``json_body`` and ``save_edit`` are the app's helpers
     (bounded JSON parsing with 4xx answers; atomic saves with undo)."""
@@ -166,13 +167,15 @@ def studio_router(
         return JSONResponse(doc)
 
     @router.get("/api/design")
-    def get_design() -> dict[str, Any]:
-        return load_design()
+    def get_design() -> Response:
+        path = files.design
+        data = path.read_bytes() if path.is_file() else None
+        return JSONResponse(load_design(), headers={"ETag": version_of(data)})
 
     @router.put("/api/design")
     async def put_design(request: Request) -> Response:
         doc = validate_design(await json_body(request, "design"), list(scene.subject().names))
-        return save_edit(files.design, DESIGN_KEY, doc)
+        return save_edit(files.design, DESIGN_KEY, doc, request.headers.get("if-match"))
 
     @router.get("/api/design/weights")
     def get_design_weights() -> Response:

@@ -45,17 +45,24 @@ class SceneCache:
         self.root = root
         self._lock = threading.Lock()
         self._cache: dict[str, tuple[tuple[float, ...], Any]] = {}
+        self._building: dict[str, threading.RLock] = {}
 
     def _cached(self, key: str, paths: list[Path], build: Any) -> Any:
-        stamp = _stamp(paths)
+        """The value of ``key`` for the current ``paths``, built once however many requests ask
+        at the same time (the others wait for it; 200 concurrent cold requests used to build it
+        as many times, 10 GB, and cache whichever finished last)."""
         with self._lock:
-            hit = self._cache.get(key)
-            if hit is not None and hit[0] == stamp:
-                return hit[1]
-        value = build()
-        with self._lock:
-            self._cache[key] = (stamp, value)
-        return value
+            key_lock = self._building.setdefault(key, threading.RLock())
+        with key_lock:
+            stamp = _stamp(paths)
+            with self._lock:
+                hit = self._cache.get(key)
+                if hit is not None and hit[0] == stamp:
+                    return hit[1]
+            value = build()
+            with self._lock:
+                self._cache[key] = (stamp, value)
+            return value
 
     @property
     def template(self) -> Any:

@@ -23,17 +23,40 @@ async function check(r: Response): Promise<Response> {
   return r;
 }
 
+// The version (ETag) of each edited document as last read or saved: a PUT names it in If-Match,
+// so an edit made from a version that has since changed (another tab, an undo) is refused (409)
+// instead of silently replacing it.
+const versions = new Map<string, string>();
+
+function remember(url: string, r: Response): void {
+  const tag = r.headers.get("ETag");
+  if (tag) versions.set(url, tag);
+}
+
 export async function getJSON<T>(url: string): Promise<T> {
-  return (await check(await fetch(url))).json() as Promise<T>;
+  const r = await check(await fetch(url));
+  remember(url, r);
+  return r.json() as Promise<T>;
 }
 
 export async function sendJSON<T>(method: string, url: string, body?: unknown): Promise<T> {
+  const headers: Record<string, string> = body === undefined ? {} : { "Content-Type": "application/json" };
+  const version = versions.get(url);
+  if (method === "PUT" && version) headers["If-Match"] = version;
   const r = await fetch(url, {
     method,
-    headers: body === undefined ? {} : { "Content-Type": "application/json" },
+    headers,
     body: body === undefined ? undefined : JSON.stringify(body),
   });
-  return (await check(r)).json() as Promise<T>;
+  if (r.status === 409 && method === "PUT") versions.delete(url); // the next read takes the new version
+  await check(r);
+  if (method === "PUT") remember(url, r);
+  else if (r.headers.get("ETag")) {
+    // An undo or redo answers the version it restored, for the document it names.
+    const doc = url.replace(/\/(undo|redo)$/, "");
+    remember(doc, r);
+  }
+  return r.json() as Promise<T>;
 }
 
 export async function getBytes(url: string): Promise<{ data: ArrayBuffer; headers: Headers }> {
