@@ -15,6 +15,7 @@ PACKAGE = Path(__file__).resolve().parents[1] / "src" / "facesynth"
 # must be placed here (the test below fails on one it does not know).
 FLOORS: dict[str, int] = {
     "errors": 1,
+    "oserrors": 1,
     "rotation": 1,
     "typing": 1,
     "checks": 1,

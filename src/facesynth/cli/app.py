@@ -21,6 +21,7 @@ from facesynth.cli.subject import register_animate, register_blend, register_dem
 from facesynth.cli.synthetic import register_demo, register_synth
 from facesynth.cli.texture import register_render, register_texture
 from facesynth.errors import FacesynthError
+from facesynth.oserrors import describe_os_error
 
 __all__ = ["build_parser", "main"]
 
@@ -61,4 +62,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return int(args.func(args))
     except FacesynthError as exc:
         print(f"facesynth {args.command}: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # disk full, read-only folder, a file where a folder should be
+        print(f"facesynth {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)
         return 1

@@ -88,8 +88,12 @@ def add_photos(
         dest.parent.mkdir(parents=True, exist_ok=True)
         if src.resolve() != dest.resolve():
             tmp = dest.with_name(f".{dest.name}.tmp")
-            shutil.copyfile(src, tmp)
-            os.replace(tmp, dest)
+            try:
+                shutil.copyfile(src, tmp)
+                os.replace(tmp, dest)
+            except BaseException:
+                tmp.unlink(missing_ok=True)  # a full disk leaves no half-copied photograph
+                raise
         prev = entries.get(view)
         entries[view] = PhotoEntry(
             name=view,

@@ -15,6 +15,7 @@ invalid annotations get a 4xx with a message, and nothing is written then.
 from __future__ import annotations
 
 import asyncio
+import errno
 import json
 import os
 import tempfile
@@ -33,6 +34,7 @@ from facesynth.errors import FacesynthError, InputError, NotFoundError, ProjectE
 from facesynth.expression.io import has_subject
 from facesynth.fileio import atomic_write_bytes, atomic_write_json
 from facesynth.images import PHOTO_SUFFIXES
+from facesynth.oserrors import describe_os_error
 from facesynth.project import STAGES, add_photos, load_project
 from facesynth.project.layout import ExpressionFolder, ProjectFiles
 from facesynth.project.model import check_name
@@ -80,6 +82,8 @@ async def _json_body(request: Request, what: str, *, empty: object = None) -> An
         return json.loads(body)
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise _BodyError(400, f"{what}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise _BodyError(400, f"{what}: nested too deeply to be a facesynth document") from None
 
 
 def _body_limit(method: str, path: str) -> tuple[int, str]:
@@ -201,6 +205,12 @@ def create_app(
             undo, redo = history.depth(key)
             after = path.read_bytes()
         return JSONResponse({"saved": True, "undo": undo, "redo": redo}, headers={"ETag": version_of(after)})
+
+    @app.exception_handler(OSError)
+    async def os_error(request: Request, exc: OSError) -> JSONResponse:
+        # Disk full: 507 Insufficient Storage; anything else the system refused: 500, in one line.
+        status = 507 if exc.errno in (errno.ENOSPC, errno.EDQUOT) else 500
+        return _error(status, _without_paths(describe_os_error(exc), root))
 
     @app.exception_handler(FacesynthError)
     async def facesynth_error(request: Request, exc: FacesynthError) -> JSONResponse:

@@ -256,7 +256,7 @@ def studio_router(
         ``{"kind": "glb"}`` (morph targets, with the timeline as an animation when there is one)."""
         doc = await json_body(request, "export", empty={})
         kind = doc.get("kind") if isinstance(doc, dict) else None
-        if kind not in EXPORT_FILES:
+        if not isinstance(kind, str) or kind not in EXPORT_FILES:
             raise InputError(f"export.kind: expected one of {list(EXPORT_FILES)}")
         size = doc.get("size", 512)
         if not isinstance(size, int) or isinstance(size, bool) or not 64 <= size <= 2048:
