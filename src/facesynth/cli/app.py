@@ -15,6 +15,7 @@ from facesynth.cli.project import (
     register_export,
     register_init,
     register_locate,
+    register_remove,
 )
 from facesynth.cli.studio import register_studio
 from facesynth.cli.subject import register_animate, register_blend, register_demo_subject
@@ -45,6 +46,7 @@ def build_parser() -> argparse.ArgumentParser:
         register_demo,
         register_init,
         register_add,
+        register_remove,
         register_build,
         register_locate,
         register_export,

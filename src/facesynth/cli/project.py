@@ -59,6 +59,19 @@ def _cmd_add(args: argparse.Namespace) -> int:
     return 0
 
 
+def _cmd_remove(args: argparse.Namespace) -> int:
+    from facesynth.project import remove_expression, remove_view
+
+    if args.view is None:
+        remove_expression(args.project, args.expression)
+        print(f"{args.project}: expression {args.expression!r} removed (its photographs and built files too)")
+    else:
+        project = remove_view(args.project, args.expression, args.view)
+        left = ", ".join(project.expressions[args.expression].photos) or "none"
+        print(f"{args.project}: view {args.view!r} removed from {args.expression!r} (views left: {left})")
+    return 0
+
+
 def _cmd_build(args: argparse.Namespace) -> int:
     from facesynth.expression.io import SUBJECT_FILE
     from facesynth.project import build_project
@@ -188,6 +201,14 @@ def register_add(sub: Subcommands) -> None:
     add.add_argument("--azimuth", action="append", metavar="VIEW=DEG", help="view hint (optional)")
     add.add_argument("--elevation", action="append", metavar="VIEW=DEG", help="view hint (optional)")
     add.set_defaults(func=_cmd_add)
+
+
+def register_remove(sub: Subcommands) -> None:
+    remove = sub.add_parser("remove", help="remove an expression, or one photograph of it, from a project")
+    remove.add_argument("project")
+    remove.add_argument("--expression", required=True, help="the expression's name")
+    remove.add_argument("--view", help="remove only this photograph (view) of the expression")
+    remove.set_defaults(func=_cmd_remove)
 
 
 def register_build(sub: Subcommands) -> None:

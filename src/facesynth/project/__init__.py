@@ -11,7 +11,7 @@ from facesynth.project.model import (
     load_project,
     save_project,
 )
-from facesynth.project.setup import add_photos, init_project
+from facesynth.project.setup import add_photos, init_project, remove_expression, remove_view
 
 __all__ = [
     "PROJECT_FILE",
@@ -27,5 +27,7 @@ __all__ = [
     "build_project",
     "init_project",
     "load_project",
+    "remove_expression",
+    "remove_view",
     "save_project",
 ]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import os
 import shutil
 from collections.abc import Mapping, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from facesynth.errors import ProjectError
@@ -22,7 +23,7 @@ from facesynth.project.model import (
     save_project,
 )
 
-__all__ = ["add_photos", "init_project"]
+__all__ = ["add_photos", "init_project", "remove_expression", "remove_view"]
 
 
 def init_project(
@@ -104,3 +105,43 @@ def add_photos(
     project = project.with_expression(ExpressionEntry(expression, entries))
     save_project(project)
     return project
+
+
+def remove_expression(root: str | os.PathLike[str], expression: str) -> Project:
+    """Take ``expression`` out of the project: its entry in ``project.json``, then its
+    photographs and its folder of built files (``facesynth remove --expression``).
+
+    ``project.json`` is written first: a crash after it leaves files no entry names, never an
+    entry whose files are gone. The subject is rebuilt without it by the next build.
+    """
+    project = load_project(root)
+    project.require(check_name(expression, "expression"))
+    exprs = {name: e for name, e in project.expressions.items() if name != expression}
+    save_project(replace(project, expressions=exprs))
+    for folder in (
+        project.root / project.files.photo(expression, "x").parent,
+        project.folder(expression).root,
+    ):
+        if folder.is_dir() and project.root.resolve() in folder.resolve().parents:
+            shutil.rmtree(folder)
+    return load_project(root)
+
+
+def remove_view(root: str | os.PathLike[str], expression: str, view: str) -> Project:
+    """Take one photograph (``view``) out of ``expression`` (``facesynth remove --view``): its
+    entry, its file and the build's mask of it; the stages that used it run again at the next
+    build (their inputs changed). Marks made by hand in that view stay in ``annotations.json``
+    until the user removes them (the build says so)."""
+    project = load_project(root)
+    entry = project.require(check_name(expression, "expression"))
+    check_name(view, "view")
+    if view not in entry.photos:
+        raise ProjectError(f"expression {expression!r} has no view {view!r} (it has {sorted(entry.photos)})")
+    photo = project.photo_path(entry.photos[view])
+    photos = {v: p for v, p in entry.photos.items() if v != view}
+    save_project(project.with_expression(ExpressionEntry(expression, photos)))
+    folder = project.folder(expression)
+    for path in (photo, folder.mask(view)):
+        if path.is_file() and project.root.resolve() in path.resolve().parents:
+            path.unlink()
+    return load_project(root)
