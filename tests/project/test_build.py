@@ -88,6 +88,7 @@ def test_build_writes_every_stage_in_its_format(built: Built, template: Template
     # No tooth shows through the lips from any side (before the teeth were seated, 0.8 % of the
     # upper teeth's vertices did here; 12 % in a smile built from two photographs).
     assert teeth_in_front(template, v) == {"teeth_upper": 0.0, "teeth_lower": 0.0}
+    assert built.resumed.warnings == {}  # one person, one expression: nothing to warn of
     assert (folder / "texture.png").is_file()
     assert "map_Kd texture.png" in (folder / "mesh.mtl").read_text()
     subject = load_subject(built.root / "subject")

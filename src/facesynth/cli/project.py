@@ -82,6 +82,9 @@ def _cmd_build(args: argparse.Namespace) -> int:
     )
     for name, why in report.failed.items():
         print(f"facesynth build: {name}: {why}", file=sys.stderr)
+    for name, warnings in report.warnings.items():
+        for w in warnings:
+            print(f"facesynth build: {name}: warning: {w}", file=sys.stderr)
     if report.subject_dir is not None:
         print(f"subject: {report.subject_dir / SUBJECT_FILE}")
     print(f"log: {ProjectFiles(Path(args.project)).build_log}")

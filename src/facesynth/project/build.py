@@ -49,6 +49,7 @@ class StageOutcome:
     status: str
     seconds: float
     message: str = ""
+    warnings: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,15 @@ class BuildReport:
     @property
     def ok(self) -> bool:
         return not self.failed
+
+    @property
+    def warnings(self) -> dict[str, list[str]]:
+        """Expression -> what the build's consistency checks found (``stage: message``)."""
+        out: dict[str, list[str]] = {}
+        for o in self.outcomes:
+            for w in o.warnings:
+                out.setdefault(o.expression, []).append(f"{o.stage}: {w}")
+        return out
 
 
 def _user_annotated(project: Project) -> list[str]:
@@ -168,7 +178,7 @@ def build_project(
                 )
             for step in plans[name][first:stop]:
                 keep = step.name == "landmarks" and name in annotated
-                _run_stage(step, name, entry, folder, state, log, outcomes, keep)
+                _run_stage(step, name, entry, folder, state, log, outcomes, keep, builder)
                 if bar is not None:
                     bar.update()
             state.set_photos(builder.photo_usage(entry, folder))
@@ -214,6 +224,7 @@ def _run_stage(
     log: BuildLog,
     outcomes: list[StageOutcome],
     user_annotations: bool,
+    builder: Builder,
 ) -> None:
     stage = step.name
     inputs = step.inputs()  # digested now: after the stages before it have written their files
@@ -224,20 +235,30 @@ def _run_stage(
         log(f"{name}/{stage}: {msg}")
         return
     if state.up_to_date(stage, inputs):
-        outcomes.append(StageOutcome(name, stage, "up to date", 0.0))
+        kept = tuple(str(w) for w in (state.stages.get(stage) or {}).get("warnings", []))
+        outcomes.append(StageOutcome(name, stage, "up to date", 0.0, warnings=kept))
         log(f"{name}/{stage}: up to date")
+        for w in kept:
+            log(f"{name}/{stage}: WARNING: {w}")
         return
     t0 = time.perf_counter()
+    builder.take_warnings()
     try:
         msg = step.run(entry, folder)
     except FacesynthError as exc:
         state.forget(stage)
         raise type(exc)(f"{stage}: {exc}") from exc
+    warnings = tuple(builder.take_warnings())
     dt = time.perf_counter() - t0
     files = step.outputs() if callable(step.outputs) else list(step.outputs)
-    state.record(stage, inputs, files, {"seconds": round(dt, 2), "summary": msg})
-    outcomes.append(StageOutcome(name, stage, "done", dt, msg))
+    info: dict[str, object] = {"seconds": round(dt, 2), "summary": msg}
+    if warnings:
+        info["warnings"] = list(warnings)
+    state.record(stage, inputs, files, info)
+    outcomes.append(StageOutcome(name, stage, "done", dt, msg, warnings))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
+    for w in warnings:
+        log(f"{name}/{stage}: WARNING: {w}")
 
 
 def _run_session_pose(

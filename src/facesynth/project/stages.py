@@ -100,12 +100,26 @@ def _middle_view(entry: ExpressionEntry) -> str:
     return names[len(names) // 2]
 
 
+# The build's consistency checks (issue 14): beyond these a result is reported with a warning
+# (log, build.json, the command's output) rather than passed off as fine. Measured on real
+# captures: the fit's marks reproject at 1.4-3.2 px RMS (UTwente at 1024 px, nersemble at 802
+# px, i.e. up to 4 px per 1024), 4-20 % of the skin is unseen; photographs of two people gave
+# 10.6 px and 93 %.
+MAX_FIT_RMS_PX_PER_1024 = 6.0
+MAX_UNSEEN_FRACTION = 0.5
+# Focal lengths, in units of the photograph's longer side, that any real camera has: a fisheye
+# is about 0.3, a phone 0.8-1.2, the rigs here 1.6-3; two people's photographs gave 0.19.
+FOCAL_FACTOR_RANGE = (0.4, 15.0)
+
+
 class Builder:
     """Runs the stages of one project's expressions (one method per stage)."""
 
     def __init__(self, project: Project, log: BuildLog, template: Template) -> None:
         self.project, self.log, self.template = project, log, template
         self.calibration: Calibration | None = None
+        # What the stage running now found suspicious (taken by the build after each stage).
+        self.warnings: list[str] = []
         # An expression the user annotated by hand: the others start from its marks (§5).
         self.transfer_source: str | None = None
         self.calibration_digest: str | None = None
@@ -124,6 +138,11 @@ class Builder:
                 "photograph after its calibrated camera"
             )
         return self.calibration.cameras[view]
+
+    def take_warnings(self) -> list[str]:
+        """The warnings of the stage that just ran (and none left for the next)."""
+        out, self.warnings = self.warnings, []
+        return out
 
     def photo_files(self, entry: ExpressionEntry) -> list[Path]:
         return [self.project.photo_path(p) for p in entry.photos.values()]
@@ -374,7 +393,19 @@ class Builder:
         options = self._pose_options(entry, ann)
         solved = recover_photo_pose(ann, self.template, options)
         folder.save_cameras(solved.to_camera_set())
+        self._check_focal(solved.pose.cameras)
         return _pose_summary(solved)
+
+    def _check_focal(self, cameras: Mapping[str, Camera]) -> None:
+        low, high = FOCAL_FACTOR_RANGE
+        for view, cam in cameras.items():
+            factor = cam.f / max(cam.width, cam.height)
+            if not low <= factor <= high:
+                self.warnings.append(
+                    f"view {view!r}: a focal length of {cam.f:.0f} px ({factor:.2f} x the photograph's size) "
+                    "is no real camera's: are the photographs of one person, in one expression, at one "
+                    "moment?"
+                )
 
     # --- the session's cameras (settings.camera_model other than "per-photo") --------------
     def session_inputs(self, entries: Mapping[str, ExpressionEntry]) -> str:
@@ -473,6 +504,14 @@ class Builder:
         seated = seat_teeth(self.template, result.vertices)
         folder.write_mesh(self.template, seated.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
+        side = max(max(i.width, i.height) for i in ann.images.values())
+        limit = MAX_FIT_RMS_PX_PER_1024 * side / 1024
+        if last.reprojection_rms_px > limit:
+            self.warnings.append(
+                f"the fit's marks reproject at {last.reprojection_rms_px:.1f} px RMS (more than "
+                f"{limit:.1f} px): are the photographs of one person, in one expression, at one moment? "
+                "Check the marks in the studio's annotate view"
+            )
         moved = {k: v for k, v in seated.shift_cm.items() if v > 0}
         teeth = (
             "; teeth moved back behind the lips ("
@@ -672,6 +711,12 @@ class Builder:
         )
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
+        if first.unseen_fraction > MAX_UNSEEN_FRACTION:
+            self.warnings.append(
+                f"{100 * first.unseen_fraction:.0f} % of the skin is seen in no photograph (more than "
+                f"{100 * MAX_UNSEEN_FRACTION:.0f} %): the cameras or the fit are likely wrong, or the "
+                "photographs are not of one person"
+            )
         return (
             f"{len(textures)} texture(s) ({s.texture_blend} blend), {100 * first.unseen_fraction:.1f} % "
             f"of the skin's UV area unseen{masks}{registered}"

@@ -1,0 +1,39 @@
+"""The build says when a result is implausible instead of passing it off as fine (issue 14,
+seventh finding: photographs of two people built with exit 0, a 10.6 px fit error and 93 % of the
+skin unseen, and no word of it)."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from facesynth.cli.app import main
+from facesynth.paths import data_root
+from facesynth.project import add_photos, init_project
+
+DATA = data_root() / "data"
+
+pytestmark = pytest.mark.slow
+
+
+def test_photographs_of_two_people_are_built_with_warnings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = tmp_path / "p"
+    init_project(root, subject="x")
+    other = tmp_path / "middle.png"  # another person, named as if she were the middle camera
+    shutil.copyfile(DATA / "nersemble-038" / "view1_center.png", other)
+    add_photos(root, "mixed", [DATA / "utwente-3cam" / "subject1" / "neutral" / "left.jpg", other])
+    assert main(["build", str(root), "--quiet"]) == 0  # built, as far as it goes ...
+    err = capsys.readouterr().err
+    assert "mixed: warning: pose:" in err  # ... and said: a focal length no camera has
+    assert "mixed: warning: texture:" in err  # most of the skin seen in no photograph
+    state = json.loads((root / "expressions" / "mixed" / "build.json").read_text())
+    assert state["stages"]["pose"]["warnings"]
+    assert "WARNING" in (root / "build.log").read_text()
+    # Up to date, the warnings are said again.
+    assert main(["build", str(root), "--quiet"]) == 0
+    assert "mixed: warning: pose:" in capsys.readouterr().err
