@@ -244,3 +244,30 @@ def test_build_stops_after_any_stage_of_the_build_and_defaults_to_the_last() -> 
         assert parser.parse_args(["build", "p", "--until", stage]).until == stage
     with pytest.raises(SystemExit):
         parser.parse_args(["build", "p", "--until", "export"])
+
+
+def test_every_option_of_every_command_says_what_it_is() -> None:
+    import argparse
+
+    from facesynth.cli.app import build_parser
+
+    parser = build_parser()
+    commands = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    silent = [
+        (name, action.option_strings or [action.dest])
+        for name, command in commands.choices.items()
+        for action in command._actions
+        if not isinstance(action, argparse._HelpAction) and not action.help
+    ]
+    assert silent == []
+
+
+def test_version(capsys) -> None:
+    from facesynth.cli.app import main
+
+    with pytest.raises(SystemExit) as done:
+        main(["--version"])
+    assert done.value.code == 0
+    out = capsys.readouterr().out
+    assert out.startswith("facesynth ")
+    assert out.strip().split()[1][0].isdigit()

@@ -27,11 +27,21 @@ from facesynth.oserrors import describe_os_error
 __all__ = ["build_parser", "main"]
 
 
+def _version() -> str:
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("facesynth")
+    except PackageNotFoundError:  # run from a source tree that was never installed
+        return "(not installed)"
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="facesynth",
         description="Textured 3D face models from photographs (Pighin et al., SIGGRAPH 1998).",
     )
+    parser.add_argument("--version", action="version", version=f"facesynth {_version()}")
     sub = parser.add_subparsers(dest="command", required=True)
     # In the order `facesynth --help` lists them.
     for register in (

@@ -83,7 +83,10 @@ def register_fit(sub: Subcommands) -> None:
     fit.add_argument("--cameras", required=True, help="facesynth/cameras@1 file from `facesynth pose`")
     fit.add_argument("-o", "--output", required=True, help="OBJ file to write (template topology, UVs)")
     fit.add_argument(
-        "--kernel", choices=["paper", "thin_plate", "linear", "cubic", "gaussian"], default="paper"
+        "--kernel",
+        choices=["paper", "thin_plate", "linear", "cubic", "gaussian"],
+        default="paper",
+        help="RBF kernel (default: the paper's exp(-r/64), §2.2)",
     )
     fit.add_argument(
         "--smoothing", type=float, default=0.0, help="RBF smoothing for noisy points (default 0)"

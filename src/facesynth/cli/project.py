@@ -198,7 +198,7 @@ def register_init(sub: Subcommands) -> None:
 
 def register_add(sub: Subcommands) -> None:
     add = sub.add_parser("add", help="add photographs of one expression to a project")
-    add.add_argument("project")
+    add.add_argument("project", help="the project folder (facesynth init)")
     add.add_argument("--expression", required=True, help="the expression's name, e.g. neutral")
     add.add_argument("photos", nargs="+", help="photographs; each view is named after its file's stem")
     add.add_argument("--azimuth", action="append", metavar="VIEW=DEG", help="view hint (optional)")
@@ -208,7 +208,7 @@ def register_add(sub: Subcommands) -> None:
 
 def register_remove(sub: Subcommands) -> None:
     remove = sub.add_parser("remove", help="remove an expression, or one photograph of it, from a project")
-    remove.add_argument("project")
+    remove.add_argument("project", help="the project folder")
     remove.add_argument("--expression", required=True, help="the expression's name")
     remove.add_argument("--view", help="remove only this photograph (view) of the expression")
     remove.set_defaults(func=_cmd_remove)
@@ -216,7 +216,7 @@ def register_remove(sub: Subcommands) -> None:
 
 def register_build(sub: Subcommands) -> None:
     build = sub.add_parser("build", help="landmarks, pose, fit and texture for every expression")
-    build.add_argument("project")
+    build.add_argument("project", help="the project folder")
     build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.add_argument(
@@ -230,9 +230,9 @@ def register_build(sub: Subcommands) -> None:
 
 def register_locate(sub: Subcommands) -> None:
     loc = sub.add_parser("locate", help="recover the camera of a new photograph of a built expression")
-    loc.add_argument("project")
-    loc.add_argument("--expression", required=True)
-    loc.add_argument("photo")
+    loc.add_argument("project", help="the project folder, with the expression built")
+    loc.add_argument("--expression", required=True, help="the built expression the photograph shows")
+    loc.add_argument("photo", help="the photograph to place")
     loc.add_argument(
         "-o", "--output", required=True, help="cameras@1 file to write (camera named after the stem)"
     )
@@ -244,7 +244,7 @@ def register_locate(sub: Subcommands) -> None:
 
 def register_export(sub: Subcommands) -> None:
     exp = sub.add_parser("export", help="write the subject as glTF 2.0 (.glb) with morph targets")
-    exp.add_argument("project")
+    exp.add_argument("project", help="the project folder, with its subject built")
     exp.add_argument("-o", "--output", required=True, help=".glb file to write")
     exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")

@@ -45,7 +45,7 @@ def register_studio(sub: Subcommands) -> None:
     studio = sub.add_parser(
         "studio", help="serve the project to the studio (a local web API and its front end)"
     )
-    studio.add_argument("project")
+    studio.add_argument("project", help="the project folder to serve")
     studio.add_argument(
         "--host", default="127.0.0.1", help="address to listen on (default: this computer only)"
     )

@@ -83,8 +83,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def register_demo_subject(sub: Subcommands) -> None:
     dsub = sub.add_parser("demo-subject", help="write a synthetic subject in the paper's eight expressions")
     dsub.add_argument("-o", "--output", required=True, help="folder to write the subject into")
-    dsub.add_argument("--seed", type=int, default=0)
-    dsub.add_argument("--texture-size", type=int, default=512)
+    dsub.add_argument("--seed", type=int, default=0, help="random seed of the subject (default 0)")
+    dsub.add_argument(
+        "--texture-size", type=int, default=512, help="side of each texture, pixels (default 512)"
+    )
     dsub.set_defaults(func=_cmd_demo_subject)
 
 
@@ -95,10 +97,17 @@ def register_blend(sub: Subcommands) -> None:
         "--weights", required=True, help="e.g. 'surprised=0.5,sad=0.5' (the neutral takes the rest)"
     )
     blend.add_argument("-o", "--output", required=True, help="PNG to write")
-    blend.add_argument("--size", type=int, default=512)
-    blend.add_argument("--azimuth", type=float, default=15.0)
-    blend.add_argument("--elevation", type=float, default=5.0)
-    blend.add_argument("--gaze", type=float, nargs=2, default=(0.0, 0.0), metavar=("YAW", "PITCH"))
+    blend.add_argument("--size", type=int, default=512, help="image side, pixels (default 512)")
+    blend.add_argument("--azimuth", type=float, default=15.0, help="camera azimuth, degrees (default 15)")
+    blend.add_argument("--elevation", type=float, default=5.0, help="camera elevation, degrees (default 5)")
+    blend.add_argument(
+        "--gaze",
+        type=float,
+        nargs=2,
+        default=(0.0, 0.0),
+        metavar=("YAW", "PITCH"),
+        help="turn the eyes by these angles, degrees (default 0 0)",
+    )
     blend.set_defaults(func=_cmd_blend)
 
 
@@ -111,6 +120,6 @@ def register_animate(sub: Subcommands) -> None:
         "--subject", required=True, help="subject folder; any subject with the timeline's expressions"
     )
     anim.add_argument("-o", "--output", required=True, help="OUT.mp4, OUT.gif, or a folder for PNG frames")
-    anim.add_argument("--size", type=int, default=512)
+    anim.add_argument("--size", type=int, default=512, help="frame side, pixels (default 512)")
     anim.add_argument("--fps", type=float, help="frame rate (default: the timeline's)")
     anim.set_defaults(func=_cmd_animate)

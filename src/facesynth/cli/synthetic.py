@@ -147,7 +147,7 @@ def _demo_fit(annotations: Annotations, cameras: CameraSet, truth: np.ndarray, o
 def register_synth(sub: Subcommands) -> None:
     synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")
     synth.add_argument("-o", "--output", required=True, help="folder to write into")
-    synth.add_argument("--seed", type=int, default=0)
+    synth.add_argument("--seed", type=int, default=0, help="random seed of the scene (default 0)")
     synth.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
     synth.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
     synth.add_argument("--refine", help="landmark set marked as refine points (e.g. dense112)")
@@ -157,9 +157,9 @@ def register_synth(sub: Subcommands) -> None:
 
 def register_demo(sub: Subcommands) -> None:
     demo = sub.add_parser("demo", help="pose recovery and fitting on a generated scene, against the truth")
-    demo.add_argument("--seed", type=int, default=7)
-    demo.add_argument("--cameras", type=int, default=5)
-    demo.add_argument("--points", default="pose13")
-    demo.add_argument("--sigma", type=float, default=0.5)
+    demo.add_argument("--seed", type=int, default=7, help="random seed of the scene (default 7)")
+    demo.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
+    demo.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
+    demo.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
     demo.add_argument("-o", "--output", help="folder for the scene's files (default: a new temporary folder)")
     demo.set_defaults(func=_cmd_demo)

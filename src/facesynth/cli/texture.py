@@ -246,6 +246,11 @@ def register_render(sub: Subcommands) -> None:
     ren.add_argument("--view-dependent", action="store_true", help="blend the nearest photographs (§3.3)")
     ren.add_argument("--annotations", help="annotations listing the photographs (with --view-dependent)")
     ren.add_argument("--neighbours", type=int, default=2, help="photographs blended per view (2 = the paper)")
-    ren.add_argument("--mesh-scale", type=float, default=1.0)
+    ren.add_argument(
+        "--mesh-scale",
+        type=float,
+        default=1.0,
+        help="multiply the OBJ's coordinates (100 for metres)",
+    )
     ren.add_argument("-o", "--output", required=True, help="image to write")
     ren.set_defaults(func=_cmd_render)
