@@ -127,3 +127,20 @@ def test_bad_animation_input(tmp_path: Path, subject: Subject, template: Templat
     with pytest.raises(InputError, match="increasing"):
         write_glb(tmp_path / "x.glb", subject, template, weights_over_time=(np.array([1.0, 0.0]), {}))
     assert not (tmp_path / "x.glb").exists()
+
+
+def test_a_gltf_name_gives_json_and_its_buffer(tmp_path: Path, subject: Subject, template: Template) -> None:
+    glb = write_glb(tmp_path / "a.glb", subject, template)
+    path = tmp_path / "subject.gltf"
+    summary = write_glb(path, subject, template)
+    assert json.loads(path.read_text())["buffers"][0]["uri"] == "subject.bin"
+    assert (tmp_path / "subject.bin").is_file()
+    report = _validate(path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:5]
+    # The same model: the JSON's buffer holds what the GLB's binary chunk holds.
+    _, blob = _read(tmp_path / "a.glb")
+    assert (tmp_path / "subject.bin").read_bytes() == blob
+    assert summary.vertices == glb.vertices
+    with pytest.raises(InputError, match=r"\.glb or \.gltf"):
+        write_glb(tmp_path / "subject.obj", subject, template)

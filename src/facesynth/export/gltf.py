@@ -29,6 +29,7 @@ import io
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -73,10 +74,11 @@ def write_glb(
     *,
     weights_over_time: tuple[F64, Mapping[str, F64]] | None = None,
 ) -> GlbSummary:
-    """Write ``subject`` as a ``.glb`` (atomically).
+    """Write ``subject`` as glTF 2.0 (atomically): binary ``.glb``, or ``.gltf`` JSON with its
+    buffer in ``NAME.bin`` beside it, by the name given.
 
     Args:
-        path: the file to write.
+        path: the file to write; its suffix must be ``.glb`` or ``.gltf``.
         subject: expressions in the template's topology; the neutral's textures are used
             (material name -> image; a single ``""`` texture serves every material).
         template: their topology, UVs and materials.
@@ -86,6 +88,8 @@ def write_glb(
     """
     import pygltflib as g
 
+    if Path(path).suffix.lower() not in (".glb", ".gltf"):
+        raise InputError(f"path: expected a .glb or .gltf file name, got {Path(path).name!r}")
     neutral = subject.expressions[subject.neutral]
     if neutral.vertices.shape != template.vertices.shape:
         raise InputError(
@@ -224,10 +228,22 @@ def write_glb(
         buffers=[g.Buffer(byteLength=len(blob))],
         animations=animations,
     )
-    gltf.set_binary_blob(blob)
-    data = b"".join(gltf.save_to_bytes())
-    atomic_write_bytes(path, data)
-    return GlbSummary(str(path), len(split_v), len(primitives), tuple(others), frames, len(data))
+    out = Path(path)
+    if out.suffix.lower() == ".gltf":
+        # JSON beside its binary buffer (NAME.bin, written first: the JSON never names a missing
+        # file); the textures stay in the buffer, as a .glb's do.
+        bin_path = out.with_suffix(".bin")
+        gltf.buffers[0].uri = bin_path.name
+        atomic_write_bytes(bin_path, blob)
+        text = gltf.to_json(indent=1).encode("utf-8")
+        atomic_write_bytes(out, text)
+        size = len(text) + len(blob)
+    else:
+        gltf.set_binary_blob(blob)
+        data = b"".join(gltf.save_to_bytes())
+        atomic_write_bytes(out, data)
+        size = len(data)
+    return GlbSummary(str(path), len(split_v), len(primitives), tuple(others), frames, size)
 
 
 def timeline_weights(
