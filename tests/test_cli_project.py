@@ -12,6 +12,7 @@ from facesynth.camera_file import load_cameras
 from facesynth.cli import main
 from facesynth.images import load_image
 from facesynth.lens import load_calibration
+from facesynth.meshio import read_obj_vertices
 from facesynth.paths import data_root
 
 UT = data_root() / "data" / "utwente-3cam"
@@ -86,6 +87,17 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert (tmp_path / "obj" / "neutral" / "mesh.obj").is_file()
     assert "mtllib mesh.mtl" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
     assert (tmp_path / "obj" / "neutral" / "texture.png").is_file()
+    # In metres by default (Blender, game engines): a head 0.2-0.4 m tall; in cm when asked.
+    metres = read_obj_vertices(tmp_path / "obj" / "neutral" / "mesh.obj")
+    assert 0.2 <= float(np.ptp(metres[:, 1])) <= 0.4
+    assert "units: metres" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
+    assert (
+        main(["export", str(project), "-o", str(glb), "--obj-dir", str(tmp_path / "cm"), "--units", "cm"])
+        == 0
+    )
+    np.testing.assert_allclose(
+        read_obj_vertices(tmp_path / "cm" / "neutral" / "mesh.obj"), 100 * metres, atol=1e-3
+    )
 
 
 def test_project_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -69,7 +69,13 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     vertices = result.vertices
     if not args.no_rigid:
         vertices = seat_teeth(template, vertices).vertices  # as the build does: behind the lips
-    write_obj(args.output, template, vertices, comment=f"fitted to {args.annotations}")
+    scale = 0.01 if args.units == "m" else 1.0
+    write_obj(
+        args.output,
+        template,
+        vertices * scale,
+        comment=f"fitted to {args.annotations}\nunits: {'metres' if args.units == 'm' else 'centimetres'}",
+    )
     print(
         f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints"
         f"{stereo_note}, {elapsed * 1e3:.0f} ms)"
@@ -82,6 +88,12 @@ def register_fit(sub: Subcommands) -> None:
     fit.add_argument("annotations", help="facesynth/annotations@1 file")
     fit.add_argument("--cameras", required=True, help="facesynth/cameras@1 file from `facesynth pose`")
     fit.add_argument("-o", "--output", required=True, help="OBJ file to write (template topology, UVs)")
+    fit.add_argument(
+        "--units",
+        choices=["cm", "m"],
+        default="cm",
+        help="units of the OBJ (default cm, facesynth's own; m for Blender and game engines)",
+    )
     fit.add_argument(
         "--kernel",
         choices=["paper", "thin_plate", "linear", "cubic", "gaussian"],

@@ -169,15 +169,30 @@ def _cmd_export(args: argparse.Namespace) -> int:
         + f" ({summary.bytes / 1e6:.1f} MB)"
     )
     if args.obj_dir:
+        from facesynth.meshio import read_obj_vertices, write_obj
+
         out = Path(args.obj_dir)
+        scale = UNIT_SCALE[args.units]
+        template = load_template()
         for name in subject.names:
             src = project.folder(name)
             dest = out / name
             dest.mkdir(parents=True, exist_ok=True)
             for f in src.textured_mesh_files():
-                shutil.copyfile(src.root / f, dest / f)
-        print(f"wrote OBJ + MTL + PNG per expression under {out}/")
+                if f == src.mesh.name:
+                    # OBJ has no unit: the one asked for is written, and said in a comment.
+                    vertices = read_obj_vertices(src.mesh) * scale
+                    write_obj(dest / f, template, vertices, comment=f"units: {UNIT_NAMES[args.units]}",
+                              mtllib=src.mtl.name)  # fmt: skip
+                else:
+                    shutil.copyfile(src.root / f, dest / f)
+        print(f"wrote OBJ ({UNIT_NAMES[args.units]}) + MTL + PNG per expression under {out}/")
     return 0
+
+
+# facesynth's own files are in centimetres (DESIGN.md); an export may be asked for in metres.
+UNIT_SCALE = {"cm": 1.0, "m": 0.01}
+UNIT_NAMES = {"cm": "centimetres", "m": "metres"}
 
 
 def register_init(sub: Subcommands) -> None:
@@ -249,6 +264,13 @@ def register_export(sub: Subcommands) -> None:
     exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
     exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
+    exp.add_argument(
+        "--units",
+        choices=sorted(UNIT_SCALE),
+        default="m",
+        help="units of the --obj-dir meshes (default m, as Blender and game engines expect; the GLB is "
+        "always in metres, as glTF says)",
+    )
     exp.set_defaults(func=_cmd_export)
 
 
