@@ -7,12 +7,20 @@ a development tree), else ``../shared`` relative to the working directory.
 
 from __future__ import annotations
 
+import contextlib
 import os
 from pathlib import Path
 
 from facesynth.errors import DataRootError
 
-__all__ = ["LPS_HEAD_TO_CM", "cache_dir", "data_root", "ict_facekit_dir", "lps_head_dir"]
+__all__ = [
+    "LPS_HEAD_TO_CM",
+    "cache_dir",
+    "data_root",
+    "ict_facekit_dir",
+    "lps_head_dir",
+    "user_template_dir",
+]
 
 # The LPS head scan is in metres; the template's frame, in which it is used, is in centimetres.
 LPS_HEAD_TO_CM = 100.0
@@ -42,13 +50,34 @@ def data_root() -> Path:
     )
 
 
+def user_template_dir() -> Path:
+    """Where ``facesynth template fetch`` puts ICT-FaceKit: ``$XDG_DATA_HOME/facesynth/ict-facekit``
+    (``~/.local/share/...`` by default)."""
+    base = os.environ.get("XDG_DATA_HOME") or str(Path.home() / ".local" / "share")
+    return Path(base).expanduser() / "facesynth" / "ict-facekit"
+
+
 def ict_facekit_dir(root: Path | None = None) -> Path:
-    """The ICT-FaceKit ``FaceXModel`` folder under the data root (or under ``root``)."""
-    base = data_root() if root is None else Path(root)
-    folder = base / "assets" / "ict-facekit" / "FaceXModel"
-    if not (folder / "generic_neutral_mesh.obj").is_file():
-        raise DataRootError(f"{folder} does not contain generic_neutral_mesh.obj")
-    return folder
+    """The ICT-FaceKit ``FaceXModel`` folder: under ``root`` when given; else the data root's
+    (``assets/ict-facekit``), else the one ``facesynth template fetch`` put in
+    :func:`user_template_dir`."""
+    if root is not None:
+        folder = Path(root) / "assets" / "ict-facekit" / "FaceXModel"
+        if not (folder / "generic_neutral_mesh.obj").is_file():
+            raise DataRootError(f"{folder} does not contain generic_neutral_mesh.obj")
+        return folder
+    tried = []
+    with contextlib.suppress(DataRootError):  # no data root: the fetched copy may still be there
+        tried.append(data_root() / "assets" / "ict-facekit" / "FaceXModel")
+    tried.append(user_template_dir() / "FaceXModel")
+    for folder in tried:
+        if (folder / "generic_neutral_mesh.obj").is_file():
+            return folder
+    raise DataRootError(
+        "the generic head (ICT-FaceKit, MIT) is not installed: run `facesynth template fetch` "
+        "(downloads it) or `facesynth template fetch --from FOLDER_OR_ARCHIVE` (a copy of the "
+        f"ICT-FaceKit repository); looked for generic_neutral_mesh.obj in {', '.join(str(f) for f in tried)}"
+    )
 
 
 def lps_head_dir(root: Path | None = None) -> Path:

@@ -20,6 +20,7 @@ from facesynth.cli.project import (
 from facesynth.cli.studio import register_studio
 from facesynth.cli.subject import register_animate, register_blend, register_demo_subject
 from facesynth.cli.synthetic import register_demo, register_synth
+from facesynth.cli.template import register_template
 from facesynth.cli.texture import register_render, register_texture
 from facesynth.errors import FacesynthError
 from facesynth.oserrors import describe_os_error
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
         register_export,
         register_studio,
         register_calibrate,
+        register_template,
     ):
         register(sub)
     return parser
