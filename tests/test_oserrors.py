@@ -95,3 +95,25 @@ def test_a_file_where_a_folder_should_be(tmp_path: Path, capsys: pytest.CaptureF
     assert "Traceback" not in err
     assert err.strip().count("\n") == 0
     assert "taken" in err
+
+
+def test_export_into_a_file_named_as_the_obj_folder(
+    tmp_path: Path, template, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from facesynth.expression import synthetic_subject
+    from facesynth.expression.io import save_subject
+
+    root = tmp_path / "p"
+    init_project(root, subject="syn")
+    save_subject(
+        root / "subject", synthetic_subject(1, template=template, textures=True, texture_size=32), template
+    )
+    taken = tmp_path / "me-obj"
+    taken.write_text("a file, not a folder")
+    code = main(["export", str(root), "-o", str(tmp_path / "me.glb"), "--obj-dir", str(taken)])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "Traceback" not in err
+    assert err.strip().count("\n") == 0
+    assert "me-obj" in err
+    assert "a file is where a folder is needed" in err or "a file is already there" in err
