@@ -37,3 +37,28 @@ def test_photographs_of_two_people_are_built_with_warnings(
     # Up to date, the warnings are said again.
     assert main(["build", str(root), "--quiet"]) == 0
     assert "mixed: warning: pose:" in capsys.readouterr().err
+
+
+def test_build_json_has_numbers(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    root = tmp_path / "p"
+    init_project(root, subject="s")
+    add_photos(
+        root,
+        "neutral",
+        [DATA / "utwente-3cam" / "subject1" / "neutral" / f"{v}.jpg" for v in ("left", "middle")],
+    )
+    assert main(["build", str(root), "--until", "pose", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)  # stdout is the JSON document alone
+    assert doc["format"] == "facesynth/build-report@1"
+    pose = doc["expressions"]["neutral"]["pose"]
+    assert pose["status"] == "done"
+    assert 0 < pose["figures"]["rms_px"] < 5
+    assert set(pose["figures"]["focal_px"]) == {"left", "middle"}
+    assert pose["warnings"] == []
+    state = json.loads((root / "expressions" / "neutral" / "build.json").read_text())
+    assert state["stages"]["pose"]["figures"]["rms_px"] == pose["figures"]["rms_px"]
+    # Up to date, the figures are the recorded ones.
+    assert main(["build", str(root), "--until", "pose", "--json"]) == 0
+    again = json.loads(capsys.readouterr().out)["expressions"]["neutral"]["pose"]
+    assert again["status"] == "up to date"
+    assert again["figures"] == pose["figures"]

@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from facesynth.cli.common import Subcommands
 from facesynth.errors import InputError
@@ -78,8 +80,33 @@ def _cmd_build(args: argparse.Namespace) -> int:
     from facesynth.project.layout import ProjectFiles
 
     report = build_project(
-        args.project, only=args.only, echo=print, progress=not args.quiet, until=args.until
+        args.project,
+        only=args.only,
+        echo=None if args.json else print,
+        progress=not (args.quiet or args.json),
+        until=args.until,
     )
+    if args.json:
+        # One document on stdout, for scripts: every stage's status, time, summary, figures and
+        # warnings; what failed and why; the subject written.
+        stages: dict[str, dict[str, Any]] = {}
+        for o in report.outcomes:
+            stages.setdefault(o.expression, {})[o.stage] = {
+                "status": o.status,
+                "seconds": round(o.seconds, 2),
+                "summary": o.message,
+                "figures": dict(o.figures),
+                "warnings": list(o.warnings),
+            }
+        doc = {
+            "format": "facesynth/build-report@1",
+            "expressions": stages,
+            "failed": dict(report.failed),
+            "subject": str(report.subject_dir / SUBJECT_FILE) if report.subject_dir is not None else None,
+            "seconds": round(report.seconds, 2),
+        }
+        print(json.dumps(doc, indent=1))
+        return 0 if report.ok else 2
     for name, why in report.failed.items():
         print(f"facesynth build: {name}: {why}", file=sys.stderr)
     for name, warnings in report.warnings.items():
@@ -234,6 +261,9 @@ def register_build(sub: Subcommands) -> None:
     build.add_argument("project", help="the project folder")
     build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
     build.add_argument("--quiet", action="store_true", help="no progress bar")
+    build.add_argument(
+        "--json", action="store_true", help="print one JSON report (stages, figures, warnings), not the log"
+    )
     build.add_argument(
         "--until",
         choices=list(STAGES),

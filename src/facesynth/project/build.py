@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
 from facesynth.expression.io import save_subject
@@ -50,6 +51,7 @@ class StageOutcome:
     seconds: float
     message: str = ""
     warnings: tuple[str, ...] = ()
+    figures: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -235,27 +237,34 @@ def _run_stage(
         log(f"{name}/{stage}: {msg}")
         return
     if state.up_to_date(stage, inputs):
-        kept = tuple(str(w) for w in (state.stages.get(stage) or {}).get("warnings", []))
-        outcomes.append(StageOutcome(name, stage, "up to date", 0.0, warnings=kept))
+        record = state.stages.get(stage) or {}
+        kept = tuple(str(w) for w in record.get("warnings", []))
+        raw = record.get("figures")
+        figures: dict[str, Any] = raw if isinstance(raw, dict) else {}
+        outcomes.append(StageOutcome(name, stage, "up to date", 0.0, warnings=kept, figures=figures))
         log(f"{name}/{stage}: up to date")
         for w in kept:
             log(f"{name}/{stage}: WARNING: {w}")
         return
     t0 = time.perf_counter()
     builder.take_warnings()
+    builder.take_figures()
     try:
         msg = step.run(entry, folder)
     except FacesynthError as exc:
         state.forget(stage)
         raise type(exc)(f"{stage}: {exc}") from exc
     warnings = tuple(builder.take_warnings())
+    figures = builder.take_figures()
     dt = time.perf_counter() - t0
     files = step.outputs() if callable(step.outputs) else list(step.outputs)
     info: dict[str, object] = {"seconds": round(dt, 2), "summary": msg}
+    if figures:
+        info["figures"] = figures
     if warnings:
         info["warnings"] = list(warnings)
     state.record(stage, inputs, files, info)
-    outcomes.append(StageOutcome(name, stage, "done", dt, msg, warnings))
+    outcomes.append(StageOutcome(name, stage, "done", dt, msg, warnings, figures))
     log(f"{name}/{stage}: {msg} ({dt:.1f} s)")
     for w in warnings:
         log(f"{name}/{stage}: WARNING: {w}")

@@ -120,6 +120,8 @@ class Builder:
         self.calibration: Calibration | None = None
         # What the stage running now found suspicious (taken by the build after each stage).
         self.warnings: list[str] = []
+        # The figures of the stage running now (numbers for build.json and --json), likewise.
+        self.figures: dict[str, Any] = {}
         # An expression the user annotated by hand: the others start from its marks (§5).
         self.transfer_source: str | None = None
         self.calibration_digest: str | None = None
@@ -142,6 +144,11 @@ class Builder:
     def take_warnings(self) -> list[str]:
         """The warnings of the stage that just ran (and none left for the next)."""
         out, self.warnings = self.warnings, []
+        return out
+
+    def take_figures(self) -> dict[str, Any]:
+        """The figures of the stage that just ran (and none left for the next)."""
+        out, self.figures = self.figures, {}
         return out
 
     def photo_files(self, entry: ExpressionEntry) -> list[Path]:
@@ -394,6 +401,13 @@ class Builder:
         solved = recover_photo_pose(ann, self.template, options)
         folder.save_cameras(solved.to_camera_set())
         self._check_focal(solved.pose.cameras)
+        self.figures = {
+            "rms_px": round(float(solved.pose.rms_px), 3),
+            "outliers_dropped": solved.dropped,
+            "focal_px": {v: round(float(c.f), 1) for v, c in solved.pose.cameras.items()},
+            "focal_std_px": {v: round(x, 1) for v, x in solved.focal_std_px.items()},
+            "focal_known": solved.focal_known,
+        }
         return _pose_summary(solved)
 
     def _check_focal(self, cameras: Mapping[str, Camera]) -> None:
@@ -513,6 +527,14 @@ class Builder:
                 "Check the marks in the studio's annotate view"
             )
         moved = {k: v for k, v in seated.shift_cm.items() if v > 0}
+        self.figures.update(
+            {
+                "constraints": last.constraints,
+                "stereo_points": n_stereo,
+                "reprojection_rms_px": round(float(last.reprojection_rms_px), 3),
+                "teeth_shift_cm": {k: round(v, 3) for k, v in seated.shift_cm.items()},
+            }
+        )
         teeth = (
             "; teeth moved back behind the lips ("
             + ", ".join(f"{k.removeprefix('teeth_')} {v:.2f} cm" for k, v in moved.items())
@@ -670,6 +692,14 @@ class Builder:
         refined = refine_with_silhouettes(ann, self.template, cameras, masks, start, options)
         before = float(np.nanmedian(list(refined.iou_before.values())))
         after = float(np.nanmedian(list(refined.iou_after.values())))
+        self.figures.update(
+            {
+                "outline_constraints": refined.marks_per_round[-1],
+                "jawline_constraints": n_jaw,
+                "head_iou_before": round(before, 4),
+                "head_iou_after": round(after, 4),
+            }
+        )
         return refined.fit, (
             f"; {note.removeprefix('; ')}; silhouettes: {refined.marks_per_round[-1]} outline "
             f"constraints ({n_jaw} from the detected jawlines), head outline IoU above the chin "
@@ -711,6 +741,11 @@ class Builder:
         )
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
+        self.figures = {
+            "textures": len(textures),
+            "unseen_fraction": round(float(first.unseen_fraction), 4),
+            "photos": len(photos),
+        }
         if first.unseen_fraction > MAX_UNSEEN_FRACTION:
             self.warnings.append(
                 f"{100 * first.unseen_fraction:.0f} % of the skin is seen in no photograph (more than "
