@@ -72,3 +72,17 @@ def test_bad_arguments_are_refused(template) -> None:
         seat_teeth(template, template.vertices, clearance_cm=-1.0)
     with pytest.raises(InputError, match="vertices"):
         seat_teeth(template, template.vertices[:10])
+
+
+def test_teeth_no_shift_can_hide_stay_and_are_named(template) -> None:
+    v = _pushed(template, "teeth_upper", 20.0)  # far outside any face
+    seated = seat_teeth(template, v)
+    assert seated.unseated == ("teeth_upper",)
+    np.testing.assert_array_equal(seated.vertices, v)
+
+
+def test_non_finite_vertices_are_refused(template) -> None:
+    v = template.vertices.copy()
+    v[template.landmarks68[30]] = np.nan
+    with pytest.raises(InputError, match="vertices"):
+        seat_teeth(template, v)

@@ -56,18 +56,25 @@ def test_every_route_needs_the_token(project: Path) -> None:
 def test_the_printed_address_leaves_a_strict_cookie_for_the_page(project: Path) -> None:
     app = create_app(project)
     browser = local_client(app, token=False)
-    r = browser.get(f"/?token={app.state.token}")
-    assert r.status_code == 200
+    r = browser.get(f"/?token={app.state.token}", follow_redirects=False)
+    # The token goes into a cookie of this studio's port, and out of the address bar.
+    assert r.status_code == 303
+    assert r.headers["location"] == "/"
     cookie = r.headers["set-cookie"]
-    assert cookie.startswith(f"{TOKEN_COOKIE}={app.state.token}")
+    assert cookie.startswith(f"{TOKEN_COOKIE}_{PORT}={app.state.token}")
     assert "HttpOnly" in cookie
-    assert "SameSite=strict" in cookie or "SameSite=Strict" in cookie
+    assert "samesite=strict" in cookie.lower()
+    page = browser.get("/")
+    assert page.status_code == 200
+    assert page.headers["x-frame-options"] == "DENY"  # never inside another page's frame
     # The page's own requests then carry the cookie alone.
     assert browser.get("/api/project").status_code == 200
     assert (
         browser.get("/api/expressions/neutral/photos/left").content
         == (SUBJECT / "neutral" / "left.jpg").read_bytes()
     )
+    # Another studio on another port does not see this one's cookie as its own.
+    assert browser.get("/api/project", headers={"host": "127.0.0.1:9999"}).status_code == 403
 
 
 @pytest.mark.parametrize("host", [f"evil.example:{PORT}", "evil.example", f"192.168.1.7:{PORT}"])
@@ -111,6 +118,11 @@ def test_another_sites_simple_requests_are_refused(project: Path) -> None:
         assert c.post(f"/api/design/{which}", headers=evil).status_code == 403
     # A browser that says the request is cross-site is refused too, with or without an Origin.
     assert c.get("/api/project", headers={"sec-fetch-site": "cross-site"}).status_code == 403
+    # Another server of this computer (another port) is the same site, and no better.
+    assert c.get("/api/project", headers={"sec-fetch-site": "same-site"}).status_code == 403
+    for bad in ("http://[::1", "http://evil.example:99999"):
+        assert c.get("/api/project", headers={"origin": bad}).status_code == 403
+    assert c.get("/api/project", headers={"host": "[::1"}).status_code == 403
     assert c.get("/api/project", headers={"origin": "null"}).status_code == 403
 
 

@@ -90,3 +90,15 @@ def test_the_command(nowhere: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["template", "fetch", "--from", str(archive)]) == 0
     assert "MIT licence" in capsys.readouterr().out
     assert main(["template", "fetch", "--from", str(nowhere / "nope")]) == 1
+
+
+def test_a_folder_of_other_files_is_never_replaced(nowhere: Path) -> None:
+    repo = _fake_repo(nowhere / "download")
+    mine = nowhere / "mydocs"
+    mine.mkdir()
+    (mine / "thesis.txt").write_text("years of work")
+    with pytest.raises(InputError, match="other files"):
+        fetch_template(repo, to=mine)
+    assert (mine / "thesis.txt").read_text() == "years of work"
+    (mine / "thesis.txt").unlink()
+    assert fetch_template(repo, to=mine).folder == mine  # an empty folder is fine

@@ -60,11 +60,14 @@ class TeethSeating:
             the skin already covered it).
         in_front_before: group name -> the share of its vertices in front of the skin before
             (:func:`teeth_in_front`).
+        unseated: the groups that even :data:`MAX_SHIFT_CM` back would not hide, left where
+            they were.
     """
 
     vertices: F64
     shift_cm: dict[str, float]
     in_front_before: dict[str, float]
+    unseated: tuple[str, ...] = ()
 
 
 def _head_axes(template: Template, vertices: F64) -> tuple[F64, F64, F64]:
@@ -144,7 +147,7 @@ def teeth_in_front(template: Template, vertices: F64) -> dict[str, float]:
     """Group name -> the share of its vertices in front of the skin (by more than
     :data:`TOLERANCE_CM`) in at least one of the :data:`SEAT_VIEWS_DEG` views: the teeth a
     user would see through the lips. 0 for the untouched ICT template."""
-    V = as_array(vertices, "vertices", template.vertices.shape)
+    V = as_array(vertices, "vertices", template.vertices.shape, finite=True)
     cameras, depths, _ = _renders(template, V)
     out = {}
     for name in TEETH_GROUPS:
@@ -171,12 +174,13 @@ def seat_teeth(template: Template, vertices: F64, *, clearance_cm: float = CLEAR
     The lips, the rest of the face and the gums and tongue stay where the fit put them; only the
     teeth groups of ``template.rigid_groups`` move, each by one translation (they stay rigid).
     """
-    V = as_array(vertices, "vertices", template.vertices.shape).copy()
+    V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
     if not (np.isfinite(clearance_cm) and clearance_cm >= 0):
         raise InputError(f"clearance_cm: expected a length >= 0, got {clearance_cm!r}")
     before = teeth_in_front(template, V)
     cameras, depths, forward = _renders(template, V)
     shifts: dict[str, float] = {}
+    unseated: list[str] = []
     for name in TEETH_GROUPS:
         if name not in template.rigid_groups:
             continue
@@ -190,13 +194,19 @@ def seat_teeth(template: Template, vertices: F64, *, clearance_cm: float = CLEAR
         if not hidden(0.0):
             # The depth ahead along an oblique ray overstates how far the row must go back
             # (the ray grazes the lips), so the least shift that hides it is bisected for.
-            lo, hi = 0.0, max(_depth_ahead(cameras, depths, pts), TOLERANCE_CM)
+            lo, hi = 0.0, min(max(_depth_ahead(cameras, depths, pts), TOLERANCE_CM), MAX_SHIFT_CM)
             while not hidden(hi) and hi < MAX_SHIFT_CM:
-                lo, hi = hi, 2.0 * hi
+                lo, hi = hi, min(2.0 * hi, MAX_SHIFT_CM)
+            if not hidden(hi):
+                # Not even MAX_SHIFT_CM back hides it: the lips are not where a mouth's are.
+                # The row stays where the fit put it, and the result says so.
+                unseated.append(name)
+                shifts[name] = 0.0
+                continue
             for _ in range(BISECTIONS):
                 mid = 0.5 * (lo + hi)
                 lo, hi = (lo, mid) if hidden(mid) else (mid, hi)
             total = hi + clearance_cm
             V[ids] = pts - total * forward
         shifts[name] = total
-    return TeethSeating(vertices=V, shift_cm=shifts, in_front_before=before)
+    return TeethSeating(vertices=V, shift_cm=shifts, in_front_before=before, unseated=tuple(unseated))

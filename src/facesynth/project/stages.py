@@ -527,6 +527,11 @@ class Builder:
                 "Check the marks in the studio's annotate view"
             )
         moved = {k: v for k, v in seated.shift_cm.items() if v > 0}
+        if seated.unseated:
+            self.warnings.append(
+                f"the {', '.join(seated.unseated)} show through the lips even moved "
+                "6 cm back: the lips' fit is wrong; check the mouth's marks"
+            )
         self.figures.update(
             {
                 "constraints": last.constraints,

@@ -267,7 +267,10 @@ def create_app(
         if ann.expression != expression:
             raise InputError(f"annotations: 'expression' is {ann.expression!r}, the URL says {expression!r}")
         _check_image_paths(ann, root)
-        return save_edit(folder.annotations, expression, ann.to_json(), request.headers.get("if-match"))
+        # The save takes the edit lock and fsyncs: in the thread pool, not on the event loop.
+        return await run_in_threadpool(
+            save_edit, folder.annotations, expression, ann.to_json(), request.headers.get("if-match")
+        )
 
     def _restore(expression: str, which: str) -> Response:
         if expression == TIMELINE_KEY:
@@ -344,7 +347,9 @@ def create_app(
 
         doc = await _json_body(request, "timeline")
         timeline = Timeline.from_json(doc, where="timeline")  # a 400 naming the field if bad
-        return save_edit(files.timeline, TIMELINE_KEY, timeline.to_json(), request.headers.get("if-match"))
+        return await run_in_threadpool(
+            save_edit, files.timeline, TIMELINE_KEY, timeline.to_json(), request.headers.get("if-match")
+        )
 
     @app.post("/api/render/blend")
     async def render_blend_image(request: Request) -> Response:

@@ -11,6 +11,7 @@ from typing import Any
 
 import numpy as np
 from fastapi import APIRouter, Request
+from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse, Response
 
 from facesynth.errors import InputError, ProjectError
@@ -175,7 +176,9 @@ def studio_router(
     @router.put("/api/design")
     async def put_design(request: Request) -> Response:
         doc = validate_design(await json_body(request, "design"), list(scene.subject().names))
-        return save_edit(files.design, DESIGN_KEY, doc, request.headers.get("if-match"))
+        return await run_in_threadpool(
+            save_edit, files.design, DESIGN_KEY, doc, request.headers.get("if-match")
+        )
 
     @router.get("/api/design/weights")
     def get_design_weights() -> Response:

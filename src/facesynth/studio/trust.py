@@ -26,12 +26,13 @@ from collections.abc import Awaitable, Callable
 from urllib.parse import urlsplit
 
 from fastapi import Request, Response
-from fastapi.responses import HTMLResponse, JSONResponse
+from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
 
 __all__ = [
     "TOKEN_COOKIE",
     "TOKEN_HEADER",
     "TOKEN_QUERY",
+    "cookie_name",
     "is_loopback",
     "new_token",
     "trust_middleware",
@@ -60,8 +61,30 @@ def is_loopback(host: str | None) -> bool:
 
 
 def _host_name(host_header: str) -> str:
-    """The name in a ``Host`` header, without its port (``[::1]:8000`` -> ``::1``)."""
-    return urlsplit(f"//{host_header}").hostname or ""
+    """The name in a ``Host`` header, without its port (``[::1]:8000`` -> ``::1``); "" when
+    it cannot be read (``[::1``)."""
+    try:
+        return urlsplit(f"//{host_header}").hostname or ""
+    except ValueError:
+        return ""
+
+
+def _netloc(origin: str) -> str | None:
+    try:
+        return urlsplit(origin).netloc.lower()
+    except ValueError:
+        return None
+
+
+def cookie_name(host_header: str) -> str:
+    """The token's cookie for the studio at ``host_header``'s port: a cookie is sent to every
+    port of a host, so each studio keeps its own (two studios do not overwrite each other's, and
+    the name says which server it is for)."""
+    try:
+        port = urlsplit(f"//{host_header}").port
+    except ValueError:
+        port = None
+    return f"{TOKEN_COOKIE}_{port}" if port else TOKEN_COOKIE
 
 
 def _refuse(status: int, message: str) -> JSONResponse:
@@ -71,7 +94,7 @@ def _refuse(status: int, message: str) -> JSONResponse:
 def _token_of(request: Request) -> str | None:
     return (
         request.headers.get(TOKEN_HEADER)
-        or request.cookies.get(TOKEN_COOKIE)
+        or request.cookies.get(cookie_name(request.headers.get("host", "")))
         or request.query_params.get(TOKEN_QUERY)
     )
 
@@ -89,9 +112,10 @@ def trust_middleware(
         if not allow_remote and not is_loopback(_host_name(host)):
             return _refuse(403, "facesynth studio answers to 127.0.0.1 and localhost only (Host refused)")
         origin = request.headers.get("origin")
-        if origin is not None and urlsplit(origin).netloc.lower() != host.lower():
+        if origin is not None and _netloc(origin) != host.lower():
             return _refuse(403, "facesynth studio answers its own page only (cross-origin request refused)")
-        if request.headers.get("sec-fetch-site") == "cross-site":
+        # same-site is not enough: another server on this computer (another port) is the same site.
+        if request.headers.get("sec-fetch-site", "none") not in ("same-origin", "none"):
             return _refuse(403, "facesynth studio answers its own page only (cross-site request refused)")
         path = request.url.path
         if path.startswith(PUBLIC_PREFIXES):
@@ -105,11 +129,19 @@ def trust_middleware(
                 "(it ends in <code>?token=...</code>).</p>",
                 status_code=403,
             )
-        response = await call_next(request)
-        if request.query_params.get(TOKEN_QUERY) == token and request.cookies.get(TOKEN_COOKIE) != token:
-            # The printed address was opened: the page's own requests carry the token from now
-            # on, and the browser sends it along with no other site's.
-            response.set_cookie(TOKEN_COOKIE, token, httponly=True, samesite="strict", path="/")
+        name = cookie_name(host)
+        if path == "/" and request.query_params.get(TOKEN_QUERY) == token:
+            # The printed address was opened: the token goes into the cookie (the page's own
+            # requests carry it from now on; the browser sends it with no other site's) and out
+            # of the address bar and the history.
+            response: Response = RedirectResponse("/", status_code=303)
+        else:
+            response = await call_next(request)
+        if request.query_params.get(TOKEN_QUERY) == token and request.cookies.get(name) != token:
+            response.set_cookie(name, token, httponly=True, samesite="strict", path="/")
+        # Never inside another page's frame (clickjacking).
+        response.headers["X-Frame-Options"] = "DENY"
+        response.headers["Content-Security-Policy"] = "frame-ancestors 'none'"
         return response
 
     return check

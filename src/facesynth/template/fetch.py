@@ -10,6 +10,7 @@ online). It goes to :func:`facesynth.paths.user_template_dir` unless told otherw
 
 from __future__ import annotations
 
+import http.client
 import os
 import shutil
 import tarfile
@@ -69,7 +70,7 @@ def _unpack(archive: Path, into: Path) -> Path:
                 t.extractall(into, filter="data")
         else:
             raise InputError(f"--from: {archive.name!r} is neither a folder nor a .zip or .tar archive")
-    except (zipfile.BadZipFile, tarfile.TarError) as exc:
+    except (zipfile.BadZipFile, tarfile.TarError, EOFError) as exc:
         raise InputError(f"--from: {archive.name!r} is not a readable archive ({exc})") from None
     return into
 
@@ -89,6 +90,13 @@ def fetch_template(
         InputError: the source holds no FaceXModel, or cannot be read or downloaded.
     """
     dest = user_template_dir() if to is None else Path(to)
+    if (
+        dest.exists()
+        and any(dest.iterdir())
+        and not (dest / "FaceXModel" / "generic_neutral_mesh.obj").is_file()
+    ):
+        # Only an earlier fetch is replaced; anything else in the way stays untouched.
+        raise InputError(f"--to: {dest} is a folder with other files in it; give an empty or new folder")
     dest.parent.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(dir=dest.parent, prefix=".fetch-") as tmp:
         work = Path(tmp)
@@ -98,7 +106,7 @@ def fetch_template(
             try:
                 with urllib.request.urlopen(src, timeout=60) as r, open(archive, "wb") as fh:
                     shutil.copyfileobj(r, fh)
-            except OSError as exc:
+            except (OSError, http.client.HTTPException) as exc:
                 raise InputError(
                     f"could not download {src} ({exc}); download the ICT-FaceKit repository yourself and "
                     "run facesynth template fetch --from FOLDER_OR_ARCHIVE"
@@ -122,5 +130,10 @@ def fetch_template(
         old = work / "old"
         if dest.exists():
             dest.rename(old)
-        staged.rename(dest)
+        try:
+            staged.rename(dest)
+        except OSError:
+            if old.exists():
+                old.rename(dest)  # the previous copy back, never none
+            raise
     return FetchedTemplate(folder=dest, files=files)

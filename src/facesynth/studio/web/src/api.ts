@@ -48,7 +48,8 @@ export async function sendJSON<T>(method: string, url: string, body?: unknown): 
     headers,
     body: body === undefined ? undefined : JSON.stringify(body),
   });
-  if (r.status === 409 && method === "PUT") versions.delete(url); // the next read takes the new version
+  // A 409 keeps the old version: every edit from it is refused until the document is read again
+  // (a reload), never saved over the newer one.
   await check(r);
   if (method === "PUT") remember(url, r);
   else if (r.headers.get("ETag")) {
