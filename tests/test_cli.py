@@ -271,3 +271,26 @@ def test_version(capsys) -> None:
     out = capsys.readouterr().out
     assert out.startswith("facesynth ")
     assert out.strip().split()[1][0].isdigit()
+
+
+@pytest.mark.parametrize("photos", [False, True])
+def test_pose_json_is_one_document_with_the_cameras_written(
+    scene_dir: Path, capsys: pytest.CaptureFixture[str], photos: bool
+) -> None:
+    import json
+
+    out = scene_dir / "cameras.json"
+    args = ["pose", str(scene_dir / "annotations.json"), "-o", str(out), "--json"] + (
+        ["--photos"] if photos else []
+    )
+    assert main(args) == 0
+    doc = json.loads(capsys.readouterr().out)  # stdout is the document alone
+    assert doc["format"] == "facesynth/pose-report@1"
+    assert doc["solver"] == ("photos" if photos else "lm")
+    cams = load_cameras(out)
+    assert set(doc["cameras"]) == set(cams.cameras) == {f"view{k}" for k in range(5)}
+    assert doc["rms_px"] == pytest.approx(cams.rms_px, abs=1e-4)
+    for name, cam in cams.cameras.items():
+        assert doc["cameras"][name]["f_px"] == pytest.approx(cam.f, abs=1e-3)
+    if photos:
+        assert "outliers_dropped" in doc

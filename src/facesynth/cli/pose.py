@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 import time
 from collections.abc import Mapping
@@ -36,6 +37,31 @@ def _camera_lines(result: PoseResult) -> list[str]:
     return lines
 
 
+def _report(result: PoseResult, solver: str, seconds: float, **extra: object) -> str:
+    """The ``--json`` document: per camera its focal length, view direction, distance and RMS."""
+    centre = np.mean(list(result.points.values()), axis=0)
+    cameras = {}
+    for name, cam in result.cameras.items():
+        az, el = view_hint(cam, centre)
+        cameras[name] = {
+            "f_px": round(float(cam.f), 3),
+            "azimuth_deg": round(float(az), 3),
+            "elevation_deg": round(float(el), 3),
+            "distance": round(float(np.linalg.norm(cam.centre - centre)), 4),
+            "rms_px": round(float(result.camera_rms_px[name]), 4),
+        }
+    doc = {
+        "format": "facesynth/pose-report@1",
+        "solver": solver,
+        "rms_px": round(float(result.rms_px), 4),
+        "points": len(result.points),
+        "cameras": cameras,
+        "seconds": round(seconds, 3),
+        **extra,
+    }
+    return json.dumps(doc, indent=1)
+
+
 def _cmd_pose(args: argparse.Namespace) -> int:
     annotations = load_annotations(args.annotations)
     known = None
@@ -61,6 +87,14 @@ def _cmd_pose(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
+    save_cameras(args.output, result.to_camera_set())
+    if args.json:
+        print(
+            _report(
+                result, args.method, elapsed, focal=args.focal, iterations=result.iterations, k1=result.k1
+            )
+        )
+        return 0
     for line in _camera_lines(result):
         print(line)
     print(
@@ -72,7 +106,6 @@ def _cmd_pose(args: argparse.Namespace) -> int:
         print(
             f"radial distortion k1 = {result.k1:+.4f} (the cameras are pinholes for marks undistorted by it)"
         )
-    save_cameras(args.output, result.to_camera_set())
     return 0
 
 
@@ -105,6 +138,20 @@ def _pose_photos(
     solved = recover_photo_pose(annotations, template, options)
     elapsed = time.perf_counter() - start
     result = solved.pose
+    if args.json:
+        save_cameras(args.output, solved.to_camera_set())
+        print(
+            _report(
+                result,
+                "photos",
+                elapsed,
+                focal=options.focal_mode,
+                start=solved.start,
+                outliers_dropped=solved.dropped,
+                focal_std_px={v: round(x, 1) for v, x in solved.focal_std_px.items()},
+            )
+        )
+        return 0
     for line in _camera_lines(result):
         print(line)
     print(
@@ -120,6 +167,7 @@ def register_pose(sub: Subcommands) -> None:
     pose = sub.add_parser("pose", help="recover cameras and 3D feature points from marked photographs (§2.1)")
     pose.add_argument("annotations", help="facesynth/annotations@1 file")
     pose.add_argument("-o", "--output", required=True, help="facesynth/cameras@1 file to write")
+    pose.add_argument("--json", action="store_true", help="print one JSON report instead of the lines")
     pose.add_argument(
         "--method",
         choices=["paper", "lm"],
