@@ -12,19 +12,17 @@ import pytest
 
 from facesynth.annotations import load_annotations, save_annotations
 from facesynth.paths import data_root
-from facesynth.project import add_photos, build_project, init_project
+from facesynth.project import build_project
 from facesynth.project import state as state_module
 from facesynth.project.model import load_project
+from tests.projects import photo_project
 
 UT = data_root() / "data" / "utwente-3cam" / "subject1"
 
 
 @pytest.fixture
 def project(tmp_path: Path) -> Path:
-    root = tmp_path / "p"
-    init_project(root, subject="s")
-    add_photos(root, "neutral", [UT / "neutral" / "left.jpg", UT / "neutral" / "middle.jpg"])
-    return root
+    return photo_project(tmp_path / "p", subject="s")
 
 
 def _lines(root: Path) -> str:

@@ -13,6 +13,7 @@ from facesynth.paths import data_root
 from facesynth.project import add_photos, init_project
 from facesynth.studio import create_app
 from facesynth.studio.jobs import JobRunner
+from tests.projects import photo_project
 from tests.studio.client import local_client
 
 SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
@@ -20,10 +21,7 @@ SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
 
 @pytest.fixture
 def project(tmp_path: Path) -> Path:
-    root = tmp_path / "p"
-    init_project(root, subject="s1")
-    add_photos(root, "neutral", [SUBJECT / "neutral" / "left.jpg", SUBJECT / "neutral" / "middle.jpg"])
-    return root
+    return photo_project(tmp_path / "p")
 
 
 def _annotations(expression: str = "neutral") -> dict:

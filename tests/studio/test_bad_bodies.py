@@ -9,10 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from facesynth.expression import synthetic_subject
-from facesynth.expression.io import save_subject
 from facesynth.project import init_project
 from facesynth.studio import create_app
+from tests.projects import with_synthetic_subject
 from tests.studio.client import local_client
 
 ROUTES = [
@@ -51,10 +50,7 @@ BODIES = [
 def prepared(tmp_path_factory: pytest.TempPathFactory, template) -> Path:
     root = tmp_path_factory.mktemp("bodies") / "p"
     init_project(root, subject="syn")
-    save_subject(
-        root / "subject", synthetic_subject(2, template=template, textures=True, texture_size=32), template
-    )
-    return root
+    return with_synthetic_subject(root, template, 2)
 
 
 @pytest.mark.parametrize(("method", "url"), ROUTES)

@@ -11,11 +11,10 @@ from pathlib import Path
 import httpx2
 import pytest
 
-from facesynth.expression import synthetic_subject
-from facesynth.expression.io import save_subject
 from facesynth.project import init_project
 from facesynth.studio import create_app
 from facesynth.studio.versions import version_of
+from tests.projects import with_synthetic_subject
 from tests.studio.browser import AUTH, serve
 from tests.studio.client import local_client
 
@@ -26,10 +25,7 @@ CONCURRENT = 50
 def prepared(tmp_path_factory: pytest.TempPathFactory, template) -> Path:
     root = tmp_path_factory.mktemp("concurrency") / "p"
     init_project(root, subject="syn")
-    save_subject(
-        root / "subject", synthetic_subject(3, template=template, textures=True, texture_size=32), template
-    )
-    return root
+    return with_synthetic_subject(root, template, 3)
 
 
 def test_a_cold_cache_is_computed_once_and_answers_alike(prepared: Path) -> None:

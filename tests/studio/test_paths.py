@@ -11,8 +11,8 @@ import pytest
 
 from facesynth.images import save_image
 from facesynth.paths import data_root
-from facesynth.project import add_photos, init_project
 from facesynth.studio import create_app
+from tests.projects import photo_project
 from tests.studio.client import local_client
 
 SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
@@ -20,10 +20,7 @@ SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
 
 @pytest.fixture
 def project(tmp_path: Path) -> Path:
-    root = tmp_path / "p"
-    init_project(root, subject="s1")
-    add_photos(root, "neutral", [SUBJECT / "neutral" / "left.jpg", SUBJECT / "neutral" / "middle.jpg"])
-    return root
+    return photo_project(tmp_path / "p")
 
 
 def _annotations(middle_path: str) -> dict:

@@ -11,12 +11,10 @@ from pathlib import Path
 import pytest
 from fastapi.testclient import TestClient
 
-from facesynth.expression import synthetic_subject
-from facesynth.expression.io import save_subject
 from facesynth.paths import data_root
-from facesynth.project import add_photos, init_project
 from facesynth.studio import create_app
 from facesynth.studio.trust import TOKEN_COOKIE, TOKEN_HEADER
+from tests.projects import photo_project, with_synthetic_subject
 from tests.studio.client import BASE_URL, local_client
 
 SUBJECT = data_root() / "data" / "utwente-3cam" / "subject1"
@@ -27,11 +25,7 @@ PORT = BASE_URL.rsplit(":", 1)[1]
 @pytest.fixture(scope="module")
 def prepared(tmp_path_factory: pytest.TempPathFactory, template) -> Path:
     root = tmp_path_factory.mktemp("trust") / "p"
-    init_project(root, subject="s1")
-    add_photos(root, "neutral", [SUBJECT / "neutral" / "left.jpg", SUBJECT / "neutral" / "middle.jpg"])
-    subject = synthetic_subject(2, template=template, textures=True, texture_size=32)
-    save_subject(root / "subject", subject, template)
-    return root
+    return with_synthetic_subject(photo_project(root), template, 2)
 
 
 @pytest.fixture

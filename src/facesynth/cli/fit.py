@@ -7,7 +7,7 @@ import time
 
 from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
-from facesynth.cli.common import Subcommands
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands
 from facesynth.errors import InputError
 
 __all__ = ["register_fit"]
@@ -69,12 +69,11 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     vertices = result.vertices
     if not args.no_rigid:
         vertices = seat_teeth(template, vertices).vertices  # as the build does: behind the lips
-    scale = 0.01 if args.units == "m" else 1.0
     write_obj(
         args.output,
         template,
-        vertices * scale,
-        comment=f"fitted to {args.annotations}\nunits: {'metres' if args.units == 'm' else 'centimetres'}",
+        vertices * UNIT_SCALE[args.units],
+        comment=f"fitted to {args.annotations}\nunits: {UNIT_NAMES[args.units]}",
     )
     print(
         f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints"
@@ -90,7 +89,7 @@ def register_fit(sub: Subcommands) -> None:
     fit.add_argument("-o", "--output", required=True, help="OBJ file to write (template topology, UVs)")
     fit.add_argument(
         "--units",
-        choices=["cm", "m"],
+        choices=sorted(UNIT_SCALE),
         default="cm",
         help="units of the OBJ (default cm, facesynth's own; m for Blender and game engines)",
     )

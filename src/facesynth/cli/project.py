@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from facesynth.cli.common import Subcommands
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands
 from facesynth.errors import InputError
 from facesynth.project.build import STAGES
 
@@ -215,11 +215,6 @@ def _cmd_export(args: argparse.Namespace) -> int:
                     shutil.copyfile(src.root / f, dest / f)
         print(f"wrote OBJ ({UNIT_NAMES[args.units]}) + MTL + PNG per expression under {out}/")
     return 0
-
-
-# facesynth's own files are in centimetres (DESIGN.md); an export may be asked for in metres.
-UNIT_SCALE = {"cm": 1.0, "m": 0.01}
-UNIT_NAMES = {"cm": "centimetres", "m": "metres"}
 
 
 def register_init(sub: Subcommands) -> None:

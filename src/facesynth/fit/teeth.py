@@ -115,22 +115,25 @@ def _outer_skin(template: Template, vertices: F64, forward: F64, centre: F64) ->
     return out
 
 
-def _depth_ahead(cameras: list[Camera], depths: list[F64], points: F64) -> float:
-    """How far (cm, along the viewing rays) the points reach in front of the skin, worst over
-    the views; <= 0 when the skin hides them all (a pixel with no skin, e.g. the mouth's
-    opening, hides nothing and reveals nothing)."""
-    worst = -np.inf
+def _ahead(cameras: list[Camera], depths: list[F64], points: F64) -> list[F64]:
+    """Per view, (N,) how far (cm, along the viewing rays) each point is in front of the skin;
+    NaN where its pixel has no skin (the mouth's opening hides nothing and reveals nothing)."""
+    out = []
     for cam, depth in zip(cameras, depths, strict=True):
         z = cam.to_camera_frame(points)[:, 2]
         xy = np.round(cam.project(points)).astype(np.int64)
         ok = (xy[:, 0] >= 0) & (xy[:, 0] < cam.width) & (xy[:, 1] >= 0) & (xy[:, 1] < cam.height)
         skin = np.full(len(points), np.inf)
         skin[ok] = depth[xy[ok, 1], xy[ok, 0]]
-        ahead = skin - z
-        ahead = ahead[np.isfinite(ahead)]
-        if len(ahead):
-            worst = max(worst, float(ahead.max()))
-    return worst
+        out.append(np.where(np.isfinite(skin), skin - z, np.nan))
+    return out
+
+
+def _depth_ahead(cameras: list[Camera], depths: list[F64], points: F64) -> float:
+    """How far the points reach in front of the skin, worst over the views; <= 0 when the skin
+    hides them all (-inf when no view has skin behind any of them)."""
+    worst = [float(np.nanmax(a)) for a in _ahead(cameras, depths, points) if not np.all(np.isnan(a))]
+    return max(worst, default=-np.inf)
 
 
 def _renders(template: Template, vertices: F64) -> tuple[list[Camera], list[F64], F64]:
@@ -143,27 +146,23 @@ def _renders(template: Template, vertices: F64) -> tuple[list[Camera], list[F64]
     return cameras, depths, forward
 
 
+def _in_front(template: Template, V: F64, cameras: list[Camera], depths: list[F64]) -> dict[str, float]:
+    out = {}
+    for name in TEETH_GROUPS:
+        if name in template.rigid_groups:
+            ahead = _ahead(cameras, depths, V[template.rigid_groups[name]])
+            seen = np.any([np.nan_to_num(a, nan=-np.inf) > TOLERANCE_CM for a in ahead], axis=0)
+            out[name] = float(seen.mean())
+    return out
+
+
 def teeth_in_front(template: Template, vertices: F64) -> dict[str, float]:
     """Group name -> the share of its vertices in front of the skin (by more than
     :data:`TOLERANCE_CM`) in at least one of the :data:`SEAT_VIEWS_DEG` views: the teeth a
     user would see through the lips. 0 for the untouched ICT template."""
     V = as_array(vertices, "vertices", template.vertices.shape, finite=True)
     cameras, depths, _ = _renders(template, V)
-    out = {}
-    for name in TEETH_GROUPS:
-        if name not in template.rigid_groups:
-            continue
-        pts = V[template.rigid_groups[name]]
-        seen = np.zeros(len(pts), dtype=bool)
-        for cam, depth in zip(cameras, depths, strict=True):
-            z = cam.to_camera_frame(pts)[:, 2]
-            xy = np.round(cam.project(pts)).astype(np.int64)
-            ok = (xy[:, 0] >= 0) & (xy[:, 0] < cam.width) & (xy[:, 1] >= 0) & (xy[:, 1] < cam.height)
-            skin = np.full(len(pts), np.inf)
-            skin[ok] = depth[xy[ok, 1], xy[ok, 0]]
-            seen |= np.isfinite(skin) & (z < skin - TOLERANCE_CM)
-        out[name] = float(seen.mean())
-    return out
+    return _in_front(template, V, cameras, depths)
 
 
 def seat_teeth(template: Template, vertices: F64, *, clearance_cm: float = CLEARANCE_CM) -> TeethSeating:
@@ -177,8 +176,8 @@ def seat_teeth(template: Template, vertices: F64, *, clearance_cm: float = CLEAR
     V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
     if not (np.isfinite(clearance_cm) and clearance_cm >= 0):
         raise InputError(f"clearance_cm: expected a length >= 0, got {clearance_cm!r}")
-    before = teeth_in_front(template, V)
-    cameras, depths, forward = _renders(template, V)
+    cameras, depths, forward = _renders(template, V)  # the skin does not move: rendered once
+    before = _in_front(template, V, cameras, depths)
     shifts: dict[str, float] = {}
     unseated: list[str] = []
     for name in TEETH_GROUPS:

@@ -247,15 +247,14 @@ def _run_stage(
             log(f"{name}/{stage}: WARNING: {w}")
         return
     t0 = time.perf_counter()
-    builder.take_warnings()
-    builder.take_figures()
+    builder.take_findings()  # nothing left over from a stage that failed
     try:
         msg = step.run(entry, folder)
     except FacesynthError as exc:
         state.forget(stage)
         raise type(exc)(f"{stage}: {exc}") from exc
-    warnings = tuple(builder.take_warnings())
-    figures = builder.take_figures()
+    found, figures = builder.take_findings()
+    warnings = tuple(found)
     dt = time.perf_counter() - t0
     files = step.outputs() if callable(step.outputs) else list(step.outputs)
     info: dict[str, object] = {"seconds": round(dt, 2), "summary": msg}

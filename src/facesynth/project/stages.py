@@ -141,14 +141,10 @@ class Builder:
             )
         return self.calibration.cameras[view]
 
-    def take_warnings(self) -> list[str]:
-        """The warnings of the stage that just ran (and none left for the next)."""
-        out, self.warnings = self.warnings, []
-        return out
-
-    def take_figures(self) -> dict[str, Any]:
-        """The figures of the stage that just ran (and none left for the next)."""
-        out, self.figures = self.figures, {}
+    def take_findings(self) -> tuple[list[str], dict[str, Any]]:
+        """(warnings, figures) of the stage that just ran, and none left for the next."""
+        out = (self.warnings, self.figures)
+        self.warnings, self.figures = [], {}
         return out
 
     def photo_files(self, entry: ExpressionEntry) -> list[Path]:

@@ -23,7 +23,7 @@ from __future__ import annotations
 import ipaddress
 import secrets
 from collections.abc import Awaitable, Callable
-from urllib.parse import urlsplit
+from urllib.parse import SplitResult, urlsplit
 
 from fastapi import Request, Response
 from fastapi.responses import HTMLResponse, JSONResponse, RedirectResponse
@@ -60,30 +60,29 @@ def is_loopback(host: str | None) -> bool:
         return host.lower() in ("localhost", "localhost.")
 
 
-def _host_name(host_header: str) -> str:
-    """The name in a ``Host`` header, without its port (``[::1]:8000`` -> ``::1``); "" when
-    it cannot be read (``[::1``)."""
+def _split(url: str) -> SplitResult | None:
+    """``url`` split, or None when it cannot be read (``[::1``, a port out of range)."""
     try:
-        return urlsplit(f"//{host_header}").hostname or ""
-    except ValueError:
-        return ""
-
-
-def _netloc(origin: str) -> str | None:
-    try:
-        return urlsplit(origin).netloc.lower()
+        parts = urlsplit(url)
+        _ = parts.port  # raises for a port it cannot read
     except ValueError:
         return None
+    return parts
+
+
+def _host_name(host_header: str) -> str:
+    """The name in a ``Host`` header, without its port (``[::1]:8000`` -> ``::1``); "" when
+    it cannot be read."""
+    parts = _split(f"//{host_header}")
+    return (parts.hostname or "") if parts is not None else ""
 
 
 def cookie_name(host_header: str) -> str:
     """The token's cookie for the studio at ``host_header``'s port: a cookie is sent to every
     port of a host, so each studio keeps its own (two studios do not overwrite each other's, and
     the name says which server it is for)."""
-    try:
-        port = urlsplit(f"//{host_header}").port
-    except ValueError:
-        port = None
+    parts = _split(f"//{host_header}")
+    port = parts.port if parts is not None else None
     return f"{TOKEN_COOKIE}_{port}" if port else TOKEN_COOKIE
 
 
@@ -91,10 +90,10 @@ def _refuse(status: int, message: str) -> JSONResponse:
     return JSONResponse({"error": message}, status_code=status)
 
 
-def _token_of(request: Request) -> str | None:
+def _token_of(request: Request, cookie: str) -> str | None:
     return (
         request.headers.get(TOKEN_HEADER)
-        or request.cookies.get(cookie_name(request.headers.get("host", "")))
+        or request.cookies.get(cookie)
         or request.query_params.get(TOKEN_QUERY)
     )
 
@@ -112,7 +111,8 @@ def trust_middleware(
         if not allow_remote and not is_loopback(_host_name(host)):
             return _refuse(403, "facesynth studio answers to 127.0.0.1 and localhost only (Host refused)")
         origin = request.headers.get("origin")
-        if origin is not None and _netloc(origin) != host.lower():
+        parts = _split(origin) if origin is not None else None
+        if origin is not None and (parts is None or parts.netloc.lower() != host.lower()):
             return _refuse(403, "facesynth studio answers its own page only (cross-origin request refused)")
         # same-site is not enough: another server on this computer (another port) is the same site.
         if request.headers.get("sec-fetch-site", "none") not in ("same-origin", "none"):
@@ -120,7 +120,8 @@ def trust_middleware(
         path = request.url.path
         if path.startswith(PUBLIC_PREFIXES):
             return await call_next(request)
-        given = _token_of(request)
+        name = cookie_name(host)
+        given = _token_of(request, name)
         if given is None or not secrets.compare_digest(given.encode(), token.encode()):
             if path.startswith("/api/"):
                 return _refuse(403, "facesynth studio: missing or wrong token (open the address it printed)")
@@ -129,7 +130,6 @@ def trust_middleware(
                 "(it ends in <code>?token=...</code>).</p>",
                 status_code=403,
             )
-        name = cookie_name(host)
         if path == "/" and request.query_params.get(TOKEN_QUERY) == token:
             # The printed address was opened: the token goes into the cookie (the page's own
             # requests carry it from now on; the browser sends it with no other site's) and out
