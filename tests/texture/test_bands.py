@@ -18,8 +18,12 @@ from facesynth.texture import extract_atlas, split_bands
 from facesynth.texture.atlas import blend_points, prepare_views, texel_surface
 
 # The multi-band texture is sharper than the paper's average (held-out gradient energy ratio;
-# benchmarks/accuracy_many_views.py measured 0.802 against 0.744 from 3 views) ...
-MIN_SHARPER = 1.04
+# benchmarks/accuracy_many_views.py measured 0.802 against 0.744 from 3 views; this test's build
+# 0.912 against 0.884 since the skin fill and the outline's colour trust, 0.900 against 0.830
+# before them: the paper's blend gained more) ...
+MIN_SHARPER = 1.02
+# ... keeps most of the photograph's gradient energy in the inner face ...
+MIN_SHARPNESS = 0.88
 # ... and reproduces the held-out view no worse than it, within this (dB).
 PSNR_SLACK_DB = 0.3
 
@@ -66,6 +70,7 @@ def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None: 
     }
     sharp = {b: s.sharpness for b, s in scores.items()}
     assert sharp["multiband"] >= MIN_SHARPER * sharp["paper"], sharp
+    assert sharp["multiband"] >= MIN_SHARPNESS, sharp
     db = {b: s.psnr_db for b, s in scores.items()}
     assert db["multiband"] >= db["paper"] - PSNR_SLACK_DB, db
 

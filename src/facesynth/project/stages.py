@@ -769,7 +769,10 @@ class Builder:
 
         users = set(folder.user_masks([p.name for p in photos]))
         mesh = TexturedMesh.from_template(self.template, vertices)
-        face = mesh.triangles[np.all(mesh.triangles < self.template.regions["face"][1], axis=1)]
+        # The narrow face (no ears, no neck) is the person for certain: the template's ears and
+        # neck reach past many people's outlines, and counted as certain they kept the wall
+        # behind them in the mask (ear-shaped wall patches in the texture).
+        face = mesh.triangles[np.all(mesh.triangles < self.template.regions["narrow_face"][1], axis=1)]
         kept: list[float] = []
         out = []
         for photo in photos:

@@ -11,9 +11,11 @@ from numpy.typing import NDArray
 
 from facesynth.errors import InputError
 from facesynth.images import Photo
+from facesynth.masks.colour import colour_trust
 from facesynth.render import TexturedMesh, rasterize, rasterize_uv
 from facesynth.texture import _kernel
 from facesynth.texture.consistency import colour_corrections
+from facesynth.texture.fill import SurfaceFill, fill_trust, texel_fill
 from facesynth.texture.weights import DEPTH_TOLERANCE, RAMP_PX, feather_map, mask_feather
 from facesynth.typing import F32, F64
 
@@ -120,7 +122,8 @@ def prepare_views(
     tick: Callable[[str], None] | None = None,
 ) -> list[PreparedView]:
     """Each photograph with its camera's z-buffer of the whole mesh and its feather map (times
-    its person mask's, :func:`facesynth.texture.weights.mask_feather`, when it has one)."""
+    its person mask's, :func:`facesynth.texture.weights.mask_feather`, and the trust in its
+    colours near the outline, :func:`facesynth.masks.colour.colour_trust`, when it has one)."""
     views = []
     for photo in photos:
         frag = rasterize(photo.camera, mesh.vertices, mesh.triangles)
@@ -128,7 +131,8 @@ def prepare_views(
             raise InputError(f"photo {photo.name!r}: its camera sees nothing of the mesh")
         feather = feather_map(frag, ramp_px)
         if photo.mask is not None:
-            feather = feather * mask_feather(photo.mask, ramp_px)
+            # A sliver of background the cut kept near the outline keeps its colour: doubted too.
+            feather = feather * mask_feather(photo.mask, ramp_px) * colour_trust(photo.image, photo.mask)
         views.append((photo, frag.depth, feather))
         if tick:
             tick(f"weights {photo.name}")
@@ -255,6 +259,7 @@ class TexelSurface:
         triangle: (N,) the triangle covering it.
         inside: (S, S) bool, texels inside a UV triangle.
         points, normals: (N, 3) its surface point and unit normal.
+        bary: (N, 3) float32 its barycentrics in ``triangle``.
     """
 
     flat: NDArray[np.int64]
@@ -262,6 +267,7 @@ class TexelSurface:
     inside: NDArray[np.bool_]
     points: F64
     normals: F64
+    bary: F32
 
 
 def texel_surface(
@@ -278,7 +284,7 @@ def texel_surface(
     points, normals = _kernel.surface_points(
         texel_tri, texel_bary, mesh.vertices, mesh.triangles, mesh.normals
     )
-    return TexelSurface(flat, texel_tri, inside, points, normals)
+    return TexelSurface(flat, texel_tri, inside, points, normals, texel_bary)
 
 
 def extract_atlas(
@@ -297,6 +303,7 @@ def extract_atlas(
     corrections: dict[str, tuple[F64, F64]] | None = None,
     blend: TextureBlend = "multiband",
     bands: Sequence[Bands] | None = None,
+    fill: SurfaceFill | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
 
@@ -315,6 +322,11 @@ def extract_atlas(
     ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`), ``corrections`` and
     ``bands`` (:func:`split_bands`, one per view)
     reuse work done for another part.
+
+    ``fill`` (:func:`facesynth.texture.fill.surface_fill`): colour on the mesh for what the
+    photographs barely see, mixed in by :func:`facesynth.texture.fill.fill_trust` wherever it is
+    defined (so texels seen head-on keep their colour, unseen ones take the fill's rather than
+    their UV island's border's).
 
     ``blend``: ``"multiband"`` (default; beyond the paper: the low frequencies blended with the
     paper's weights, the detail from the best-placed photographs, so that many photographs give a
@@ -352,7 +364,16 @@ def extract_atlas(
         points, normals, views, colour_consistency=colour_consistency, corrections=corrections,
         allowed=allowed, tick=tick, blend=blend, bands=bands,
     )  # fmt: skip
-    texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)
+    if fill is None:
+        texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)
+    else:
+        fc = texel_fill(fill, mesh.triangles, texel_tri, surface.bary)
+        ok = np.all(np.isfinite(fc), axis=1)
+        trust = fill_trust(acc_w)[:, None]
+        colour = acc_c / np.maximum(acc_w, 1e-12)[:, None]
+        mixed = np.where(ok[:, None], trust * colour + (1.0 - trust) * np.nan_to_num(fc), acc_c)
+        texture, _, _ = finish_texture(flat, np.where(ok, 1.0, acc_w), mixed, size, min_weight)
+        _, seen, weight = _kernel.scatter_texels(flat, acc_w, acc_c, min_weight, size)
     tick("fill")
     return AtlasTexture(
         texture=texture,

@@ -3,18 +3,34 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.errors import InputError
 from facesynth.images import Photo
 from facesynth.render import TexturedMesh
 from facesynth.template import Template
-from facesynth.texture.atlas import AtlasTexture, TextureBlend, extract_atlas, prepare_views, split_bands
+from facesynth.texture.atlas import (
+    AtlasTexture,
+    PreparedView,
+    TextureBlend,
+    blend_points,
+    extract_atlas,
+    prepare_views,
+    split_bands,
+)
+from facesynth.texture.fill import SurfaceFill, surface_fill
 from facesynth.texture.parts import part_photos
 from facesynth.texture.weights import RAMP_PX
+from facesynth.typing import F64
 
-__all__ = ["extract_material_textures", "template_textures"]
+__all__ = ["FILL_SIGMA_PX", "extract_material_textures", "template_textures"]
+
+# The blur (Gaussian standard deviation, the photograph's pixels) of the colours the fill starts
+# from: a vertex of the template is a few pixels across in a photograph of the face.
+FILL_SIGMA_PX = 3.0
 
 
 def extract_material_textures(
@@ -27,6 +43,7 @@ def extract_material_textures(
     progress: Callable[[str], None] | None = None,
     triangle_photos: NDArray[np.int64] | None = None,
     blend: TextureBlend = "multiband",
+    fill_region: NDArray[np.bool_] | None = None,
 ) -> dict[str, AtlasTexture]:
     """A texture per material (:meth:`TexturedMesh.texture_groups`), largest first.
 
@@ -34,11 +51,18 @@ def extract_material_textures(
     corrections are estimated on the largest material and applied to all. A single-material
     mesh gives one texture under the name ``""``. ``triangle_photos``: see
     :func:`facesynth.texture.atlas.extract_atlas`, and so is ``blend``.
+
+    ``fill_region`` (V,) bool: the vertices (e.g. the skin) whose texels the photographs barely
+    see take their colour from the surface around them (:mod:`facesynth.texture.fill`); the
+    colour corrections are then estimated on those vertices.
     """
     views = prepare_views(mesh, photos, ramp_px, progress)
     bands = [split_bands(p.image) for p in photos] if blend == "multiband" else None
     out: dict[str, AtlasTexture] = {}
     corrections = None
+    fill = None
+    if fill_region is not None:
+        fill, corrections = _surface_fill(mesh, views, fill_region, colour_consistency)
     for name, tris, u_offset in mesh.texture_groups():
         atlas = extract_atlas(
             mesh,
@@ -53,10 +77,33 @@ def extract_material_textures(
             triangle_photos=triangle_photos,
             blend=blend,
             bands=bands,
+            fill=fill,
         )
         corrections = atlas.corrections
         out[name] = atlas
     return out
+
+
+def _surface_fill(
+    mesh: TexturedMesh, views: list[PreparedView], region: NDArray[np.bool_], colour_consistency: bool
+) -> tuple[SurfaceFill, dict[str, tuple[F64, F64]]]:
+    """The fill of ``region`` from the photographs' colours at its vertices (each photograph
+    blurred by :data:`FILL_SIGMA_PX`, so a vertex takes its patch's colour), and the colour
+    corrections estimated there."""
+    reg = np.asarray(region, dtype=bool)
+    if reg.shape != (len(mesh.vertices),):
+        raise InputError(f"fill_region: expected ({len(mesh.vertices)},) bool, got shape {reg.shape}")
+    idx = np.nonzero(reg)[0]
+    blurred = [(replace(p, image=split_bands(p.image, FILL_SIGMA_PX)[0]), z, f) for p, z, f in views]
+    w, c, corrections = blend_points(
+        mesh.vertices[idx], mesh.normals[idx], blurred, colour_consistency=colour_consistency
+    )
+    weights = np.zeros(len(reg))
+    colours = np.full((len(reg), 3), np.nan)
+    weights[idx] = w
+    seen = w > 0
+    colours[idx[seen]] = c[seen] / w[seen, None]
+    return surface_fill(mesh.triangles, weights, colours, reg), corrections
 
 
 def template_textures(
@@ -67,12 +114,15 @@ def template_textures(
     *,
     blend: TextureBlend = "multiband",
     register: bool = True,
+    fill: bool = True,
 ) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
     """The mesh ``vertices`` (template topology, (V, 3) float64) and its textures per material
     from ``photos`` (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the
     side: :func:`facesynth.texture.parts.part_photos`), blended by ``blend``
     (:func:`facesynth.texture.atlas.extract_atlas`), after ``register``-ing the photographs
-    to each other on the mesh (:func:`facesynth.texture.registration.register_photos`)."""
+    to each other on the mesh (:func:`facesynth.texture.registration.register_photos`). With
+    ``fill``, what the photographs barely see of the skin takes its colour from the skin around
+    it (:func:`skin_region`, :mod:`facesynth.texture.fill`)."""
     mesh = TexturedMesh.from_template(template, vertices)
     if register:
         from facesynth.texture.registration import register_photos
@@ -84,5 +134,16 @@ def template_textures(
         size=size,
         triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
         blend=blend,
+        fill_region=skin_region(template) if fill else None,
     )
     return mesh, textures
+
+
+def skin_region(template: Template) -> NDArray[np.bool_]:
+    """(V,) bool, the template's skin: the face, the rest of the head and the neck (not the
+    eyes, the mouth's inside, the teeth or the lashes)."""
+    out = np.zeros(len(template.vertices), dtype=bool)
+    for name in ("face", "head_and_neck"):
+        start, stop = template.regions[name]
+        out[start:stop] = True
+    return out
