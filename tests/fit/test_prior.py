@@ -7,7 +7,7 @@ import pytest
 
 from facesynth.errors import InputError, InsufficientDataError
 from facesynth.fit import face_error_mm, fit_annotations, warp_template
-from facesynth.fit.prior import fit_shape_prior
+from facesynth.fit.prior import UNFITTED_PREFIXES, expression_shape, fit_shape_prior, shape_modes
 from facesynth.fit.surface import closest_points_on_mesh, icp_similarity
 from facesynth.geometry import Similarity
 from facesynth.meshio import read_obj, triangulate
@@ -22,12 +22,39 @@ def test_exact_mode_combinations_are_recovered(template) -> None:
     from facesynth.template import load_ict_shape
 
     truth = template.vertices + 0.8 * (load_ict_shape("identity002") - template.vertices)
-    truth = truth + 0.5 * (load_ict_shape("jawOpen") - template.vertices)
+    truth = truth + 0.5 * (load_ict_shape("mouthSmile_L") - template.vertices)
     ids = template.landmark_set("dense112").vertices
     prior = fit_shape_prior(template, {int(v): truth[v] for v in ids})
     assert prior.coefficients["identity002"] == pytest.approx(0.8, abs=0.1)
-    assert prior.coefficients["jawOpen"] == pytest.approx(0.5, abs=0.1)
+    assert prior.coefficients["mouthSmile_L"] == pytest.approx(0.5, abs=0.1)
     assert face_error_mm(prior.vertices, truth) < 0.2
+
+
+def test_an_expression_fitted_once_is_held_while_identity_is_refitted(template) -> None:
+    """The stereo refits' prior: the expression found from the marks, then identity modes only,
+    added to it (:func:`expression_shape`, ``base``), reach the same face."""
+    from facesynth.template import load_ict_shape
+
+    truth = template.vertices + 0.8 * (load_ict_shape("identity002") - template.vertices)
+    truth = truth + 0.5 * (load_ict_shape("mouthSmile_L") - template.vertices)
+    ids = template.landmark_set("dense112").vertices
+    points = {int(v): truth[v] for v in ids}
+    marks = fit_shape_prior(template, points)
+    base = expression_shape(template, marks)
+    smiled = template.vertices + 0.5 * (load_ict_shape("mouthSmile_L") - template.vertices)
+    assert face_error_mm(base, smiled) < 0.3
+    again = fit_shape_prior(template, points, modes=("identity",), base=base)
+    assert "mouthSmile_L" not in again.coefficients
+    assert again.coefficients["identity002"] == pytest.approx(0.8, abs=0.1)
+    assert face_error_mm(again.vertices, truth) < 0.3
+
+
+def test_gaze_and_jaw_are_not_modes_the_marks_fit() -> None:
+    names, fields, sigmas = shape_modes(("expression",))
+    assert "mouthSmile_L" in names
+    assert not [n for n in names if n.startswith(UNFITTED_PREFIXES)]
+    assert "jawOpen" not in names
+    assert len(fields) == len(sigmas) == len(names)
 
 
 def test_a_shape_change_moves_a_fit_by_the_modes(template) -> None:

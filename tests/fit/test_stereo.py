@@ -109,3 +109,19 @@ def test_bad_options_and_missing_photographs_are_refused(scene: Scene, template:
         refine_with_stereo(
             scene.annotations, scene.cameras, template, grays, scene.start, StereoRefineOptions(points=10)
         )
+
+
+def test_the_marks_expression_is_held_through_the_refits(scene: Scene, template: Template) -> None:
+    """With expression modes, the stereo refits fit identity modes only, on top of the
+    expression the marks asked for: the refit's prior has no expression coefficient."""
+    prior = ("identity", "expression")
+    start = fit_annotations(
+        scene.annotations, scene.cameras, template, smoothing=SMOOTHING, prior=prior, refinements=2
+    )
+    assert start.prior is not None
+    assert any(not n.startswith("identity") for n in start.prior.coefficients)
+    options = StereoRefineOptions(points=POINTS, smoothing=SMOOTHING, prior=prior)
+    new = refine_with_stereo(scene.annotations, scene.cameras, template, scene.grays, start, options)
+    assert new.fit.prior is not None
+    assert all(n.startswith("identity") for n in new.fit.prior.coefficients)
+    assert new.stereo_points > 50

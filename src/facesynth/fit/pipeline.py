@@ -12,7 +12,7 @@ from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import InputError
 from facesynth.fit.curves import curve_marks
-from facesynth.fit.prior import fit_shape_prior
+from facesynth.fit.prior import ShapePrior, fit_shape_prior
 from facesynth.fit.rbf import KernelName
 from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
 from facesynth.fit.warp import WarpResult, warp_template
@@ -54,12 +54,14 @@ class FitResult:
         targets: vertex id -> (3,) the 3D positions it was fitted to.
         stages: per-stage report, first the untouched template.
         warp: the last warp.
+        prior: the shape modes the last warp started from, when a prior was fitted.
     """
 
     vertices: F64
     targets: dict[int, F64]
     stages: list[FitStage] = field(default_factory=list)
     warp: WarpResult | None = None
+    prior: ShapePrior | None = None
 
 
 def reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[str, Camera]) -> float:
@@ -105,6 +107,7 @@ def fit_annotations(
     rigid: bool = True,
     refinements: int = 1,
     prior: Sequence[str] = (),
+    prior_base: F64 | None = None,
 ) -> FitResult:
     """Fit the template to the pose points, then refine with every ``refine`` point (§2.3).
 
@@ -117,7 +120,8 @@ def fit_annotations(
 
     With ``prior`` (``("identity",)`` or ``("identity", "expression")``), each stage first
     fits the template's shape modes to its 3D points (:func:`facesynth.fit.prior.fit_shape_prior`)
-    and warps that model instead of the bare template (beyond the paper).
+    and warps that model instead of the bare template (beyond the paper); ``prior_base`` (V, 3)
+    is the shape those modes are added to, when not the template's.
 
     Drawn curves (``annotations.curves``) are turned into one mark per polyline vertex per
     image (:func:`facesynth.fit.curves.curve_marks`, arc length measured on the current mesh's
@@ -143,8 +147,13 @@ def fit_annotations(
             targets[p.vertex] = triangulate_marks(cams, p.at, name=f"pose point {p.vertex}").point
     stages = [FitStage("template", 0, reprojection_rms(template.vertices, annotations, cams))]
 
+    fitted: list[ShapePrior] = []
+
     def warp_to(points: dict[int, F64]) -> WarpResult:
-        base = fit_shape_prior(template, points, modes=prior).vertices if prior else None
+        base = prior_base
+        if prior:
+            fitted[:] = [fit_shape_prior(template, points, modes=prior, base=prior_base)]
+            base = fitted[0].vertices
         return warp_template(
             template, points, kernel=kernel, smoothing=smoothing, rigid=rigid, base_vertices=base
         )
@@ -196,4 +205,10 @@ def fit_annotations(
             )
         )
         final_targets = all_targets
-    return FitResult(vertices=warp.vertices, targets=final_targets, stages=stages, warp=warp)
+    return FitResult(
+        vertices=warp.vertices,
+        targets=final_targets,
+        stages=stages,
+        warp=warp,
+        prior=fitted[0] if fitted else None,
+    )

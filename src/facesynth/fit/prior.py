@@ -33,12 +33,21 @@ from facesynth.template import Template
 from facesynth.template.shape_model import add_modes, mode_fields
 from facesynth.typing import F64
 
-__all__ = ["ShapePrior", "fit_shape_change", "fit_shape_prior", "shape_modes"]
+__all__ = ["ShapePrior", "expression_shape", "fit_shape_change", "fit_shape_prior", "shape_modes"]
 
 # Prior standard deviations of the coefficients: identity modes are unit-variance by
-# construction of the ICT model; an expression is absent unless the points ask for it.
+# construction of the ICT model; an expression is absent unless the points ask for it. At 0.3
+# the 68 marks of a neutral face took eyeSquint, cheekSquint and browDown at 0.8-1.0 and lost
+# 0.3-0.8 dB in held-out views; at 0.15 they cost the neutral nothing measurable and still open
+# a smile's mouth (benchmarks/accuracy_holdout.py, see the README).
 IDENTITY_SIGMA = 1.0
-EXPRESSION_SIGMA = 0.3
+EXPRESSION_SIGMA = 0.15
+# Expression shapes the marks do not fit. Gaze (ARKit's eyeLook*) turns the eyeballs, and
+# landmarks on the lids do not see where the eyes look (a neutral's marks took eyeLookIn and
+# eyeLookUp at 1.0). The jaw shapes (jawOpen, jawForward, jawLeft/Right) carry the lower teeth
+# and the mouth's inside: opened for a tongue stuck out, they showed the photograph's tongue
+# and lips painted on teeth in held-out views (-0.9 dB); the lips still part by the mouth shapes.
+UNFITTED_PREFIXES = ("eyeLook", "jaw")
 # Expected misfit of a marked 3D point, cm (triangulation error plus what the modes miss).
 DATA_SIGMA_CM = 0.1
 ALIGN_ROUNDS = 3
@@ -60,7 +69,8 @@ class ShapePrior:
 
 
 def shape_modes(kinds: Sequence[str], root: Path | None = None) -> tuple[tuple[str, ...], F64, F64]:
-    """Mode names, (M, V, 3) displacement fields and (M,) prior sigmas for the chosen kinds."""
+    """Mode names, (M, V, 3) displacement fields and (M,) prior sigmas for the chosen kinds
+    (the gaze and jaw shapes left out, :data:`UNFITTED_PREFIXES`)."""
     names: list[str] = []
     fields: list[F64] = []
     sigmas: list[float] = []
@@ -68,9 +78,10 @@ def shape_modes(kinds: Sequence[str], root: Path | None = None) -> tuple[tuple[s
         if kind not in ("identity", "expression"):
             raise InputError(f"modes: expected 'identity' and/or 'expression', got {kind!r}")
         n, f = mode_fields(kind, root)
-        names += n
-        fields.append(f)
-        sigmas += [IDENTITY_SIGMA if kind == "identity" else EXPRESSION_SIGMA] * len(n)
+        keep = [i for i, name in enumerate(n) if not name.startswith(UNFITTED_PREFIXES)]
+        names += [n[i] for i in keep]
+        fields.append(f[keep])
+        sigmas += [IDENTITY_SIGMA if kind == "identity" else EXPRESSION_SIGMA] * len(keep)
     return tuple(names), np.concatenate(fields), np.asarray(sigmas)
 
 
@@ -103,8 +114,12 @@ def fit_shape_prior(
     *,
     modes: Sequence[str] = ("identity", "expression"),
     data_sigma_cm: float = DATA_SIGMA_CM,
+    base: ArrayLike | None = None,
 ) -> ShapePrior:
-    """Fit shape-mode coefficients to 3D points (see the module docstring)."""
+    """Fit shape-mode coefficients to 3D points (see the module docstring).
+
+    ``base`` (V, 3): the shape the modes are added to, instead of the template's (e.g. the
+    template with an expression already fitted, :func:`expression_shape`)."""
     if len(targets) < 4:
         raise InsufficientDataError(
             "targets: the shape prior needs at least 4 points (it aligns them by a similarity), "
@@ -113,13 +128,14 @@ def fit_shape_prior(
     if not data_sigma_cm > 0:
         raise InputError(f"data_sigma_cm: expected a positive length, got {data_sigma_cm}")
     names, fields, sigmas, ids, goal, B = _mode_system(targets, modes)
+    T = template.vertices if base is None else as_array(base, "base", template.vertices.shape)
     expression = np.array([not n.startswith("identity") for n in names])
     lower = np.where(expression, 0.0, -4.0 * sigmas)
     upper = np.where(expression, 1.0, 4.0 * sigmas)
     # The points' frame differs from the template's by a small similarity: solve for it with
     # the modes (its 7 infinitesimal motions as free extra columns) rather than alternating,
     # which converges slowly because the modes themselves contain some scaling and shifting.
-    G = _similarity_basis(template.vertices[ids])
+    G = _similarity_basis(T[ids])
     M, n_sim = len(names), G.shape[1]
     A = np.vstack(
         [np.hstack([B, G]) / data_sigma_cm, np.hstack([np.diag(1.0 / sigmas), np.zeros((M, n_sim))])]
@@ -129,13 +145,13 @@ def fit_shape_prior(
     coeffs = np.zeros(M)
     points = goal
     for _ in range(ALIGN_ROUNDS):
-        b = np.concatenate([(points - template.vertices[ids]).ravel() / data_sigma_cm, np.zeros(M)])
+        b = np.concatenate([(points - T[ids]).ravel() / data_sigma_cm, np.zeros(M)])
         coeffs = lsq_linear(A, b, bounds=(lo, hi), method="bvls").x[:M]
-        model = template.vertices[ids] + (B @ coeffs).reshape(-1, 3)
+        model = T[ids] + (B @ coeffs).reshape(-1, 3)
         points = similarity_align(goal, model).apply(goal)
     # Express the model in the targets' own frame, so the RBF then moves the marked vertices
     # exactly onto them.
-    model_vertices = add_modes(template.vertices, coeffs, fields)
+    model_vertices = add_modes(T, coeffs, fields)
     back = similarity_align(model_vertices[ids], goal)
     vertices = back.apply(model_vertices)
     residual = float(np.sqrt(np.mean(np.sum((vertices[ids] - goal) ** 2, axis=1))))
@@ -186,3 +202,11 @@ def fit_shape_change(
         coefficients={n: float(c) for n, c in zip(names, change, strict=True)},
         residual_cm=residual,
     )
+
+
+def expression_shape(template: Template, prior: ShapePrior) -> F64:
+    """(V, 3) the template with only the expression part of a fitted ``prior``: the shape the
+    stereo refits add identity modes to (:func:`facesynth.fit.stereo.refine_with_stereo`)."""
+    names, fields, _ = shape_modes(("expression",))
+    coeffs = np.array([prior.coefficients.get(n, 0.0) for n in names])
+    return add_modes(template.vertices, coeffs, fields)

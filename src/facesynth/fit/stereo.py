@@ -30,6 +30,7 @@ from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.fit.pipeline import FitResult, fit_annotations
+from facesynth.fit.prior import expression_shape
 from facesynth.fit.triangulate import triangulate
 from facesynth.landmarks.annotate import reference_view
 from facesynth.landmarks.ncc import match_points
@@ -261,6 +262,7 @@ def refine_with_stereo(
         cameras: the recovered cameras (held fixed).
         grays: view -> (H, W) float32 grey photograph, for every camera.
         start: the fit to refine, e.g. ``fit_annotations(annotations, cameras, template)``.
+            Its expression modes, when it fitted any, are kept through the refits.
 
     Raises:
         InputError: a camera without a grey photograph, fewer than two views; as
@@ -279,6 +281,13 @@ def refine_with_stereo(
     counts: list[int] = []
     refined = annotations
     found: StereoPoints | None = None
+    # The expression modes are fitted to the marks only (``start``'s) and held through the
+    # refits, which add identity modes on top: thousands of stereo points, each a few pixels
+    # off, otherwise drive tens of expression shapes to their bounds.
+    refit_prior, refit_base = options.prior, None
+    if "expression" in options.prior and start.prior is not None:
+        refit_prior = tuple(m for m in options.prior if m != "expression")
+        refit_base = expression_shape(template, start.prior)
     for _ in range(options.rounds):
         found = stereo_points(
             template,
@@ -300,7 +309,13 @@ def refine_with_stereo(
         counts.append(len(extra))
         refined = replace(annotations, points=base_points + extra)
         result = fit_annotations(
-            refined, cameras, template, smoothing=options.smoothing, prior=options.prior, refinements=1
+            refined,
+            cameras,
+            template,
+            smoothing=options.smoothing,
+            prior=refit_prior,
+            prior_base=refit_base,
+            refinements=1,
         )
     assert found is not None  # options.rounds >= 1
     return StereoRefinement(

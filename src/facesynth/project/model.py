@@ -104,7 +104,9 @@ class BuildSettings:
             setting; weaker, since each focal length is then determined by one photograph's
             perspective alone). With a calibration they are known and this is ignored.
         texture_size: side of each texture, pixels.
-        prior: shape modes the fit uses (``("identity",)``, ``()`` for the paper's bare RBF).
+        prior: shape modes the fit uses (default ``("identity", "expression")``: the expression
+            fitted to the marks only and held while the stereo points refit the identity;
+            ``("identity",)``; ``()`` for the paper's bare RBF).
         smoothing: RBF smoothing of the fit (0 interpolates exactly, as the paper does).
         face_select: which face of a photograph with several (see
             :func:`facesynth.landmarks.detect_landmarks`).
@@ -135,7 +137,7 @@ class BuildSettings:
 
     focal_mode: FocalMode = "shared"
     texture_size: int = 1024
-    prior: tuple[str, ...] = ("identity",)
+    prior: tuple[str, ...] = ("identity", "expression")
     smoothing: float = 0.01
     face_select: FaceSelect = "dominant"
     stereo_points: int = 4000
