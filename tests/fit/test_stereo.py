@@ -113,7 +113,8 @@ def test_bad_options_and_missing_photographs_are_refused(scene: Scene, template:
 
 def test_the_marks_expression_is_held_through_the_refits(scene: Scene, template: Template) -> None:
     """With expression modes, the stereo refits fit identity modes only, on top of the
-    expression the marks asked for: the refit's prior has no expression coefficient."""
+    expression the marks asked for, which they report as held (and a refinement started from
+    the refined fit keeps it)."""
     prior = ("identity", "expression")
     start = fit_annotations(
         scene.annotations, scene.cameras, template, smoothing=SMOOTHING, prior=prior, refinements=2
@@ -123,5 +124,10 @@ def test_the_marks_expression_is_held_through_the_refits(scene: Scene, template:
     options = StereoRefineOptions(points=POINTS, smoothing=SMOOTHING, prior=prior)
     new = refine_with_stereo(scene.annotations, scene.cameras, template, scene.grays, start, options)
     assert new.fit.prior is not None
-    assert all(n.startswith("identity") for n in new.fit.prior.coefficients)
+    expression = {n: c for n, c in start.prior.coefficients.items() if not n.startswith("identity")}
+    # The expression is the marks' (held, not refitted); the identity was refitted.
+    assert {n: new.fit.prior.coefficients[n] for n in expression} == expression
     assert new.stereo_points > 50
+    again = refine_with_stereo(scene.annotations, scene.cameras, template, scene.grays, new.fit, options)
+    assert again.fit.prior is not None
+    assert {n: again.fit.prior.coefficients[n] for n in expression} == expression

@@ -318,6 +318,13 @@ def refine_with_stereo(
             refinements=1,
         )
     assert found is not None  # options.rounds >= 1
+    if refit_base is not None and start.prior is not None and result.prior is not None:
+        # The refit's prior holds the identity it fitted; the expression it was added to is
+        # the marks', kept with it so that a later refinement from this fit keeps it too.
+        held = {n: c for n, c in start.prior.coefficients.items() if not n.startswith("identity")}
+        result = replace(
+            result, prior=replace(result.prior, coefficients={**held, **result.prior.coefficients})
+        )
     return StereoRefinement(
         fit=result,
         annotations=refined,

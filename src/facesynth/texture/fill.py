@@ -72,7 +72,8 @@ def harmonic_fill(
     """(V, C) ``values`` with every vertex of ``region`` that is not ``known`` replaced by the
     harmonic interpolation of the known ones over the edges of ``triangles`` (uniform weights:
     each filled vertex is the mean of its neighbours). Vertices outside ``region`` are NaN; a part
-    of the region with no known vertex takes the mean of all known colours.
+    of the region with no known vertex takes the mean of all known colours, and with no known
+    vertex at all the whole region is NaN (nothing to fill from).
 
     Raises:
         InputError: shapes that disagree.
