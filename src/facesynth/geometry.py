@@ -11,7 +11,7 @@ from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError
 from facesynth.typing import F64
 
-__all__ = ["Similarity", "planarity", "similarity_align"]
+__all__ = ["Similarity", "cubic_ramp", "planarity", "similarity_align"]
 
 
 @dataclass(frozen=True)
@@ -77,3 +77,10 @@ def planarity(points: ArrayLike) -> float:
         return 0.0
     sv = np.linalg.svd(p - p.mean(axis=0), compute_uv=False)
     return float(sv[2] / sv[0]) if sv[0] > 0 else 0.0
+
+
+def cubic_ramp(t: ArrayLike) -> F64:
+    """The cubic ramp ``3 t^2 - 2 t^3`` on [0, 1] (0 below, 1 above): smooth at both ends."""
+    x = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
+    out: F64 = x * x * (3.0 - 2.0 * x)
+    return out

@@ -15,6 +15,7 @@ import numpy as np
 from facesynth.errors import InputError
 from facesynth.expression.blend import weight_column
 from facesynth.expression.model import Subject
+from facesynth.geometry import cubic_ramp
 from facesynth.template import Template
 from facesynth.typing import F64
 
@@ -31,12 +32,6 @@ REGIONS = (
 DEFAULT_FEATHER_CM = 2.0
 
 
-def _ramp(t: F64) -> F64:
-    x = np.clip(t, 0.0, 1.0)
-    out: F64 = x * x * (3.0 - 2.0 * x)
-    return out
-
-
 def region_memberships(template: Template, feather: float = DEFAULT_FEATHER_CM) -> F64:
     """(6, V) soft membership of every vertex in each of :data:`REGIONS` (columns sum to 1)."""
     if not feather > 0:
@@ -48,9 +43,9 @@ def region_memberships(template: Template, feather: float = DEFAULT_FEATHER_CM) 
     wing_y = float(v[L[[31, 35]], 1].mean())
     upper = 0.5 * (brow_y + eye_y)  # between the brows and the eyes
     lower = 0.5 * (eye_y + wing_y)  # between the eyes and the nose wings
-    s_up = _ramp((v[:, 1] - upper) / feather + 0.5)
-    s_low = _ramp((v[:, 1] - lower) / feather + 0.5)
-    left = _ramp(v[:, 0] / feather + 0.5)  # +x is the subject's left
+    s_up = cubic_ramp((v[:, 1] - upper) / feather + 0.5)
+    s_low = cubic_ramp((v[:, 1] - lower) / feather + 0.5)
+    left = cubic_ramp(v[:, 0] / feather + 0.5)  # +x is the subject's left
     # Nested so the three bands sum to 1 even where the two ramps overlap.
     bands = [s_low * s_up, s_low * (1.0 - s_up), 1.0 - s_low]
     rows = []

@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
+from facesynth.geometry import cubic_ramp
 from facesynth.typing import F64
 
 __all__ = ["BINS", "colour_trust", "person_probability"]
@@ -80,13 +81,7 @@ def colour_trust(image: NDArray[np.floating], mask: NDArray[np.bool_]) -> F64:
     smooth = cv2.GaussianBlur(np.ascontiguousarray(prob, dtype=np.float64), (0, 0), SMOOTH_PX)
     # Fully doubted over the band's inner half, the doubt fading out over its outer half.
     half = 0.5 * OUTLINE_BAND * max(m.shape)
-    near = 1.0 - _ramp((distance_transform_edt(m) - half) / half)
-    doubt = 1.0 - _ramp((smooth - DOUBT_BELOW) / (0.5 - DOUBT_BELOW))
+    near = 1.0 - cubic_ramp((distance_transform_edt(m) - half) / half)
+    doubt = 1.0 - cubic_ramp((smooth - DOUBT_BELOW) / (0.5 - DOUBT_BELOW))
     out: F64 = np.where(m, 1.0 - doubt * near, 0.0)
-    return out
-
-
-def _ramp(t: NDArray[np.floating]) -> F64:
-    x = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
-    out: F64 = x * x * (3.0 - 2.0 * x)
     return out

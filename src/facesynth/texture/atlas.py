@@ -373,7 +373,10 @@ def extract_atlas(
         colour = acc_c / np.maximum(acc_w, 1e-12)[:, None]
         mixed = np.where(ok[:, None], trust * colour + (1.0 - trust) * np.nan_to_num(fc), acc_c)
         texture, _, _ = finish_texture(flat, np.where(ok, 1.0, acc_w), mixed, size, min_weight)
-        _, seen, weight = _kernel.scatter_texels(flat, acc_w, acc_c, min_weight, size)
+        weight = np.zeros(size * size)
+        weight[flat] = acc_w  # the photographs' own, not the fill's
+        weight = weight.reshape(size, size)
+        seen = weight > min_weight
     tick("fill")
     return AtlasTexture(
         texture=texture,

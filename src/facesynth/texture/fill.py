@@ -32,6 +32,7 @@ from scipy.sparse.csgraph import connected_components
 from scipy.sparse.linalg import spsolve
 
 from facesynth.errors import InputError
+from facesynth.geometry import cubic_ramp
 from facesynth.typing import F64
 
 __all__ = [
@@ -57,13 +58,12 @@ class SurfaceFill:
 
     Attributes:
         colours: (V, 3) float64 colour per vertex; NaN for vertices outside the filled region.
-        known: (V,) bool, vertices whose colour came from the photographs.
-        filled: (V,) bool, vertices whose colour was interpolated.
+        known: (V,) bool, vertices whose colour came from the photographs (the rest of the
+            region's were interpolated).
     """
 
     colours: F64
     known: NDArray[np.bool_]
-    filled: NDArray[np.bool_]
 
 
 def harmonic_fill(
@@ -96,8 +96,7 @@ def harmonic_fill(
     A = A + A.T
     A.data[:] = 1.0  # an edge counts once, whichever triangles share it
     unknown = region & ~known
-    u = np.nonzero(unknown)[0]
-    if len(u) == 0:
+    if not unknown.any():
         return out
     # Unknown vertices with no path to a known one (an island of the mesh nothing saw) would make
     # the system singular: they take the mean colour of what was seen.
@@ -142,7 +141,7 @@ def surface_fill(
         raise InputError(f"known_weight: expected a positive weight, got {known_weight!r}")
     known = region & (w >= known_weight) & np.all(np.isfinite(c), axis=1)
     filled = harmonic_fill(triangles, np.where(known[:, None], c, 0.0), known, region)
-    return SurfaceFill(colours=filled, known=known, filled=region & ~known)
+    return SurfaceFill(colours=filled, known=known)
 
 
 def texel_fill(
@@ -161,6 +160,4 @@ def texel_fill(
 def fill_trust(weights: F64, full_weight: float = FULL_WEIGHT) -> F64:
     """How much of a texel's colour comes from the photographs rather than the fill, for their
     total weights ``weights`` (N,): the cubic ramp from 0 (unseen) to 1 at ``full_weight``."""
-    x = np.clip(np.asarray(weights, dtype=np.float64) / full_weight, 0.0, 1.0)
-    out: F64 = x * x * (3.0 - 2.0 * x)
-    return out
+    return cubic_ramp(np.asarray(weights, dtype=np.float64) / full_weight)

@@ -143,7 +143,6 @@ def skin_region(template: Template) -> NDArray[np.bool_]:
     """(V,) bool, the template's skin: the face, the rest of the head and the neck (not the
     eyes, the mouth's inside, the teeth or the lashes)."""
     out = np.zeros(len(template.vertices), dtype=bool)
-    for name in ("face", "head_and_neck"):
-        start, stop = template.regions[name]
-        out[start:stop] = True
+    out[template.region("face")] = True
+    out[template.region("head_and_neck")] = True
     return out

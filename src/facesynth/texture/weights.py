@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.ndimage import distance_transform_cdt
 
 from facesynth.camera import Camera
+from facesynth.geometry import cubic_ramp
 from facesynth.render.raster import Fragments
 from facesynth.typing import F64
 
@@ -38,13 +39,6 @@ DEPTH_TOLERANCE = 0.01
 DEPTH_JUMP = 0.03
 # Width of the feathering ramp, pixels.
 RAMP_PX = 12.0
-
-
-def cubic_ramp(t: ArrayLike) -> F64:
-    """The cubic ramp ``3 t^2 - 2 t^3`` on [0, 1] (0 below, 1 above): smooth at both ends."""
-    x = np.clip(np.asarray(t, dtype=np.float64), 0.0, 1.0)
-    out: F64 = x * x * (3.0 - 2.0 * x)
-    return out
 
 
 def feather_map(fragments: Fragments, ramp_px: float = RAMP_PX, depth_jump: float = DEPTH_JUMP) -> F64:
