@@ -13,7 +13,8 @@ located from its landmarks (``facesynth locate``): the PSNR over the face (the p
 detected jawline and brows) and the head outline's IoU above the chin against the scan's
 coverage. Built twice: with everything (placement, silhouettes; after) and from the views with
 a face alone and no silhouettes (before). Pictures (truth | build) of the held-out view go to
-``artifacts/profiles_*.png``.
+``artifacts/profiles_*.png``, and turntables (the scan above, the build below) to
+``artifacts/profiles_turntable_*.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_profiles.py``
 """
@@ -39,7 +40,7 @@ from facesynth.project import BuildSettings, add_photos, build_project, init_pro
 from facesynth.project.holdout import face_region
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.scan_eval import head_to_scan_mm, narrow_face_to_scan_mm
-from facesynth.render import TexturedMesh, render_textured
+from facesynth.render import TexturedMesh, render_textured, turntable
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import load_lps_head, lps_camera
 from facesynth.template import IBUG_POSE, load_template
@@ -60,6 +61,8 @@ VIEWS = (
 )
 FRONTAL = 4
 HELD_OUT = (25.0, 2.0)
+# The turntables saved for looking at: the front, the sides and the back.
+TURNTABLE_AZIMUTHS = (0.0, 60.0, 120.0, 180.0, -120.0, -60.0)
 GREEN = np.array([0.0, 1.0, 0.0])
 ARTIFACTS = "artifacts"
 
@@ -141,6 +144,15 @@ def main() -> None:
             )
             save_image(
                 Path(ARTIFACTS) / f"profiles_{label.split()[0]}.png", np.concatenate([photo, render], 1)
+            )
+            save_image(
+                Path(ARTIFACTS) / f"profiles_turntable_{label.split()[0]}.png",
+                np.concatenate(
+                    [
+                        turntable(mesh, texture, azimuths_deg=TURNTABLE_AZIMUTHS, size=256),
+                        turntable(model, maps, azimuths_deg=TURNTABLE_AZIMUTHS, size=256),
+                    ]
+                ),
             )
             db = psnr(render, photo, region)
             print(

@@ -7,7 +7,7 @@ import pytest
 
 from facesynth.errors import InputError
 from facesynth.images import Photo
-from facesynth.pose.place import PlaceOptions, place_photo
+from facesynth.pose.place import AFFINE_PLACE_OPTIONS, PlaceOptions, place_photo
 from facesynth.render import render_textured
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import load_lps_head, lps_camera
@@ -49,6 +49,29 @@ def test_a_profile_is_placed_from_its_neighbours(placed: list[Photo]) -> None:
     assert np.linalg.norm(result.camera.centre - target.camera.centre) < MAX_CENTRE_ERR_CM
 
 
+def test_a_back_view_is_placed_by_affine_features() -> None:
+    # 90 degrees from both profiles: plain SIFT finds a dozen right matches among a hundred,
+    # ASIFT's tilted views several times as many.
+    mesh, _ = load_lps_head()
+    profiles = [_render(-90.0, 2.0), _render(90.0, -2.0)]
+    target = _render(180.0, 5.0)
+    args = (target.image, mesh.vertices, mesh.triangles, profiles)
+    plain = place_photo(*args, focal_px=target.camera.f, name="back")
+    assert plain.camera is None
+    cache: dict = {}
+    result = place_photo(*args, focal_px=target.camera.f, options=AFFINE_PLACE_OPTIONS, cache=cache)
+    assert result.failure is None
+    assert result.camera is not None
+    assert result.inliers >= 3 * max(plain.inliers, 1)
+    assert rotation_angle_deg(result.camera.R, target.camera.R) < MAX_ROTATION_ERR_DEG
+    assert np.linalg.norm(result.camera.centre - target.camera.centre) < MAX_CENTRE_ERR_CM
+    # The profiles' features are kept: a second call gives the same camera.
+    assert set(cache) == {("az-90", 2), ("az+90", 2)}
+    again = place_photo(*args, focal_px=target.camera.f, options=AFFINE_PLACE_OPTIONS, cache=cache)
+    assert again.camera is not None
+    assert again.inliers == result.inliers
+
+
 def test_a_photograph_that_shares_nothing_is_not_placed(placed: list[Photo]) -> None:
     mesh, _ = load_lps_head()
     rng = np.random.default_rng(0)
@@ -74,3 +97,5 @@ def test_misuse_is_named(placed: list[Photo]) -> None:
         place_photo(image[..., 0], mesh.vertices, mesh.triangles, placed, focal_px=1000.0)
     with pytest.raises(InputError, match="ratio"):
         PlaceOptions(ratio=1.5)
+    with pytest.raises(InputError, match="affine_tilts"):
+        PlaceOptions(affine_tilts=9)

@@ -5,7 +5,12 @@ Such a photograph still shows the ears, the side and the back of the head, which
 photograph does. It is placed by what it shares with its neighbours:
 
 1. SIFT features (Lowe 2004; OpenCV's ``cv2.SIFT``) in it and in every placed photograph, the
-   latter only where the fitted model covers the photograph;
+   latter only where the fitted model covers the photograph. Where plain SIFT finds too few
+   matches (a back view, 90 degrees from its nearest neighbours), the build tries again with
+   ASIFT (Morel and Yu 2009, *ASIFT: a new framework for fully affine invariant image
+   comparison*; ``cv2.AffineFeature``), which also matches SIFT features of views of the
+   photographs tilted by up to ``affine_tilts`` steps of sqrt(2): a patch of hair seen at 45
+   degrees by a profile and by the back view looks compressed by 1.4 in each;
 2. matches by Lowe's ratio test;
 3. each match *lifted onto the mesh*: the placed photograph's pixel is a 3D point of the
    fitted surface (its z-buffer);
@@ -20,7 +25,7 @@ A photograph that shares too little with the others is not placed, with the reas
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import MutableMapping, Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -33,7 +38,7 @@ from facesynth.images import Photo
 from facesynth.render import rasterize
 from facesynth.typing import F64
 
-__all__ = ["PlaceOptions", "Placement", "place_photo"]
+__all__ = ["AFFINE_PLACE_OPTIONS", "FeatureCache", "PlaceOptions", "Placement", "place_photo"]
 
 
 @dataclass(frozen=True)
@@ -50,6 +55,9 @@ class PlaceOptions:
             (skin has little texture: a small photograph's pores are found only enlarged).
         contrast: SIFT's contrast threshold (OpenCV's default 0.04 finds next to nothing on
             smooth skin and a bald head).
+        affine_tilts: 0 for plain SIFT; n > 0 for ASIFT, which also detects in views of each
+            photograph tilted by sqrt(2)^k, k = 1..n, each at several rotations (``maxTilt``
+            of ``cv2.AffineFeature``). About 6x the features, and 6x the time.
     """
 
     ratio: float = 0.8
@@ -59,6 +67,7 @@ class PlaceOptions:
     min_inlier_share: float = 0.2
     work_side: int = 1024
     contrast: float = 0.01
+    affine_tilts: int = 0
 
     def __post_init__(self) -> None:
         if not 0.0 < self.ratio < 1.0:
@@ -75,6 +84,20 @@ class PlaceOptions:
             )
         if not (isinstance(self.work_side, int) and self.work_side >= 128):
             raise InputError(f"work_side: expected at least 128 pixels, got {self.work_side!r}")
+        if not (isinstance(self.affine_tilts, int) and 0 <= self.affine_tilts <= 5):
+            raise InputError(f"affine_tilts: expected an integer in 0..5, got {self.affine_tilts!r}")
+
+
+# The second try for a photograph plain SIFT cannot place. Tilts up to 2 cover two views 90
+# degrees apart (LPS scan, back view against the profiles: 77 of 495 matches agree, the camera
+# 0.4 degrees from the truth; tilts up to 2.8 gave 102 of 643 at 1.5x the time). Its matches
+# are noisier, so a smaller share of them agreeing is enough (random matches agree on no
+# camera: a photograph of noise still gets none).
+AFFINE_PLACE_OPTIONS = PlaceOptions(affine_tilts=2, min_inlier_share=0.1)
+
+# Features of a placed photograph (positions in its pixels, descriptors), kept between calls
+# for one mesh: name and affine_tilts -> (xy (N, 2), descriptors (N, 128)).
+FeatureCache = MutableMapping[tuple[str, int], tuple[F64, NDArray[np.float32]]]
 
 
 @dataclass(frozen=True, eq=False)
@@ -114,6 +137,48 @@ def _unscaled(xy: F64, scale: float) -> F64:
     return out
 
 
+def _detector(opts: PlaceOptions) -> cv2.Feature2D:
+    sift: cv2.Feature2D = cv2.SIFT_create(nfeatures=opts.features, contrastThreshold=opts.contrast)  # type: ignore[attr-defined]
+    if opts.affine_tilts == 0:
+        return sift
+    # rotateStepBase 72 (the paper's) and tilt step sqrt(2): Morel and Yu's sampling.
+    affine: cv2.Feature2D = cv2.AffineFeature.create(sift, maxTilt=opts.affine_tilts, minTilt=0)
+    return affine
+
+
+def _features(
+    detector: cv2.Feature2D,
+    image: NDArray[np.floating],
+    mask: NDArray[np.bool_] | None,
+    work_side: int,
+) -> tuple[F64, NDArray[np.float32] | None]:
+    """Features of ``image`` (inside ``mask`` when given) detected at ``work_side``: (N, 2)
+    positions in the image's own pixels and their descriptors (None when there are none). A
+    mask is cropped to its bounding box first: the detector's cost is the pixels it sees."""
+    h, w = image.shape[:2]
+    scale = work_side / max(h, w)
+    x0 = y0 = 0
+    crop = np.asarray(image)
+    small_mask = None
+    if mask is not None:
+        rows, cols = np.nonzero(mask)
+        if rows.size == 0:
+            return np.zeros((0, 2)), None
+        pad = 8
+        y0, y1 = max(int(rows.min()) - pad, 0), min(int(rows.max()) + pad + 1, h)
+        x0, x1 = max(int(cols.min()) - pad, 0), min(int(cols.max()) + pad + 1, w)
+        crop = crop[y0:y1, x0:x1]
+        m = cv2.resize(
+            mask[y0:y1, x0:x1].astype(np.uint8), None, fx=scale, fy=scale, interpolation=cv2.INTER_NEAREST
+        )
+        small_mask = cv2.erode(m, np.ones((3, 3), np.uint8)) * 255
+    kp, desc = detector.detectAndCompute(_grey(crop, scale), small_mask)
+    if desc is None or not kp:
+        return np.zeros((0, 2)), None
+    xy = _unscaled(np.array([k.pt for k in kp], dtype=np.float64), scale) + np.array([x0, y0], float)
+    return xy, np.asarray(desc, dtype=np.float32)
+
+
 def place_photo(
     image: NDArray[np.floating],
     vertices: F64,
@@ -123,6 +188,7 @@ def place_photo(
     focal_px: float,
     options: PlaceOptions | None = None,
     name: str = "photograph",
+    cache: FeatureCache | None = None,
 ) -> Placement:
     """Recover the camera of ``image`` from its feature matches with ``placed`` lifted onto
     the mesh (the module's steps).
@@ -133,7 +199,10 @@ def place_photo(
         triangles: (T, 3) its surface.
         placed: the photographs with cameras (masks, where given, limit their features further).
         focal_px: the photograph's focal length in its own pixels.
+        options: how to match (plain SIFT by default; :data:`AFFINE_PLACE_OPTIONS` for ASIFT).
         name: how messages refer to the photograph.
+        cache: features of the placed photographs kept between calls with the same
+            ``vertices`` (filled as it goes; the placed photographs' names are the keys).
 
     Raises:
         InputError: no placed photographs, a focal length that is not positive, a bad image.
@@ -147,12 +216,12 @@ def place_photo(
     if not (np.isfinite(focal_px) and focal_px > 0):
         raise InputError(f"focal_px: expected a positive focal length, got {focal_px!r}")
     h, w = img.shape[:2]
-    sift = cv2.SIFT_create(nfeatures=opts.features, contrastThreshold=opts.contrast)  # type: ignore[attr-defined]
-    scale = opts.work_side / max(h, w)
-    kp, desc = sift.detectAndCompute(_grey(img, scale), None)
-    if desc is None or len(kp) < opts.min_inliers:
-        return Placement(None, 0, 0, float("nan"), failure=f"{len(kp)} features in it: too plain to match")
-    xy_new = _unscaled(np.array([k.pt for k in kp], dtype=np.float64), scale)
+    detector = _detector(opts)
+    xy_new, desc = _features(detector, img, None, opts.work_side)
+    if desc is None or len(xy_new) < opts.min_inliers:
+        return Placement(
+            None, 0, 0, float("nan"), failure=f"{len(xy_new)} features in it: too plain to match"
+        )
     matcher = cv2.BFMatcher(cv2.NORM_L2)
     obj: list[F64] = []
     pix: list[F64] = []
@@ -162,18 +231,22 @@ def place_photo(
         # Back faces culled: a feature seen through the eyes' or mouth's opening of the head
         # surface would otherwise be lifted onto the inside of the skull.
         frag = rasterize(cam, vertices, triangles, cull_backfaces=True)
-        cover = frag.mask if photo.mask is None else frag.mask & photo.mask
-        s = opts.work_side / max(cam.width, cam.height)
-        small = cv2.resize(cover.astype(np.uint8), None, fx=s, fy=s, interpolation=cv2.INTER_NEAREST)
-        small = cv2.erode(small, np.ones((3, 3), np.uint8))
-        kp_o, desc_o = sift.detectAndCompute(_grey(photo.image, s), small * 255)
-        if desc_o is None or len(kp_o) < 2:
+        key = (photo.name, opts.affine_tilts)
+        if cache is not None and key in cache:
+            xy_o_all, desc_o = cache[key]
+        else:
+            cover = frag.mask if photo.mask is None else frag.mask & photo.mask
+            xy_o_all, found_desc = _features(detector, photo.image, cover, opts.work_side)
+            desc_o = np.zeros((0, 128), np.float32) if found_desc is None else found_desc
+            if cache is not None:
+                cache[key] = (xy_o_all, desc_o)
+        if len(desc_o) < 2:
             continue
         pairs = matcher.knnMatch(desc, desc_o, k=2)
         good = [m[0] for m in pairs if len(m) == 2 and m[0].distance < opts.ratio * m[1].distance]
         if not good:
             continue
-        xy_o = _unscaled(np.array([kp_o[m.trainIdx].pt for m in good], dtype=np.float64), s)
+        xy_o = xy_o_all[[m.trainIdx for m in good]]
         col = np.clip(np.round(xy_o[:, 0]).astype(np.int64), 0, cam.width - 1)
         row = np.clip(np.round(xy_o[:, 1]).astype(np.int64), 0, cam.height - 1)
         tri = frag.triangle[row, col]

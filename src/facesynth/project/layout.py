@@ -169,6 +169,14 @@ class ExpressionFolder:
         cams = {v: Camera.from_json(c, f"{self.placed}: {v}") for v, c in doc.get("cameras", {}).items()}
         return cams, {str(v): str(w) for v, w in doc.get("left_out", {}).items()}
 
+    def placed_report(self) -> dict[str, Any]:
+        """What the placement measured per view (``placed.json``'s report; empty when missing)."""
+        if not self.placed.is_file():
+            return {}
+        self.load_placed()  # checks the format
+        report = _read_report(self.placed).get("report", {})
+        return dict(report) if isinstance(report, dict) else {}
+
     def placed_photos(self, originals: Mapping[str, Path]) -> list[Photo]:
         """The photographs the fit placed (``placed.json``) with their images: the undistorted
         one where the build wrote it, else ``originals[view]``. Views not in ``originals``, or

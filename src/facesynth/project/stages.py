@@ -510,7 +510,16 @@ class Builder:
         placed, placed_note = self.place_faceless(entry, folder, ann, cams, result.vertices)
         outline = ""
         if s.fit_cuts_masks:
-            result, outline = self.silhouettes(folder, fitted, cams, result, placed)
+            refined, outline = self.silhouettes(folder, fitted, cams, result, placed)
+            if placed:
+                # The photographs without a face were placed against the fit to the marks,
+                # whose sides and back of the head are still the template's. Placed again
+                # against the head the silhouettes shaped, their cameras err less, and the
+                # texture takes them. (Cutting the silhouettes again with them cost 40 s of
+                # the LPS profiles' build for 0.01 mm of the whole head's error.)
+                placed, again = self.place_again(folder, ann, cams, refined.vertices, placed)
+                outline += again
+            result = refined
         seated = seat_teeth(self.template, result.vertices)
         folder.write_mesh(self.template, seated.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
@@ -564,9 +573,10 @@ class Builder:
     ) -> tuple[list[Photo], str]:
         """Place each photograph the landmark stage left out (no face found) against the fitted
         model (:func:`facesynth.pose.place.place_photo`), nearest first: the one with the most
-        agreeing matches is placed, then serves the next. Saves ``placed.json`` (also when
-        there is nothing to place, so no stale placement survives); returns the placed
-        photographs and a note for the stage's summary."""
+        agreeing matches is placed, then serves the next. Each round tries plain SIFT and, when
+        that places none, ASIFT (a back view shares too little with the profiles for SIFT).
+        Saves ``placed.json`` (also when there is nothing to place, so no stale placement
+        survives); returns the placed photographs and a note for the stage's summary."""
         # landmarks.json is the landmark stage's: stale when the marks are the user's or
         # transferred, so a view marked since then is not placed again.
         faceless = {
@@ -578,24 +588,32 @@ class Builder:
         out: list[Photo] = []
         if faceless:
             from facesynth.fit.silhouette import head_triangles
-            from facesynth.pose.place import place_photo
+            from facesynth.pose.place import AFFINE_PLACE_OPTIONS, FeatureCache, PlaceOptions, place_photo
             from facesynth.texture.photos import load_photos
 
             known = load_photos(ann, cams, error=ProjectError)
             triangles = head_triangles(self.template)
             remaining = {v: self.photo_image(entry, folder, v) for v in faceless}
+            cache: FeatureCache = {}
             while remaining:
-                tries = {}
-                for v, image in remaining.items():
-                    tries[v] = place_photo(
-                        image,
-                        vertices,
-                        triangles,
-                        [*known, *out],
-                        focal_px=self._focal_for(v, image, cams),
-                        name=v,
-                    )
-                good = [v for v, t in tries.items() if t.camera is not None]
+                # Plain SIFT first; ASIFT (6x the time) only for what it cannot place.
+                for options in (PlaceOptions(), AFFINE_PLACE_OPTIONS):
+                    tries = {
+                        v: place_photo(
+                            image,
+                            vertices,
+                            triangles,
+                            [*known, *out],
+                            focal_px=self._focal_for(v, image, cams),
+                            options=options,
+                            name=v,
+                            cache=cache,
+                        )
+                        for v, image in remaining.items()
+                    }
+                    good = [v for v, t in tries.items() if t.camera is not None]
+                    if good:
+                        break
                 if not good:
                     for v, t in tries.items():
                         left_out[v] = f"{faceless[v]}; not placed: {t.failure}"
@@ -611,6 +629,7 @@ class Builder:
                     "inliers": t.inliers,
                     "rms_px": round(t.rms_px, 3),
                     "per_view": t.per_view,
+                    "features": "asift" if options.affine_tilts else "sift",
                 }
         folder.save_placed(cameras, left_out, report)
         if not faceless:
@@ -621,6 +640,61 @@ class Builder:
         if left_out:
             note += f"; left out: {', '.join(sorted(left_out))} (see {folder.placed.name})"
         return out, note
+
+    def place_again(
+        self,
+        folder: ExpressionFolder,
+        ann: Annotations,
+        cams: CameraSet,
+        vertices: F64,
+        placed: list[Photo],
+    ) -> tuple[list[Photo], str]:
+        """Place each of ``placed`` again against ``vertices`` (a better model than the one they
+        were placed against), in the order they were placed, each against the marked
+        photographs and those placed again before it (as the first placement did: a camera not
+        yet placed again would pull it toward its own error). One that is not placed this time
+        keeps its camera. Updates ``placed.json``; returns the photographs and a note for the summary."""
+        from facesynth.fit.silhouette import head_triangles
+        from facesynth.pose.place import FeatureCache, place_photo
+        from facesynth.rotation import rotation_angle_deg
+        from facesynth.texture.photos import load_photos
+
+        known = load_photos(ann, cams, error=ProjectError)
+        triangles = head_triangles(self.template)
+        cameras, left_out = folder.load_placed()
+        report = folder.placed_report()
+        cache: FeatureCache = {}
+        out = list(placed)
+        turned: dict[str, float] = {}
+        for i, photo in enumerate(out):
+            others = [*known, *out[:i]]
+            f = photo.camera.f
+            t = place_photo(
+                photo.image, vertices, triangles, others, focal_px=f, name=photo.name, cache=cache
+            )
+            if t.camera is None:
+                continue
+            # A photograph's features go stale in the cache when its camera changes.
+            for key in [k for k in cache if k[0] == photo.name]:
+                del cache[key]
+            turned[photo.name] = float(rotation_angle_deg(t.camera.R, photo.camera.R))
+            out[i] = replace(photo, camera=t.camera)
+            cameras[photo.name] = t.camera
+            report[photo.name] = {
+                **report.get(photo.name, {}),
+                "inliers": t.inliers,
+                "rms_px": round(t.rms_px, 3),
+                "per_view": t.per_view,
+                "turned_when_placed_again_deg": round(turned[photo.name], 3),
+            }
+        folder.save_placed(cameras, left_out, report)
+        if not turned:
+            return out, "; placed again against the refined head: none"
+        return out, (
+            f"; {len(turned)} photograph(s) placed again against the refined head (turned by "
+            + ", ".join(f"{v} {a:.1f}" for v, a in turned.items())
+            + " degrees)"
+        )
 
     def _focal_for(self, view: str, image: F32, cams: CameraSet) -> float:
         """The focal length (pixels) to place ``view`` with: its calibrated one, else the
