@@ -6,6 +6,11 @@ evaluate it at every template vertex, for the paper's kernel and the linear one,
 as facesynth's linear kernel) and a plain numpy evaluation (cdist, kernel, matmul), measured
 in the same run. Target (issue 3): evaluation <= 30 ms for 112 centres.
 
+Then the solve alone at 2,000 centres anywhere on the head (a fit with stereo points and
+silhouettes has 1,500-2,500): the reduced system solved by Cholesky (the default where it is
+definite and well conditioned) against its eigendecomposition (what every solve used before),
+and scipy's RBFInterpolator (linear), measured in the same run.
+
 Run: ``.venv/bin/python benchmarks/bench_fit.py [--repeat R]``
 """
 
@@ -19,6 +24,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import argparse
 from collections.abc import Callable
 from functools import partial
+from unittest import mock
 
 import numpy as np
 from scipy.interpolate import RBFInterpolator
@@ -27,6 +33,7 @@ from scipy.spatial.distance import cdist
 import facesynth  # noqa: F401  (applies the BLAS thread policy before numpy work)
 from _timing import median_seconds
 from facesynth.fit import KERNELS, RBFInterpolant, fit_rbf
+from facesynth.fit import rbf as rbf_module
 from facesynth.template import load_template
 
 
@@ -76,6 +83,23 @@ def main() -> None:
             f"{n:>8} {'numpy cdist + exp + matmul (paper)':<34}{'':>9}{naive:>9.2f}{ref_eval / naive:>14.1f}x"
         )
         print(f"{n:>8} {'scipy RBFInterpolator (linear)':<34}{ref_fit:>9.2f}{ref_eval:>9.2f}{1.0:>14.1f}x")
+
+    n = 2000
+    ids = rng.choice(len(V), n, replace=False)
+    p, u = V[ids], rng.normal(0.0, 0.3, (n, 3))
+    repeat = max(3, args.repeat // 2)
+    print(f"\n{'centres':>8} {'solve':<34}{'fit ms':>9}{'vs eigen':>10}")
+    for solved in ("paper", "linear"):
+        fast = median_ms(partial(fit_rbf, p, u, kernel=solved), repeat)
+        with mock.patch.object(rbf_module, "_definite_solve", return_value=None):
+            eigen = median_ms(partial(fit_rbf, p, u, kernel=solved), repeat)
+            slow = fit_rbf(p, u, kernel=solved)
+        diff = float(np.abs(fit_rbf(p, u, kernel=solved)(V[::20]) - slow(V[::20])).max())
+        print(f"{n:>8} {'facesynth ' + solved + ', Cholesky':<34}{fast:>9.1f}{eigen / fast:>9.1f}x")
+        print(f"{n:>8} {'facesynth ' + solved + ', eigen':<34}{eigen:>9.1f}{1.0:>9.1f}x")
+        print(f"{'':>8} {'  max difference (cm)':<34}{diff:>9.1e}")
+    ref_fit = median_ms(partial(RBFInterpolator, p, u, kernel="linear", degree=1), repeat)
+    print(f"{n:>8} {'scipy RBFInterpolator (linear)':<34}{ref_fit:>9.1f}")
 
 
 if __name__ == "__main__":

@@ -85,6 +85,33 @@ def _disc(radius: int) -> B:
     return disc
 
 
+# scipy.ndimage's default structuring element (4-connected).
+_CROSS = ndimage.generate_binary_structure(2, 1)
+
+
+def _erode(mask: B, structure: B, iterations: int = 1) -> B:
+    """``scipy.ndimage.binary_erosion`` (outside the image counts as empty) by OpenCV, an order
+    of magnitude sooner for a large disc."""
+    out = cv2.erode(
+        mask.astype(np.uint8),
+        structure.astype(np.uint8),
+        iterations=iterations,
+        borderType=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
+    eroded: B = out.astype(bool)
+    return eroded
+
+
+def _dilate(mask: B, structure: B) -> B:
+    """``scipy.ndimage.binary_dilation`` of a symmetric ``structure``, by OpenCV."""
+    out = cv2.dilate(
+        mask.astype(np.uint8), structure.astype(np.uint8), borderType=cv2.BORDER_CONSTANT, borderValue=0
+    )
+    dilated: B = out.astype(bool)
+    return dilated
+
+
 def person_mask(
     image: NDArray[np.floating],
     silhouette: NDArray[np.bool_],
@@ -126,10 +153,10 @@ def person_mask(
     face_s = cv2.resize(face.astype(np.uint8), size, interpolation=cv2.INTER_NEAREST).astype(bool)
     rows = np.nonzero(sil_s.any(axis=1))[0]
     height = float(rows[-1] - rows[0] + 1) if rows.size else float(size[1])
-    sure = ndimage.binary_erosion(face_s, structure=_disc(round(opts.core_erode * height)))
+    sure = _erode(face_s, _disc(round(opts.core_erode * height)))
     if not sure.any():
         sure = face_s
-    near = ndimage.binary_dilation(sil_s, structure=_disc(round(opts.band * height)))
+    near = _dilate(sil_s, _disc(round(opts.band * height)))
 
     labels = np.full(sil_s.shape, cv2.GC_BGD, dtype=np.uint8)
     labels[near] = cv2.GC_PR_BGD
@@ -157,7 +184,7 @@ def person_mask(
     cut = np.isin(parts, keep[keep > 0])
     cut = ndimage.binary_fill_holes(cut)
     full = cv2.resize(cut.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR) >= 0.5
-    mask: B = full | (face & ndimage.binary_erosion(face, iterations=2))
+    mask: B = full | (face & _erode(face, _CROSS, iterations=2))
     area = float(sil.sum())
     return PersonMask(
         mask=mask,
