@@ -13,8 +13,10 @@ Every file is written atomically.
 
 from __future__ import annotations
 
+import contextlib
 import io
 import os
+import weakref
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -212,6 +214,38 @@ class PolygonTopology(Protocol):
     def materials(self) -> tuple[str, ...]: ...
 
 
+# The UV and polygon lines of an OBJ depend on the topology alone: formatted once per
+# topology (26,719 vertices' polygons take a second to format, the vertices a tenth of it).
+_POLYGON_BLOCKS: weakref.WeakKeyDictionary[object, str] = weakref.WeakKeyDictionary()
+
+
+def _polygon_block(topology: PolygonTopology) -> str:
+    """The ``vt``, ``usemtl`` and ``f`` lines of ``topology`` (cached while it lives)."""
+    try:
+        return _POLYGON_BLOCKS[topology]
+    except (KeyError, TypeError):
+        pass
+    out = io.StringIO()
+    np.savetxt(out, topology.uvs, fmt="vt %.6f %.6f")
+    faces = topology.faces + 1
+    uvs = topology.face_uvs + 1
+    current = -2
+    for f in range(len(faces)):
+        mat = int(topology.face_material[f])
+        if mat != current and mat >= 0:
+            out.write(f"usemtl {topology.materials[mat]}\n")
+        current = mat
+        n = int(np.sum(faces[f] > 0))
+        corners = " ".join(
+            f"{faces[f, k]}/{uvs[f, k]}" if uvs[f, k] > 0 else f"{faces[f, k]}" for k in range(n)
+        )
+        out.write(f"f {corners}\n")
+    block = out.getvalue()
+    with contextlib.suppress(TypeError):  # not weakly referable: formatted every time
+        _POLYGON_BLOCKS[topology] = block
+    return block
+
+
 def write_obj(
     path: str | os.PathLike[str],
     topology: PolygonTopology,
@@ -239,20 +273,7 @@ def write_obj(
     if mtllib is not None:
         out.write(f"mtllib {mtllib}\n")
     np.savetxt(out, v, fmt="v %.6f %.6f %.6f")
-    np.savetxt(out, topology.uvs, fmt="vt %.6f %.6f")
-    faces = topology.faces + 1
-    uvs = topology.face_uvs + 1
-    current = -2
-    for f in range(len(faces)):
-        mat = int(topology.face_material[f])
-        if mat != current and mat >= 0:
-            out.write(f"usemtl {topology.materials[mat]}\n")
-        current = mat
-        n = int(np.sum(faces[f] > 0))
-        corners = " ".join(
-            f"{faces[f, k]}/{uvs[f, k]}" if uvs[f, k] > 0 else f"{faces[f, k]}" for k in range(n)
-        )
-        out.write(f"f {corners}\n")
+    out.write(_polygon_block(topology))
     atomic_write_bytes(path, out.getvalue().encode("ascii"))
 
 
