@@ -85,25 +85,29 @@ def test_write_obj_keeps_polygons_uvs_and_materials(tmp_path: Path) -> None:
     assert "# two\n# lines\nmtllib out.mtl\n" in text
 
 
-def test_meshes_written_one_after_another_keep_their_own_vertices(tmp_path: Path) -> None:
-    # The polygon lines are formatted once per topology; each file still has its vertices,
-    # and another topology its own polygons.
+def test_meshes_written_one_after_another_keep_their_own_vertices(template, tmp_path: Path) -> None:
+    # The template's polygon lines are formatted once and kept (it hashes by identity); each
+    # file still has its own vertices, and a topology written in between its own polygons.
     path = tmp_path / "m.obj"
     path.write_text(OBJ)
-    mesh = read_obj(path)
-    for k in range(3):
-        moved = mesh.vertices * (1.0 + k)
-        write_obj(tmp_path / f"{k}.obj", mesh, moved)
-        again = read_obj(tmp_path / f"{k}.obj")
-        np.testing.assert_allclose(again.vertices, moved, atol=1e-6)
-        np.testing.assert_array_equal(again.faces, mesh.faces)
-    texts = [(tmp_path / f"{k}.obj").read_text() for k in range(3)]
-    assert texts[0].split("vt", 1)[1] == texts[2].split("vt", 1)[1]
-    other = tmp_path / "tri.obj"
-    other.write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
-    tri = read_obj(other)
-    write_obj(tmp_path / "tri_out.obj", tri, tri.vertices)
-    assert read_obj(tmp_path / "tri_out.obj").faces.shape == tri.faces.shape
+    small = read_obj(path)
+    for k in range(2):
+        moved = template.vertices * (1.0 + 0.1 * k)
+        write_obj(tmp_path / f"{k}.obj", template, moved)
+        write_obj(tmp_path / f"small{k}.obj", small, small.vertices + k)
+    from facesynth.meshio import _POLYGON_BLOCKS
+
+    assert template in _POLYGON_BLOCKS
+    for k in range(2):
+        np.testing.assert_allclose(
+            read_obj_vertices(tmp_path / f"{k}.obj"), template.vertices * (1.0 + 0.1 * k), atol=1e-5
+        )
+        again = read_obj(tmp_path / f"small{k}.obj")
+        np.testing.assert_allclose(again.vertices, small.vertices + k, atol=1e-6)
+        np.testing.assert_array_equal(again.faces, small.faces)
+    texts = [(tmp_path / f"{k}.obj").read_text() for k in range(2)]
+    assert texts[0].split("\nvt ", 1)[1] == texts[1].split("\nvt ", 1)[1]
+    assert texts[0].count("\nf ") == len(template.faces)
 
 
 def test_write_obj_refuses_another_vertex_count_or_nan(tmp_path: Path) -> None:

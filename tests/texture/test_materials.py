@@ -139,3 +139,30 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
     assert main([*plain, "--size", "128", "--blend", "paper", "--no-register"]) == 0
     assert "registered" not in capsys.readouterr().out
     assert (tmp_path / "p.png").is_file()
+
+
+def test_the_fill_takes_only_the_photographs_each_part_allows(template) -> None:
+    """The §3.4-style part assignment limits the fill's vertex colours as it limits the texels:
+    a part allowed only the blue photograph fills blue, not the mix of red and blue."""
+    from facesynth.texture.atlas import prepare_views
+    from facesynth.texture.materials import _surface_fill, vertex_photos
+
+    mesh = TexturedMesh.from_template(template)
+    photos = []
+    for k, (az, colour) in enumerate(((-10.0, (0.9, 0.1, 0.1)), (10.0, (0.1, 0.1, 0.9)))):
+        cam = camera(az, 0.0)
+        photos.append(Photo(f"view{k}", cam, np.full((384, 384, 3), colour, dtype=np.float32)))
+    views = prepare_views(mesh, photos)
+    region = np.zeros(len(mesh.vertices), dtype=bool)
+    region[template.region("face")] = True
+    free, _ = _surface_fill(mesh, views, region, colour_consistency=False)
+    only_blue = np.full(len(mesh.triangles), 0b10, dtype=np.int64)
+    blue, _ = _surface_fill(mesh, views, region, colour_consistency=False, triangle_photos=only_blue)
+    seen = free.known & blue.known
+    assert seen.sum() > 500
+    assert np.median(free.colours[seen, 0]) > 0.3  # both photographs: some red in it
+    np.testing.assert_allclose(blue.colours[seen], np.tile((0.1, 0.1, 0.9), (seen.sum(), 1)), atol=0.02)
+    # A vertex is limited by every triangle around it.
+    tris = np.array([[0, 1, 2], [1, 2, 3]])
+    limited = vertex_photos(tris, np.array([0b01, 0b11]), 5)
+    np.testing.assert_array_equal(limited, [0b01, 0b01, 0b01, 0b11, -1])

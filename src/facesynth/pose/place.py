@@ -153,8 +153,13 @@ def _features(
     work_side: int,
 ) -> tuple[F64, NDArray[np.float32] | None]:
     """Features of ``image`` (inside ``mask`` when given) detected at ``work_side``: (N, 2)
-    positions in the image's own pixels and their descriptors (None when there are none). A
-    mask is cropped to its bounding box first: the detector's cost is the pixels it sees."""
+    positions in the image's own pixels and their descriptors (None when there are none).
+
+    With a mask, the image is cropped to the mask's bounding box (plus a margin of 16 working
+    pixels, so that descriptors and coarse scales near it see the photograph, not a reflected
+    border) first: the detector's cost is the pixels it sees. It also means that the
+    ``features`` best responses are kept inside the crop, not over the whole photograph (OpenCV
+    keeps its best before it applies the mask): more features on the head."""
     h, w = image.shape[:2]
     scale = work_side / max(h, w)
     x0 = y0 = 0
@@ -164,7 +169,7 @@ def _features(
         rows, cols = np.nonzero(mask)
         if rows.size == 0:
             return np.zeros((0, 2)), None
-        pad = 8
+        pad = int(np.ceil(16 / scale))
         y0, y1 = max(int(rows.min()) - pad, 0), min(int(rows.max()) + pad + 1, h)
         x0, x1 = max(int(cols.min()) - pad, 0), min(int(cols.max()) + pad + 1, w)
         crop = crop[y0:y1, x0:x1]

@@ -652,10 +652,11 @@ class Builder:
         """Place each of ``placed`` again against ``vertices`` (a better model than the one they
         were placed against), in the order they were placed, each against the marked
         photographs and those placed again before it (as the first placement did: a camera not
-        yet placed again would pull it toward its own error). One that is not placed this time
-        keeps its camera. Updates ``placed.json``; returns the photographs and a note for the summary."""
+        yet placed again would pull it toward its own error), with the features that placed it
+        first tried first. One that is not placed this time keeps its camera. Updates
+        ``placed.json``; returns the photographs and a note for the summary."""
         from facesynth.fit.silhouette import head_triangles
-        from facesynth.pose.place import FeatureCache, place_photo
+        from facesynth.pose.place import AFFINE_PLACE_OPTIONS, FeatureCache, PlaceOptions, place_photo
         from facesynth.rotation import rotation_angle_deg
         from facesynth.texture.photos import load_photos
 
@@ -668,23 +669,31 @@ class Builder:
         turned: dict[str, float] = {}
         for i, photo in enumerate(out):
             others = [*known, *out[:i]]
-            f = photo.camera.f
-            t = place_photo(
-                photo.image, vertices, triangles, others, focal_px=f, name=photo.name, cache=cache
-            )
+            first = report.get(photo.name, {})
+            # The features that placed it first, first: a view ASIFT placed, SIFT seldom does.
+            kinds = [PlaceOptions(), AFFINE_PLACE_OPTIONS]
+            if first.get("features") == "asift":
+                kinds.reverse()
+            for options in kinds:
+                f = photo.camera.f
+                t = place_photo(
+                    photo.image, vertices, triangles, others, focal_px=f, options=options, name=photo.name,
+                    cache=cache,
+                )  # fmt: skip
+                if t.camera is not None:
+                    break
             if t.camera is None:
                 continue
-            # A photograph's features go stale in the cache when its camera changes.
-            for key in [k for k in cache if k[0] == photo.name]:
-                del cache[key]
             turned[photo.name] = float(rotation_angle_deg(t.camera.R, photo.camera.R))
             out[i] = replace(photo, camera=t.camera)
             cameras[photo.name] = t.camera
             report[photo.name] = {
-                **report.get(photo.name, {}),
+                "matches": t.matches,
                 "inliers": t.inliers,
                 "rms_px": round(t.rms_px, 3),
                 "per_view": t.per_view,
+                "features": "asift" if options.affine_tilts else "sift",
+                "first_placement": {k: v for k, v in first.items() if k != "first_placement"},
                 "turned_when_placed_again_deg": round(turned[photo.name], 3),
             }
         folder.save_placed(cameras, left_out, report)

@@ -62,7 +62,7 @@ def extract_material_textures(
     corrections = None
     fill = None
     if fill_region is not None:
-        fill, corrections = _surface_fill(mesh, views, fill_region, colour_consistency)
+        fill, corrections = _surface_fill(mesh, views, fill_region, colour_consistency, triangle_photos)
     for name, tris, u_offset in mesh.texture_groups():
         atlas = extract_atlas(
             mesh,
@@ -84,19 +84,43 @@ def extract_material_textures(
     return out
 
 
+def vertex_photos(
+    triangles: NDArray[np.integer], triangle_photos: NDArray[np.int64], n_vertices: int
+) -> NDArray[np.int64]:
+    """(V,) the photographs (bitmask) every triangle around a vertex allows: a vertex on the
+    border of a part limited to some photographs (an ear, to the side views) is limited too.
+    A vertex of no triangle allows every photograph (-1)."""
+    tris = np.asarray(triangles, dtype=np.int64)
+    allowed = np.full(n_vertices, -1, dtype=np.int64)
+    bits = np.repeat(np.asarray(triangle_photos, dtype=np.int64), tris.shape[1])
+    np.bitwise_and.at(allowed, tris.ravel(), bits)
+    return allowed
+
+
 def _surface_fill(
-    mesh: TexturedMesh, views: list[PreparedView], region: NDArray[np.bool_], colour_consistency: bool
+    mesh: TexturedMesh,
+    views: list[PreparedView],
+    region: NDArray[np.bool_],
+    colour_consistency: bool,
+    triangle_photos: NDArray[np.int64] | None = None,
 ) -> tuple[SurfaceFill, dict[str, tuple[F64, F64]]]:
     """The fill of ``region`` from the photographs' colours at its vertices (each photograph
     blurred by :data:`FILL_SIGMA_PX`, so a vertex takes its patch's colour), and the colour
-    corrections estimated there."""
+    corrections estimated there. ``triangle_photos`` limits each vertex to the photographs all
+    its triangles allow (:func:`vertex_photos`), as the texels are."""
     reg = np.asarray(region, dtype=bool)
     if reg.shape != (len(mesh.vertices),):
         raise InputError(f"fill_region: expected ({len(mesh.vertices)},) bool, got shape {reg.shape}")
     idx = np.nonzero(reg)[0]
+    allowed = None
+    if triangle_photos is not None:
+        tp = np.asarray(triangle_photos, dtype=np.int64)
+        if tp.shape != (len(mesh.triangles),):
+            raise InputError(f"triangle_photos: expected one bitmask per triangle ({len(mesh.triangles)})")
+        allowed = np.ascontiguousarray(vertex_photos(mesh.triangles, tp, len(mesh.vertices))[idx])
     blurred = [(replace(p, image=split_bands(p.image, FILL_SIGMA_PX)[0]), z, f) for p, z, f in views]
     w, c, corrections = blend_points(
-        mesh.vertices[idx], mesh.normals[idx], blurred, colour_consistency=colour_consistency
+        mesh.vertices[idx], mesh.normals[idx], blurred, colour_consistency=colour_consistency, allowed=allowed
     )
     weights = np.zeros(len(reg))
     colours = np.full((len(reg), 3), np.nan)
