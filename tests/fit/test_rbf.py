@@ -126,16 +126,12 @@ def test_bad_input(template) -> None:
 SOLVER_AGREEMENT_TOL = 1e-7
 
 
-@pytest.mark.parametrize("kernel", KERNEL_NAMES)
-@pytest.mark.parametrize("smoothing", [0.0, 0.01])
-def test_the_fast_solve_is_the_eigen_solution(
-    template, kernel: str, smoothing: float, monkeypatch: pytest.MonkeyPatch
-) -> None:
+@pytest.fixture
+def cholesky_calls(monkeypatch: pytest.MonkeyPatch) -> list[bool]:
+    """Whether each reduced system was solved by Cholesky (True) or left to the eigen-solution."""
     from facesynth.fit import rbf as rbf_module
 
-    p = face_points(template, 600, 3)
-    u = np.random.default_rng(4).normal(0.0, 0.5, (600, 3))
-    calls = []
+    calls: list[bool] = []
     real = rbf_module._definite_solve
 
     def counted(M: np.ndarray, b: np.ndarray) -> object:
@@ -144,17 +140,29 @@ def test_the_fast_solve_is_the_eigen_solution(
         return out
 
     monkeypatch.setattr(rbf_module, "_definite_solve", counted)
+    return calls
+
+
+@pytest.mark.parametrize("kernel", KERNEL_NAMES)
+@pytest.mark.parametrize("smoothing", [0.0, 0.01])
+def test_the_fast_solve_is_the_eigen_solution(
+    template, kernel: str, smoothing: float, cholesky_calls: list[bool], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from facesynth.fit import rbf as rbf_module
+
+    p = face_points(template, 600, 3)
+    u = np.random.default_rng(4).normal(0.0, 0.5, (600, 3))
     fast = fit_rbf(p, u, kernel=kernel, smoothing=smoothing)  # type: ignore[arg-type]
     monkeypatch.setattr(rbf_module, "_definite_solve", lambda M, b: None)
     eigen = fit_rbf(p, u, kernel=kernel, smoothing=smoothing)  # type: ignore[arg-type]
     q = template.vertices[::50]
     np.testing.assert_allclose(fast(q), eigen(q), atol=SOLVER_AGREEMENT_TOL)
     if kernel in ("paper", "gaussian", "linear"):
-        assert calls == [True]  # definite (positive, or negative for r): Cholesky solved it
+        assert cholesky_calls == [True]  # definite (positive, or negative for r): Cholesky solved it
 
 
 def test_a_nearly_singular_system_falls_back_to_the_eigen_solution(
-    template, monkeypatch: pytest.MonkeyPatch
+    template, cholesky_calls: list[bool]
 ) -> None:
     # A Gaussian ten times wider than the face: its eigenvalues fall off past 1e-13 of the
     # largest, Cholesky declines, and the eigen-solution's cut gives a finite interpolant.
@@ -162,16 +170,7 @@ def test_a_nearly_singular_system_falls_back_to_the_eigen_solution(
 
     p = face_points(template, 300, 9)
     u = np.random.default_rng(10).normal(0.0, 0.5, (300, 3))
-    calls = []
-    real = rbf_module._definite_solve
-
-    def counted(M: np.ndarray, b: np.ndarray) -> object:
-        out = real(M, b)
-        calls.append(out is not None)
-        return out
-
-    monkeypatch.setattr(rbf_module, "_definite_solve", counted)
     f = fit_rbf(p, u, kernel="gaussian", scale=200.0)
-    assert calls == [False]
+    assert cholesky_calls == [False]
     assert f.condition <= 1.0 / rbf_module.EIGEN_CUTOFF
     assert np.all(np.isfinite(f(template.vertices[::50])))

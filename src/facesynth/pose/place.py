@@ -26,7 +26,8 @@ A photograph that shares too little with the others is not placed, with the reas
 from __future__ import annotations
 
 from collections.abc import MutableMapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import cv2
 import numpy as np
@@ -38,7 +39,14 @@ from facesynth.images import Photo
 from facesynth.render import rasterize
 from facesynth.typing import F64
 
-__all__ = ["AFFINE_PLACE_OPTIONS", "FeatureCache", "PlaceOptions", "Placement", "place_photo"]
+__all__ = [
+    "AFFINE_PLACE_OPTIONS",
+    "PLACE_TRIES",
+    "FeatureCache",
+    "PlaceOptions",
+    "Placement",
+    "place_photo",
+]
 
 
 @dataclass(frozen=True)
@@ -94,9 +102,12 @@ class PlaceOptions:
 # are noisier, so a smaller share of them agreeing is enough (random matches agree on no
 # camera: a photograph of noise still gets none).
 AFFINE_PLACE_OPTIONS = PlaceOptions(affine_tilts=2, min_inlier_share=0.1)
+# What a build tries, in order: plain SIFT, then ASIFT (6x the time) for what SIFT cannot place.
+PLACE_TRIES: tuple[PlaceOptions, ...] = (PlaceOptions(), AFFINE_PLACE_OPTIONS)
 
-# Features of a placed photograph (positions in its pixels, descriptors), kept between calls
-# for one mesh: name and affine_tilts -> (xy (N, 2), descriptors (N, 128)).
+# Features of a placed photograph lifted onto the mesh, kept between calls for one mesh and
+# camera: name and affine_tilts -> (points (N, 3), NaN where a feature is off the mesh;
+# descriptors (N, 128)).
 FeatureCache = MutableMapping[tuple[str, int], tuple[F64, NDArray[np.float32]]]
 
 
@@ -111,6 +122,7 @@ class Placement:
         rms_px: the inliers' reprojection RMS (pixels of the photograph).
         per_view: placed photograph -> its inlier matches.
         failure: why it was not placed (None when it was).
+        features: ``"sift"`` or ``"asift"``, the features it was matched by.
     """
 
     camera: Camera | None
@@ -119,6 +131,17 @@ class Placement:
     rms_px: float
     per_view: dict[str, int] = field(default_factory=dict)
     failure: str | None = None
+    features: str = "sift"
+
+    def report(self) -> dict[str, Any]:
+        """What it measured, for ``placed.json``."""
+        return {
+            "matches": self.matches,
+            "inliers": self.inliers,
+            "rms_px": round(self.rms_px, 3),
+            "per_view": self.per_view,
+            "features": self.features,
+        }
 
 
 def _grey(image: NDArray[np.floating], scale: float) -> NDArray[np.uint8]:
@@ -184,6 +207,31 @@ def _features(
     return xy, np.asarray(desc, dtype=np.float32)
 
 
+def _lifted_features(
+    detector: cv2.Feature2D, photo: Photo, vertices: F64, triangles: NDArray[np.integer], work_side: int
+) -> tuple[F64, NDArray[np.float32]]:
+    """The features of a placed photograph where the model covers it (and its mask, if any),
+    each lifted onto the mesh: (N, 3) points, NaN where a feature's pixel is off the surface,
+    and their (N, 128) descriptors."""
+    # Back faces culled: a feature seen through the eyes' or mouth's opening of the head
+    # surface would otherwise be lifted onto the inside of the skull.
+    cam = photo.camera
+    frag = rasterize(cam, vertices, triangles, cull_backfaces=True)
+    cover = frag.mask if photo.mask is None else frag.mask & photo.mask
+    xy, desc = _features(detector, photo.image, cover, work_side)
+    if desc is None:
+        return np.zeros((0, 3)), np.zeros((0, 128), np.float32)
+    col = np.clip(np.round(xy[:, 0]).astype(np.int64), 0, cam.width - 1)
+    row = np.clip(np.round(xy[:, 1]).astype(np.int64), 0, cam.height - 1)
+    tri = frag.triangle[row, col]
+    ok = tri >= 0
+    points = np.full((len(xy), 3), np.nan)
+    corners = np.asarray(triangles)[tri[ok]]
+    bary = frag.bary[row[ok], col[ok]].astype(np.float64)
+    points[ok] = np.einsum("nk,nkd->nd", bary, vertices[corners])
+    return points, desc
+
+
 def place_photo(
     image: NDArray[np.floating],
     vertices: F64,
@@ -213,6 +261,22 @@ def place_photo(
         InputError: no placed photographs, a focal length that is not positive, a bad image.
     """
     opts = PlaceOptions() if options is None else options
+    found = _place(image, vertices, triangles, placed, focal_px=focal_px, opts=opts, name=name, cache=cache)
+    return replace(found, features="asift" if opts.affine_tilts else "sift")
+
+
+def _place(
+    image: NDArray[np.floating],
+    vertices: F64,
+    triangles: NDArray[np.integer],
+    placed: Sequence[Photo],
+    *,
+    focal_px: float,
+    opts: PlaceOptions,
+    name: str = "photograph",
+    cache: FeatureCache | None = None,
+) -> Placement:
+    """:func:`place_photo` with its options resolved."""
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"{name}: expected an (H, W, 3) image, got shape {img.shape}")
@@ -232,35 +296,22 @@ def place_photo(
     pix: list[F64] = []
     source: list[str] = []
     for photo in placed:
-        cam = photo.camera
-        # Back faces culled: a feature seen through the eyes' or mouth's opening of the head
-        # surface would otherwise be lifted onto the inside of the skull.
-        frag = rasterize(cam, vertices, triangles, cull_backfaces=True)
         key = (photo.name, opts.affine_tilts)
         if cache is not None and key in cache:
-            xy_o_all, desc_o = cache[key]
+            lifted, desc_o = cache[key]
         else:
-            cover = frag.mask if photo.mask is None else frag.mask & photo.mask
-            xy_o_all, found_desc = _features(detector, photo.image, cover, opts.work_side)
-            desc_o = np.zeros((0, 128), np.float32) if found_desc is None else found_desc
+            lifted, desc_o = _lifted_features(detector, photo, vertices, triangles, opts.work_side)
             if cache is not None:
-                cache[key] = (xy_o_all, desc_o)
+                cache[key] = (lifted, desc_o)
         if len(desc_o) < 2:
             continue
         pairs = matcher.knnMatch(desc, desc_o, k=2)
         good = [m[0] for m in pairs if len(m) == 2 and m[0].distance < opts.ratio * m[1].distance]
-        if not good:
-            continue
-        xy_o = xy_o_all[[m.trainIdx for m in good]]
-        col = np.clip(np.round(xy_o[:, 0]).astype(np.int64), 0, cam.width - 1)
-        row = np.clip(np.round(xy_o[:, 1]).astype(np.int64), 0, cam.height - 1)
-        tri = frag.triangle[row, col]
-        ok = tri >= 0
+        pts = lifted[[m.trainIdx for m in good]].reshape(-1, 3)
+        ok = np.isfinite(pts[:, 0])
         if not ok.any():
             continue
-        t = np.asarray(triangles)[tri[ok]]
-        bary = frag.bary[row[ok], col[ok]].astype(np.float64)
-        obj.append(np.einsum("nk,nkd->nd", bary, vertices[t]))
+        obj.append(pts[ok])
         pix.append(xy_new[[m.queryIdx for m, keep in zip(good, ok, strict=True) if keep]])
         source += [photo.name] * int(ok.sum())
     n = sum(len(p) for p in pix)

@@ -588,7 +588,7 @@ class Builder:
         out: list[Photo] = []
         if faceless:
             from facesynth.fit.silhouette import head_triangles
-            from facesynth.pose.place import AFFINE_PLACE_OPTIONS, FeatureCache, PlaceOptions, place_photo
+            from facesynth.pose.place import PLACE_TRIES, FeatureCache, place_photo
             from facesynth.texture.photos import load_photos
 
             known = load_photos(ann, cams, error=ProjectError)
@@ -596,8 +596,7 @@ class Builder:
             remaining = {v: self.photo_image(entry, folder, v) for v in faceless}
             cache: FeatureCache = {}
             while remaining:
-                # Plain SIFT first; ASIFT (6x the time) only for what it cannot place.
-                for options in (PlaceOptions(), AFFINE_PLACE_OPTIONS):
+                for options in PLACE_TRIES:
                     tries = {
                         v: place_photo(
                             image,
@@ -624,13 +623,7 @@ class Builder:
                 assert t.camera is not None
                 cameras[best] = t.camera
                 out.append(Photo(name=best, camera=t.camera, image=remaining.pop(best)))
-                report[best] = {
-                    "matches": t.matches,
-                    "inliers": t.inliers,
-                    "rms_px": round(t.rms_px, 3),
-                    "per_view": t.per_view,
-                    "features": "asift" if options.affine_tilts else "sift",
-                }
+                report[best] = t.report()
         folder.save_placed(cameras, left_out, report)
         if not faceless:
             return out, ""
@@ -656,7 +649,7 @@ class Builder:
         first tried first. One that is not placed this time keeps its camera. Updates
         ``placed.json``; returns the photographs and a note for the summary."""
         from facesynth.fit.silhouette import head_triangles
-        from facesynth.pose.place import AFFINE_PLACE_OPTIONS, FeatureCache, PlaceOptions, place_photo
+        from facesynth.pose.place import PLACE_TRIES, FeatureCache, place_photo
         from facesynth.rotation import rotation_angle_deg
         from facesynth.texture.photos import load_photos
 
@@ -671,9 +664,7 @@ class Builder:
             others = [*known, *out[:i]]
             first = report.get(photo.name, {})
             # The features that placed it first, first: a view ASIFT placed, SIFT seldom does.
-            kinds = [PlaceOptions(), AFFINE_PLACE_OPTIONS]
-            if first.get("features") == "asift":
-                kinds.reverse()
+            kinds = PLACE_TRIES[::-1] if first.get("features") == "asift" else PLACE_TRIES
             for options in kinds:
                 f = photo.camera.f
                 t = place_photo(
@@ -688,11 +679,7 @@ class Builder:
             out[i] = replace(photo, camera=t.camera)
             cameras[photo.name] = t.camera
             report[photo.name] = {
-                "matches": t.matches,
-                "inliers": t.inliers,
-                "rms_px": round(t.rms_px, 3),
-                "per_view": t.per_view,
-                "features": "asift" if options.affine_tilts else "sift",
+                **t.report(),
                 "first_placement": {k: v for k, v in first.items() if k != "first_placement"},
                 "turned_when_placed_again_deg": round(turned[photo.name], 3),
             }
