@@ -21,11 +21,19 @@ from facesynth.pose.session import (
     SessionPoseResult,
     recover_session_pose,
 )
+from facesynth.pose.track_bundle import (
+    TrackBundleOptions,
+    TrackBundleResult,
+    TrackedExpression,
+    refine_with_tracks,
+)
+from facesynth.pose.tracks import FeatureTracks, TrackOptions, find_tracks
 
 __all__ = [
     "CAMERA_MODELS",
     "BundleInfo",
     "CameraModel",
+    "FeatureTracks",
     "FocalMode",
     "OutlierDrop",
     "PhotoPoseOptions",
@@ -37,12 +45,18 @@ __all__ = [
     "RigCamera",
     "SessionPoseOptions",
     "SessionPoseResult",
+    "TrackBundleOptions",
+    "TrackBundleResult",
+    "TrackOptions",
+    "TrackedExpression",
     "build_problem",
     "bundle_adjust",
     "compare_poses",
     "drop_outliers",
+    "find_tracks",
     "hint_from_landmarks",
     "recover_photo_pose",
     "recover_pose",
     "recover_session_pose",
+    "refine_with_tracks",
 ]

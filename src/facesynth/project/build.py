@@ -307,8 +307,12 @@ def _run_session_pose(
             outcomes.append(StageOutcome(n, "build", "failed", 0.0, session.failed[n]))
             continue
         msg = session.summaries[n]
-        states[n].record("pose", inputs, [folder.cameras.name], {"seconds": round(dt, 2), "summary": msg})
-        outcomes.append(StageOutcome(n, "pose", "done", dt, msg))
+        figures = dict(session.figures.get(n, {}))
+        info: dict[str, Any] = {"seconds": round(dt, 2), "summary": msg}
+        if figures:
+            info["figures"] = figures
+        states[n].record("pose", inputs, [folder.cameras.name], info)
+        outcomes.append(StageOutcome(n, "pose", "done", dt, msg, figures=figures))
         log(f"{n}/pose: {msg} ({dt:.1f} s for the session)")
 
 

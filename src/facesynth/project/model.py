@@ -133,6 +133,9 @@ class BuildSettings:
             the mask's outline (:func:`facesynth.fit.silhouette.refine_with_silhouettes`), so
             the skull, hair volume, ears and jaw take the person's shape; the fit stage then
             cuts the masks (from the fit to the marks) and the texture stage uses them.
+        feature_tracks: adjust the pose stage's cameras to features found in several
+            photographs (:func:`facesynth.pose.refine_with_tracks`): the landmarks alone leave
+            the angles between many close views and the focal length poorly determined.
     """
 
     focal_mode: FocalMode = "shared"
@@ -146,6 +149,7 @@ class BuildSettings:
     texture_blend: TextureBlend = "multiband"
     register_photos: bool = True
     silhouettes: bool = True
+    feature_tracks: bool = True
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -184,6 +188,10 @@ class BuildSettings:
             )
         if not isinstance(self.silhouettes, bool):
             raise ProjectError(f"settings.silhouettes: expected true or false, got {self.silhouettes!r}")
+        if not isinstance(self.feature_tracks, bool):
+            raise ProjectError(
+                f"settings.feature_tracks: expected true or false, got {self.feature_tracks!r}"
+            )
 
     @property
     def fit_cuts_masks(self) -> bool:
@@ -203,6 +211,7 @@ class BuildSettings:
             "texture_blend": self.texture_blend,
             "register_photos": self.register_photos,
             "silhouettes": self.silhouettes,
+            "feature_tracks": self.feature_tracks,
         }
 
 
@@ -311,6 +320,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         texture_blend=s.get("texture_blend", defaults.texture_blend),
         register_photos=s.get("register_photos", defaults.register_photos),
         silhouettes=s.get("silhouettes", defaults.silhouettes),
+        feature_tracks=s.get("feature_tracks", defaults.feature_tracks),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

@@ -7,27 +7,34 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import partial
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+from scipy.ndimage import binary_dilation
 
 from facesynth.annotations import Annotations, ImageInfo
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
-from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
+from facesynth.errors import FacesynthError, InputError, InsufficientDataError, ProjectError
 from facesynth.images import Photo, load_image, save_image
 from facesynth.lens import Calibration, Intrinsics, load_calibration, undistort_image
 from facesynth.pose import (
+    FeatureTracks,
     PhotoPoseOptions,
     PhotoPoseResult,
     SessionPoseOptions,
+    TrackBundleOptions,
+    TrackedExpression,
+    find_tracks,
     hint_from_landmarks,
     recover_photo_pose,
     recover_session_pose,
+    refine_with_tracks,
 )
+from facesynth.pose.track_bundle import MIN_PHOTOS as TRACK_MIN_PHOTOS
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project
 from facesynth.project.state import digest_files, file_digest
@@ -62,11 +69,22 @@ class StagePlan:
 
 @dataclass(frozen=True)
 class SessionPose:
-    """What :meth:`Builder.session_pose` did: expression -> its one-line summary, and
-    expression -> why its cameras could not be recovered."""
+    """What :meth:`Builder.session_pose` did: expression -> its one-line summary, expression ->
+    why its cameras could not be recovered, and expression -> its figures for build.json."""
 
     summaries: Mapping[str, str]
     failed: Mapping[str, str]
+    figures: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TrackAdjustment:
+    """What :meth:`Builder.adjust_to_tracks` did, per expression: its cameras (adjusted, or the
+    starting ones where the adjustment was not kept), a note for its summary, its figures."""
+
+    cameras: dict[str, CameraSet]
+    notes: dict[str, str]
+    figures: dict[str, dict[str, Any]]
 
 
 class BuildLog:
@@ -110,6 +128,13 @@ MAX_UNSEEN_FRACTION = 0.5
 # Focal lengths, in units of the photograph's longer side, that any real camera has: a fisheye
 # is about 0.3, a phone 0.8-1.2, the rigs here 1.6-3; two people's photographs gave 0.19.
 FOCAL_FACTOR_RANGE = (0.4, 15.0)
+# Feature tracks are looked for this far (a fraction of the photograph's longer side) beyond
+# the template's projection: the person's head is the template's only roughly.
+TRACK_REGION_MARGIN = 0.02
+# Cameras adjusted to the tracks are not kept when the marks then reproject worse than this
+# factor (plus a pixel) times their error under the landmarks' own solution: the marks and the
+# tracks disagree on the geometry, and nothing says which is right.
+TRACK_MAX_MARK_FACTOR = 2.0
 
 
 class Builder:
@@ -174,7 +199,11 @@ class Builder:
             ),
             StagePlan(
                 "pose",
-                partial(digest_files, [folder.annotations, *photos], [settings["focal_mode"], calib]),
+                partial(
+                    digest_files,
+                    [folder.annotations, *photos],
+                    [settings["focal_mode"], settings["feature_tracks"], calib],
+                ),
                 (folder.cameras.name,),
                 self.pose,
             ),
@@ -395,16 +424,97 @@ class Builder:
         ann = folder.load_annotations()
         options = self._pose_options(entry, ann)
         solved = recover_photo_pose(ann, self.template, options)
-        folder.save_cameras(solved.to_camera_set())
-        self._check_focal(solved.pose.cameras)
+        cameras = solved.to_camera_set()
         self.figures = {
             "rms_px": round(float(solved.pose.rms_px), 3),
             "outliers_dropped": solved.dropped,
-            "focal_px": {v: round(float(c.f), 1) for v, c in solved.pose.cameras.items()},
             "focal_std_px": {v: round(x, 1) for v, x in solved.focal_std_px.items()},
             "focal_known": solved.focal_known,
         }
-        return _pose_summary(solved)
+        tracked = ""
+        if self.project.settings.feature_tracks:
+            focal = "fixed" if solved.focal_known else self.project.settings.focal_mode
+            adjusted = self.adjust_to_tracks(
+                {entry.name: (entry, ann, cameras)}, TrackBundleOptions(focal=focal)
+            )
+            cameras = adjusted.cameras[entry.name]
+            tracked = adjusted.notes[entry.name]
+            self.figures["tracks"] = adjusted.figures[entry.name]
+        folder.save_cameras(cameras)
+        self._check_focal(cameras.cameras)
+        self.figures["focal_px"] = {v: round(float(c.f), 1) for v, c in cameras.cameras.items()}
+        return _pose_summary(solved) + tracked
+
+    def adjust_to_tracks(
+        self,
+        expressions: Mapping[str, tuple[ExpressionEntry, Annotations, CameraSet]],
+        options: TrackBundleOptions,
+    ) -> TrackAdjustment:
+        """The cameras of ``expressions`` adjusted to feature tracks between their photographs
+        and to their marks (:func:`facesynth.pose.refine_with_tracks`), each expression's
+        features looked for where the template, placed by the landmarks' cameras, covers its
+        photographs. An adjustment that reprojects the marks far worse than the landmarks'
+        solution is not kept."""
+        from facesynth.render import rasterize
+
+        tracked: dict[str, TrackedExpression] = {}
+        for name, (entry, ann, cams) in expressions.items():
+            if not options.rig and len(cams.cameras) < TRACK_MIN_PHOTOS:
+                # Not worth looking for: they would not be used (refine_with_tracks says why).
+                tracked[name] = TrackedExpression(cams, ann, FeatureTracks.none(tuple(cams.cameras)))
+                continue
+            folder = self.project.folder(name)
+            images = {v: self.photo_image(entry, folder, v) for v in cams.cameras}
+            regions = {}
+            for v, cam in cams.cameras.items():
+                cover = rasterize(cam, self.template.vertices, self.template.triangles).mask
+                # A margin: the head is the template's only roughly (hair, ears).
+                grow = max(3, int(TRACK_REGION_MARGIN * max(cam.width, cam.height)))
+                regions[v] = binary_dilation(cover, iterations=grow)
+            tracked[name] = TrackedExpression(cams, ann, find_tracks(images, regions))
+        result = refine_with_tracks(tracked, options)
+        out = TrackAdjustment({}, {}, {})
+        for name, (_, _, cams) in expressions.items():
+            if name not in result.track_rms_px:
+                out.cameras[name] = cams
+                n = tracked[name].tracks.n_tracks
+                why = [x.removeprefix(f"{name}: ") for x in result.notes]
+                out.notes[name] = "; " + "; ".join(why or [f"{n} feature tracks: too few, cameras kept"])
+                out.figures[name] = {
+                    "tracks": n,
+                    "kept": False,
+                    "focal_std": {g: round(x, 4) for g, x in result.focal_std.items()},
+                }
+                continue
+            marks = result.mark_rms_px[name]
+            tr = result.track_rms_px[name]
+            figures = {
+                "tracks": result.tracks[name],
+                "track_rms_px": [round(tr[0], 3), round(tr[1], 3)],
+                "mark_rms_px": [round(marks[0], 3), round(marks[1], 3)],
+                "focal_before_px": {v: round(f[0], 1) for v, f in result.focal_px[name].items()},
+                "focal_std": {g: round(x, 4) for g, x in result.focal_std.items()},
+            }
+            if marks[1] > TRACK_MAX_MARK_FACTOR * marks[0] + 1.0:
+                out.cameras[name] = cams
+                out.notes[name] = (
+                    f"; adjusted to {result.tracks[name]} feature tracks the marks reproject at "
+                    f"{marks[1]:.2f} px (from {marks[0]:.2f}): not kept"
+                )
+                figures["kept"] = False
+            else:
+                out.cameras[name] = result.cameras[name]
+                focal = sorted({round(c.f) for c in result.cameras[name].cameras.values()})
+                out.notes[name] = (
+                    f"; adjusted to {result.tracks[name]} feature tracks (RMS {tr[0]:.2f} -> {tr[1]:.2f} px; "
+                    f"marks {marks[0]:.2f} -> {marks[1]:.2f} px), focal lengths "
+                    + ", ".join(map(str, focal))
+                    + " px"
+                )
+                figures["kept"] = True
+            out.notes[name] += "".join(f"; {n}" for n in result.notes)
+            out.figures[name] = figures
+        return out
 
     def _check_focal(self, cameras: Mapping[str, Camera]) -> None:
         low, high = FOCAL_FACTOR_RANGE
@@ -425,7 +535,9 @@ class Builder:
         for name, entry in entries.items():
             files += [self.project.folder(name).annotations, *self.photo_files(entry)]
         s = self.project.settings
-        return digest_files(files, [s.focal_mode, s.camera_model, self.calibration_digest, list(entries)])
+        return digest_files(
+            files, [s.focal_mode, s.camera_model, s.feature_tracks, self.calibration_digest, list(entries)]
+        )
 
     def session_pose(self, entries: Mapping[str, ExpressionEntry]) -> SessionPose:
         """The pose stage of every expression at once, under the project's camera model
@@ -471,21 +583,55 @@ class Builder:
             )
             if result.failure is not None:
                 why_alone = f"the joint solution was not kept: {result.failure.message}"
+        cameras = {
+            name: solved.to_camera_set() if why_alone is not None else result.camera_set(name)
+            for name, solved in starts.items()
+        }
+        tracked = TrackAdjustment(cameras, dict.fromkeys(starts, ""), {})
+        if self.project.settings.feature_tracks:
+            tracked = self._session_tracks(entries, starts, cameras, why_alone is None, known is not None)
         for name, solved in starts.items():
-            folder = self.project.folder(name)
+            self.project.folder(name).save_cameras(tracked.cameras[name])
             if why_alone is not None:
-                folder.save_cameras(solved.to_camera_set())
                 summaries[name] = f"{_pose_summary(solved)}; its own cameras ({why_alone})"
-                continue
-            folder.save_cameras(result.camera_set(name))
-            focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras[name].items())
-            summaries[name] = (
-                f"{model} over {len(starts)} expression(s): RMS {result.expression_rms_px[name]:.2f} px "
-                f"(alone {result.start_rms_px[name]:.2f} px, start: {solved.start}), "
-                f"{solved.dropped} outlier mark(s) dropped, focal lengths {focal} px"
-                + (" (known)" if known is not None else " (shared by the session)")
-            )
-        return SessionPose(summaries, failed)
+            else:
+                focal = ", ".join(f"{v} {c.f:.0f}" for v, c in result.cameras[name].items())
+                summaries[name] = (
+                    f"{model} over {len(starts)} expression(s): RMS {result.expression_rms_px[name]:.2f} px "
+                    f"(alone {result.start_rms_px[name]:.2f} px, start: {solved.start}), "
+                    f"{solved.dropped} outlier mark(s) dropped, focal lengths {focal} px"
+                    + (" (known)" if known is not None else " (shared by the session)")
+                )
+            summaries[name] += tracked.notes[name]
+        return SessionPose(summaries, failed, {n: {"tracks": f} for n, f in tracked.figures.items()})
+
+    def _session_tracks(
+        self,
+        entries: Mapping[str, ExpressionEntry],
+        starts: Mapping[str, PhotoPoseResult],
+        cameras: Mapping[str, CameraSet],
+        joint: bool,
+        known: bool,
+    ) -> TrackAdjustment:
+        """The session's cameras adjusted to feature tracks: together under the session's
+        camera model when its joint solution was kept, else each expression alone."""
+        s = self.project.settings
+        focal = "fixed" if known else s.focal_mode
+        inputs = {n: (entries[n], starts[n].annotations, cameras[n]) for n in starts}
+        if joint:
+            options = TrackBundleOptions(focal=focal, rig=s.camera_model == "fixed-rig")
+            try:
+                return self.adjust_to_tracks(inputs, options)
+            except InputError as exc:  # e.g. an expression without the rig's reference camera
+                why = f"; feature tracks not used ({exc})"
+                return TrackAdjustment(dict(cameras), dict.fromkeys(starts, why), {})
+        out = TrackAdjustment({}, {}, {})
+        for name, one in inputs.items():
+            alone = self.adjust_to_tracks({name: one}, TrackBundleOptions(focal=focal))
+            out.cameras.update(alone.cameras)
+            out.notes.update(alone.notes)
+            out.figures.update(alone.figures)
+        return out
 
     def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
         from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo, seat_teeth
