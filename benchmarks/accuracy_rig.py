@@ -24,6 +24,10 @@ expressions together:
   session would give with a lens free of distortion. It separates the part of the focal error
   that the lens's barrel distortion causes (which landmarks in the middle of the image cannot
   tell apart from perspective) from the rest.
+* ``fixed-rig, self-calibrated``: uncalibrated, then each camera's focal length and radial
+  distortion estimated from the feature tracks of the five expressions
+  (:func:`facesynth.project.self_calibrate`) and the poses recovered again with them known, as
+  with a calibration; the focal errors are those of the self-calibration.
 
 Printed per expression: the error of the recovered rotation of the left and right cameras
 relative to the middle one (degrees; the rig's are about 20 deg), and each focal length's error
@@ -45,7 +49,7 @@ from facesynth.camera_file import load_cameras
 from facesynth.images import load_image, save_image
 from facesynth.lens import Intrinsics, calibrate_checkerboard, save_calibration, undistort_image
 from facesynth.paths import data_root
-from facesynth.project import BuildSettings, add_photos, init_project
+from facesynth.project import BuildSettings, add_photos, init_project, self_calibrate, set_calibration
 from facesynth.project.build import build_project
 from facesynth.rotation import rotation_angle_deg
 
@@ -80,6 +84,7 @@ def main() -> None:
         "fixed-rig": (rigged, False, False),
         "fixed-rig, known-intrinsics": (rigged, True, False),
         "fixed-rig, undistorted": (rigged, False, True),
+        "fixed-rig, self-calibrated": (rigged, False, False),
     }
     with tempfile.TemporaryDirectory() as tmp:
         save_calibration(Path(tmp) / "calibration.json", rig)
@@ -96,6 +101,12 @@ def main() -> None:
                 add_photos(root, expr, photos)
             t0 = time.perf_counter()
             report = _pose_only(root)
+            if label.endswith("self-calibrated"):
+                # The cameras' focal lengths and distortion from the photographs' own tracks,
+                # then the build again as with a calibration (facesynth self-calibrate --apply).
+                found = self_calibrate(root)
+                set_calibration(root, found.calibration)
+                report = _pose_only(root)
             elapsed = time.perf_counter() - t0
             for expr in args.expressions:
                 if expr in report and "skipped" not in report[expr]:

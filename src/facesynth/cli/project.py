@@ -1,4 +1,5 @@
-"""``facesynth init | add | build | locate | export | calibrate``: the project commands."""
+"""``facesynth init | add | build | locate | export | calibrate | self-calibrate``: the project
+commands."""
 
 from __future__ import annotations
 
@@ -299,6 +300,36 @@ def register_export(sub: Subcommands) -> None:
     exp.set_defaults(func=_cmd_export)
 
 
+def _cmd_self_calibrate(args: argparse.Namespace) -> int:
+    from facesynth.lens import save_calibration
+    from facesynth.project import build_project, self_calibrate, set_calibration
+
+    report = build_project(args.project, until="pose", only=args.expression or None)
+    if report.failed:
+        for name, why in report.failed.items():
+            print(f"{name}: {why}")
+        return 2
+    found = self_calibrate(args.project, expressions=args.expression or None)
+    for name, intr in found.calibration.cameras.items():
+        std = found.focal_std.get(name)
+        print(
+            f"{name:>10}: f={intr.f:8.1f} px"
+            + (f" +- {100 * std:.1f} %" if std is not None else "")
+            + f" (pose stage: {found.start_focal_px[name]:.1f})  k1={intr.distortion[0]:+.3f}"
+        )
+    print(
+        f"from {sum(found.tracks.values())} feature tracks in {len(found.tracks)} expression(s), "
+        f"RMS {found.calibration.rms_px:.2f} px"
+    )
+    if args.output:
+        save_calibration(args.output, found.calibration)
+        print(f"wrote {args.output}")
+    if args.apply:
+        set_calibration(args.project, found.calibration)
+        print(f"{args.project}: uses it now; the next facesynth build runs every stage again")
+    return 0
+
+
 def register_calibrate(sub: Subcommands) -> None:
     cal = sub.add_parser("calibrate", help="calibrate cameras from checkerboard frames (OpenCV)")
     cal.add_argument("folders", nargs="+", help="one folder of frames per camera (named after the camera)")
@@ -306,3 +337,22 @@ def register_calibrate(sub: Subcommands) -> None:
     cal.add_argument("--pattern", help="inner corners COLSxROWS (default: try common boards)")
     cal.add_argument("--square", type=float, default=1.0, help="square side (default 1.0)")
     cal.set_defaults(func=_cmd_calibrate)
+    selfcal = sub.add_parser(
+        "self-calibrate",
+        help="estimate the cameras' focal lengths and lens distortion from a project's own photographs",
+        description=(
+            "Runs the build up to the pose stage, then estimates each camera's (by photograph name) "
+            "focal length and radial distortion k1 from feature tracks over every expression (one rig "
+            "with settings.camera_model fixed-rig). Without a checkerboard, a lens's barrel distortion "
+            "otherwise lengthens the recovered focal lengths."
+        ),
+    )
+    selfcal.add_argument("project", help="the project folder")
+    selfcal.add_argument("-o", "--output", help="also write the facesynth/calibration@1 file here")
+    selfcal.add_argument(
+        "--apply", action="store_true", help="make the project use it (every stage then runs again)"
+    )
+    selfcal.add_argument(
+        "--expression", action="append", help="calibrate from this expression only (repeatable; default all)"
+    )
+    selfcal.set_defaults(func=_cmd_self_calibrate)

@@ -76,6 +76,10 @@ class TrackBundleOptions:
             (one per camera name, shared by the expressions) or ``"fixed"`` (kept).
         rig: the photographs named alike in different expressions are one camera of a fixed
             rig (see the module's docstring).
+        k1: also estimate each camera's (by name) radial distortion, OpenCV's ``k1``: pixels
+            ``c + f n (1 + k1 |n|^2)`` for the normalised image point ``n``. A lens's barrel
+            distortion, left out, is taken for perspective and lengthens the focal length
+            (the UTwente rig: k1 about -0.17, focal lengths 20 % long).
         track_sigma_px, mark_sigma_px: the standard deviation of a track's and of a mark's
             position, per 1024 pixels of the photograph's longer side (a SIFT feature is found
             to a fraction of a pixel; a detected landmark slides by a pixel or two with the
@@ -90,6 +94,7 @@ class TrackBundleOptions:
 
     focal: TrackFocal = "shared"
     rig: bool = False
+    k1: bool = False
     track_sigma_px: float = 0.5
     mark_sigma_px: float = 2.0
     huber: float = 2.0
@@ -139,6 +144,8 @@ class TrackBundleResult:
         focal_std: focal group -> the first-order relative standard deviation of its focal
             length given the tracks; above :data:`MAX_FOCAL_STD` the cameras are kept as they
             were.
+        k1: expression -> view -> the radial distortion coefficient found (``options.k1``);
+            the cameras are then pinholes for the undistorted photographs.
     """
 
     cameras: dict[str, CameraSet]
@@ -150,77 +157,108 @@ class TrackBundleResult:
     dropped: int
     notes: list[str] = field(default_factory=list)
     focal_std: dict[str, float] = field(default_factory=dict)
+    k1: dict[str, dict[str, float]] = field(default_factory=dict)
 
+
+# Unknowns of one photograph the camera models map onto: rotation (3), translation (3), log f, k1.
+PER_PHOTO = 8
 
 # --------------------------------------------------------------------------------------------
 # Camera models: the photographs' (R, t, f) as functions of theta, and D = d(photo)/d theta.
 
 
-class _Focal:
-    """Focal lengths by group: log f per free group, or fixed."""
+class _Lens:
+    """The photographs' focal lengths (log f per free group, or fixed) and, optionally, one
+    radial distortion coefficient per group of camera names (0 where not estimated)."""
 
-    def __init__(self, f0: F64, groups: list[str] | None) -> None:
+    def __init__(self, f0: F64, groups: list[str] | None, k1_groups: list[str] | None) -> None:
         self.f = f0.copy()
         self.free = groups is not None
-        if groups is None:
-            self.names: tuple[str, ...] = ()
-            self.index = np.zeros(len(f0), dtype=np.int64)
-            self.value = np.zeros(0)
-            return
-        self.names = tuple(dict.fromkeys(groups))
-        self.index = np.array([self.names.index(g) for g in groups], dtype=np.int64)
-        # Each group starts at the geometric mean of its photographs' focal lengths.
-        self.value = np.array([np.exp(np.mean(np.log(f0[self.index == g]))) for g in range(len(self.names))])
+        self.names: tuple[str, ...] = ()
+        self.index = np.zeros(len(f0), dtype=np.int64)
+        self.value = np.zeros(0)
+        if groups is not None:
+            self.names = tuple(dict.fromkeys(groups))
+            self.index = np.array([self.names.index(g) for g in groups], dtype=np.int64)
+            # Each group starts at the geometric mean of its photographs' focal lengths.
+            self.value = np.array(
+                [np.exp(np.mean(np.log(f0[self.index == g]))) for g in range(len(self.names))]
+            )
+        self.k1_names: tuple[str, ...] = ()
+        self.k1_index = np.zeros(len(f0), dtype=np.int64)
+        self.k1_value = np.zeros(0)
+        if k1_groups is not None:
+            self.k1_names = tuple(dict.fromkeys(k1_groups))
+            self.k1_index = np.array([self.k1_names.index(g) for g in k1_groups], dtype=np.int64)
+            self.k1_value = np.zeros(len(self.k1_names))
+
+    @property
+    def n_focal(self) -> int:
+        return len(self.value)
 
     @property
     def n(self) -> int:
-        return len(self.value)
+        return len(self.value) + len(self.k1_value)
 
     def focal(self) -> F64:
         return self.value[self.index] if self.free else self.f
 
+    def k1(self) -> F64:
+        return self.k1_value[self.k1_index] if len(self.k1_value) else np.zeros(len(self.f))
+
     def apply(self, step: F64) -> None:
         if self.free:
-            self.value = self.value * np.exp(step)
+            self.value = self.value * np.exp(step[: self.n_focal])
+        self.k1_value = self.k1_value + step[self.n_focal :]
 
     def fill(self, D: F64, offset: int) -> None:
+        rows = PER_PHOTO * np.arange(len(self.f))
         if self.free:
-            D[7 * np.arange(len(self.index)) + 6, offset + self.index] = 1.0
+            D[rows + 6, offset + self.index] = 1.0
+        if len(self.k1_value):
+            D[rows + 7, offset + self.n_focal + self.k1_index] = 1.0
+
+    def save(self) -> tuple[F64, F64]:
+        return self.value.copy(), self.k1_value.copy()
+
+    def restore(self, saved: tuple[F64, F64]) -> None:
+        self.value, self.k1_value = saved
 
 
 class _PerPhoto:
     """Each photograph its own pose."""
 
-    def __init__(self, R: F64, t: F64, focal: _Focal) -> None:
-        self.R, self.t, self.focal_model = R.copy(), t.copy(), focal
+    def __init__(self, R: F64, t: F64, lens: _Lens) -> None:
+        self.R, self.t, self.lens = R.copy(), t.copy(), lens
         self.C = len(R)
+        self.lens_offset = 6 * self.C
 
     @property
     def n(self) -> int:
-        return 6 * self.C + self.focal_model.n
+        return 6 * self.C + self.lens.n
 
-    def cameras(self) -> tuple[F64, F64, F64]:
-        return self.R, self.t, self.focal_model.focal()
+    def cameras(self) -> tuple[F64, F64, F64, F64]:
+        return self.R, self.t, self.lens.focal(), self.lens.k1()
 
     def D(self) -> F64:
-        D = np.zeros((7 * self.C, self.n))
+        D = np.zeros((PER_PHOTO * self.C, self.n))
         for c in range(self.C):
-            D[7 * c : 7 * c + 6, 6 * c : 6 * c + 6] = np.eye(6)
-        self.focal_model.fill(D, 6 * self.C)
+            D[PER_PHOTO * c : PER_PHOTO * c + 6, 6 * c : 6 * c + 6] = np.eye(6)
+        self.lens.fill(D, 6 * self.C)
         return D
 
     def apply(self, step: F64) -> None:
         s = step[: 6 * self.C].reshape(self.C, 6)
         self.R = rodrigues(s[:, :3]) @ self.R
         self.t = self.t + s[:, 3:]
-        self.focal_model.apply(step[6 * self.C :])
+        self.lens.apply(step[6 * self.C :])
 
 
 class _Rig:
     """Photograph (e, v): ``R = R_v R_e``, ``t = R_v t_e + t_v``; view 0 is the reference."""
 
-    def __init__(self, R: F64, t: F64, expr: I64, view: I64, focal: _Focal) -> None:
-        self.expr, self.view, self.focal_model = expr, view, focal
+    def __init__(self, R: F64, t: F64, expr: I64, view: I64, lens: _Lens) -> None:
+        self.expr, self.view, self.lens = expr, view, lens
         self.E, self.V = int(expr.max()) + 1, int(view.max()) + 1
         self.Re = np.zeros((self.E, 3, 3))
         self.te = np.zeros((self.E, 3))
@@ -237,23 +275,24 @@ class _Rig:
             self.Rv[v] = U @ np.diag([1.0, 1.0, np.linalg.det(U @ Vt)]) @ Vt
             self.tv[v] = np.mean([t[c] - self.Rv[v] @ self.te[expr[c]] for c in sel], axis=0)
         self.C = len(expr)
+        self.lens_offset = 6 * (self.V - 1) + 6 * self.E
 
     @property
     def n(self) -> int:
-        return 6 * (self.V - 1) + 6 * self.E + self.focal_model.n
+        return self.lens_offset + self.lens.n
 
-    def cameras(self) -> tuple[F64, F64, F64]:
+    def cameras(self) -> tuple[F64, F64, F64, F64]:
         Rv, Re = self.Rv[self.view], self.Re[self.expr]
         R = Rv @ Re
         t = np.einsum("cij,cj->ci", Rv, self.te[self.expr]) + self.tv[self.view]
-        return R, t, self.focal_model.focal()
+        return R, t, self.lens.focal(), self.lens.k1()
 
     def D(self) -> F64:
-        D = np.zeros((7 * self.C, self.n))
+        D = np.zeros((PER_PHOTO * self.C, self.n))
         head = 6 * (self.V - 1)
         for c in range(self.C):
             v, e = int(self.view[c]), int(self.expr[c])
-            rows = slice(7 * c, 7 * c + 3), slice(7 * c + 3, 7 * c + 6)
+            rows = slice(PER_PHOTO * c, PER_PHOTO * c + 3), slice(PER_PHOTO * c + 3, PER_PHOTO * c + 6)
             he = head + 6 * e
             # delta omega_c = delta omega_v + R_v delta omega_e
             # delta t_c = -[R_v t_e]x delta omega_v + R_v delta t_e + delta t_v
@@ -264,7 +303,7 @@ class _Rig:
                 D[rows[0], hv : hv + 3] = np.eye(3)
                 D[rows[1], hv : hv + 3] = -skew(self.Rv[v] @ self.te[e])
                 D[rows[1], hv + 3 : hv + 6] = np.eye(3)
-        self.focal_model.fill(D, 6 * (self.V - 1) + 6 * self.E)
+        self.lens.fill(D, self.lens_offset)
         return D
 
     def apply(self, step: F64) -> None:
@@ -274,7 +313,7 @@ class _Rig:
         self.tv[1:] = self.tv[1:] + sv[:, 3:]
         self.Re = rodrigues(se[:, :3]) @ self.Re
         self.te = self.te + se[:, 3:]
-        self.focal_model.apply(step[6 * (self.V - 1) + 6 * self.E :])
+        self.lens.apply(step[self.lens_offset :])
 
 
 # --------------------------------------------------------------------------------------------
@@ -291,10 +330,14 @@ class _Obs:
     sigma: F64
 
 
-def _project(R: F64, t: F64, f: F64, X: F64, obs: _Obs) -> tuple[F64, F64]:
+def _project(R: F64, t: F64, f: F64, k1: F64, X: F64, obs: _Obs) -> tuple[F64, F64]:
+    """(M, 3) points in the cameras' frames and (M, 2) their pixels relative to the principal
+    point: ``f n (1 + k1 |n|^2)`` for ``n = (x/z, y/z)`` (OpenCV's k1)."""
     q = np.einsum("mij,mj->mi", R[obs.cam], X[obs.pt]) + t[obs.cam]
     z = np.maximum(q[:, 2], 1e-9)
-    uv = f[obs.cam, None] * q[:, :2] / z[:, None]
+    n = q[:, :2] / z[:, None]
+    r2 = np.sum(n * n, axis=1)
+    uv = f[obs.cam, None] * n * (1.0 + k1[obs.cam] * r2)[:, None]
     return q, uv
 
 
@@ -344,36 +387,40 @@ def _normal(model: _PerPhoto | _Rig, X: F64, obs: _Obs, r: F64, huber: float) ->
     """The normal equations at ``model``'s state and points ``X``, with residuals ``r``
     (whitened) and Huber weights from them."""
     C, P, M = model.C, len(X), len(obs.cam)
-    R, t, f = model.cameras()
-    q, uv = _project(R, t, f, X, obs)
+    R, t, f, k1 = model.cameras()
+    q, uv = _project(R, t, f, k1, X, obs)
     z = np.maximum(q[:, 2], 1e-9)
-    fc = f[obs.cam]
-    # d(u, v)/dq, (M, 2, 3), whitened.
-    dq = np.zeros((M, 2, 3))
-    dq[:, 0, 0] = dq[:, 1, 1] = fc / z
-    dq[:, 0, 2] = -fc * q[:, 0] / z**2
-    dq[:, 1, 2] = -fc * q[:, 1] / z**2
-    dq /= obs.sigma[:, None, None]
-    Jc = np.empty((M, 2, 7))
+    n = q[:, :2] / z[:, None]
+    r2 = np.sum(n * n, axis=1)
+    fc, kc = f[obs.cam], k1[obs.cam]
+    # d n / d q, (M, 2, 3), then d(u, v)/d n = f ((1 + k1 r^2) I + 2 k1 n n^T), whitened.
+    dn = np.zeros((M, 2, 3))
+    dn[:, 0, 0] = dn[:, 1, 1] = 1.0 / z
+    dn[:, :, 2] = -n / z[:, None]
+    duv = (1.0 + kc * r2)[:, None, None] * np.eye(2) + 2.0 * kc[:, None, None] * n[:, :, None] * n[:, None, :]
+    duv *= (fc / obs.sigma)[:, None, None]
+    dq = duv @ dn
+    Jc = np.empty((M, 2, PER_PHOTO))
     Jc[:, :, :3] = dq @ -skew(q - t[obs.cam])  # left rotation increment
     Jc[:, :, 3:6] = dq
     Jc[:, :, 6] = uv / obs.sigma[:, None]  # d/d log f
+    Jc[:, :, 7] = (fc * r2 / obs.sigma)[:, None] * n  # d/d k1
     Jp = dq @ R[obs.cam]
     a = np.linalg.norm(r, axis=1)
     w = np.where(a <= huber, 1.0, huber / np.maximum(a, 1e-12))
     Jcw, Jpw = Jc * w[:, None, None], Jp * w[:, None, None]
-    A = np.zeros((C, 7, 7))
+    A = np.zeros((C, PER_PHOTO, PER_PHOTO))
     np.add.at(A, obs.cam, np.einsum("mki,mkj->mij", Jcw, Jc))
-    gc = np.zeros((C, 7))
+    gc = np.zeros((C, PER_PHOTO))
     np.add.at(gc, obs.cam, np.einsum("mki,mk->mi", Jcw, r))
     V = np.zeros((P, 3, 3))
     np.add.at(V, obs.pt, np.einsum("mki,mkj->mij", Jpw, Jp))
     gp = np.zeros((P, 3))
     np.add.at(gp, obs.pt, np.einsum("mki,mk->mi", Jpw, r))
-    Bo = np.einsum("mki,mkj->mij", Jcw, Jp)  # (M, 7, 3)
-    rows = (7 * obs.cam[:, None, None] + np.arange(7)[None, :, None]).repeat(3, axis=2)
-    cols = (3 * obs.pt[:, None, None] + np.arange(3)[None, None, :]).repeat(7, axis=1)
-    B = scipy.sparse.csr_matrix((Bo.ravel(), (rows.ravel(), cols.ravel())), shape=(7 * C, 3 * P))
+    Bo = np.einsum("mki,mkj->mij", Jcw, Jp)  # (M, PER_PHOTO, 3)
+    rows = (PER_PHOTO * obs.cam[:, None, None] + np.arange(PER_PHOTO)[None, :, None]).repeat(3, axis=2)
+    cols = (3 * obs.pt[:, None, None] + np.arange(3)[None, None, :]).repeat(PER_PHOTO, axis=1)
+    B = scipy.sparse.csr_matrix((Bo.ravel(), (rows.ravel(), cols.ravel())), shape=(PER_PHOTO * C, 3 * P))
     D = model.D()
     U = D.T @ scipy.linalg.block_diag(*A) @ D
     return _Normal(U=U, g=D.T @ gc.ravel(), V=V, gp=gp, B=B, D=D)
@@ -381,8 +428,7 @@ def _normal(model: _PerPhoto | _Rig, X: F64, obs: _Obs, r: F64, huber: float) ->
 
 def _whitened(model: _PerPhoto | _Rig, X: F64, obs: _Obs) -> tuple[F64, bool]:
     """(M, 2) residuals in standard deviations, and whether every point is in front."""
-    R, t, f = model.cameras()
-    q, uv = _project(R, t, f, X, obs)
+    q, uv = _project(*model.cameras(), X, obs)
     return (uv - obs.xy) / obs.sigma[:, None], bool(np.all(q[:, 2] > 0))
 
 
@@ -428,28 +474,30 @@ def _focal_std(model: _PerPhoto | _Rig, X: F64, obs: _Obs, huber: float) -> F64:
     """(groups,) first-order standard deviations of the free log focal lengths at the solution,
     in units of the observations' standard deviations: the relative uncertainty of each focal
     length (the similarity gauge leaves focal lengths alone, so the pseudo-inverse is safe)."""
-    n = model.focal_model.n
+    n = model.lens.n_focal
     if n == 0:
         return np.zeros(0)
     r, _ = _whitened(model, X, obs)
     S, _, _ = _normal(model, X, obs, r, huber).reduced(0.0)
     cov = np.linalg.pinv(S, rcond=1e-12, hermitian=True)
-    out: F64 = np.sqrt(np.maximum(np.diag(cov)[-n:], 0.0))
+    at = model.lens_offset + np.arange(n)
+    out: F64 = np.sqrt(np.maximum(np.diag(cov)[at], 0.0))
     return out
 
 
-def _save(model: _PerPhoto | _Rig) -> tuple[F64, ...]:
-    fm = model.focal_model
+def _save(model: _PerPhoto | _Rig) -> tuple[tuple[F64, ...], tuple[F64, F64]]:
     if isinstance(model, _PerPhoto):
-        return (model.R.copy(), model.t.copy(), fm.value.copy())
-    return (model.Rv.copy(), model.tv.copy(), model.Re.copy(), model.te.copy(), fm.value.copy())
+        return (model.R.copy(), model.t.copy()), model.lens.save()
+    return (model.Rv.copy(), model.tv.copy(), model.Re.copy(), model.te.copy()), model.lens.save()
 
 
-def _restore(model: _PerPhoto | _Rig, saved: tuple[F64, ...]) -> None:
+def _restore(model: _PerPhoto | _Rig, saved: tuple[tuple[F64, ...], tuple[F64, F64]]) -> None:
+    poses, lens = saved
     if isinstance(model, _PerPhoto):
-        model.R, model.t, model.focal_model.value = saved
+        model.R, model.t = poses
     else:
-        model.Rv, model.tv, model.Re, model.te, model.focal_model.value = saved
+        model.Rv, model.tv, model.Re, model.te = poses
+    model.lens.restore(lens)
 
 
 def _triangulate(Ps: F64, obs_cam: I64, obs_pt: I64, xy: F64, P: int) -> F64:
@@ -587,18 +635,18 @@ def _model(st: _Stack, opts: TrackBundleOptions) -> _PerPhoto | _Rig:
     t = np.stack([c.t for c in st.cams])
     f = np.array([c.f for c in st.cams])
     groups = {"shared": ["all"] * len(st.cams), "per-camera": list(st.cam_name), "fixed": None}[opts.focal]
-    focal = _Focal(f, groups)
+    # Each lens its own distortion: one coefficient per camera name.
+    lens = _Lens(f, groups, list(st.cam_name) if opts.k1 else None)
     if opts.rig:
         views = list(dict.fromkeys(st.cam_name))
-        return _Rig(R, t, st.cam_expr, np.array([views.index(v) for v in st.cam_name]), focal)
-    return _PerPhoto(R, t, focal)
+        return _Rig(R, t, st.cam_expr, np.array([views.index(v) for v in st.cam_name]), lens)
+    return _PerPhoto(R, t, lens)
 
 
 def _drop_outliers(model: _PerPhoto | _Rig, X: F64, obs: _Obs, sigmas: float) -> NDArray[np.bool_]:
     """Observations to keep: those within ``sigmas`` standard deviations, of points still seen
     twice."""
-    R, t, f = model.cameras()
-    _, uv = _project(R, t, f, X, obs)
+    _, uv = _project(*model.cameras(), X, obs)
     keep = np.linalg.norm((uv - obs.xy) / obs.sigma[:, None], axis=1) <= sigmas
     counts = np.bincount(obs.pt[keep], minlength=len(X))
     out: NDArray[np.bool_] = keep & (counts[obs.pt] >= 2)
@@ -677,7 +725,7 @@ def refine_with_tracks(
     focal_std: dict[str, float] = {}
     if opts.focal != "fixed":
         std = _focal_std(solved.model, solved.X, solved.obs, opts.huber)
-        focal_std = dict(zip(solved.model.focal_model.names, map(float, std), strict=True))
+        focal_std = dict(zip(solved.model.lens.names, map(float, std), strict=True))
         if std.size and float(np.max(std)) > MAX_FOCAL_STD:
             # Photographs whose optical axes meet near one point through a long lens, say: the
             # tracks fix the poses only given a focal length, which the landmarks' solution
@@ -691,7 +739,7 @@ def refine_with_tracks(
     after = _rms_by(model, X, obs, solved.track_obs, st.cam_expr, len(use))
     before = solved.before
     steps, dropped = solved.steps, solved.dropped
-    R, t, f = model.cameras()
+    R, t, f, k1 = model.cameras()
     result = TrackBundleResult(out, {}, {}, {}, {}, steps, dropped, notes, focal_std)
     for e_i, (e, x) in enumerate(use.items()):
         first, first_track, end = st.points[e]
@@ -718,6 +766,8 @@ def refine_with_tracks(
         result.track_rms_px[e] = (before[0][e_i], after[0][e_i])
         result.mark_rms_px[e] = (before[1][e_i], after[1][e_i])
         result.focal_px[e] = {v: (float(x.cameras.cameras[v].f), float(cameras[v].f)) for v in cameras}
+        if opts.k1:
+            result.k1[e] = {v: float(k1[st.index[(e, v)]]) for v in cameras}
     return result
 
 
@@ -725,8 +775,7 @@ def _rms_by(
     model: _PerPhoto | _Rig, X: F64, obs: _Obs, track_obs: NDArray[np.bool_], cam_expr: I64, E: int
 ) -> tuple[list[float], list[float]]:
     """Per expression, RMS reprojection error (pixels) of the track and of the mark observations."""
-    R, t, f = model.cameras()
-    _, uv = _project(R, t, f, X, obs)
+    _, uv = _project(*model.cameras(), X, obs)
     err2 = np.sum((uv - obs.xy) ** 2, axis=1)
     e_of = cam_expr[obs.cam]
     out: tuple[list[float], list[float]] = ([], [])

@@ -1,6 +1,7 @@
 """Projects on disk and ``facesynth build``: photographs to a textured, animatable Subject."""
 
 from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project
+from facesynth.project.calibrate import SelfCalibration, self_calibrate
 from facesynth.project.model import (
     PROJECT_FILE,
     PROJECT_FORMAT,
@@ -11,7 +12,7 @@ from facesynth.project.model import (
     load_project,
     save_project,
 )
-from facesynth.project.setup import add_photos, init_project, remove_expression, remove_view
+from facesynth.project.setup import add_photos, init_project, remove_expression, remove_view, set_calibration
 
 __all__ = [
     "PROJECT_FILE",
@@ -22,6 +23,7 @@ __all__ = [
     "ExpressionEntry",
     "PhotoEntry",
     "Project",
+    "SelfCalibration",
     "StageOutcome",
     "add_photos",
     "build_project",
@@ -30,4 +32,6 @@ __all__ = [
     "remove_expression",
     "remove_view",
     "save_project",
+    "self_calibrate",
+    "set_calibration",
 ]

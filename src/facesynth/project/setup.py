@@ -11,7 +11,7 @@ from pathlib import Path
 from facesynth.errors import ProjectError
 from facesynth.fileio import atomic_write_bytes
 from facesynth.images import check_image
-from facesynth.lens import load_calibration
+from facesynth.lens import Calibration, load_calibration, save_calibration
 from facesynth.project.layout import CALIBRATION_FILE, PROJECT_FILE
 from facesynth.project.model import (
     BuildSettings,
@@ -23,7 +23,7 @@ from facesynth.project.model import (
     save_project,
 )
 
-__all__ = ["add_photos", "init_project", "remove_expression", "remove_view"]
+__all__ = ["add_photos", "init_project", "remove_expression", "remove_view", "set_calibration"]
 
 
 def init_project(
@@ -145,3 +145,14 @@ def remove_view(root: str | os.PathLike[str], expression: str, view: str) -> Pro
         if path.is_file() and project.root.resolve() in path.resolve().parents:
             path.unlink()
     return load_project(root)
+
+
+def set_calibration(root: str | os.PathLike[str], calibration: Calibration) -> Project:
+    """Make the project use ``calibration`` (written into it as ``calibration.json``, replacing
+    any it had): the next build undistorts the photographs and takes the focal lengths as known,
+    so every stage from the landmarks on runs again."""
+    project = load_project(root)
+    save_calibration(project.root / CALIBRATION_FILE, calibration)
+    project = replace(project, calibration=CALIBRATION_FILE)
+    save_project(project)
+    return project

@@ -13,7 +13,6 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from scipy.ndimage import binary_dilation
 
 from facesynth.annotations import Annotations, ImageInfo
 from facesynth.camera import Camera
@@ -28,7 +27,6 @@ from facesynth.pose import (
     SessionPoseOptions,
     TrackBundleOptions,
     TrackedExpression,
-    find_tracks,
     hint_from_landmarks,
     recover_photo_pose,
     recover_session_pose,
@@ -38,6 +36,7 @@ from facesynth.pose.track_bundle import MIN_PHOTOS as TRACK_MIN_PHOTOS
 from facesynth.project.layout import ExpressionFolder
 from facesynth.project.model import ExpressionEntry, Project
 from facesynth.project.state import digest_files, file_digest
+from facesynth.project.tracks import head_tracks
 from facesynth.template import Template
 from facesynth.typing import F32, F64
 
@@ -128,9 +127,6 @@ MAX_UNSEEN_FRACTION = 0.5
 # Focal lengths, in units of the photograph's longer side, that any real camera has: a fisheye
 # is about 0.3, a phone 0.8-1.2, the rigs here 1.6-3; two people's photographs gave 0.19.
 FOCAL_FACTOR_RANGE = (0.4, 15.0)
-# Feature tracks are looked for this far (a fraction of the photograph's longer side) beyond
-# the template's projection: the person's head is the template's only roughly.
-TRACK_REGION_MARGIN = 0.02
 # Cameras adjusted to the tracks are not kept when the marks then reproject worse than this
 # factor (plus a pixel) times their error under the landmarks' own solution: the marks and the
 # tracks disagree on the geometry, and nothing says which is right.
@@ -455,8 +451,6 @@ class Builder:
         features looked for where the template, placed by the landmarks' cameras, covers its
         photographs. An adjustment that reprojects the marks far worse than the landmarks'
         solution is not kept."""
-        from facesynth.render import rasterize
-
         tracked: dict[str, TrackedExpression] = {}
         for name, (entry, ann, cams) in expressions.items():
             if not options.rig and len(cams.cameras) < TRACK_MIN_PHOTOS:
@@ -465,13 +459,7 @@ class Builder:
                 continue
             folder = self.project.folder(name)
             images = {v: self.photo_image(entry, folder, v) for v in cams.cameras}
-            regions = {}
-            for v, cam in cams.cameras.items():
-                cover = rasterize(cam, self.template.vertices, self.template.triangles).mask
-                # A margin: the head is the template's only roughly (hair, ears).
-                grow = max(3, int(TRACK_REGION_MARGIN * max(cam.width, cam.height)))
-                regions[v] = binary_dilation(cover, iterations=grow)
-            tracked[name] = TrackedExpression(cams, ann, find_tracks(images, regions))
+            tracked[name] = TrackedExpression(cams, ann, head_tracks(self.template, cams.cameras, images))
         result = refine_with_tracks(tracked, options)
         out = TrackAdjustment({}, {}, {})
         for name, (_, _, cams) in expressions.items():
