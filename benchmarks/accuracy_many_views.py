@@ -5,11 +5,15 @@ The LPS head scan (Lee Perry-Smith, CC BY 3.0) rendered with its own texture fro
 on this head) and, separately, from 3 of them. ``facesynth build`` runs on each set alone
 (automatic landmarks, no view hints, no intrinsics: cameras and shape recovered, with their
 errors of a few pixels). Each built model is then rendered into a held-out render (azimuth 10,
-elevation 3; in neither set), its camera located from that image's landmarks
-(:func:`facesynth.project.holdout.holdout_check`), textured with the paper's blend (§3.2) and
-with the multi-band blend (the default), and compared with the held-out image over the face:
-PSNR, SSIM and sharpness (mean gradient magnitude in the inner face, render over image; 1 is
-as sharp). Pictures (image | fit | template) go to ``artifacts/many_views_N_BLEND.png``.
+elevation 3; in neither set), textured with the paper's blend (§3.2) and with the multi-band
+blend (the default), and compared with the held-out image over the face: PSNR, SSIM and
+sharpness (mean gradient magnitude in the inner face, render over image; 1 is as sharp). The
+held-out camera is either located from that image's landmarks, as a user would
+(:func:`facesynth.project.holdout.holdout_check`), or the true one carried into the build's
+frame by the similarity between the build's camera centres and the true ones (with the build's
+focal length): that one measures the model, not the landmark detector. Also printed: the
+build's cameras against the truth (relative rotations, focal length). Pictures (image | fit |
+template) go to ``artifacts/many_views_N_BLEND.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_many_views.py [--size 512]``
 """
@@ -19,17 +23,25 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
+import numpy as np
+
+from facesynth.camera import Camera
+from facesynth.camera_file import load_cameras
+from facesynth.geometry import similarity_align
 from facesynth.images import save_image
 from facesynth.project import add_photos, build_project, init_project
 from facesynth.project.holdout import holdout_check, save_side_by_side
+from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import BLENDS
 
 SIXTEEN = tuple((float(az), float(el)) for el in (-8, 8) for az in range(-35, 36, 10))
 THREE = ((-25.0, 8.0), (5.0, -8.0), (25.0, 8.0))
 HELD_OUT = (10.0, 3.0)
+ALL = (*SIXTEEN, HELD_OUT)
 
 
 def main() -> None:
@@ -40,12 +52,12 @@ def main() -> None:
     out = Path(args.artifacts)
     out.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    scene = lps_scene((*SIXTEEN, HELD_OUT), size=args.size)
+    scene = lps_scene(ALL, size=args.size)
     print(f"rendered {len(scene.photos)} views at {args.size}^2 in {time.perf_counter() - t0:.1f} s")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         files = {}
-        for view, photo in zip((*SIXTEEN, HELD_OUT), scene.photos, strict=True):
+        for view, photo in zip(ALL, scene.photos, strict=True):
             f = Path(tmp) / f"az{view[0]:.0f}_el{view[1]:.0f}.png"
             save_image(f, photo.image)
             files[view] = f
@@ -60,13 +72,49 @@ def main() -> None:
                 print(f"{label} views: build failed: {report.failed}")
                 continue
             print(f"{label} views: built in {built:.1f} s")
+            cams = load_cameras(root / "expressions" / "neutral" / "cameras.json").cameras
+            truth = {f"az{v[0]:.0f}_el{v[1]:.0f}": scene.photos[ALL.index(v)].camera for v in views}
+            rel = [
+                rotation_angle_deg(cams[n].R @ cams[ref].R.T, truth[n].R @ truth[ref].R.T)
+                for n in cams
+                for ref in cams
+            ]
+            focal = float(np.median([c.f for c in cams.values()]))
+            true_f = scene.photos[0].camera.f
+            print(
+                f"{label} views: relative rotation error up to {np.max(rel):.2f} deg, focal length "
+                f"{focal:.0f} px (truth {true_f:.0f})"
+            )
+            held = _in_build_frame(scene.photos[-1].camera, cams, truth, focal)
             for blend in BLENDS:
-                r = holdout_check(root, "neutral", files[HELD_OUT], blend=blend)
-                save_side_by_side(out / f"many_views_{label}_{blend}.png", r.photo, r.renders, r.region)
-                rows.append((label, blend, r.scores["fit"]))
-    print(f"{'views':>5} {'blend':>10} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}")
-    for label, blend, s in rows:
-        print(f"{label:>5} {blend:>10} {s.psnr_db:7.2f} {s.ssim:6.3f} {s.sharpness:9.3f} {s.coverage:8.3f}")
+                for how, camera in (("located", None), ("true", held)):
+                    r = holdout_check(root, "neutral", files[HELD_OUT], blend=blend, camera=camera)
+                    if how == "located":
+                        save_side_by_side(
+                            out / f"many_views_{label}_{blend}.png", r.photo, r.renders, r.region
+                        )
+                    rows.append((label, blend, how, r.scores["fit"]))
+    print(
+        f"{'views':>5} {'blend':>10} {'camera':>8} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}"
+    )
+    for label, blend, how, s in rows:
+        print(
+            f"{label:>5} {blend:>10} {how:>8} {s.psnr_db:7.2f} {s.ssim:6.3f} "
+            f"{s.sharpness:9.3f} {s.coverage:8.3f}"
+        )
+
+
+def _in_build_frame(
+    held: Camera, cams: Mapping[str, Camera], truth: Mapping[str, Camera], focal: float
+) -> Camera:
+    """The true held-out camera in the build's frame: the similarity taking the true camera
+    centres onto the build's, with the build's focal length (what a user rendering a new view of
+    the model would use). Cameras that are wrong leave it wrong."""
+    names = list(cams)
+    sim = similarity_align(
+        np.array([truth[n].centre for n in names]), np.array([cams[n].centre for n in names])
+    )
+    return held.transformed(sim.scale, sim.R, sim.t).replace(f=focal)
 
 
 if __name__ == "__main__":

@@ -81,3 +81,12 @@ def test_bad_input_is_refused(renders: Renders) -> None:
         find_tracks(images, {"front": covers["front"][:10]})
     with pytest.raises(InputError, match="ratio"):
         TrackOptions(ratio=1.5)
+
+
+def test_the_same_photographs_give_the_same_tracks(renders: Renders) -> None:
+    # Whatever ran before (RANSAC and FLANN draw from OpenCV's global generator).
+    images, covers, _ = renders
+    first = find_tracks(images, covers, TrackOptions(max_tracks=200))
+    second = find_tracks(images, covers, TrackOptions(max_tracks=200))
+    assert np.array_equal(first.obs_xy, second.obs_xy)
+    assert np.array_equal(first.obs_track, second.obs_track)

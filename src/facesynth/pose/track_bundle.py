@@ -12,12 +12,13 @@ adjusted to 400 tracks, 0.35 deg and 996 px.
 **Solver.** Levenberg–Marquardt (Marquardt's diagonal damping) on the normal equations reduced
 to the camera unknowns by the Schur complement of the 3x3 point blocks (Triggs et al. 2000,
 *Bundle adjustment — a modern synthesis*, §6), with iteratively reweighted Huber weights. The
-reduced system is small (7 unknowns a photograph at most) and solved exactly at every step;
+reduced system is small (8 unknowns a photograph at most) and solved exactly at every step;
 scipy's trust-region solvers either cannot hold the full system densely or, iterating on it
 (LSMR), barely move from a start 10 degrees off in 100 evaluations.
 
 **Camera models.** Each photograph's rotation, translation and focal length are functions of
-the unknowns ``theta`` through a linear map ``D`` (7 rows a photograph) at the current state:
+the unknowns ``theta`` through a linear map ``D`` (8 rows a photograph: rotation, translation,
+log focal length, radial distortion) at the current state:
 
 * per photograph: its own pose; focal lengths per group (one for all, one per camera name, or
   known);
@@ -349,8 +350,8 @@ def _cost(r: F64, k: float) -> float:
 @dataclass
 class _Normal:
     """The Gauss-Newton normal equations at a state: camera part ``U`` (n_theta^2) and gradient
-    ``g``, point blocks ``V`` (P, 3, 3) and gradients ``gp`` (P, 3), coupling ``B`` (7C x 3P,
-    sparse, per photograph) and the photographs' map ``D`` (7C x n_theta)."""
+    ``g``, point blocks ``V`` (P, 3, 3) and gradients ``gp`` (P, 3), coupling ``B`` (8C x 3P,
+    sparse, per photograph) and the photographs' map ``D`` (8C x n_theta)."""
 
     U: F64
     g: F64

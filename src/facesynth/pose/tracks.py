@@ -35,6 +35,8 @@ from facesynth.typing import F64, I64
 
 __all__ = ["FeatureTracks", "TrackOptions", "find_tracks"]
 
+TRACK_SEED = 20261220
+
 
 @dataclass(frozen=True)
 class TrackOptions:
@@ -161,6 +163,9 @@ def find_tracks(
     names = tuple(images)
     if len(names) < 2:
         raise InputError(f"images: feature tracks need at least 2 photographs, got {len(names)}")
+    # RANSAC and FLANN draw from OpenCV's global generator: seeded here, the same photographs
+    # give the same tracks whatever ran before in the process (a resumed build, a test).
+    cv2.setRNGSeed(TRACK_SEED)
     detector = _detector(PlaceOptions(features=opts.features))
     xy: list[F64] = []
     desc: list[NDArray[np.float32]] = []

@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from facesynth.camera import Camera
 from facesynth.checks import as_array
 from facesynth.errors import InputError, ProjectError
 from facesynth.texture.atlas import TextureBlend
@@ -186,14 +187,16 @@ def holdout_check(
     texture_size: int = 1024,
     blend: TextureBlend = "multiband",
     register: bool = True,
+    camera: Camera | None = None,
 ) -> HoldoutResult:
     """Render the built ``expression`` and, for comparison, the untouched template textured the
     same way (same cameras, same photographs) into a held-out photograph; score both.
 
     Each model locates the held-out camera from the photograph's landmarks against its own
     landmark vertices (``facesynth locate``), so a model whose shape is wrong is also placed
-    worse, as it would be in use. ``blend`` and ``register``: how the textures are made
-    (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
+    worse, as it would be in use; ``camera``, when the true one is known (synthetic renders; in
+    the build's frame), is used for both instead. ``blend`` and ``register``: how the textures
+    are made (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
     """
     from facesynth.fit.silhouette import head_triangles, silhouette_iou
     from facesynth.images import load_image
@@ -231,17 +234,18 @@ def holdout_check(
         mesh, textures = template_textures(
             template, vertices, photos, texture_size, blend=blend, register=register
         )
-        located = locate_camera(
-            vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
-        )
-        render, coverage = render_textured(
-            located.camera, mesh, {name: t.texture for name, t in textures.items()}
-        )
+        if camera is None:
+            seen = locate_camera(
+                vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
+            ).camera
+        else:
+            seen = camera
+        render, coverage = render_textured(seen, mesh, {name: t.texture for name, t in textures.items()})
         renders[label] = render
         score = score_render(render, coverage, image, region, inner)
-        head_iou = silhouette_iou(located.camera, vertices, head, mask, vertices[template.landmarks68[8]])
+        head_iou = silhouette_iou(seen, vertices, head, mask, vertices[template.landmarks68[8]])
         scores[label] = replace(score, head_iou=head_iou)
-        focal[label] = located.camera.f
+        focal[label] = seen.f
     return HoldoutResult(
         photo=image, region=region, mask=mask, renders=renders, scores=scores, focal_px=focal
     )
