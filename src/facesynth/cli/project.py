@@ -163,11 +163,14 @@ def _cmd_locate(args: argparse.Namespace) -> int:
             raise InputError(f"--focal: expected pixels, 'auto' or 'free', got {args.focal!r}") from None
     located = locate_photo(args.project, args.expression, args.photo, focal=focal)
     save_cameras(args.output, located.camera_set())
-    cam = located.result.camera
-    print(
-        f"{located.name}: f={cam.f:.1f} px ({located.focal_source}), RMS {located.result.rms_px:.2f} px over "
-        f"{int(located.result.inliers.sum())} of {len(located.result.inliers)} landmarks; wrote {args.output}"
+    cam = located.camera
+    how = (
+        f"placed by {located.feature_inliers} feature matches with the model's photographs"
+        if located.by == "features"
+        else f"RMS {located.result.rms_px:.2f} px over {int(located.result.inliers.sum())} of "
+        f"{len(located.result.inliers)} landmarks"
     )
+    print(f"{located.name}: f={cam.f:.1f} px ({located.focal_source}), {how}; wrote {args.output}")
     return 0
 
 

@@ -5,12 +5,15 @@ built, another photograph of it (a view left out of the build, a later snapshot)
 resection against the fitted mesh: its landmarks' pixels against the mesh vertices they mark.
 Rotation, translation and, unless known, the focal length are found by minimising the
 reprojection error with a Huber loss (stray landmarks), started from EPnP at several focal
-lengths (:func:`facesynth.pose.resection.resect_camera`).
+lengths (:func:`facesynth.pose.resection.resect_camera`). :func:`locate_by_features` then
+places it again by feature matches with the model's photographs, as a photograph without a face
+is placed (:mod:`facesynth.pose.place`).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -19,13 +22,22 @@ from scipy.optimize import least_squares
 from facesynth.camera import Camera
 from facesynth.checks import as_array
 from facesynth.errors import InputError, InsufficientDataError
+from facesynth.images import Photo
 from facesynth.pose.init import START_FOCAL_FACTORS
 from facesynth.pose.photos import HUBER_PX
+from facesynth.pose.place import Placement, place_photo
 from facesynth.pose.resection import resect_camera
-from facesynth.rotation import rodrigues
+from facesynth.rotation import rodrigues, rotation_angle_deg
 from facesynth.typing import F64
 
-__all__ = ["LocateResult", "locate_camera"]
+__all__ = [
+    "MAX_FEATURE_TURN_DEG",
+    "MAX_LANDMARK_RMS_FACTOR",
+    "FeatureLocation",
+    "LocateResult",
+    "locate_by_features",
+    "locate_camera",
+]
 
 
 @dataclass(frozen=True)
@@ -103,3 +115,69 @@ def locate_camera(
         err = np.linalg.norm(cam.project(X) - x, axis=1)
     rms = float(np.sqrt(np.mean(err[inliers] ** 2)))
     return LocateResult(camera=cam, rms_px=rms, inliers=inliers)
+
+
+# A camera found by feature matches is kept only within this angle of the landmarks' one: more
+# is a wrong placement (repeated texture, a mirrored match), not a refinement.
+MAX_FEATURE_TURN_DEG = 10.0
+# ... and only while the landmarks reproject within this factor of their own camera's RMS
+# (measured: 1.15 where the features placed the camera right, 2.0 where they placed it on the
+# hair and clothes; see locate_by_features).
+MAX_LANDMARK_RMS_FACTOR = 1.5
+
+
+@dataclass(frozen=True, eq=False)
+class FeatureLocation:
+    """A located camera refined by feature matches (:func:`locate_by_features`).
+
+    Attributes:
+        camera: the feature-placed camera, or the starting one where placement failed.
+        by: ``"features"`` or ``"landmarks"`` (the start kept).
+        placement: what the placement found (its inliers, or why it failed).
+    """
+
+    camera: Camera
+    by: str
+    placement: Placement
+
+
+def locate_by_features(
+    image: NDArray[np.floating],
+    vertices: F64,
+    triangles: NDArray[np.integer],
+    photos: Sequence[Photo],
+    start: Camera,
+    *,
+    marks: tuple[F64, F64] | None = None,
+    name: str = "photograph",
+) -> FeatureLocation:
+    """The camera of ``image`` placed by SIFT matches with the model's own photographs lifted
+    onto its mesh (:func:`facesynth.pose.place.place_photo`, with ``start``'s focal length),
+    where the placement succeeds and agrees with ``start`` (the landmarks' camera) within
+    :data:`MAX_FEATURE_TURN_DEG`; else ``start``. Landmarks slide with the view by pixels; the
+    surface features the photographs share do not (on 16 renders of the LPS scan the landmarks'
+    camera of a held-out view put the face a few pixels off, bigger and shifted: held-out PSNR
+    24.0 dB, 26.6 dB placed by features, 26.6 dB with the true camera).
+
+    ``marks``: ((N, 3) the model's landmark vertices, (N, 2) the landmarks found in ``image``):
+    the feature camera is then kept only if it reprojects them within
+    :data:`MAX_LANDMARK_RMS_FACTOR` of ``start``'s RMS. Features are found on hair, ears, neck and
+    clothes too, where a model fitted from few views is least right: on UTwente subject1 built
+    from two views, the right view's features placed its camera with the landmarks at 9.3 px
+    RMS (4.6 px by the landmarks) and the held-out face at 25.3 dB (29.3 dB)."""
+    found = place_photo(image, vertices, triangles, photos, focal_px=start.f, name=name)
+    if found.camera is None:
+        return FeatureLocation(start, "landmarks", found)
+    turn = float(rotation_angle_deg(found.camera.R, start.R))
+    if turn > MAX_FEATURE_TURN_DEG:
+        why = f"placed {turn:.1f} deg from the landmarks' camera: not trusted"
+        return FeatureLocation(start, "landmarks", replace(found, camera=None, failure=why))
+    if marks is not None:
+        X, x = marks
+        rms = [
+            float(np.sqrt(np.mean(np.sum((c.project(X) - x) ** 2, axis=1)))) for c in (start, found.camera)
+        ]
+        if rms[1] > MAX_LANDMARK_RMS_FACTOR * rms[0]:
+            why = f"the landmarks reproject at {rms[1]:.1f} px with it ({rms[0]:.1f} px with theirs)"
+            return FeatureLocation(start, "landmarks", replace(found, camera=None, failure=why))
+    return FeatureLocation(found.camera, "features", found)

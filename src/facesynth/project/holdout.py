@@ -11,7 +11,7 @@ of the region, the render is black there, which counts against it.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -169,7 +169,8 @@ def save_side_by_side(
 @dataclass(frozen=True)
 class HoldoutResult:
     """The held-out photograph, its face region and person mask (:func:`reference_mask`), and
-    per model (``"fit"``, ``"template"``) the render, the located camera and the score."""
+    per model (``"fit"``, ``"template"``) the render, the located camera's focal length, how it
+    was located (``"features"``, ``"landmarks"`` or ``"given"``) and the score."""
 
     photo: F64
     region: NDArray[np.bool_]
@@ -177,6 +178,7 @@ class HoldoutResult:
     renders: dict[str, F64]
     scores: dict[str, HoldoutScore]
     focal_px: dict[str, float]
+    located_by: dict[str, str] = field(default_factory=dict)
 
 
 def holdout_check(
@@ -193,15 +195,17 @@ def holdout_check(
     same way (same cameras, same photographs) into a held-out photograph; score both.
 
     Each model locates the held-out camera from the photograph's landmarks against its own
-    landmark vertices (``facesynth locate``), so a model whose shape is wrong is also placed
-    worse, as it would be in use; ``camera``, when the true one is known (synthetic renders; in
-    the build's frame), is used for both instead. ``blend`` and ``register``: how the textures
-    are made (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
+    landmark vertices (``facesynth locate``), then by feature matches with the photographs it
+    was built from lifted onto its own mesh (:func:`facesynth.pose.locate.locate_by_features`),
+    so a model whose shape is wrong is also placed worse, as it would be in use. ``camera``, when
+    the true one is known (synthetic renders; in the build's frame), is used for both instead.
+    ``blend`` and ``register``: how the textures are made
+    (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
     """
     from facesynth.fit.silhouette import head_triangles, silhouette_iou
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
-    from facesynth.pose.locate import locate_camera
+    from facesynth.pose.locate import locate_by_features, locate_camera
     from facesynth.project.model import load_project
     from facesynth.render import render_textured
     from facesynth.template import IBUG_POSE, load_template
@@ -230,16 +234,22 @@ def holdout_check(
     shared_f = float(np.median([c.f for c in cams.values()]))
     models = {"fit": folder.read_vertices(), "template": template.vertices}
     renders, scores, focal = {}, {}, {}
+    located_by: dict[str, str] = {}
     for label, vertices in models.items():
         mesh, textures = template_textures(
             template, vertices, photos, texture_size, blend=blend, register=register
         )
         if camera is None:
-            seen = locate_camera(
+            start = locate_camera(
                 vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
             ).camera
+            marks = (vertices[template.landmarks68[ids]], face.points[ids])
+            found = locate_by_features(
+                image, vertices, template.triangles, photos, start, marks=marks, name=label
+            )
+            seen, located_by[label] = found.camera, found.by
         else:
-            seen = camera
+            seen, located_by[label] = camera, "given"
         render, coverage = render_textured(seen, mesh, {name: t.texture for name, t in textures.items()})
         renders[label] = render
         score = score_render(render, coverage, image, region, inner)
@@ -247,5 +257,11 @@ def holdout_check(
         scores[label] = replace(score, head_iou=head_iou)
         focal[label] = seen.f
     return HoldoutResult(
-        photo=image, region=region, mask=mask, renders=renders, scores=scores, focal_px=focal
+        photo=image,
+        region=region,
+        mask=mask,
+        renders=renders,
+        scores=scores,
+        focal_px=focal,
+        located_by=located_by,
     )

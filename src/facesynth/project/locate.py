@@ -8,27 +8,42 @@ from pathlib import Path
 
 import numpy as np
 
+from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import ProjectError
 from facesynth.images import load_image
 from facesynth.lens import load_calibration, undistort_image
-from facesynth.pose.locate import LocateResult, locate_camera
+from facesynth.pose.locate import LocateResult, locate_by_features, locate_camera
 from facesynth.project.model import check_name, load_project
 from facesynth.template import IBUG_POSE, Template, load_template
+from facesynth.texture.photos import load_photos
 
 __all__ = ["Located", "locate_photo"]
 
 
 @dataclass(frozen=True)
 class Located:
-    """The located camera under the photograph's stem, with how its focal length was chosen."""
+    """The located camera under the photograph's stem, with how its focal length was chosen.
+
+    Attributes:
+        name: the photograph's stem.
+        result: the landmarks' resection.
+        focal_source: where the focal length came from.
+        camera: the camera: feature-placed (``by == "features"``) or the landmarks'.
+        by: ``"features"`` or ``"landmarks"``.
+        feature_inliers: the feature matches the placement agreed with (0 when not placed).
+    """
 
     name: str
     result: LocateResult
     focal_source: str
+    camera: Camera
+    by: str = "landmarks"
+    feature_inliers: int = 0
 
     def camera_set(self) -> CameraSet:
-        return CameraSet(cameras={self.name: self.result.camera}, rms_px=self.result.rms_px)
+        rms = self.result.rms_px if self.by == "landmarks" else None
+        return CameraSet(cameras={self.name: self.camera}, rms_px=rms)
 
 
 def locate_photo(
@@ -38,8 +53,11 @@ def locate_photo(
     *,
     focal: str | float = "auto",
     template: Template | None = None,
+    features: bool = True,
 ) -> Located:
-    """Place ``photo`` relative to the built model of ``expression``.
+    """Place ``photo`` relative to the built model of ``expression``: by its landmarks, then
+    (``features``) by feature matches with the expression's photographs lifted onto the model
+    (:func:`facesynth.pose.locate.locate_by_features`; the landmarks' camera where that fails).
 
     ``focal``: a number of pixels; ``"free"`` (estimated from this photograph alone: weakly
     determined); ``"auto"`` (default): the calibration's for a calibrated camera of that name,
@@ -82,4 +100,21 @@ def locate_photo(
     result = locate_camera(
         vertices[tmpl.landmarks68[ids]], face.points[ids], w, h, focal_px=known, name=path.name
     )
-    return Located(name=name, result=result, focal_source=source)
+    if not features:
+        return Located(name=name, result=result, focal_source=source, camera=result.camera)
+    camera_set = folder.load_cameras()
+    photos = load_photos(folder.load_annotations(), camera_set, error=ProjectError)
+    entry = project.expressions[expression]
+    photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
+    marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
+    found = locate_by_features(
+        image, vertices, tmpl.triangles, folder.with_masks(photos), result.camera, marks=marks, name=path.name
+    )
+    return Located(
+        name=name,
+        result=result,
+        focal_source=source,
+        camera=found.camera,
+        by=found.by,
+        feature_inliers=found.placement.inliers if found.by == "features" else 0,
+    )
