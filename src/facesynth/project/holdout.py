@@ -224,6 +224,16 @@ def holdout_check(
     photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
     photos = folder.with_masks(photos)
     image = np.asarray(load_image(photo_path), dtype=np.float64)
+    if project.calibration is not None:
+        # The model was built from undistorted photographs: the held-out one is seen the same way.
+        from facesynth.lens import load_calibration, undistort_image
+
+        calib = load_calibration(project.root / project.calibration)
+        stem = Path(photo_path).stem
+        if stem in calib.cameras:
+            image = np.asarray(
+                undistort_image(image.astype(np.float32), calib.cameras[stem]), dtype=np.float64
+            )
     h, w = image.shape[:2]
     face = detect_landmarks(image, name=Path(photo_path).name)
     region = face_region(face.points, w, h)
