@@ -195,9 +195,10 @@ def holdout_check(
     same way (same cameras, same photographs) into a held-out photograph; score both.
 
     Each model locates the held-out camera from the photograph's landmarks against its own
-    landmark vertices (``facesynth locate``), then by feature matches with the photographs it
-    was built from lifted onto its own mesh (:func:`facesynth.pose.locate.locate_by_features`),
-    so a model whose shape is wrong is also placed worse, as it would be in use. ``camera``, when
+    landmark vertices (``facesynth locate``), then, when the build's cameras were adjusted to
+    feature tracks, by feature matches with the photographs it was built from lifted onto its
+    own mesh (:func:`facesynth.pose.locate.locate_by_features`), so a model whose shape is
+    wrong is also placed worse, as it would be in use. ``camera``, when
     the true one is known (synthetic renders; in the build's frame), is used for both instead.
     ``blend`` and ``register``: how the textures are made
     (:func:`facesynth.texture.materials.template_textures`; the build's defaults).
@@ -243,6 +244,11 @@ def holdout_check(
     ids = np.array(IBUG_POSE)
     shared_f = float(np.median([c.f for c in cams.values()]))
     models = {"fit": folder.read_vertices(), "template": template.vertices}
+    # Features lifted onto the model are only as right as the model off the face: one whose
+    # cameras the feature tracks fixed (three or more photographs), not one from two views
+    # (UTwente from two: tongue-out 28.48 -> 27.99 dB and tongue-side 29.43 -> 28.70 dB located
+    # by features).
+    by_features = bool(camera_set.extra.get("tracks"))
     renders, scores, focal = {}, {}, {}
     located_by: dict[str, str] = {}
     for label, vertices in models.items():
@@ -253,11 +259,13 @@ def holdout_check(
             start = locate_camera(
                 vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
             ).camera
-            marks = (vertices[template.landmarks68[ids]], face.points[ids])
-            found = locate_by_features(
-                image, vertices, template.triangles, photos, start, marks=marks, name=label
-            )
-            seen, located_by[label] = found.camera, found.by
+            seen, located_by[label] = start, "landmarks"
+            if by_features:
+                marks = (vertices[template.landmarks68[ids]], face.points[ids])
+                found = locate_by_features(
+                    image, vertices, template.triangles, photos, start, marks=marks, name=label
+                )
+                seen, located_by[label] = found.camera, found.by
         else:
             seen, located_by[label] = camera, "given"
         render, coverage = render_textured(seen, mesh, {name: t.texture for name, t in textures.items()})

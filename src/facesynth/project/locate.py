@@ -56,7 +56,8 @@ def locate_photo(
     features: bool = True,
 ) -> Located:
     """Place ``photo`` relative to the built model of ``expression``: by its landmarks, then
-    (``features``) by feature matches with the expression's photographs lifted onto the model
+    (``features``, and the expression's cameras adjusted to feature tracks) by feature matches
+    with the expression's photographs lifted onto the model
     (:func:`facesynth.pose.locate.locate_by_features`; the landmarks' camera where that fails).
 
     ``focal``: a number of pixels; ``"free"`` (estimated from this photograph alone: weakly
@@ -100,9 +101,11 @@ def locate_photo(
     result = locate_camera(
         vertices[tmpl.landmarks68[ids]], face.points[ids], w, h, focal_px=known, name=path.name
     )
-    if not features:
-        return Located(name=name, result=result, focal_source=source, camera=result.camera)
     camera_set = folder.load_cameras()
+    # Features lifted onto the model are only as right as the model off the face: one whose
+    # cameras the feature tracks fixed, not one from two photographs (see holdout_check).
+    if not (features and camera_set.extra.get("tracks")):
+        return Located(name=name, result=result, focal_source=source, camera=result.camera)
     photos = load_photos(folder.load_annotations(), camera_set, error=ProjectError)
     entry = project.expressions[expression]
     photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
