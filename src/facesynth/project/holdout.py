@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from facesynth.camera import Camera
 from facesynth.checks import as_array
-from facesynth.errors import InputError, ProjectError
+from facesynth.errors import InputError
 from facesynth.texture.atlas import TextureBlend
 from facesynth.texture.metrics import gradient_energy, psnr, ssim
 from facesynth.typing import F64
@@ -207,23 +207,19 @@ def holdout_check(
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.pose.locate import locate_by_features, locate_camera
+    from facesynth.project.locate import model_photos
     from facesynth.project.model import load_project
     from facesynth.render import render_textured
     from facesynth.template import IBUG_POSE, load_template
     from facesynth.texture.materials import template_textures
-    from facesynth.texture.photos import load_photos
 
     project = load_project(root)
     folder = project.folder(expression)
     template = load_template()
-    ann = folder.load_annotations()
     camera_set = folder.load_cameras()
     cams = camera_set.cameras
-    photos = load_photos(ann, camera_set, error=ProjectError)
     # The photographs the build placed by feature matches texture the model too.
-    entry = project.expressions[expression]
-    photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
-    photos = folder.with_masks(photos)
+    photos = model_photos(project, expression, camera_set)
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     if project.calibration is not None:
         # The model was built from undistorted photographs: the held-out one is seen the same way.

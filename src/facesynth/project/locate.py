@@ -11,14 +11,14 @@ import numpy as np
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import ProjectError
-from facesynth.images import load_image
+from facesynth.images import Photo, load_image
 from facesynth.lens import load_calibration, undistort_image
 from facesynth.pose.locate import LocateResult, locate_by_features, locate_camera
-from facesynth.project.model import check_name, load_project
+from facesynth.project.model import Project, check_name, load_project
 from facesynth.template import IBUG_POSE, Template, load_template
 from facesynth.texture.photos import load_photos
 
-__all__ = ["Located", "locate_photo"]
+__all__ = ["Located", "locate_photo", "model_photos"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +44,16 @@ class Located:
     def camera_set(self) -> CameraSet:
         rms = self.result.rms_px if self.by == "landmarks" else None
         return CameraSet(cameras={self.name: self.camera}, rms_px=rms)
+
+
+def model_photos(project: Project, expression: str, cameras: CameraSet) -> list[Photo]:
+    """The photographs ``expression`` was built from, with ``cameras`` (its own) and masks: those
+    with marks and those the build placed by feature matches."""
+    folder = project.folder(expression)
+    photos = load_photos(folder.load_annotations(), cameras, error=ProjectError)
+    entry = project.expressions[expression]
+    photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
+    return folder.with_masks(photos)
 
 
 def locate_photo(
@@ -106,12 +116,10 @@ def locate_photo(
     # cameras the feature tracks fixed, not one from two photographs (see holdout_check).
     if not (features and camera_set.extra.get("tracks")):
         return Located(name=name, result=result, focal_source=source, camera=result.camera)
-    photos = load_photos(folder.load_annotations(), camera_set, error=ProjectError)
-    entry = project.expressions[expression]
-    photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
+    photos = model_photos(project, expression, camera_set)
     marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
     found = locate_by_features(
-        image, vertices, tmpl.triangles, folder.with_masks(photos), result.camera, marks=marks, name=path.name
+        image, vertices, tmpl.triangles, photos, result.camera, marks=marks, name=path.name
     )
     return Located(
         name=name,
