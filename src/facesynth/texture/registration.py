@@ -51,6 +51,9 @@ MAX_SHIFT_PX = 12.0
 # UTwente subject1 built from two views (the third held out), registering them cost 1.03 dB on
 # tongue-side and 0.14 dB on smile, and sharpness; with 3 and 16 renders of the LPS scan it
 # gained 0.4 and 0.3 dB and 14 % and 33 % sharpness (benchmarks/accuracy_many_views.py).
+# Since the pose stage adjusts the cameras to feature tracks (0.06-0.2 deg off on those renders,
+# held-out view scored with the true camera): 3 renders +0.8 dB (SSIM -0.007, sharpness
+# 0.98 -> 0.91), 16 renders -0.2 dB and SSIM 0.888 -> 0.846. Kept on; to be measured again.
 MIN_PHOTOS = 3
 # A photograph sharing fewer visible points with the others than this is left where it is.
 MIN_POINTS = 50
