@@ -198,3 +198,13 @@ def test_two_views_keep_their_cameras() -> None:
     )
     assert result.cameras["neutral"] is start
     assert "2 photograph(s)" in result.notes[0]
+
+
+def test_a_rig_without_any_track_keeps_its_cameras() -> None:
+    expression, _ = _expression(8, focal_factor=1.0)
+    none = TrackedExpression(
+        expression.cameras, expression.annotations, FeatureTracks.none(expression.tracks.image_names)
+    )
+    result = refine_with_tracks({"neutral": none, "smile": none}, TrackBundleOptions(rig=True))
+    assert result.cameras["neutral"] is expression.cameras
+    assert "no feature tracks" in result.notes[0]

@@ -719,6 +719,9 @@ def refine_with_tracks(
         else:
             use[e] = x
     out: dict[str, CameraSet] = {e: x.cameras for e, x in expressions.items()}
+    if use and not any(x.tracks.n_tracks for x in use.values()):
+        notes.append("no feature tracks in any expression: cameras kept")
+        use = {}
     if not use:
         return TrackBundleResult(out, {}, {}, {}, {}, 0, 0, notes)
     st = _stack(use, opts)
