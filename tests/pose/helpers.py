@@ -5,9 +5,27 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
+from facesynth.images import Photo
 from facesynth.pose import PoseComparison, PoseResult, compare_poses, recover_pose
+from facesynth.render import render_textured
 from facesynth.synth import SyntheticScene, make_scene
+from facesynth.synth.scan import load_lps_head, lps_camera
+
+GREEN = (0.0, 1.0, 0.0)
+
+
+def render_lps(
+    az: float, el: float, size: int, background: tuple[float, float, float] = GREEN
+) -> tuple[Photo, NDArray[np.bool_]]:
+    """The LPS scan rendered from (azimuth, elevation) over a plain ``background``, named
+    ``az+NN``, with its true camera; and where the scan covers the picture."""
+    mesh, texture = load_lps_head()
+    cam = lps_camera(az, el, size)
+    image, cover = render_textured(cam, mesh, texture, supersample=2)
+    image = np.where(cover[..., None] > 0.5, image, np.array(background))
+    return Photo(name=f"az{az:+.0f}", camera=cam, image=image.astype(np.float32)), cover > 0.5
 
 
 def scene_for(mode: str, seed: int, **kwargs: Any) -> SyntheticScene:

@@ -8,9 +8,9 @@ import pytest
 from facesynth.errors import InputError
 from facesynth.images import Photo
 from facesynth.pose.place import AFFINE_PLACE_OPTIONS, PlaceOptions, place_photo
-from facesynth.render import render_textured
 from facesynth.rotation import rotation_angle_deg
-from facesynth.synth.scan import load_lps_head, lps_camera
+from facesynth.synth.scan import load_lps_head
+from tests.pose.helpers import render_lps
 
 pytestmark = pytest.mark.slow
 
@@ -22,11 +22,7 @@ MAX_RMS_PX = 1.5
 
 
 def _render(az: float, el: float) -> Photo:
-    mesh, texture = load_lps_head()
-    cam = lps_camera(az, el, SIZE)
-    image, cover = render_textured(cam, mesh, texture, supersample=2)
-    image = np.where(cover[..., None] > 0.5, image, np.array([0.0, 1.0, 0.0]))
-    return Photo(name=f"az{az:+.0f}", camera=cam, image=image.astype(np.float32))
+    return render_lps(az, el, SIZE)[0]
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,7 @@ import pytest
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.pose import FeatureTracks, TrackOptions, find_tracks
-from facesynth.render import render_textured
-from facesynth.synth.scan import load_lps_head, lps_camera
+from tests.pose.helpers import render_lps
 
 pytestmark = pytest.mark.slow
 
@@ -23,13 +22,10 @@ Renders = tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, Camera]]
 
 @pytest.fixture(scope="module")
 def renders() -> Renders:
-    mesh, texture = load_lps_head()
     images, covers, cams = {}, {}, {}
     for name, (az, el) in VIEWS.items():
-        cams[name] = lps_camera(az, el, SIZE)
-        image, cover = render_textured(cams[name], mesh, texture, supersample=2)
-        images[name] = np.where(cover[..., None] > 0.5, image, 0.5).astype(np.float32)
-        covers[name] = cover > 0.5
+        photo, covers[name] = render_lps(az, el, SIZE, background=(0.5, 0.5, 0.5))
+        images[name], cams[name] = photo.image, photo.camera
     return images, covers, cams
 
 

@@ -252,12 +252,10 @@ def holdout_check(
             template, vertices, photos, texture_size, blend=blend, register=register
         )
         if camera is None:
-            start = locate_camera(
-                vertices[template.landmarks68[ids]], face.points[ids], w, h, focal_px=shared_f, name=label
-            ).camera
+            marks = (vertices[template.landmarks68[ids]], face.points[ids])
+            start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
             seen, located_by[label] = start, "landmarks"
             if by_features:
-                marks = (vertices[template.landmarks68[ids]], face.points[ids])
                 found = locate_by_features(
                     image, vertices, template.triangles, photos, start, marks=marks, name=label
                 )

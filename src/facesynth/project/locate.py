@@ -108,16 +108,14 @@ def locate_photo(
         known, source = None, "estimated from this photograph"
     face = detect_landmarks(image, name=path.name, select=project.settings.face_select)
     ids = np.array(IBUG_POSE)
-    result = locate_camera(
-        vertices[tmpl.landmarks68[ids]], face.points[ids], w, h, focal_px=known, name=path.name
-    )
+    marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
+    result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     camera_set = folder.load_cameras()
     # Features lifted onto the model are only as right as the model off the face: one whose
     # cameras the feature tracks fixed, not one from two photographs (see holdout_check).
     if not (features and camera_set.extra.get("tracks")):
         return Located(name=name, result=result, focal_source=source, camera=result.camera)
     photos = model_photos(project, expression, camera_set)
-    marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
     found = locate_by_features(
         image, vertices, tmpl.triangles, photos, result.camera, marks=marks, name=path.name
     )
