@@ -967,8 +967,11 @@ class Builder:
     ) -> tuple[list[Photo], str]:
         """Each photograph with its person mask: the user's ``masks/VIEW.png`` as given, else cut
         from the photograph started from the fitted model (:func:`facesynth.masks.person_mask`)
-        and saved there. Returns the photographs and a note for the stage's summary."""
-        from facesynth.masks import person_mask
+        and saved there. The person for certain is the model's narrow face, within the hull of
+        the photograph's marks (the pose marks of ``annotations.json``, jawline included;
+        :func:`facesynth.masks.marked_face`) where it has some. Returns the photographs and a
+        note for the stage's summary."""
+        from facesynth.masks import marked_face, person_mask
         from facesynth.render import TexturedMesh, rasterize
 
         users = set(folder.user_masks([p.name for p in photos]))
@@ -977,6 +980,7 @@ class Builder:
         # neck reach past many people's outlines, and counted as certain they kept the wall
         # behind them in the mask (ear-shaped wall patches in the texture).
         face = mesh.triangles[np.all(mesh.triangles < self.template.regions["narrow_face"][1], axis=1)]
+        marks = folder.load_annotations().points_for("pose")
         kept: list[float] = []
         out = []
         for photo in photos:
@@ -986,6 +990,10 @@ class Builder:
             else:
                 silhouette = rasterize(cam, mesh.vertices, mesh.triangles).mask
                 core = rasterize(cam, mesh.vertices, face).mask
+                on = [m.at[photo.name] for m in marks if photo.name in m.at]
+                if len(on) >= 3:
+                    held = core & marked_face(np.array(on), cam.width, cam.height)
+                    core = held if held.any() else core
                 cut = person_mask(photo.image, silhouette, core)
                 mask = cut.mask
                 kept.append(cut.silhouette_kept)
