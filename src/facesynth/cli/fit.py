@@ -14,7 +14,13 @@ __all__ = ["register_fit"]
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
-    from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo, seat_teeth
+    from facesynth.fit import (
+        StereoRefineOptions,
+        fit_annotations,
+        refine_with_stereo,
+        seat_eyelids,
+        seat_teeth,
+    )
     from facesynth.landmarks import load_grays
     from facesynth.meshio import write_obj
     from facesynth.template import load_template
@@ -68,7 +74,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             )
     vertices = result.vertices
     if not args.no_rigid:
-        vertices = seat_teeth(template, vertices).vertices  # as the build does: behind the lips
+        # As the build does: the teeth behind the lips, the lids over the eyeballs.
+        vertices = seat_eyelids(template, seat_teeth(template, vertices).vertices).vertices
     write_obj(
         args.output,
         template,

@@ -2,6 +2,7 @@
 and the head's outline against person masks)."""
 
 from facesynth.fit.evaluate import face_error_mm
+from facesynth.fit.eyelids import LidSeating, lids_inside, seat_eyelids
 from facesynth.fit.pipeline import FitResult, FitStage, fit_annotations
 from facesynth.fit.rbf import KERNELS, RBFInterpolant, fit_rbf, merge_coincident
 from facesynth.fit.rigid import rigidify
@@ -28,6 +29,7 @@ __all__ = [
     "KERNELS",
     "FitResult",
     "FitStage",
+    "LidSeating",
     "RBFInterpolant",
     "SilhouetteMarks",
     "SilhouetteOptions",
@@ -42,10 +44,12 @@ __all__ = [
     "face_error_mm",
     "fit_annotations",
     "fit_rbf",
+    "lids_inside",
     "merge_coincident",
     "refine_with_silhouettes",
     "refine_with_stereo",
     "rigidify",
+    "seat_eyelids",
     "seat_teeth",
     "silhouette_iou",
     "silhouette_marks",

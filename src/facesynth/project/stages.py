@@ -622,7 +622,13 @@ class Builder:
         return out
 
     def fit(self, entry: ExpressionEntry, folder: ExpressionFolder) -> str:
-        from facesynth.fit import StereoRefineOptions, fit_annotations, refine_with_stereo, seat_teeth
+        from facesynth.fit import (
+            StereoRefineOptions,
+            fit_annotations,
+            refine_with_stereo,
+            seat_eyelids,
+            seat_teeth,
+        )
         from facesynth.landmarks import load_grays
 
         ann_path = folder.annotations
@@ -655,7 +661,8 @@ class Builder:
                 outline += again
             result = refined
         seated = seat_teeth(self.template, result.vertices)
-        folder.write_mesh(self.template, seated.vertices, comment=f"{self.project.subject}: {entry.name}")
+        lids = seat_eyelids(self.template, seated.vertices)
+        folder.write_mesh(self.template, lids.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         side = max(max(i.width, i.height) for i in ann.images.values())
         limit = MAX_FIT_RMS_PX_PER_1024 * side / 1024
@@ -677,6 +684,7 @@ class Builder:
                 "stereo_points": n_stereo,
                 "reprojection_rms_px": round(float(last.reprojection_rms_px), 3),
                 "teeth_shift_cm": {k: round(v, 3) for k, v in seated.shift_cm.items()},
+                "lid_vertices_inside_eyeballs": lids.inside_before,
             }
         )
         teeth = (
@@ -686,9 +694,20 @@ class Builder:
             if moved
             else ""
         )
+        inside = {k.removeprefix("eye_"): v for k, v in lids.inside_before.items() if v}
+        lidded = ""
+        if inside:
+            lidded = (
+                "; lids moved back over the eyeballs ("
+                + ", ".join(
+                    f"{side} {n} vertices, up to {10 * lids.depth_cm['eye_' + side]:.1f} mm"
+                    for side, n in inside.items()
+                )
+                + ")"
+            )
         return (
             f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
-            f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}{teeth}"
+            f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}{teeth}{lidded}"
         )
 
     def photo_image(self, entry: ExpressionEntry, folder: ExpressionFolder, view: str) -> F32:

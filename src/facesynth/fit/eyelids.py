@@ -1,0 +1,238 @@
+"""The eyelids stay over the eyeballs (beyond the paper, which has no eyeballs).
+
+The fit moves the lids wherever the marks and stereo points say and each eyeball as one
+similarity transform of the warp (:func:`facesynth.fit.rigid.rigidify`); nothing keeps the two
+apart. Where the photographs put a lid a few millimetres deeper than the warp puts the eyeball
+(closed eyes, a squint, a noisy stereo point on a lid) the eyeball pokes through the skin, and a
+user sees the white of the eye on a closed lid, with the lid's colour painted on it by the
+frontal photograph. Measured: the LPS scan (eyes closed) built from 3 or 16 renders had 76-139
+lid vertices per eye inside its eyeball, up to 3.5 mm deep; UTwente ``subject1`` (eyes open)
+34-85, up to 2.5 mm in the smile; the template's own blink and squint shapes at most 0.6 mm.
+
+:func:`seat_eyelids` pushes every lid vertex that the template has outside its eyeball back out
+along the ray from the eyeball's centre, to the eyeball's surface (plus a clearance), and
+spreads the push smoothly over the skin, lid lining and lashes around it, so no crease marks
+where it stops. The eyeballs stay where the fit put them (their depth is seen by no photograph;
+placing them by the eye corners instead made as many lids cut through them as it mended).
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from facesynth.checks import as_array
+from facesynth.errors import InputError
+from facesynth.template import Template
+from facesynth.typing import F64, I64
+
+__all__ = ["EYE_GROUPS", "LidSeating", "lids_inside", "seat_eyelids"]
+
+EYE_GROUPS = ("eye_left", "eye_right")
+# The lids and the skin around them: vertices of the template this near an eyeball's centre (cm).
+LID_RADIUS_CM = 2.5
+# A pushed lid ends this far outside its eyeball (cm); a vertex counts as inside when it is
+# deeper than TOLERANCE_CM below the least of this clearance and the template's own distance (a
+# lid of the template touches its eyeball at the lid's margin).
+CLEARANCE_CM = 0.02
+TOLERANCE_CM = 0.01
+# The eyeball's surface along a direction: the farthest of this many eyeball vertices nearest
+# in direction (the eyeball is a sphere with a cornea bulging 2-3 mm out of it).
+_NEIGHBOURS = 6
+# A lash vertex moves as the inverse-square-distance mean of this many skin vertices nearest it.
+_CARRIERS = 4
+# Rounds of pushing the lid vertices still inside and solving for the smooth field.
+_ROUNDS = 6
+
+
+@dataclass(frozen=True)
+class LidSeating:
+    """What :func:`seat_eyelids` did.
+
+    Attributes:
+        vertices: (V, 3) float64 the mesh with the lids outside the eyeballs.
+        inside_before: eye group -> how many lid vertices were inside it.
+        depth_cm: eye group -> how deep the deepest of them was (0 when none).
+    """
+
+    vertices: F64
+    inside_before: dict[str, int]
+    depth_cm: dict[str, float]
+
+
+@dataclass(frozen=True, eq=False)
+class _Eye:
+    """One eyeball's lids, from the template.
+
+    Attributes:
+        ball: (B,) the eyeball's vertices.
+        lids: (L,) the face vertices near it that the template has outside it.
+        required: (L,) how far outside it each must stay (cm).
+        moving: (M,) the skin near it (face, lids' lining, sockets), which the push spreads
+            over.
+        followers: (F,) the lashes and the like near it (meshes of their own), each moved as
+            the weighted mean ``leader_weights`` (F, K) of its nearest skin vertices
+            ``leaders`` (F, K).
+    """
+
+    ball: I64
+    lids: I64
+    required: F64
+    moving: I64
+    followers: I64
+    leaders: NDArray[np.int64]
+    leader_weights: F64
+
+
+def _scale(template: Template, vertices: F64, ball: I64) -> float:
+    """How much larger the mesh's eyeball is than the template's (the mesh's units may differ)."""
+
+    def size(v: F64) -> float:
+        return float(np.linalg.norm(v[ball] - v[ball].mean(axis=0), axis=1).mean())
+
+    return size(vertices) / size(template.vertices)
+
+
+def _surface_excess(vertices: F64, ball: I64, points: F64) -> tuple[F64, F64]:
+    """(N,) how far each point lies outside the eyeball (cm; negative inside) along the ray
+    from its centre, and (N, 3) that ray's unit direction."""
+    centre = vertices[ball].mean(axis=0)
+    d = vertices[ball] - centre
+    r = np.linalg.norm(d, axis=1)
+    tree = cKDTree(d / r[:, None])
+    q = points - centre
+    rq = np.linalg.norm(q, axis=1)
+    u = q / np.maximum(rq, 1e-12)[:, None]
+    _, idx = tree.query(u, k=min(_NEIGHBOURS, len(ball)))
+    surface = r[np.atleast_2d(idx)].max(axis=1) if idx.ndim > 1 else r[idx]
+    out: F64 = rq - surface
+    return out, u
+
+
+@functools.cache
+def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
+    V = template.vertices
+    face_start, face_stop = template.parts["face"]
+    # The skin of the face, the head and the eye and mouth sockets are one connected mesh (the
+    # push spreads over it); lashes and the like are meshes of their own, carried along.
+    _, component = connected_components(_adjacency(template), directed=False)
+    skin = component == component[face_start]
+    out = []
+    for name in EYE_GROUPS:
+        if name not in template.rigid_groups:
+            continue
+        ball = np.asarray(template.rigid_groups[name], dtype=np.int64)
+        centre = V[ball].mean(axis=0)
+        near = np.linalg.norm(V - centre, axis=1) < LID_RADIUS_CM
+        for group in template.rigid_groups.values():
+            near[group] = False
+        moving = np.nonzero(near & skin)[0].astype(np.int64)
+        face = moving[(moving >= face_start) & (moving < face_stop)]
+        followers = np.nonzero(near & ~skin)[0].astype(np.int64)
+        excess, _ = _surface_excess(V, ball, V[face])
+        outside = excess >= 0
+        dist, nearest = cKDTree(V[moving]).query(V[followers], k=_CARRIERS)
+        weights = 1.0 / np.maximum(np.asarray(dist), 1e-3) ** 2
+        eye = _Eye(
+            ball=ball,
+            lids=face[outside],
+            required=np.minimum(excess[outside], CLEARANCE_CM),
+            moving=moving,
+            followers=followers,
+            leaders=moving[np.asarray(nearest, dtype=np.int64)],
+            leader_weights=weights / weights.sum(axis=1, keepdims=True),
+        )
+        out.append((name, eye))
+    return tuple(out)
+
+
+@functools.cache
+def _adjacency(template: Template) -> sp.csr_matrix:
+    """Vertex adjacency of the template's triangles, rows normalised (a neighbour average)."""
+    t = template.triangles.astype(np.int64)
+    i = np.concatenate([t[:, 0], t[:, 1], t[:, 2], t[:, 1], t[:, 2], t[:, 0]])
+    j = np.concatenate([t[:, 1], t[:, 2], t[:, 0], t[:, 0], t[:, 1], t[:, 2]])
+    n = len(template.vertices)
+    A = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
+    A.data[:] = 1.0  # duplicate edges count once
+    deg = np.asarray(A.sum(axis=1)).ravel()
+    return sp.csr_matrix(sp.diags(1.0 / np.maximum(deg, 1.0)) @ A)
+
+
+def _harmonic(A: sp.csr_matrix, moving: I64, fixed: NDArray[np.bool_], D: F64) -> F64:
+    """``D`` with its rows at ``moving`` but not ``fixed`` replaced by the harmonic field (each
+    the mean of its neighbours under the row-normalised adjacency ``A``) that takes the fixed
+    rows' values and is zero at every vertex outside ``moving``."""
+    free = moving[~fixed[moving]]
+    known = np.nonzero(fixed)[0]
+    if len(free) == 0:
+        return D
+    out = D.copy()
+    L = sp.identity(len(free), format="csc") - A[free][:, free].tocsc()
+    rhs = np.asarray(A[free][:, known] @ D[known])
+    out[free] = spla.splu(L).solve(rhs)
+    return out
+
+
+def lids_inside(template: Template, vertices: F64) -> dict[str, tuple[int, float]]:
+    """Eye group -> (how many of its lid vertices lie inside the eyeball, how deep the deepest
+    is in the template's cm): the white of the eye a user would see through a lid. (0, 0) for
+    the template."""
+    V = as_array(vertices, "vertices", template.vertices.shape, finite=True)
+    out = {}
+    for name, eye in _eyes(template):
+        scale = _scale(template, V, eye.ball)
+        excess, _ = _surface_excess(V, eye.ball, V[eye.lids])
+        bad = scale * eye.required - excess > scale * TOLERANCE_CM
+        deepest = float(max(0.0, -excess[bad].min() / scale)) if bad.any() else 0.0
+        out[name] = (int(bad.sum()), deepest)
+    return out
+
+
+def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
+    """The fitted mesh ``vertices`` ((V, 3) float64, template topology) with every lid vertex
+    back outside its eyeball (see the module's docstring). Vertices far from the eyes, and the
+    eyeballs, do not move."""
+    V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
+    if not template.rigid_groups:
+        raise InputError("template: it has no eyeballs (rigid_groups) to keep the lids over")
+    inside_before: dict[str, int] = {}
+    depth: dict[str, float] = {}
+    A = _adjacency(template)
+    for name, (count, deepest) in lids_inside(template, V).items():
+        inside_before[name], depth[name] = count, deepest
+    for name, eye in _eyes(template):
+        if not inside_before[name]:
+            continue
+        scale = _scale(template, V, eye.ball)
+        required = scale * eye.required
+        # The push as a displacement field over the face near the eye: the vertices that must
+        # come out get their push, the field is harmonic (each vertex its neighbours' mean)
+        # over the rest and zero beyond, so it fades out smoothly and a lid keeps its thickness
+        # (the lid's lining follows its skin). Vertices the smooth field left inside join the
+        # pushed ones and it is solved again.
+        D = np.zeros_like(V)
+        fixed = np.zeros(len(V), dtype=bool)
+        for _ in range(_ROUNDS):
+            excess, u = _surface_excess(V, eye.ball, V[eye.lids] + D[eye.lids])
+            short = required - excess
+            need = short > 0.1 * scale * TOLERANCE_CM
+            if not need.any():
+                break
+            ids = eye.lids[need]
+            D[ids] += short[need, None] * u[need]
+            fixed[ids] = True
+            D = _harmonic(A, eye.moving, fixed, D)
+        excess, u = _surface_excess(V, eye.ball, V[eye.lids] + D[eye.lids])
+        D[eye.lids] += np.maximum(required - excess, 0.0)[:, None] * u
+        D[eye.followers] = np.einsum("fk,fkc->fc", eye.leader_weights, D[eye.leaders])
+        V[eye.moving] += D[eye.moving]
+        V[eye.followers] += D[eye.followers]
+    return LidSeating(vertices=V, inside_before=inside_before, depth_cm=depth)
