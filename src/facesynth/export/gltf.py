@@ -5,8 +5,9 @@ the morph weights.
 What viewers get (glTF 2.0 specification, Khronos 2017, §3.7.2.2 morph targets, §3.11
 animations):
 
-* one mesh with one primitive per material (skin, back of the head, teeth, gums and tongue, eyes,
-  lashes), each with its texture embedded as PNG; ICT's transparent overlay shells are left out;
+* one mesh with one primitive per material (skin, back of the head, teeth, gums and tongue,
+  eyes), each with its texture embedded as PNG; ICT's transparent overlay shells and its lash
+  cards (made for an alpha texture the kit lacks) are left out;
 * vertices split where the template's UVs have seams (glTF attributes are per vertex), so the
   written vertex count exceeds the template's; ``extras.template_vertex`` is not written (it
   would double the file), but the split is deterministic: the first occurrence order of

@@ -18,8 +18,9 @@ from facesynth.typing import F64
 
 __all__ = ["CornerSplit", "TexturedMesh"]
 
-# ICT-FaceKit's transparent overlay shells (see TexturedMesh.from_template).
-OVERLAY_MATERIALS = ("M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend")
+# ICT-FaceKit's overlay shells and cards, left out of what is textured, rendered and exported
+# (see TexturedMesh.from_template).
+OVERLAY_MATERIALS = ("M_EyeOcclusion", "M_LacrimalFluid", "M_EyeBlend", "M_EyeLashes")
 
 
 @dataclass(frozen=True, eq=False)
@@ -116,7 +117,11 @@ class TexturedMesh:
 
         ICT's eye-occlusion, lacrimal-fluid and eye-blend shells are transparent overlays for
         real-time shading, not surfaces: drawn opaque they would hide the eyes, so they are left
-        out by default.
+        out by default. So are the lashes: cards made for an alpha-mapped lash texture the kit
+        does not ship; drawn opaque with the photographs' colours they showed as dark crescents
+        over the lids, reaching past the eyes' corners (UTwente ``subject1``, held out right
+        view: 29.33 dB with them, 29.49 without), while the photographs' own lashes are in the
+        lids' texture anyway.
         """
         v = template.vertices if vertices is None else np.asarray(vertices, dtype=np.float64)
         material = template.face_material[template.triangle_face].astype(np.int64)
