@@ -116,10 +116,15 @@ def main() -> None:
             face = narrow_face_to_scan_mm(vertices, template)
             print(f"\n{label}: build {took:.1f} s, {len(views)} photographs")
             for v in views:
-                how = "landmarks" if v in cams else ("placed" if v in placed_doc["cameras"] else "left out")
+                by = placed_doc.get("report", {}).get(v, {}).get("features", "sift")
+                how = (
+                    "landmarks"
+                    if v in cams
+                    else (f"placed ({by})" if v in placed_doc["cameras"] else "left out")
+                )
                 err = f"{errors[v]:.2f} deg" if v in errors else "-"
                 why = placed_doc["left_out"].get(v, "")
-                print(f"  {v}: {how:>9}  relative rotation error {err}  {why}")
+                print(f"  {v}: {how:>17}  relative rotation error {err}  {why}")
             print(
                 f"  whole head to scan {head:.2f} mm ({head / t_head:.2f}x the template's); "
                 f"narrow face {face:.2f} mm"

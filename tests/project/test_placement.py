@@ -1,5 +1,7 @@
-"""``facesynth build`` with a photograph that has no readable face: placed against the model,
-placed again against the head the silhouettes shaped, and used by the fit and the texture."""
+"""``facesynth build`` with photographs that have no readable face: a profile placed against the
+model by feature matches, placed again against the head the silhouettes shaped; a view from
+behind, which matches nothing, placed by the head's outline; both used by the fit and the
+texture."""
 
 from __future__ import annotations
 
@@ -20,13 +22,22 @@ from facesynth.synth.scan import load_lps_head, lps_camera
 pytestmark = pytest.mark.slow
 
 SIZE = 512
-VIEWS = {"left": (-30.0, 4.0), "front": (0.0, 6.0), "right": (30.0, -4.0), "profile": (80.0, 2.0)}
+VIEWS = {
+    "left": (-30.0, 4.0),
+    "front": (0.0, 6.0),
+    "right": (30.0, -4.0),
+    "profile": (80.0, 2.0),
+    "back": (180.0, 5.0),
+}
 # The profile's rotation relative to the frontal camera, against the truth's (the build's own
 # cameras err by 1-1.5 degrees; the profile, placed from a fitted head, by a little more).
 MAX_PROFILE_ERR_DEG = 3.0
+# The view from behind, placed by its outline against a head fitted from the front and a
+# profile (6 deg on the benchmark's LPS profiles).
+MAX_BACK_ERR_DEG = 10.0
 
 
-def test_a_profile_is_placed_and_used(tmp_path: Path) -> None:
+def test_a_profile_and_a_back_view_are_placed_and_used(tmp_path: Path) -> None:
     mesh, texture = load_lps_head()
     files = []
     for name, (az, el) in VIEWS.items():
@@ -41,17 +52,20 @@ def test_a_profile_is_placed_and_used(tmp_path: Path) -> None:
 
     folder = root / "expressions" / "neutral"
     placed = json.loads((folder / "placed.json").read_text())
-    assert set(placed["cameras"]) == {"profile"}
+    assert set(placed["cameras"]) == {"profile", "back"}
     assert placed["left_out"] == {}
     # Placed twice: against the fit to the marks, then against the refined head.
     assert "turned_when_placed_again_deg" in placed["report"]["profile"]
-    camera = Camera.from_json(placed["cameras"]["profile"])
+    assert placed["report"]["back"]["features"] == "outline"
     front = load_cameras(folder / "cameras.json").cameras["front"]
-    truth = {v: lps_camera(*VIEWS[v], SIZE) for v in ("profile", "front")}
-    err = rotation_angle_deg(camera.R @ front.R.T, truth["profile"].R @ truth["front"].R.T)
-    assert err < MAX_PROFILE_ERR_DEG
+    truth = {v: lps_camera(*VIEWS[v], SIZE) for v in ("profile", "back", "front")}
+    for view, limit in (("profile", MAX_PROFILE_ERR_DEG), ("back", MAX_BACK_ERR_DEG)):
+        camera = Camera.from_json(placed["cameras"][view])
+        err = rotation_angle_deg(camera.R @ front.R.T, truth[view].R @ truth["front"].R.T)
+        assert err < limit, view
 
-    usage = json.loads((folder / "build.json").read_text())["photos"]["profile"]
-    assert "texture" in usage["used_by"]
-    assert any(u.startswith("fit (placed by feature matches") for u in usage["used_by"])
-    assert "no face found" in usage["why_not"]
+    photos = json.loads((folder / "build.json").read_text())["photos"]
+    for view, how in (("profile", "feature matches"), ("back", "its outline")):
+        assert "texture" in photos[view]["used_by"]
+        assert any(u.startswith(f"fit (placed by {how}") for u in photos[view]["used_by"])
+        assert "no face found" in photos[view]["why_not"]

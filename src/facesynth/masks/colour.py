@@ -10,14 +10,16 @@ outside; a wall's colour is the other way round.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 from numpy.typing import NDArray
 
 from facesynth.errors import InputError
 from facesynth.geometry import cubic_ramp
-from facesynth.typing import F64
+from facesynth.typing import F64, B
 
-__all__ = ["BINS", "colour_trust", "person_probability"]
+__all__ = ["BINS", "colour_trust", "person_probability", "person_probability_from"]
 
 # Histogram bins per colour channel.
 BINS = 16
@@ -33,6 +35,45 @@ OUTLINE_BAND = 0.04
 DOUBT_BELOW = 0.15
 
 
+def _codes(image: NDArray[np.floating], bins: int) -> NDArray[np.int64]:
+    q = np.clip((np.asarray(image, dtype=np.float64) * bins).astype(np.int64), 0, bins - 1)
+    code: NDArray[np.int64] = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
+    return code
+
+
+def _check(image: NDArray[np.floating], mask: NDArray[np.bool_], name: str) -> tuple[NDArray[np.floating], B]:
+    img = np.asarray(image)
+    m = np.asarray(mask, dtype=bool)
+    if img.ndim != 3 or img.shape[2] != 3:
+        raise InputError(f"{name}image: expected shape (H, W, 3), got {img.shape}")
+    if m.shape != img.shape[:2]:
+        raise InputError(f"{name}mask: expected shape {img.shape[:2]}, got {m.shape}")
+    return img, m
+
+
+def _check_bins(bins: int) -> None:
+    if not (isinstance(bins, int) and 2 <= bins <= 64):
+        raise InputError(f"bins: expected 2..64 bins per channel, got {bins!r}")
+
+
+def _lookup(pairs: Sequence[tuple[NDArray[np.floating], B]], bins: int) -> F64 | None:
+    """``P(person | colour)`` per colour bin from (image, person mask) pairs (equal priors, one
+    count added to every bin); None when they hold no person or no background."""
+    n = bins**3
+    inside = np.ones(n)
+    outside = np.ones(n)
+    for img, m in pairs:
+        code = _codes(img, bins)
+        inside += np.bincount(code[m], minlength=n)
+        outside += np.bincount(code[~m], minlength=n)
+    if inside.sum() == n or outside.sum() == n:
+        return None
+    p_in = inside / inside.sum()
+    p_out = outside / outside.sum()
+    out: F64 = p_in / (p_in + p_out)
+    return out
+
+
 def person_probability(image: NDArray[np.floating], mask: NDArray[np.bool_], bins: int = BINS) -> F64:
     """(H, W) ``P(person | colour)`` for each pixel of ``image`` (H, W, 3) in [0, 1], from the
     colour histograms of the person ``mask`` (H, W) bool and of its complement, each normalised
@@ -42,24 +83,33 @@ def person_probability(image: NDArray[np.floating], mask: NDArray[np.bool_], bin
     Raises:
         InputError: shapes that disagree, a bin count outside 2..64.
     """
+    img, m = _check(image, mask, "")
+    _check_bins(bins)
+    return person_probability_from(img, [(img, m)], bins)
+
+
+def person_probability_from(
+    image: NDArray[np.floating],
+    references: Sequence[tuple[NDArray[np.floating], NDArray[np.bool_]]],
+    bins: int = BINS,
+) -> F64:
+    """(H, W) ``P(person | colour)`` for each pixel of ``image`` (H, W, 3) in [0, 1], from the
+    colour histograms of other photographs of the person against the same background
+    (``references``: (image, person mask) pairs), as :func:`person_probability` does from one.
+    0.5 everywhere when they hold no person or no background.
+
+    Raises:
+        InputError: shapes that disagree, a bin count outside 2..64.
+    """
+    _check_bins(bins)
     img = np.asarray(image)
-    m = np.asarray(mask, dtype=bool)
     if img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"image: expected shape (H, W, 3), got {img.shape}")
-    if m.shape != img.shape[:2]:
-        raise InputError(f"mask: expected shape {img.shape[:2]}, got {m.shape}")
-    if not (isinstance(bins, int) and 2 <= bins <= 64):
-        raise InputError(f"bins: expected 2..64 bins per channel, got {bins!r}")
-    if m.all() or not m.any():
-        return np.full(m.shape, 0.5)
-    q = np.clip((np.asarray(img, dtype=np.float64) * bins).astype(np.int64), 0, bins - 1)
-    code = (q[..., 0] * bins + q[..., 1]) * bins + q[..., 2]
-    n = bins**3
-    inside = np.bincount(code[m], minlength=n) + 1.0
-    outside = np.bincount(code[~m], minlength=n) + 1.0
-    p_in = inside / inside.sum()
-    p_out = outside / outside.sum()
-    prob: F64 = (p_in / (p_in + p_out))[code]
+    pairs = [_check(i, m, f"references[{k}]: ") for k, (i, m) in enumerate(references)]
+    table = _lookup(pairs, bins)
+    if table is None:
+        return np.full(img.shape[:2], 0.5)
+    prob: F64 = table[_codes(img, bins)]
     return prob
 
 

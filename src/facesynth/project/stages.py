@@ -777,15 +777,69 @@ class Builder:
                 cameras[best] = t.camera
                 out.append(Photo(name=best, camera=t.camera, image=remaining.pop(best)))
                 report[best] = t.report()
+            if left_out and self.project.settings.person_masks:
+                out += self.place_by_outlines(
+                    folder, [*known, *out], vertices, remaining, cams, cameras, left_out, report
+                )
         folder.save_placed(cameras, left_out, report)
         if not faceless:
             return out, ""
-        note = f"; {len(cameras)} of {len(faceless)} photograph(s) without a face placed by feature matches"
-        if cameras:
-            note += " (" + ", ".join(f"{v}: {report[v]['inliers']} matches agree" for v in cameras) + ")"
+        by_features = [v for v in cameras if report[v].get("features") != "outline"]
+        by_outline = [v for v in cameras if report[v].get("features") == "outline"]
+        note = f"; {len(cameras)} of {len(faceless)} photograph(s) without a face placed"
+        if by_features:
+            note += (
+                " by feature matches ("
+                + ", ".join(f"{v}: {report[v]['inliers']} matches agree" for v in by_features)
+                + ")"
+            )
+        if by_outline:
+            note += (
+                (" and" if by_features else "")
+                + " by the head's outline ("
+                + ", ".join(f"{v}: IoU {report[v]['iou']:.3f}" for v in by_outline)
+                + ")"
+            )
         if left_out:
             note += f"; left out: {', '.join(sorted(left_out))} (see {folder.placed.name})"
         return out, note
+
+    def place_by_outlines(
+        self,
+        folder: ExpressionFolder,
+        placed: list[Photo],
+        vertices: F64,
+        remaining: dict[str, F32],
+        cams: CameraSet,
+        cameras: dict[str, Camera],
+        left_out: dict[str, str],
+        report: dict[str, Any],
+    ) -> list[Photo]:
+        """Place each of ``remaining`` (which no features placed) by its person's outline
+        against the model (:func:`facesynth.fit.outline_place.place_by_outline`), the person
+        cut by the colours of the person and the background in the ``placed`` photographs
+        (their person masks are cut first). Updates ``cameras``, ``left_out`` and ``report``;
+        returns the photographs placed."""
+        from facesynth.fit.outline_place import place_by_outline
+        from facesynth.fit.silhouette import head_triangles
+
+        masked, _ = self.person_masks(folder, placed, vertices)
+        triangles = head_triangles(self.template)
+        chin = vertices[self.template.landmarks68[8]]
+        out = []
+        for v, image in list(remaining.items()):
+            r = place_by_outline(
+                image, vertices, triangles, chin, masked, focal_px=self._focal_for(v, image, cams)
+            )
+            if r.camera is None:
+                left_out[v] = f"{left_out[v]}; nor by its outline: {r.failure}"
+                report[v] = {**report.get(v, {}), "outline": r.report()}
+                continue
+            left_out.pop(v)
+            cameras[v] = r.camera
+            report[v] = r.report()
+            out.append(Photo(name=v, camera=r.camera, image=remaining.pop(v)))
+        return out
 
     def place_again(
         self,
@@ -863,13 +917,15 @@ class Builder:
         annotated = set(folder.load_annotations().images) if folder.annotations.is_file() else set()
         faceless = folder.faceless()
         placed, left_out = folder.load_placed()
+        how = {v: r.get("features") for v, r in folder.placed_report().items()}
         fit_masks = self.project.settings.fit_cuts_masks
         out: dict[str, dict[str, Any]] = {}
         for v in entry.photos:
             if v in annotated:
                 out[v] = {"used_by": ["landmarks", "pose", "fit", "texture"]}
             elif v in placed:
-                fit = "fit (placed by feature matches" + ("; silhouettes)" if fit_masks else ")")
+                by = "its outline" if how.get(v) == "outline" else "feature matches"
+                fit = f"fit (placed by {by}" + ("; silhouettes)" if fit_masks else ")")
                 out[v] = {
                     "used_by": [fit, "texture"],
                     "why_not": f"landmarks and pose: {faceless.get(v, 'no face found')}",
