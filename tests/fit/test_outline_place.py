@@ -7,7 +7,7 @@ import pytest
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
-from facesynth.fit.outline_place import place_by_outline, person_by_colour
+from facesynth.fit.outline_place import person_by_colour, place_by_outline
 from facesynth.fit.silhouette import head_triangles
 from facesynth.images import Photo
 from facesynth.render import rasterize
@@ -100,8 +100,8 @@ def test_misuse_is_refused(template) -> None:
     image = placed[0].image
     with pytest.raises(InputError, match="focal_px"):
         place_by_outline(image, template.vertices, tris, chin, placed, focal_px=-1.0)
+    unmasked = [Photo(name=p.name, camera=p.camera, image=p.image) for p in placed]
     with pytest.raises(InputError, match="person mask"):
-        unmasked = [Photo(name=p.name, camera=p.camera, image=p.image) for p in placed]
         place_by_outline(image, template.vertices, tris, chin, unmasked, focal_px=FOCAL)
     with pytest.raises(InputError, match="image"):
         place_by_outline(image[..., 0], template.vertices, tris, chin, placed, focal_px=FOCAL)

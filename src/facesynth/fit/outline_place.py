@@ -229,7 +229,7 @@ def place_by_outline(
         return 0.0 if not np.isfinite(iou) else iou
 
     def score(params: F64) -> float:
-        return overlap(params) - ELEVATION_PRIOR * (params[1] - frame.elevation_deg) ** 2
+        return overlap(params) - ELEVATION_PRIOR * float(params[1] - frame.elevation_deg) ** 2
 
     grid = [
         (az, el)
