@@ -853,8 +853,10 @@ class Builder:
         were placed against), in the order they were placed, each against the marked
         photographs and those placed again before it (as the first placement did: a camera not
         yet placed again would pull it toward its own error), with the features that placed it
-        first tried first. One that is not placed this time keeps its camera. Updates
+        first tried first, or by its outline again if that placed it. One that is not placed
+        this time keeps its camera. Updates
         ``placed.json``; returns the photographs and a note for the summary."""
+        from facesynth.fit.outline_place import place_by_outline
         from facesynth.fit.silhouette import head_triangles
         from facesynth.pose.place import PLACE_TRIES, FeatureCache, place_photo
         from facesynth.rotation import rotation_angle_deg
@@ -870,23 +872,33 @@ class Builder:
         for i, photo in enumerate(out):
             others = [*known, *out[:i]]
             first = report.get(photo.name, {})
-            # The features that placed it first, first: a view ASIFT placed, SIFT seldom does.
-            kinds = PLACE_TRIES[::-1] if first.get("features") == "asift" else PLACE_TRIES
-            for options in kinds:
-                f = photo.camera.f
-                t = place_photo(
-                    photo.image, vertices, triangles, others, focal_px=f, options=options, name=photo.name,
-                    cache=cache,
+            found: Camera | None = None
+            if first.get("features") == "outline":
+                # Its outline against the refined head's, the person cut by colour again.
+                again = place_by_outline(
+                    photo.image, vertices, triangles, vertices[self.template.landmarks68[8]],
+                    folder.with_masks(others), focal_px=photo.camera.f,
                 )  # fmt: skip
-                if t.camera is not None:
-                    break
-            if t.camera is None:
+                found, measured = again.camera, again.report()
+            else:
+                # The features that placed it first, first: a view ASIFT placed, SIFT seldom does.
+                kinds = PLACE_TRIES[::-1] if first.get("features") == "asift" else PLACE_TRIES
+                for options in kinds:
+                    f = photo.camera.f
+                    t = place_photo(
+                        photo.image, vertices, triangles, others, focal_px=f, options=options,
+                        name=photo.name, cache=cache,
+                    )  # fmt: skip
+                    if t.camera is not None:
+                        break
+                found, measured = t.camera, t.report()
+            if found is None:
                 continue
-            turned[photo.name] = float(rotation_angle_deg(t.camera.R, photo.camera.R))
-            out[i] = replace(photo, camera=t.camera)
-            cameras[photo.name] = t.camera
+            turned[photo.name] = float(rotation_angle_deg(found.R, photo.camera.R))
+            out[i] = replace(photo, camera=found)
+            cameras[photo.name] = found
             report[photo.name] = {
-                **t.report(),
+                **measured,
                 "first_placement": {k: v for k, v in first.items() if k != "first_placement"},
                 "turned_when_placed_again_deg": round(turned[photo.name], 3),
             }
