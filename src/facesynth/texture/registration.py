@@ -53,7 +53,11 @@ MAX_SHIFT_PX = 12.0
 # gained 0.4 and 0.3 dB and 14 % and 33 % sharpness (benchmarks/accuracy_many_views.py).
 # Since the pose stage adjusts the cameras to feature tracks (0.06-0.2 deg off on those renders,
 # held-out view scored with the true camera): 3 renders +0.8 dB (SSIM -0.007, sharpness
-# 0.98 -> 0.91), 16 renders -0.2 dB and SSIM 0.888 -> 0.846. Kept on; to be measured again.
+# 0.98 -> 0.91), 16 renders -0.2 dB and SSIM 0.888 -> 0.846. Those 3-view figures were
+# inflated by a mask that kept the background beside the far cheek (masks.marked_face); with
+# it mended, on / off: 3 renders 25.38 / 25.37 dB, SSIM 0.784 / 0.781, sharpness 0.890 /
+# 0.880; 16 renders 26.31 / 26.33 dB, SSIM 0.892 / 0.892, sharpness 0.869 / 0.871. Kept on: a
+# wash with cameras this good, a gain where they are not.
 MIN_PHOTOS = 3
 # A photograph sharing fewer visible points with the others than this is left where it is.
 MIN_POINTS = 50
