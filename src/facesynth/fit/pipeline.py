@@ -14,7 +14,7 @@ from facesynth.errors import InputError
 from facesynth.fit.curves import curve_marks
 from facesynth.fit.prior import ShapePrior, fit_shape_prior
 from facesynth.fit.rbf import KernelName
-from facesynth.fit.triangulate import closest_point_on_ray, triangulate_marks
+from facesynth.fit.triangulate import closest_point_on_ray, triangulate_many, triangulate_marks
 from facesynth.fit.warp import WarpResult, warp_template
 from facesynth.template import Template
 from facesynth.typing import F64
@@ -182,17 +182,27 @@ def fit_annotations(
             slide=round_ > 1,
         )
         marks += from_curves
+        # Marks seen in the same photographs are triangulated together (the stereo points:
+        # thousands, one at a time a third of the fit's time).
+        groups: dict[tuple[str, ...], list[tuple[str, int, dict[str, F64]]]] = {}
         for name, vertex, at in marks:
+            missing = [k for k in at if k not in cams]
+            if missing:
+                raise InputError(f"{name}: no camera for image(s) {missing} (cameras: {sorted(cams)})")
             if len(at) == 1:
                 ((image, xy),) = at.items()
-                if image not in cams:
-                    raise InputError(f"{name}: no camera for image {image!r}")
                 all_targets[vertex] = closest_point_on_ray(cams[image], xy, warp.vertices[vertex])
                 single += 1
             else:
-                t = triangulate_marks(cams, at, name=name)
-                all_targets[vertex] = t.point
-                tri_err.append(t.rms_px)
+                groups.setdefault(tuple(at), []).append((name, vertex, at))
+        for images, group in groups.items():
+            pixels = np.array([[seen[k] for k in images] for _, _, seen in group], dtype=np.float64)
+            t = triangulate_many([cams[k] for k in images], pixels)
+            for (name, vertex, seen), ok, point, rms in zip(group, t.ok, t.point, t.rms_px, strict=True):
+                if not ok:
+                    triangulate_marks(cams, seen, name=name)  # raises, saying why
+                all_targets[vertex] = point
+                tri_err.append(float(rms))
         warp = warp_to(all_targets)
         stages.append(
             FitStage(

@@ -28,10 +28,10 @@ from numpy.typing import NDArray
 from facesynth.annotations import Annotations, PointAnnotation
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
-from facesynth.errors import DegenerateDataError, InputError
+from facesynth.errors import InputError
 from facesynth.fit.pipeline import FitResult, fit_annotations
 from facesynth.fit.prior import expression_shape
-from facesynth.fit.triangulate import triangulate
+from facesynth.fit.triangulate import triangulate_many
 from facesynth.landmarks.annotate import reference_view
 from facesynth.landmarks.ncc import match_points
 from facesynth.template import Template, template_regions, vertex_normals
@@ -154,17 +154,14 @@ def stereo_points(
     at: dict[int, dict[str, F64]] = {}
     points: dict[int, F64] = {}
     views = list(cameras)
-    for k, v in enumerate(ids.tolist()):
-        seen = {w: marks[w][k] for w in views if np.all(np.isfinite(marks[w][k]))}
-        if len(seen) < 2:
-            continue
-        try:
-            tri = triangulate([cameras[w] for w in seen], np.array(list(seen.values())), name=f"vertex {v}")
-        except DegenerateDataError:
-            continue
-        if tri.rms_px <= max_triangulation_px:
-            at[v] = seen
-            points[v] = tri.point
+    pixels = np.stack([marks[w] for w in views], axis=1)  # (N, K, 2), NaN where not matched
+    tri = triangulate_many([cameras[w] for w in views], pixels)
+    with np.errstate(invalid="ignore"):
+        keep = tri.ok & (tri.rms_px <= max_triangulation_px)
+    for k in np.nonzero(keep)[0]:
+        v = int(ids[k])
+        at[v] = {w: pixels[k, j] for j, w in enumerate(views) if np.all(np.isfinite(pixels[k, j]))}
+        points[v] = tri.point[k]
     return StereoPoints(at=at, points=points, tried=len(ids))
 
 

@@ -6,13 +6,13 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.typing import F64
 
-__all__ = ["Triangulated", "closest_point_on_ray", "triangulate"]
+__all__ = ["Triangulated", "TriangulatedMany", "closest_point_on_ray", "triangulate", "triangulate_many"]
 
 # Rays closer than this to parallel (radians between the most separated pair) cannot fix depth.
 MIN_RAY_ANGLE_RAD = np.radians(0.5)
@@ -88,6 +88,75 @@ def triangulate(
         views=len(px),
         rms_px=float(np.sqrt(np.mean(np.square(err)))),
         ray_angle_deg=float(np.degrees(angle)),
+    )
+
+
+@dataclass(frozen=True, eq=False)
+class TriangulatedMany:
+    """Points triangulated at once (:func:`triangulate_many`).
+
+    Attributes:
+        point: (N, 3) float64 world positions; NaN where ``ok`` is False.
+        views: (N,) rays used per point.
+        rms_px: (N,) RMS reprojection error over those views (NaN where not ``ok``).
+        ray_angle_deg: (N,) the largest angle between two of its rays.
+        ok: (N,) seen in at least two views whose rays are not (nearly) parallel.
+    """
+
+    point: F64
+    views: NDArray[np.int64]
+    rms_px: F64
+    ray_angle_deg: F64
+    ok: NDArray[np.bool_]
+
+
+def triangulate_many(cameras: Sequence[Camera], pixels: ArrayLike) -> TriangulatedMany:
+    """:func:`triangulate` for N points at once, vectorised over the points (the stereo
+    refinement triangulates thousands; one at a time that was a third of the fit's time).
+
+    Args:
+        cameras: the K cameras.
+        pixels: (N, K, 2) each point's pixel in each view, NaN where a view does not see it.
+
+    Returns the same points, errors and angles :func:`triangulate` gives each point; a point
+    seen in fewer than two views, or whose rays are parallel (:data:`MIN_RAY_ANGLE_RAD`), is
+    not ``ok`` (where :func:`triangulate` would refuse it).
+
+    Raises:
+        InputError: shapes.
+    """
+    px = np.asarray(pixels, dtype=np.float64)
+    K = len(cameras)
+    if px.ndim != 3 or px.shape[1:] != (K, 2):
+        raise InputError(f"pixels: expected shape (N, {K}, 2), got {px.shape}")
+    N = len(px)
+    seen = np.all(np.isfinite(px), axis=2)  # (N, K)
+    filled = np.where(seen[..., None], px, 0.0)
+    dirs = np.stack([cam.ray_directions(filled[:, k]) for k, cam in enumerate(cameras)], axis=1)
+    dirs = np.where(seen[..., None], dirs, 0.0)
+    centres = np.stack([cam.centre for cam in cameras])  # (K, 3)
+    # The most separated pair of rays: the least cosine over pairs both views see.
+    cos = np.einsum("nki,nli->nkl", dirs, dirs)
+    both = seen[:, :, None] & seen[:, None, :]
+    cos = np.where(both, np.clip(cos, -1.0, 1.0), np.inf)
+    least = cos.min(axis=(1, 2))
+    views = seen.sum(axis=1)
+    angle = np.where(views >= 2, np.arccos(np.clip(least, -1.0, 1.0)), 0.0)
+    ok = (views >= 2) & (angle >= MIN_RAY_ANGLE_RAD)
+    proj = seen[..., None, None] * (np.eye(3) - dirs[..., :, None] * dirs[..., None, :])  # (N, K, 3, 3)
+    A = proj.sum(axis=1)
+    b = np.einsum("nkij,kj->ni", proj, centres)
+    point = np.full((N, 3), np.nan)
+    if ok.any():
+        point[ok] = np.linalg.solve(A[ok], b[ok][..., None])[..., 0]
+    err = np.full((N, K), np.nan)
+    for k, cam in enumerate(cameras):
+        err[:, k] = np.linalg.norm(cam.project(point) - px[:, k], axis=1)
+    sq = np.where(seen & ok[:, None], err**2, 0.0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.where(ok, np.sqrt(sq.sum(axis=1) / np.maximum(views, 1)), np.nan)
+    return TriangulatedMany(
+        point=point, views=views.astype(np.int64), rms_px=rms, ray_angle_deg=np.degrees(angle), ok=ok
     )
 
 
