@@ -11,6 +11,9 @@ silhouettes has 1,500-2,500): the reduced system solved by Cholesky (the default
 definite and well conditioned) against its eigendecomposition (what every solve used before),
 and scipy's RBFInterpolator (linear), measured in the same run.
 
+Last, the triangulation of 3,000 stereo points in three views (§2.3): all at once
+(``triangulate_many``) against one at a time (``triangulate``), in the same run.
+
 Run: ``.venv/bin/python benchmarks/bench_fit.py [--repeat R]``
 """
 
@@ -32,8 +35,11 @@ from scipy.spatial.distance import cdist
 
 import facesynth  # noqa: F401  (applies the BLAS thread policy before numpy work)
 from _timing import median_seconds
-from facesynth.fit import KERNELS, RBFInterpolant, fit_rbf
+from facesynth.camera import Camera
+from facesynth.fit import KERNELS, RBFInterpolant, fit_rbf, triangulate
 from facesynth.fit import rbf as rbf_module
+from facesynth.fit.triangulate import triangulate_many
+from facesynth.rotation import rodrigues
 from facesynth.template import load_template
 
 
@@ -100,6 +106,27 @@ def main() -> None:
         print(f"{'':>8} {'  max difference (cm)':<34}{diff:>9.1e}")
     ref_fit = median_ms(partial(RBFInterpolator, p, u, kernel="linear", degree=1), repeat)
     print(f"{n:>8} {'scipy RBFInterpolator (linear)':<34}{ref_fit:>9.1f}")
+
+    # Triangulating the stereo points (§2.3): 3,000 points in three views, some unseen in one.
+    cams = [
+        Camera.centred(rodrigues(np.radians([0.0, a, 0.0])), np.array([0.0, 0.0, 60.0]), 1000.0, 512, 512)
+        for a in (-25.0, 0.0, 25.0)
+    ]
+    pts = V[rng.choice(len(V), 3000, replace=False)] - V.mean(axis=0)
+    pixels = np.stack([c.project(pts) + rng.normal(0.0, 0.5, (3000, 2)) for c in cams], axis=1)
+    pixels[rng.random((3000, 3)) < 0.2] = np.nan
+
+    def one_at_a_time() -> None:
+        for px in pixels:
+            seen = np.all(np.isfinite(px), axis=1)
+            if seen.sum() >= 2:
+                triangulate([c for c, s in zip(cams, seen, strict=True) if s], px[seen])
+
+    batch = median_ms(partial(triangulate_many, cams, pixels), repeat)
+    loop = median_ms(one_at_a_time, repeat)
+    print(f"\n{'points':>8} {'triangulate':<34}{'ms':>9}{'vs loop':>10}")
+    print(f"{3000:>8} {'triangulate_many (vectorised)':<34}{batch:>9.1f}{loop / batch:>9.1f}x")
+    print(f"{3000:>8} {'triangulate, one at a time':<34}{loop:>9.1f}{1.0:>9.1f}x")
 
 
 if __name__ == "__main__":
