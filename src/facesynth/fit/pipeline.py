@@ -67,13 +67,18 @@ class FitResult:
 def reprojection_rms(vertices: F64, annotations: Annotations, cameras: Mapping[str, Camera]) -> float:
     """RMS distance (px) between every marked point and its vertex of ``vertices`` projected
     into the same image (0 without marks)."""
-    errs = []
+    by_image: dict[str, tuple[list[int], list[F64]]] = {}
     for p in annotations.points:
         for name, xy in p.at.items():
-            cam = cameras.get(name)
-            if cam is not None:
-                errs.append(np.linalg.norm(cam.project(vertices[p.vertex][None])[0] - np.asarray(xy)))
-    return float(np.sqrt(np.mean(np.square(errs)))) if errs else 0.0
+            if name in cameras:
+                ids, xys = by_image.setdefault(name, ([], []))
+                ids.append(p.vertex)
+                xys.append(np.asarray(xy, dtype=np.float64))
+    squares = [
+        np.sum((cameras[name].project(vertices[ids]) - np.array(xys)) ** 2, axis=1)
+        for name, (ids, xys) in by_image.items()
+    ]
+    return float(np.sqrt(np.mean(np.concatenate(squares)))) if squares else 0.0
 
 
 def _curve_marks(
