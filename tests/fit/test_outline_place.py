@@ -105,3 +105,23 @@ def test_misuse_is_refused(template) -> None:
         place_by_outline(image, template.vertices, tris, chin, unmasked, focal_px=FOCAL)
     with pytest.raises(InputError, match="image"):
         place_by_outline(image[..., 0], template.vertices, tris, chin, placed, focal_px=FOCAL)
+
+
+def test_a_mask_the_user_drew_is_taken_as_given(template) -> None:
+    """Against a background of the person's colours no cut by colour can work; the user's mask
+    of the view from behind places it, with no placed photograph's mask needed."""
+    placed = [Photo(name=p.name, camera=p.camera, image=p.image) for p in _placed(template)]
+    back = _photo(template, "back", 180.0, 5.0, 9)
+    skin_wall = np.full_like(back.image, SKIN.astype(np.float32))
+    chin = template.vertices[template.landmarks68[8]]
+    tris = head_triangles(template)
+    found = place_by_outline(
+        skin_wall, template.vertices, tris, chin, placed, focal_px=FOCAL, person=back.mask
+    )
+    assert found.camera is not None
+    err = rotation_angle_deg(found.camera.R @ placed[1].camera.R.T, back.camera.R @ placed[1].camera.R.T)
+    assert err < MAX_ROTATION_ERROR_DEG
+    with pytest.raises(InputError, match="person"):
+        place_by_outline(
+            skin_wall, template.vertices, tris, chin, placed, focal_px=FOCAL, person=back.mask[:9]
+        )

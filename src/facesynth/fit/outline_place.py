@@ -10,6 +10,7 @@ shape the fitted model also has. So:
    and of the background in the photographs already placed (their person masks; one
    background behind them all, as in a turntable capture) classify its pixels
    (:func:`facesynth.masks.colour.person_probability_from`); the largest region, holes filled.
+   A mask the user drew for it is taken as it is instead.
 2. Cameras around the head at the others' distance, looking at the head's centre with their
    up direction, are tried on a grid of azimuths and elevations, except within
    :data:`AWAY_DEG` of a placed camera (a photograph taken there would have shown the face or
@@ -187,6 +188,7 @@ def place_by_outline(
     placed: Sequence[Photo],
     *,
     focal_px: float,
+    person: NDArray[np.bool_] | None = None,
 ) -> OutlinePlacement:
     """Recover the camera of ``image`` from its person's outline (the module's steps).
 
@@ -195,23 +197,30 @@ def place_by_outline(
         vertices: (V, 3) the model fitted to the placed photographs, their frame.
         triangles: (T, 3) its outer head surface.
         chin: (3,) the model's chin (the outline is compared above it).
-        placed: the photographs with cameras and person masks (at least one with a mask).
+        placed: the photographs with cameras and person masks (at least one with a mask,
+            unless ``person`` is given).
         focal_px: the photograph's focal length in its own pixels.
+        person: (H, W) bool, the person in ``image`` when known (a mask the user drew): used
+            instead of the cut by colour.
 
     Raises:
-        InputError: no placed photograph with a person mask, a focal length that is not
-            positive, a bad image.
+        InputError: no placed photograph with a person mask (and no ``person``), a focal
+            length that is not positive, a bad image or ``person``.
     """
     img = np.asarray(image, dtype=np.float64)
     if img.ndim != 3 or img.shape[2] != 3:
         raise InputError(f"image: expected an (H, W, 3) image, got shape {img.shape}")
     if not (np.isfinite(focal_px) and focal_px > 0):
         raise InputError(f"focal_px: expected a positive focal length, got {focal_px!r}")
-    refs = [(p.image, p.mask) for p in placed if p.mask is not None]
-    if not refs:
-        raise InputError("placed: no photograph with a person mask to learn the colours from")
     h, w = img.shape[:2]
-    person = person_by_colour(img, refs)
+    if person is None:
+        refs = [(p.image, p.mask) for p in placed if p.mask is not None]
+        if not refs:
+            raise InputError("placed: no photograph with a person mask to learn the colours from")
+        person = person_by_colour(img, refs)
+    elif np.shape(person) != (h, w):
+        raise InputError(f"person: expected a ({h}, {w}) mask, got shape {np.shape(person)}")
+    person = np.asarray(person, dtype=bool)
     if person.sum() < 0.01 * h * w:
         return OutlinePlacement(None, 0.0, 0.0, person, failure="no person found by colour")
     frame = _frame(vertices, triangles, placed)

@@ -817,20 +817,24 @@ class Builder:
     ) -> list[Photo]:
         """Place each of ``remaining`` (which no features placed) by its person's outline
         against the model (:func:`facesynth.fit.outline_place.place_by_outline`), the person
-        cut by the colours of the person and the background in the ``placed`` photographs
-        (their person masks are cut first). Updates ``cameras``, ``left_out`` and ``report``;
-        returns the photographs placed."""
+        the user's own mask where there is one, else cut by the colours of the person and the
+        background in the ``placed`` photographs (their person masks are cut first). Updates
+        ``cameras``, ``left_out`` and ``report``; returns the photographs placed."""
         from facesynth.fit.outline_place import place_by_outline
         from facesynth.fit.silhouette import head_triangles
 
         masked, _ = self.person_masks(folder, placed, vertices)
         triangles = head_triangles(self.template)
         chin = vertices[self.template.landmarks68[8]]
+        users = set(folder.user_masks(list(remaining)))
         out = []
         for v, image in list(remaining.items()):
+            h, w = image.shape[:2]
+            given = folder.load_mask(v, w, h) if folder.mask(v) in users else None
             r = place_by_outline(
-                image, vertices, triangles, chin, masked, focal_px=self._focal_for(v, image, cams)
-            )
+                image, vertices, triangles, chin, masked, focal_px=self._focal_for(v, image, cams),
+                person=given,
+            )  # fmt: skip
             if r.camera is None:
                 left_out[v] = f"{left_out[v]}; nor by its outline: {r.failure}"
                 report[v] = {**report.get(v, {}), "outline": r.report()}
@@ -874,10 +878,14 @@ class Builder:
             first = report.get(photo.name, {})
             found: Camera | None = None
             if first.get("features") == "outline":
-                # Its outline against the refined head's, the person cut by colour again.
+                # Its outline against the refined head's, the person cut by colour again
+                # (or the user's own mask).
+                mine = folder.mask(photo.name) in set(folder.user_masks([photo.name]))
+                h, w = photo.image.shape[:2]
                 again = place_by_outline(
                     photo.image, vertices, triangles, vertices[self.template.landmarks68[8]],
                     folder.with_masks(others), focal_px=photo.camera.f,
+                    person=folder.load_mask(photo.name, w, h) if mine else None,
                 )  # fmt: skip
                 found, measured = again.camera, again.report()
             else:
