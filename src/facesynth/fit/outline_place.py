@@ -42,6 +42,7 @@ from facesynth.errors import InputError
 from facesynth.fit.silhouette import silhouette_iou
 from facesynth.images import Photo
 from facesynth.masks.colour import person_probability_from
+from facesynth.rotation import view_direction, view_rotation
 from facesynth.typing import F64, B
 
 __all__ = ["AWAY_DEG", "MIN_IOU", "OutlinePlacement", "person_by_colour", "place_by_outline"]
@@ -112,17 +113,6 @@ def person_by_colour(image: NDArray[np.floating], references: Sequence[tuple[NDA
     return out
 
 
-def _look_at(centre: F64, target: F64, up: F64) -> tuple[F64, F64]:
-    """(R, t) of a camera at ``centre`` looking at ``target`` with ``up`` up in its image."""
-    z = target - centre
-    z /= np.linalg.norm(z)
-    x = np.cross(-up, z)
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    R = np.stack([x, y, z])
-    return R, -R @ centre
-
-
 @dataclass(frozen=True)
 class _Frame:
     """The placed cameras' setting: the head's centre, their up, azimuth 0 and distance."""
@@ -139,12 +129,10 @@ class _Frame:
         """The camera at (azimuth, elevation, roll in degrees, log distance ratio, shift x, y
         as fractions of the image's side)."""
         az, el, roll, log_d, sx, sy = params
-        a, e = np.radians(az), np.radians(el)
-        d = np.cos(e) * (np.cos(a) * self.forward + np.sin(a) * self.side) + np.sin(e) * self.up
-        R, _ = _look_at(self.centre + d, self.centre, self.up)
-        c, s = np.cos(np.radians(roll)), np.sin(np.radians(roll))
-        R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ R
-        position = self.centre + self.distance * np.exp(log_d) * d
+        # The view hint's camera (rotation.view_rotation: x left, y up, z front) in this frame.
+        basis = np.stack([self.side, self.up, self.forward], axis=1)
+        R = view_rotation(az, el, roll) @ basis.T
+        position = self.centre + self.distance * np.exp(log_d) * (basis @ view_direction(az, el))
         side = max(width, height)
         return Camera(
             R=R,
@@ -156,9 +144,13 @@ class _Frame:
             height=height,
         )
 
+    def direction(self, az: float, el: float) -> F64:
+        """(3,) the unit direction from the head's centre toward (azimuth, elevation)."""
+        out: F64 = np.stack([self.side, self.up, self.forward], axis=1) @ view_direction(az, el)
+        return out
+
     def angle_to_placed_deg(self, az: float, el: float) -> float:
-        a, e = np.radians(az), np.radians(el)
-        d = np.cos(e) * (np.cos(a) * self.forward + np.sin(a) * self.side) + np.sin(e) * self.up
+        d = self.direction(az, el)
         return float(np.degrees(np.arccos(np.clip(self.directions @ d, -1.0, 1.0))).min())
 
 
@@ -285,9 +277,5 @@ def place_by_outline(
 
 
 def _angle_deg(frame: _Frame, az0: float, el0: float, az1: float, el1: float) -> float:
-    def direction(az: float, el: float) -> F64:
-        a, e = np.radians(az), np.radians(el)
-        out: F64 = np.cos(e) * (np.cos(a) * frame.forward + np.sin(a) * frame.side) + np.sin(e) * frame.up
-        return out
-
-    return float(np.degrees(np.arccos(np.clip(direction(az0, el0) @ direction(az1, el1), -1.0, 1.0))))
+    cos = frame.direction(az0, el0) @ frame.direction(az1, el1)
+    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))
