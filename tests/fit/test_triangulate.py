@@ -1,4 +1,5 @@
-"""Triangulating many points at once gives what one at a time gives."""
+"""Triangulating many points at once gives, per point, the plain least-squares point of its
+rays; triangulate() is the one-point case."""
 
 from __future__ import annotations
 
@@ -9,11 +10,27 @@ from hypothesis import strategies as st
 
 from facesynth.camera import Camera
 from facesynth.errors import DegenerateDataError, InputError
-from facesynth.fit.triangulate import triangulate, triangulate_many
+from facesynth.fit.triangulate import MIN_RAY_ANGLE_RAD, triangulate, triangulate_many
 from facesynth.rotation import rodrigues
 
-# Both solve the same 3x3 systems: equal to round-off.
+# The same least squares solved two ways: equal to round-off.
 TOL = 1e-9
+
+
+def _reference(cams: list[Camera], px: np.ndarray) -> tuple[np.ndarray, float, float]:
+    """The point nearest the rays (the stacked 3x3 projector rows solved by lstsq), its RMS
+    reprojection error and the widest angle between two rays (degrees): one point at a time."""
+    rows, rhs, dirs = [], [], []
+    for cam, xy in zip(cams, px, strict=True):
+        d = cam.ray_directions(xy[None])[0]
+        P = np.eye(3) - np.outer(d, d)
+        rows.append(P)
+        rhs.append(P @ cam.centre)
+        dirs.append(d)
+    x = np.linalg.lstsq(np.vstack(rows), np.concatenate(rhs), rcond=None)[0]
+    err = [np.linalg.norm(c.project(x[None])[0] - xy) for c, xy in zip(cams, px, strict=True)]
+    widest = max(float(np.arccos(np.clip(a @ b, -1.0, 1.0))) for a in dirs for b in dirs)
+    return x, float(np.sqrt(np.mean(np.square(err)))), float(np.degrees(widest))
 
 
 def _cameras(azimuths: list[float]) -> list[Camera]:
@@ -29,7 +46,7 @@ def _cameras(azimuths: list[float]) -> list[Camera]:
     azimuths=st.lists(st.floats(-40.0, 40.0), min_size=2, max_size=5),
     hidden=st.floats(0.0, 0.6),
 )
-def test_many_at_once_equal_one_at_a_time(seed: int, azimuths: list[float], hidden: float) -> None:
+def test_many_at_once_equal_plain_least_squares(seed: int, azimuths: list[float], hidden: float) -> None:
     rng = np.random.default_rng(seed)
     cams = _cameras(azimuths)
     points = rng.normal(0.0, 5.0, (60, 3))
@@ -43,15 +60,18 @@ def test_many_at_once_equal_one_at_a_time(seed: int, azimuths: list[float], hidd
             assert not many.ok[i]
             assert np.isnan(many.point[i]).all()
             continue
-        try:
-            one = triangulate([c for c, s in zip(cams, seen, strict=True) if s], pixels[i][seen])
-        except DegenerateDataError:
+        sub = [c for c, s in zip(cams, seen, strict=True) if s]
+        point, rms, angle = _reference(sub, pixels[i][seen])
+        if np.radians(angle) < MIN_RAY_ANGLE_RAD:
             assert not many.ok[i]
+            with pytest.raises(DegenerateDataError):
+                triangulate(sub, pixels[i][seen])
             continue
         assert many.ok[i]
-        np.testing.assert_allclose(many.point[i], one.point, atol=TOL)
-        assert many.rms_px[i] == pytest.approx(one.rms_px, abs=TOL)
-        assert many.ray_angle_deg[i] == pytest.approx(one.ray_angle_deg, abs=1e-6)
+        np.testing.assert_allclose(many.point[i], point, atol=TOL)
+        assert many.rms_px[i] == pytest.approx(rms, abs=TOL)
+        assert many.ray_angle_deg[i] == pytest.approx(angle, abs=1e-6)
+        np.testing.assert_allclose(triangulate(sub, pixels[i][seen]).point, point, atol=TOL)
 
 
 def test_parallel_rays_are_not_ok_and_shapes_are_checked() -> None:

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
@@ -31,6 +30,7 @@ from scipy.spatial import cKDTree
 from facesynth.checks import as_array
 from facesynth.errors import InputError
 from facesynth.template import Template
+from facesynth.texture.fill import harmonic_fill
 from facesynth.typing import F64, I64
 
 __all__ = ["EYE_GROUPS", "LidSeating", "lids_inside", "seat_eyelids"]
@@ -77,6 +77,7 @@ class _Eye:
         required: (L,) how far outside it each must stay (cm).
         moving: (M,) the skin near it (face, lids' lining, sockets), which the push spreads
             over.
+        ring: (R,) the skin vertices next to ``moving`` but beyond it, where the push is zero.
         followers: (F,) the lashes and the like near it (meshes of their own), each moved as
             the weighted mean ``leader_weights`` (F, K) of its nearest skin vertices
             ``leaders`` (F, K).
@@ -86,6 +87,7 @@ class _Eye:
     lids: I64
     required: F64
     moving: I64
+    ring: I64
     followers: I64
     leaders: NDArray[np.int64]
     leader_weights: F64
@@ -100,20 +102,28 @@ def _scale(template: Template, vertices: F64, ball: I64) -> float:
     return size(vertices) / size(template.vertices)
 
 
-def _surface_excess(vertices: F64, ball: I64, points: F64) -> tuple[F64, F64]:
-    """(N,) how far each point lies outside the eyeball (cm; negative inside) along the ray
-    from its centre, and (N, 3) that ray's unit direction."""
-    centre = vertices[ball].mean(axis=0)
-    d = vertices[ball] - centre
-    r = np.linalg.norm(d, axis=1)
-    tree = cKDTree(d / r[:, None])
-    q = points - centre
-    rq = np.linalg.norm(q, axis=1)
-    u = q / np.maximum(rq, 1e-12)[:, None]
-    _, idx = tree.query(u, k=min(_NEIGHBOURS, len(ball)))
-    surface = r[np.atleast_2d(idx)].max(axis=1) if idx.ndim > 1 else r[idx]
-    out: F64 = rq - surface
-    return out, u
+class _Surface:
+    """A fitted eyeball's surface seen from its centre (built once per mesh and eyeball).
+
+    ``excess(points)``: (N,) how far each point lies outside the eyeball (the mesh's units;
+    negative inside) along the ray from its centre, and (N, 3) that ray's unit direction.
+    """
+
+    def __init__(self, vertices: F64, ball: I64) -> None:
+        self.centre = vertices[ball].mean(axis=0)
+        d = vertices[ball] - self.centre
+        self.radius = np.linalg.norm(d, axis=1)
+        self.tree = cKDTree(d / self.radius[:, None])
+        self.k = min(_NEIGHBOURS, len(ball))
+
+    def excess(self, points: F64) -> tuple[F64, F64]:
+        q = points - self.centre
+        rq = np.linalg.norm(q, axis=1)
+        u = q / np.maximum(rq, 1e-12)[:, None]
+        _, idx = self.tree.query(u, k=self.k)
+        surface = self.radius[np.atleast_2d(idx)].max(axis=1) if idx.ndim > 1 else self.radius[idx]
+        out: F64 = rq - surface
+        return out, u
 
 
 @functools.cache
@@ -122,7 +132,7 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
     face_start, face_stop = template.parts["face"]
     # The skin of the face, the head and the eye and mouth sockets are one connected mesh (the
     # push spreads over it); lashes and the like are meshes of their own, carried along.
-    _, component = connected_components(_adjacency(template), directed=False)
+    component = _components(template)
     skin = component == component[face_start]
     out = []
     for name in EYE_GROUPS:
@@ -134,9 +144,13 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
         for group in template.rigid_groups.values():
             near[group] = False
         moving = np.nonzero(near & skin)[0].astype(np.int64)
+        in_moving = np.zeros(len(V), dtype=bool)
+        in_moving[moving] = True
+        touching = template.triangles[in_moving[template.triangles].any(axis=1)]
+        ring = np.setdiff1d(np.unique(touching), moving).astype(np.int64)
         face = moving[(moving >= face_start) & (moving < face_stop)]
         followers = np.nonzero(near & ~skin)[0].astype(np.int64)
-        excess, _ = _surface_excess(V, ball, V[face])
+        excess, _ = _Surface(V, ball).excess(V[face])
         outside = excess >= 0
         dist, nearest = cKDTree(V[moving]).query(V[followers], k=_CARRIERS)
         weights = 1.0 / np.maximum(np.asarray(dist), 1e-3) ** 2
@@ -145,6 +159,7 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
             lids=face[outside],
             required=np.minimum(excess[outside], CLEARANCE_CM),
             moving=moving,
+            ring=ring,
             followers=followers,
             leaders=moving[np.asarray(nearest, dtype=np.int64)],
             leader_weights=weights / weights.sum(axis=1, keepdims=True),
@@ -153,31 +168,15 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
     return tuple(out)
 
 
-@functools.cache
-def _adjacency(template: Template) -> sp.csr_matrix:
-    """Vertex adjacency of the template's triangles, rows normalised (a neighbour average)."""
+def _components(template: Template) -> NDArray[np.int64]:
+    """(V,) the connected part of the template's mesh each vertex belongs to."""
     t = template.triangles.astype(np.int64)
-    i = np.concatenate([t[:, 0], t[:, 1], t[:, 2], t[:, 1], t[:, 2], t[:, 0]])
-    j = np.concatenate([t[:, 1], t[:, 2], t[:, 0], t[:, 0], t[:, 1], t[:, 2]])
     n = len(template.vertices)
-    A = sp.csr_matrix((np.ones(len(i)), (i, j)), shape=(n, n))
-    A.data[:] = 1.0  # duplicate edges count once
-    deg = np.asarray(A.sum(axis=1)).ravel()
-    return sp.csr_matrix(sp.diags(1.0 / np.maximum(deg, 1.0)) @ A)
-
-
-def _harmonic(A: sp.csr_matrix, moving: I64, fixed: NDArray[np.bool_], D: F64) -> F64:
-    """``D`` with its rows at ``moving`` but not ``fixed`` replaced by the harmonic field (each
-    the mean of its neighbours under the row-normalised adjacency ``A``) that takes the fixed
-    rows' values and is zero at every vertex outside ``moving``."""
-    free = moving[~fixed[moving]]
-    known = np.nonzero(fixed)[0]
-    if len(free) == 0:
-        return D
-    out = D.copy()
-    L = sp.identity(len(free), format="csc") - A[free][:, free].tocsc()
-    rhs = np.asarray(A[free][:, known] @ D[known])
-    out[free] = spla.splu(L).solve(rhs)
+    edges = sp.coo_matrix(
+        (np.ones(2 * len(t)), (np.r_[t[:, 0], t[:, 1]], np.r_[t[:, 1], t[:, 2]])), shape=(n, n)
+    )
+    _, label = connected_components(edges, directed=False)
+    out: NDArray[np.int64] = label.astype(np.int64)
     return out
 
 
@@ -186,14 +185,16 @@ def lids_inside(template: Template, vertices: F64) -> dict[str, tuple[int, float
     is in the template's cm): the white of the eye a user would see through a lid. (0, 0) for
     the template."""
     V = as_array(vertices, "vertices", template.vertices.shape, finite=True)
-    out = {}
-    for name, eye in _eyes(template):
-        scale = _scale(template, V, eye.ball)
-        excess, _ = _surface_excess(V, eye.ball, V[eye.lids])
-        bad = scale * eye.required - excess > scale * TOLERANCE_CM
-        deepest = float(max(0.0, -excess[bad].min() / scale)) if bad.any() else 0.0
-        out[name] = (int(bad.sum()), deepest)
-    return out
+    return {name: _inside(template, V, eye, _Surface(V, eye.ball)) for name, eye in _eyes(template)}
+
+
+def _inside(template: Template, V: F64, eye: _Eye, surface: _Surface) -> tuple[int, float]:
+    """(how many of ``eye``'s lid vertices of ``V`` are inside its eyeball, the deepest's depth
+    in the template's cm)."""
+    scale = _scale(template, V, eye.ball)
+    excess, _ = surface.excess(V[eye.lids])
+    bad = scale * eye.required - excess > scale * TOLERANCE_CM
+    return int(bad.sum()), float(max(0.0, -excess[bad].min() / scale)) if bad.any() else 0.0
 
 
 def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
@@ -205,23 +206,25 @@ def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
         raise InputError("template: it has no eyeballs (rigid_groups) to keep the lids over")
     inside_before: dict[str, int] = {}
     depth: dict[str, float] = {}
-    A = _adjacency(template)
-    for name, (count, deepest) in lids_inside(template, V).items():
-        inside_before[name], depth[name] = count, deepest
     for name, eye in _eyes(template):
+        surface = _Surface(V, eye.ball)  # the eyeballs do not move
+        inside_before[name], depth[name] = _inside(template, V, eye, surface)
         if not inside_before[name]:
             continue
         scale = _scale(template, V, eye.ball)
         required = scale * eye.required
         # The push as a displacement field over the face near the eye: the vertices that must
-        # come out get their push, the field is harmonic (each vertex its neighbours' mean)
-        # over the rest and zero beyond, so it fades out smoothly and a lid keeps its thickness
-        # (the lid's lining follows its skin). Vertices the smooth field left inside join the
-        # pushed ones and it is solved again.
+        # come out get their push, the field is harmonic (each vertex its neighbours' mean; the
+        # texture fill's solver) over the rest and zero beyond, so it fades out smoothly and a
+        # lid keeps its thickness (the lid's lining follows its skin). Vertices the smooth field
+        # left inside join the pushed ones and it is solved again.
         D = np.zeros_like(V)
         fixed = np.zeros(len(V), dtype=bool)
+        fixed[eye.ring] = True  # zero there
+        region = fixed.copy()
+        region[eye.moving] = True
         for _ in range(_ROUNDS):
-            excess, u = _surface_excess(V, eye.ball, V[eye.lids] + D[eye.lids])
+            excess, u = surface.excess(V[eye.lids] + D[eye.lids])
             short = required - excess
             need = short > 0.1 * scale * TOLERANCE_CM
             if not need.any():
@@ -229,8 +232,8 @@ def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
             ids = eye.lids[need]
             D[ids] += short[need, None] * u[need]
             fixed[ids] = True
-            D = _harmonic(A, eye.moving, fixed, D)
-        excess, u = _surface_excess(V, eye.ball, V[eye.lids] + D[eye.lids])
+            D = np.nan_to_num(harmonic_fill(template.triangles, D, fixed, region))
+        excess, u = surface.excess(V[eye.lids] + D[eye.lids])
         D[eye.lids] += np.maximum(required - excess, 0.0)[:, None] * u
         D[eye.followers] = np.einsum("fk,fkc->fc", eye.leader_weights, D[eye.leaders])
         V[eye.moving] += D[eye.moving]

@@ -150,8 +150,17 @@ class _Frame:
         return out
 
     def angle_to_placed_deg(self, az: float, el: float) -> float:
-        d = self.direction(az, el)
-        return float(np.degrees(np.arccos(np.clip(self.directions @ d, -1.0, 1.0))).min())
+        """The angle (degrees) from (azimuth, elevation) to the nearest placed camera."""
+        return float(_degrees(self.directions @ self.direction(az, el)).min())
+
+    def angle_deg(self, az0: float, el0: float, az1: float, el1: float) -> float:
+        """The angle (degrees) between two directions (azimuth, elevation)."""
+        return float(_degrees(self.direction(az0, el0) @ self.direction(az1, el1)))
+
+
+def _degrees(cos: F64 | float) -> F64:
+    out: F64 = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
+    return out
 
 
 def _frame(vertices: F64, triangles: NDArray[np.integer], placed: Sequence[Photo]) -> _Frame:
@@ -257,12 +266,12 @@ def place_by_outline(
     )
     params = found.x if -found.fun >= scores[best] else start
     iou = overlap(params)
-    far = [
-        k for k, (az, el) in enumerate(grid) if _angle_deg(frame, az, el, params[0], params[1]) > DISTINCT_DEG
-    ]
+    az0, el0 = params[0], params[1]
+    far = [k for k, (az, el) in enumerate(grid) if frame.angle_deg(az, el, az0, el0) > DISTINCT_DEG]
     second = max(far, key=lambda k: scores[k], default=None)
     runner_up = 0.0 if second is None else overlap(np.array([*grid[second], 0.0, 0.0, 0.0, 0.0]))
-    ambiguous = second is not None and scores[second] >= score(params) - AMBIGUOUS_IOU
+    prior = ELEVATION_PRIOR * float(params[1] - frame.elevation_deg) ** 2
+    ambiguous = second is not None and scores[second] >= iou - prior - AMBIGUOUS_IOU
     camera = frame.camera(params, focal_px, w, h)
     if iou < MIN_IOU:
         return OutlinePlacement(
@@ -274,8 +283,3 @@ def place_by_outline(
             failure=f"the outline fits as well from elsewhere (IoU {iou:.3f} and {runner_up:.3f}): ambiguous",
         )  # fmt: skip
     return OutlinePlacement(camera, iou, runner_up, person)
-
-
-def _angle_deg(frame: _Frame, az0: float, el0: float, az1: float, el1: float) -> float:
-    cos = frame.direction(az0, el0) @ frame.direction(az1, el1)
-    return float(np.degrees(np.arccos(np.clip(cos, -1.0, 1.0))))

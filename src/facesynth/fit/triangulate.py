@@ -69,26 +69,14 @@ def triangulate(
             raise InputError(f"{name}: seen in one view only; give `near` to pick a point on its ray")
         p = closest_point_on_ray(cameras[0], px[0], near)
         return Triangulated(point=p, views=1, rms_px=0.0, ray_angle_deg=0.0)
-    dirs = np.stack([cam.ray_directions(x[None])[0] for cam, x in zip(cameras, px, strict=True)])
-    centres = np.stack([cam.centre for cam in cameras])
-    cosines = np.clip(dirs @ dirs.T, -1.0, 1.0)
-    angle = float(np.arccos(cosines.min()))
-    if angle < MIN_RAY_ANGLE_RAD:
+    many = triangulate_many(cameras, px[None])
+    angle = float(many.ray_angle_deg[0])
+    if not many.ok[0]:
         raise DegenerateDataError(
-            f"{name}: its {len(px)} viewing rays are parallel (they meet at {np.degrees(angle):.2g} deg); "
+            f"{name}: its {len(px)} viewing rays are parallel (they meet at {angle:.2g} deg); "
             "the depth is not determined: mark it in views from different directions"
         )
-    proj = np.eye(3)[None] - dirs[:, :, None] * dirs[:, None, :]
-    A = proj.sum(axis=0)
-    b = np.einsum("kij,kj->i", proj, centres)
-    p = np.linalg.solve(A, b)
-    err = [np.linalg.norm(cam.project(p[None])[0] - x) for cam, x in zip(cameras, px, strict=True)]
-    return Triangulated(
-        point=p,
-        views=len(px),
-        rms_px=float(np.sqrt(np.mean(np.square(err)))),
-        ray_angle_deg=float(np.degrees(angle)),
-    )
+    return Triangulated(point=many.point[0], views=len(px), rms_px=float(many.rms_px[0]), ray_angle_deg=angle)
 
 
 @dataclass(frozen=True, eq=False)
@@ -111,16 +99,18 @@ class TriangulatedMany:
 
 
 def triangulate_many(cameras: Sequence[Camera], pixels: ArrayLike) -> TriangulatedMany:
-    """:func:`triangulate` for N points at once, vectorised over the points (the stereo
-    refinement triangulates thousands; one at a time that was a third of the fit's time).
+    """The least-squares point of each of N points' viewing rays, vectorised over the points
+    (:func:`triangulate` is its one-point case; the stereo refinement triangulates thousands,
+    one at a time that was a third of the fit's time).
 
     Args:
         cameras: the K cameras.
         pixels: (N, K, 2) each point's pixel in each view, NaN where a view does not see it.
 
-    Returns the same points, errors and angles :func:`triangulate` gives each point; a point
-    seen in fewer than two views, or whose rays are parallel (:data:`MIN_RAY_ANGLE_RAD`), is
-    not ``ok`` (where :func:`triangulate` would refuse it).
+    For rays ``c_k + s d_k`` (unit ``d_k``) of the views that see a point:
+    ``sum_k (I - d_k d_k^T) x = sum_k (I - d_k d_k^T) c_k``. A point seen in fewer than two
+    views, or whose rays are parallel (:data:`MIN_RAY_ANGLE_RAD`), is not ``ok`` (where
+    :func:`triangulate` refuses it).
 
     Raises:
         InputError: shapes.

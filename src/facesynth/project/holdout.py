@@ -71,14 +71,9 @@ def face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
 def inner_face_region(points68: F64, width: int, height: int) -> NDArray[np.bool_]:
     """(H, W) mask inside the convex hull of the eyebrows, eyes, nose and mouth (iBUG 17-67):
     where a texture's detail shows (and ghosts when photographs are averaged out of register)."""
-    import cv2
+    from facesynth.masks import marked_face
 
-    p = as_array(points68, "points68", (68, 2))[17:]
-    hull = cv2.convexHull(np.round(p).astype(np.int32))
-    mask = np.zeros((height, width), dtype=np.uint8)
-    cv2.fillConvexPoly(mask, hull, 1)
-    out: NDArray[np.bool_] = mask.astype(bool)
-    return out
+    return marked_face(as_array(points68, "points68", (68, 2))[17:], width, height, erode=0.0)
 
 
 def reference_mask(image: F64, points68: F64) -> NDArray[np.bool_]:
