@@ -59,6 +59,7 @@ def test_newer_version_is_refused_and_left_alone(tmp_path: Path) -> None:
     [
         ({"subject": ""}, "'subject' must be"),
         ({"settings": {"texture_size": 5}}, "settings.texture_size"),
+        ({"settings": {"drop_occluders": "yes"}}, "settings.drop_occluders"),
         ({"settings": {"colour": 1}}, "unknown field"),
         (
             {"expressions": {"neutral": {"photos": {"left": {"azimuth_deg": 3}}}}},

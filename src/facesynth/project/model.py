@@ -133,6 +133,9 @@ class BuildSettings:
             the mask's outline (:func:`facesynth.fit.silhouette.refine_with_silhouettes`), so
             the skull, hair volume, ears and jaw take the person's shape; the fit stage then
             cuts the masks (from the fit to the marks) and the texture stage uses them.
+        drop_occluders: where hair hangs in front of the skin in some photographs and another
+            sees the skin bare, the texture takes the skin
+            (:func:`facesynth.texture.occluders.reject_occluders`).
         feature_tracks: adjust the pose stage's cameras to features found in several
             photographs (:func:`facesynth.pose.refine_with_tracks`): the landmarks alone leave
             the angles between many close views and the focal length poorly determined.
@@ -148,6 +151,7 @@ class BuildSettings:
     camera_model: CameraModel = "per-photo"
     texture_blend: TextureBlend = "multiband"
     register_photos: bool = True
+    drop_occluders: bool = True
     silhouettes: bool = True
     feature_tracks: bool = True
 
@@ -186,6 +190,10 @@ class BuildSettings:
             raise ProjectError(
                 f"settings.register_photos: expected true or false, got {self.register_photos!r}"
             )
+        if not isinstance(self.drop_occluders, bool):
+            raise ProjectError(
+                f"settings.drop_occluders: expected true or false, got {self.drop_occluders!r}"
+            )
         if not isinstance(self.silhouettes, bool):
             raise ProjectError(f"settings.silhouettes: expected true or false, got {self.silhouettes!r}")
         if not isinstance(self.feature_tracks, bool):
@@ -210,6 +218,7 @@ class BuildSettings:
             "camera_model": self.camera_model,
             "texture_blend": self.texture_blend,
             "register_photos": self.register_photos,
+            "drop_occluders": self.drop_occluders,
             "silhouettes": self.silhouettes,
             "feature_tracks": self.feature_tracks,
         }
@@ -319,6 +328,7 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         camera_model=s.get("camera_model", defaults.camera_model),
         texture_blend=s.get("texture_blend", defaults.texture_blend),
         register_photos=s.get("register_photos", defaults.register_photos),
+        drop_occluders=s.get("drop_occluders", defaults.drop_occluders),
         silhouettes=s.get("silhouettes", defaults.silhouettes),
         feature_tracks=s.get("feature_tracks", defaults.feature_tracks),
     )

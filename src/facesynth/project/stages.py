@@ -246,6 +246,7 @@ class Builder:
                         settings["person_masks"],
                         settings["texture_blend"],
                         settings["register_photos"],
+                        settings["drop_occluders"],
                     ],
                 ),
                 lambda: [*folder.texture_outputs(), *([] if fit_masks else folder.build_masks(views))],
@@ -1037,15 +1038,25 @@ class Builder:
                 + ")"
             )
         _, textures = template_textures(
-            self.template, vertices, photos, s.texture_size, blend=s.texture_blend, register=False
-        )
+            self.template, vertices, photos, s.texture_size, blend=s.texture_blend, register=False,
+            occluders=s.drop_occluders,
+        )  # fmt: skip
         folder.write_textures({name: tex.texture for name, tex in textures.items()}, self.template.materials)
         first = next(iter(textures.values()))
+        occluded = {k: n for k, n in first.occluded.items() if n}
         self.figures = {
             "textures": len(textures),
             "unseen_fraction": round(float(first.unseen_fraction), 4),
             "photos": len(photos),
+            "occluded_triangles": occluded,
         }
+        hidden = (
+            "; hair (or something else) in front of the skin left out of the texture ("
+            + ", ".join(f"{k}: {n} triangles" for k, n in occluded.items())
+            + ")"
+            if occluded
+            else ""
+        )
         if first.unseen_fraction > MAX_UNSEEN_FRACTION:
             self.warnings.append(
                 f"{100 * first.unseen_fraction:.0f} % of the skin is seen in no photograph (more than "
@@ -1054,7 +1065,7 @@ class Builder:
             )
         return (
             f"{len(textures)} texture(s) ({s.texture_blend} blend), {100 * first.unseen_fraction:.1f} % "
-            f"of the skin's UV area unseen{masks}{registered}"
+            f"of the skin's UV area unseen{masks}{registered}{hidden}"
         )
 
     def person_masks(

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Literal, get_args
 
 import numpy as np
@@ -57,6 +57,10 @@ class AtlasTexture:
         inside: (S, S) bool, texels inside a UV triangle.
         weight: (S, S) float64 the blend's total weight ``sum_k m_k``.
         corrections: photo name -> (gain (3,), offset (3,)) applied before blending.
+        occluded: photo name -> how many of the mesh's triangles it was left out of, seeing
+            something else in front of the skin there
+            (:func:`facesynth.texture.occluders.reject_occluders`; the same for every material
+            of one :func:`facesynth.texture.materials.extract_material_textures`).
     """
 
     texture: F32
@@ -64,6 +68,7 @@ class AtlasTexture:
     inside: NDArray[np.bool_]
     weight: F64
     corrections: dict[str, tuple[F64, F64]]
+    occluded: dict[str, int] = field(default_factory=dict)
 
     @property
     def unseen_fraction(self) -> float:

@@ -22,6 +22,7 @@ from facesynth.texture.atlas import (
     split_bands,
 )
 from facesynth.texture.fill import SurfaceFill, surface_fill
+from facesynth.texture.occluders import occluder_candidates, reject_occluders
 from facesynth.texture.parts import part_photos
 from facesynth.texture.weights import RAMP_PX
 from facesynth.typing import F64
@@ -44,6 +45,7 @@ def extract_material_textures(
     triangle_photos: NDArray[np.int64] | None = None,
     blend: TextureBlend = "multiband",
     fill_region: NDArray[np.bool_] | None = None,
+    occluder_triangles: NDArray[np.bool_] | None = None,
 ) -> dict[str, AtlasTexture]:
     """A texture per material (:meth:`TexturedMesh.texture_groups`), largest first.
 
@@ -55,8 +57,16 @@ def extract_material_textures(
     ``fill_region`` (V,) bool: the vertices (e.g. the skin) whose texels the photographs barely
     see take their colour from the surface around them (:mod:`facesynth.texture.fill`); the
     colour corrections are then estimated on those vertices.
+
+    ``occluder_triangles`` (T,) bool: triangles of skin from which a photograph that sees
+    something else there (hair hanging in front of it) is dropped where another sees the skin
+    (:func:`facesynth.texture.occluders.reject_occluders`).
     """
     views = prepare_views(mesh, photos, ramp_px, progress)
+    occluded: dict[str, int] = {}
+    if occluder_triangles is not None:
+        rejection = reject_occluders(mesh, views, occluder_triangles, triangle_photos)
+        triangle_photos, occluded = rejection.triangle_photos, rejection.dropped
     bands = [split_bands(p.image) for p in photos] if blend == "multiband" else None
     out: dict[str, AtlasTexture] = {}
     corrections = None
@@ -80,7 +90,7 @@ def extract_material_textures(
             fill=fill,
         )
         corrections = atlas.corrections
-        out[name] = atlas
+        out[name] = replace(atlas, occluded=occluded)
     return out
 
 
@@ -139,6 +149,7 @@ def template_textures(
     blend: TextureBlend = "multiband",
     register: bool = True,
     fill: bool = True,
+    occluders: bool = True,
 ) -> tuple[TexturedMesh, dict[str, AtlasTexture]]:
     """The mesh ``vertices`` (template topology, (V, 3) float64) and its textures per material
     from ``photos`` (§3, with the §3.4 part assignments: eyes and teeth frontal, ears from the
@@ -159,6 +170,7 @@ def template_textures(
         triangle_photos=part_photos(template, vertices, photos, triangles=mesh.triangles),
         blend=blend,
         fill_region=skin_region(template) if fill else None,
+        occluder_triangles=occluder_candidates(template, mesh.triangles) if occluders else None,
     )
     return mesh, textures
 
