@@ -11,7 +11,7 @@ from facesynth.rotation import view_direction, view_rotation
 from facesynth.texture import Photo
 from facesynth.texture.atlas import prepare_views
 from facesynth.texture.materials import extract_material_textures
-from facesynth.texture.occluders import occluder_candidates, reject_occluders
+from facesynth.texture.occluders import NECK_CM, occluder_candidates, reject_occluders
 
 SKIN = np.array([0.78, 0.58, 0.48])
 HAIR = np.array([0.10, 0.07, 0.05])
@@ -125,6 +125,7 @@ def test_candidates_are_skin_below_the_brows_away_from_the_features(template) ->
     assert 0 < cand.sum() < len(cand)
     centre_y = v[mesh.triangles[cand]].mean(axis=1)[:, 1]
     assert centre_y.max() < v[marks[17:27], 1].min()
+    assert centre_y.min() > v[marks[8], 1] - NECK_CM
     # No candidate touches the lips, the nose or the eyes.
     for i in (30, 36, 45, 48, 54, 62):
         d = np.linalg.norm(v[mesh.triangles[cand]] - v[marks[i]], axis=2).min()

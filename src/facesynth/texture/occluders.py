@@ -19,9 +19,9 @@ thing (a beard, a shadow under the jaw, a mole seen by all) nothing is dropped; 
 photograph sees a triangle, it keeps it.
 
 Only skin away from the features can be a candidate: below the eyebrows (a fringe over the
-forehead is the forehead's look from every side) and at least :data:`FEATURE_CLEARANCE_CM` from
-the marked eyes, eyebrows, nose and lips, whose colours are not skin's and whose edges a few
-pixels of misregistration would move.
+forehead is the forehead's look from every side), above the collar (:data:`NECK_CM`) and at
+least :data:`FEATURE_CLEARANCE_CM` from the marked eyes, eyebrows, nose and lips, whose colours
+are not skin's and whose edges a few pixels of misregistration would move.
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ __all__ = [
     "FAR",
     "FEATURE_CLEARANCE_CM",
     "NEAR",
+    "NECK_CM",
     "OccluderRejection",
     "occluder_candidates",
     "reject_occluders",
@@ -62,6 +63,10 @@ WELL_SEEN = 0.3
 BLUR_PX = 2.0
 # Rings of neighbouring triangles the drop spreads over (see reject_occluders).
 EDGE_RINGS = 2
+# Candidates end this far (template cm) below the chin: lower, the neck is often the collar's
+# (UTwente subject1's plaid shirt starts 1-9 cm below the chin, its colours no skin's), while a
+# bob's ends hang beside the jaw and the upper neck (nersemble-038: down to 3.6 cm below it).
+NECK_CM = 4.0
 # Candidates stay this far (template cm) from the landmarks of the eyes, eyebrows, nose and lips.
 FEATURE_CLEARANCE_CM = 1.0
 # iBUG-68 points of the eyebrows, nose, eyes and lips (17-67).
@@ -86,8 +91,8 @@ class OccluderRejection:
 
 def occluder_candidates(template: Template, triangles: NDArray[np.integer]) -> B:
     """(T,) bool the triangles (vertex-id triples in the template's topology) that are skin below
-    the eyebrows, away from the marked features (see the module): those where hair hanging in
-    front of the face can be told from the face."""
+    the eyebrows and above the collar, away from the marked features (see the module): those
+    where hair hanging in front of the face can be told from the face."""
     tris = np.asarray(triangles, dtype=np.int64)
     out_of_range = tris.size > 0 and (tris.min() < 0 or tris.max() >= template.n_vertices)
     if tris.ndim != 2 or tris.shape[1] != 3 or out_of_range:
@@ -98,8 +103,9 @@ def occluder_candidates(template: Template, triangles: NDArray[np.integer]) -> B
     skin[template.region("head_and_neck")] = True
     marks = np.asarray(template.landmarks68)
     brow_y = float(v[marks[list(_BROWS)], 1].min())
+    chin_y = float(v[marks[8], 1])
     dist, _ = cKDTree(v[marks[list(_FEATURES)]]).query(v)
-    ok = skin & (v[:, 1] < brow_y) & (dist > FEATURE_CLEARANCE_CM)
+    ok = skin & (v[:, 1] < brow_y) & (v[:, 1] > chin_y - NECK_CM) & (dist > FEATURE_CLEARANCE_CM)
     out: B = np.all(ok[tris], axis=1)
     return out
 
