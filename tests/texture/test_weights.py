@@ -74,16 +74,48 @@ def test_a_texel_seen_by_one_camera_is_that_cameras_pixel() -> None:
     u, v = cols / 63.0, 1.0 - rows / 63.0
     pts = np.stack([-2 + 4 * u, -2 + 4 * v, np.zeros_like(u)], axis=1)
     px = cam.project(pts)
-    x0, y0 = np.floor(px[:, 0]).astype(int), np.floor(px[:, 1]).astype(int)
-    ax, ay = px[:, 0] - x0, px[:, 1] - y0
-    expect = (
-        image[y0, x0] * ((1 - ax) * (1 - ay))[:, None]
-        + image[y0, x0 + 1] * (ax * (1 - ay))[:, None]
-        + image[y0 + 1, x0] * ((1 - ax) * ay)[:, None]
-        + image[y0 + 1, x0 + 1] * (ax * ay)[:, None]
-    )
+    expect = np.clip(_catmull_rom_sample(image, px[:, 0], px[:, 1]), 0, 1)
     np.testing.assert_allclose(atlas.texture[rows, cols], expect, atol=1e-5)
     assert len(rows) > 500
+
+
+def _keys(d: np.ndarray) -> np.ndarray:
+    """Keys' (1981) cubic convolution kernel, a = -1/2, at distances ``d``."""
+    d = np.abs(d)
+    near = 1.5 * d**3 - 2.5 * d**2 + 1
+    far = -0.5 * d**3 + 2.5 * d**2 - 4 * d + 2
+    return np.where(d < 1, near, np.where(d < 2, far, 0.0))
+
+
+def _catmull_rom_sample(image: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Cubic convolution of ``image`` at pixel coordinates (x, y), border pixels repeated."""
+    H, W = image.shape[:2]
+    out = np.zeros((len(x), image.shape[2]))
+    for j in range(-1, 3):
+        for i in range(-1, 3):
+            xi, yj = np.floor(x).astype(int) + i, np.floor(y).astype(int) + j
+            weight = _keys(x - xi) * _keys(y - yj)
+            out += weight[:, None] * image[np.clip(yj, 0, H - 1), np.clip(xi, 0, W - 1)]
+    return out
+
+
+def test_photographs_are_interpolated_exactly_on_quadratic_shading() -> None:
+    # The cubic reproduces quadratics (Keys 1981): a smooth shading gradient is sampled exactly,
+    # where a bilinear lookup would cut its curvature.
+    mesh = square_mesh()
+    cam = front_camera(64, 64, distance=10.0, f=100.0)
+    yy, xx = np.mgrid[0:64, 0:64].astype(np.float64)
+    shade = 0.2 + 0.6 * ((xx - 20) ** 2 + 0.5 * (yy - 40) ** 2 + 0.3 * xx * yy) / 6000.0
+    image = np.repeat(shade[..., None], 3, axis=2).astype(np.float32)
+    atlas = extract_atlas(mesh, [Photo("only", cam, image)], size=64, colour_consistency=False)
+    rows, cols = np.nonzero(atlas.seen & (atlas.weight > 0.5))
+    u, v = cols / 63.0, 1.0 - rows / 63.0
+    px = cam.project(np.stack([-2 + 4 * u, -2 + 4 * v, np.zeros_like(u)], axis=1))
+    x, y = px[:, 0], px[:, 1]
+    inner = (x > 1) & (x < 62) & (y > 1) & (y < 62)
+    truth = 0.2 + 0.6 * ((x - 20) ** 2 + 0.5 * (y - 40) ** 2 + 0.3 * x * y) / 6000.0
+    np.testing.assert_allclose(atlas.texture[rows, cols, 0][inner], truth[inner], atol=1e-5)
+    assert inner.sum() > 500
 
 
 def test_blend_weights_are_normalised() -> None:

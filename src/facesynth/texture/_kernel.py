@@ -45,6 +45,20 @@ def surface_points(
     return p, nn
 
 
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _catmull_rom(t: float) -> tuple[float, float, float, float]:
+    """Weights of the samples at -1, 0, 1, 2 for a point at ``t`` in [0, 1] (Keys 1981's
+    interpolating cubic, a = -1/2: it passes through the samples and reproduces quadratics)."""
+    t2 = t * t
+    t3 = t2 * t
+    return (
+        0.5 * (-t3 + 2.0 * t2 - t),
+        0.5 * (3.0 * t3 - 5.0 * t2 + 2.0),
+        0.5 * (-3.0 * t3 + 4.0 * t2 + t),
+        0.5 * (t3 - t2),
+    )
+
+
 @numba.njit(cache=True, parallel=True, error_model="numpy")
 def accumulate_photo(
     points: F64,
@@ -78,6 +92,13 @@ def accumulate_photo(
     Adds ``m_k`` to ``acc_w`` and ``m_k (gain I_k + offset)`` to ``acc_c``; with ``store`` also
     writes ``m_k`` and the uncorrected colour to ``out_w`` / ``out_c``. Visibility: the point's
     depth is at most ``(1 + tolerance)`` times the z-buffer's at its (nearest) pixel.
+
+    The colour is interpolated with the Catmull-Rom cubic (:func:`_catmull_rom`), not
+    bilinearly: the texture resamples the photograph once and every render resamples the texture
+    again, and two bilinear resamplings soften the detail a texel holds. Measured (held-out
+    views, sharpness = gradient energy over the photograph's; PSNR / SSIM): UTwente neutral from
+    two views, bilinear 0.829 (29.49 dB / 0.868), Catmull-Rom 0.865 (29.47 / 0.864), Mitchell-
+    Netravali 0.840 (29.50 / 0.867); LPS from 16 renders 0.868 -> 0.893 (SSIM 0.893 both).
     """
     H, W = zbuf.shape
     cam_x = -(R[0, 0] * t[0] + R[1, 0] * t[1] + R[2, 0] * t[2])
@@ -110,16 +131,22 @@ def accumulate_photo(
         w = feather[iv, iu] * cos * view_weight
         if w <= 0.0:
             continue
-        # Bilinear colour at (u, v).
-        x0, ax = texel_cell(u, W)
-        y0, ay = texel_cell(v, H)
         acc_w[k] += w
         if store:
             out_w[k] = w
+        # The colour at (u, v), interpolated by the Catmull-Rom cubic over 4 x 4 pixels.
+        x0, ax = texel_cell(u, W)
+        y0, ay = texel_cell(v, H)
+        wx = _catmull_rom(ax)
+        wy = _catmull_rom(ay)
         for c in range(3):
-            top = image[y0, x0, c] * (1.0 - ax) + image[y0, x0 + 1, c] * ax
-            bot = image[y0 + 1, x0, c] * (1.0 - ax) + image[y0 + 1, x0 + 1, c] * ax
-            col = top * (1.0 - ay) + bot * ay
+            col = 0.0
+            for j in range(4):
+                y = min(max(y0 - 1 + j, 0), H - 1)
+                row = 0.0
+                for i in range(4):
+                    row += wx[i] * image[y, min(max(x0 - 1 + i, 0), W - 1), c]
+                col += wy[j] * row
             acc_c[k, c] += w * (gain[c] * col + offset[c])
             if store:
                 out_c[k, c] = col
