@@ -15,6 +15,9 @@ from facesynth.template.shape_model import compose_shape
 # seating moves them no more than this (cm).
 TEMPLATE_TOUCH_CM = 0.1
 PUSH_CM = 0.3
+# ICT's blink lifts the socket's lining off the eyeball by 0.28 cm, behind the closing lid.
+BLINK_LIFT_CM = 0.3
+LINING_LIFT_CM = 0.5
 
 
 def _lid_pushed_in(template, push_cm: float = PUSH_CM) -> tuple[np.ndarray, np.ndarray]:
@@ -36,11 +39,54 @@ def _lid_pushed_in(template, push_cm: float = PUSH_CM) -> tuple[np.ndarray, np.n
 def test_the_template_and_its_eye_shapes_keep_their_lids(template) -> None:
     seated = seat_eyelids(template, template.vertices)
     assert seated.inside_before == {"eye_left": 0, "eye_right": 0}
+    assert seated.lining_lift_cm == {"eye_left": 0.0, "eye_right": 0.0}
     np.testing.assert_array_equal(seated.vertices, template.vertices)
+    skin = np.arange(*template.parts["face"])
     for expression in ({"eyeBlink_L": 1.0, "eyeBlink_R": 1.0}, {"eyeSquint_L": 1.0, "cheekSquint_R": 1.0}):
         v = compose_shape(template, expression=expression)
-        moved = np.linalg.norm(seat_eyelids(template, v).vertices - v, axis=1)
-        assert moved.max() < TEMPLATE_TOUCH_CM, expression
+        seated = seat_eyelids(template, v)
+        moved = np.linalg.norm(seated.vertices - v, axis=1)
+        # The lids stay; a lining the blink lifted with its lid (hidden by it) may go back.
+        assert moved[skin].max() < TEMPLATE_TOUCH_CM, expression
+        assert max(seated.lining_lift_cm.values()) < BLINK_LIFT_CM, expression
+
+
+def _lining_lifted(template, lift_cm: float) -> tuple[np.ndarray, np.ndarray]:
+    """The template with the left eye socket's lining moved ``lift_cm`` straight out from its
+    eyeball (as fits of closed eyes left it: through the lids). Returns the vertices and the
+    lining's ids."""
+    v = template.vertices.copy()
+    centre = v[template.rigid_groups["eye_left"]].mean(axis=0)
+    sockets = np.arange(*template.regions["eye_sockets"])
+    lining = sockets[np.linalg.norm(v[sockets] - centre, axis=1) < LID_RADIUS_CM]
+    out = (v[lining] - centre) / np.linalg.norm(v[lining] - centre, axis=1)[:, None]
+    v[lining] += lift_cm * out
+    return v, lining
+
+
+def test_a_socket_lining_through_the_lids_goes_back_around_its_eyeball(template) -> None:
+    from facesynth.render import TexturedMesh, rasterize
+    from facesynth.render.turntable import turntable_camera
+
+    v, lining = _lining_lifted(template, LINING_LIFT_CM)
+    seated = seat_eyelids(template, v)
+    assert seated.lining_lift_cm["eye_left"] == pytest.approx(LINING_LIFT_CM, abs=0.01)
+    assert seated.lining_lift_cm["eye_right"] == 0.0
+    np.testing.assert_allclose(seated.vertices[lining], template.vertices[lining], atol=0.01)
+    # Nothing else moves: the lids are where the photographs put them.
+    others = np.setdiff1d(np.arange(template.n_vertices), lining)
+    np.testing.assert_array_equal(seated.vertices[others], v[others])
+
+    def socket_seen(vertices: np.ndarray) -> int:
+        mesh = TexturedMesh.from_template(template, vertices)
+        face = vertices[: template.parts["face"][1]]
+        cam = turntable_camera(0.5 * (face.min(0) + face.max(0)), 12.0, 20.0, 0.0, 800)
+        frag = rasterize(cam, mesh.vertices, mesh.triangles)
+        vid = mesh.triangles[np.maximum(frag.triangle, 0), 0]
+        return int((frag.mask & np.isin(vid, lining)).sum())
+
+    assert socket_seen(v) > 50
+    assert socket_seen(seated.vertices) == socket_seen(template.vertices)
 
 
 def test_a_lid_through_its_eyeball_goes_back_over_it_and_nothing_far_moves(template) -> None:

@@ -14,12 +14,21 @@ along the ray from the eyeball's centre, to the eyeball's surface (plus a cleara
 spreads the push smoothly over the skin, lid lining and lashes around it, so no crease marks
 where it stops. The eyeballs stay where the fit put them (their depth is seen by no photograph;
 placing them by the eye corners instead made as many lids cut through them as it mended).
+
+The eye socket's lining (ICT's conjunctiva, a shell 0.2-2 mm around the eyeball, joined to the
+lids' margins) is warped with the lids too, and the fit lifted it off its eyeball: by 0.7-1.0
+cm on the LPS scan's closed eyes (3 renders), 0.3-0.4 cm on UTwente's open ones, out through the
+lids, where a user sees a dark crescent at the eye's outer corner (the LPS held-out render's
+sharpest "detail"). It is put back, vertex by vertex along the ray from the eyeball's centre,
+at the template's distance from the eyeball; the lids themselves stay where the photographs put
+them. Socket pixels seen from -30, 0 and +30 degrees (800 px renders): LPS 3 renders 317, 417,
+531 -> 88, 93, 79; 16 renders 78, 0, 0 -> 31, 9, 1; UTwente smile 29, 1, 18 -> 2, 6, 5.
 """
 
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
@@ -48,6 +57,11 @@ TOLERANCE_CM = 0.01
 _NEIGHBOURS = 6
 # A lash vertex moves as the inverse-square-distance mean of this many skin vertices nearest it.
 _CARRIERS = 4
+# The socket's lining is put back onto its eyeball when it stands farther off than this beyond
+# the template's distance (cm). (ICT's own blink lifts it by up to 0.28 cm, following the lid it
+# closes; put back, it is as hidden. The fit lifted it by 0.3-1.0 cm on the LPS scan's closed
+# eyes and UTwente's open ones, through the lids: a dark crescent at the eye's corner.)
+LINING_TOLERANCE_CM = 0.01
 # Rounds of pushing the lid vertices still inside and solving for the smooth field.
 _ROUNDS = 6
 
@@ -60,11 +74,14 @@ class LidSeating:
         vertices: (V, 3) float64 the mesh with the lids outside the eyeballs.
         inside_before: eye group -> how many lid vertices were inside it.
         depth_cm: eye group -> how deep the deepest of them was (0 when none).
+        lining_lift_cm: eye group -> how far the socket's lining stood farthest off its
+            eyeball (beyond the template's distance) before.
     """
 
     vertices: F64
     inside_before: dict[str, int]
     depth_cm: dict[str, float]
+    lining_lift_cm: dict[str, float] = field(default_factory=dict)
 
 
 @dataclass(frozen=True, eq=False)
@@ -78,6 +95,8 @@ class _Eye:
         moving: (M,) the skin near it (face, lids' lining, sockets), which the push spreads
             over.
         ring: (R,) the skin vertices next to ``moving`` but beyond it, where the push is zero.
+        lining: (S,) the eye socket's vertices (the lining around the eyeball, inside the lids).
+        gap: (S,) how far outside the eyeball each lies in the template (cm).
         followers: (F,) the lashes and the like near it (meshes of their own), each moved as
             the weighted mean ``leader_weights`` (F, K) of its nearest skin vertices
             ``leaders`` (F, K).
@@ -88,6 +107,8 @@ class _Eye:
     required: F64
     moving: I64
     ring: I64
+    lining: I64
+    gap: F64
     followers: I64
     leaders: NDArray[np.int64]
     leader_weights: F64
@@ -150,6 +171,9 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
         ring = np.setdiff1d(np.unique(touching), moving).astype(np.int64)
         face = moving[(moving >= face_start) & (moving < face_stop)]
         followers = np.nonzero(near & ~skin)[0].astype(np.int64)
+        socket_start, socket_stop = template.parts.get("eye_sockets", (0, 0))
+        lining = moving[(moving >= socket_start) & (moving < socket_stop)]
+        gap, _ = _Surface(V, ball).excess(V[lining])
         excess, _ = _Surface(V, ball).excess(V[face])
         outside = excess >= 0
         dist, nearest = cKDTree(V[moving]).query(V[followers], k=_CARRIERS)
@@ -160,6 +184,8 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
             required=np.minimum(excess[outside], CLEARANCE_CM),
             moving=moving,
             ring=ring,
+            lining=lining,
+            gap=gap,
             followers=followers,
             leaders=moving[np.asarray(nearest, dtype=np.int64)],
             leader_weights=weights / weights.sum(axis=1, keepdims=True),
@@ -199,28 +225,38 @@ def _inside(template: Template, V: F64, eye: _Eye, surface: _Surface) -> tuple[i
 
 def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
     """The fitted mesh ``vertices`` ((V, 3) float64, template topology) with every lid vertex
-    back outside its eyeball (see the module's docstring). Vertices far from the eyes, and the
-    eyeballs, do not move."""
+    back outside its eyeball and the eye socket's lining back around it (see the module's
+    docstring). Vertices far from the eyes, and the eyeballs, do not move."""
     V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
     if not template.rigid_groups:
         raise InputError("template: it has no eyeballs (rigid_groups) to keep the lids over")
     inside_before: dict[str, int] = {}
     depth: dict[str, float] = {}
+    lifted: dict[str, float] = {}
     for name, eye in _eyes(template):
         surface = _Surface(V, eye.ball)  # the eyeballs do not move
         inside_before[name], depth[name] = _inside(template, V, eye, surface)
-        if not inside_before[name]:
-            continue
         scale = _scale(template, V, eye.ball)
+        lining_excess, lining_u = surface.excess(V[eye.lining])
+        off = lining_excess - scale * eye.gap
+        lifted[name] = float(max(0.0, off.max() / scale)) if off.size else 0.0
+        off = np.where(off > scale * LINING_TOLERANCE_CM, off, 0.0)
+        if not inside_before[name] and not off.any():
+            continue
         required = scale * eye.required
         # The push as a displacement field over the face near the eye: the vertices that must
         # come out get their push, the field is harmonic (each vertex its neighbours' mean; the
         # texture fill's solver) over the rest and zero beyond, so it fades out smoothly and a
         # lid keeps its thickness (the lid's lining follows its skin). Vertices the smooth field
-        # left inside join the pushed ones and it is solved again.
+        # left inside join the pushed ones and it is solved again. The socket's lining is first
+        # put back at the template's distance from the eyeball, on its own: spread over the
+        # skin, its pull would move the lids the photographs placed (UTwente: a tenth less of
+        # the open eyes seen).
+        V[eye.lining] -= off[:, None] * lining_u
         D = np.zeros_like(V)
         fixed = np.zeros(len(V), dtype=bool)
         fixed[eye.ring] = True  # zero there
+        fixed[eye.lining] = True
         region = fixed.copy()
         region[eye.moving] = True
         for _ in range(_ROUNDS):
@@ -238,4 +274,4 @@ def seat_eyelids(template: Template, vertices: F64) -> LidSeating:
         D[eye.followers] = np.einsum("fk,fkc->fc", eye.leader_weights, D[eye.leaders])
         V[eye.moving] += D[eye.moving]
         V[eye.followers] += D[eye.followers]
-    return LidSeating(vertices=V, inside_before=inside_before, depth_cm=depth)
+    return LidSeating(vertices=V, inside_before=inside_before, depth_cm=depth, lining_lift_cm=lifted)

@@ -630,6 +630,7 @@ class Builder:
             seat_eyelids,
             seat_teeth,
         )
+        from facesynth.fit.eyelids import LINING_TOLERANCE_CM
         from facesynth.landmarks import load_grays
 
         ann_path = folder.annotations
@@ -686,6 +687,7 @@ class Builder:
                 "reprojection_rms_px": round(float(last.reprojection_rms_px), 3),
                 "teeth_shift_cm": {k: round(v, 3) for k, v in seated.shift_cm.items()},
                 "lid_vertices_inside_eyeballs": lids.inside_before,
+                "socket_lining_lift_cm": {k: round(v, 3) for k, v in lids.lining_lift_cm.items()},
             }
         )
         teeth = (
@@ -704,6 +706,14 @@ class Builder:
                     f"{side} {n} vertices, up to {10 * lids.depth_cm['eye_' + side]:.1f} mm"
                     for side, n in inside.items()
                 )
+                + ")"
+            )
+        lining = lids.lining_lift_cm
+        lifted = {k.removeprefix("eye_"): v for k, v in lining.items() if v > LINING_TOLERANCE_CM}
+        if lifted:
+            lidded += (
+                "; eye sockets' linings put back around the eyeballs ("
+                + ", ".join(f"{side} {10 * v:.1f} mm off" for side, v in lifted.items())
                 + ")"
             )
         return (
