@@ -4,6 +4,8 @@
 * extracting a 2048² UV-atlas texture from 5 photographs of 1024² (the LPS scan's ground-truth
   renders; target <= 3 s), and the cylindrical map at 1024²;
 * a view-dependent render at 1024² (target <= 100 ms; no supersampling, and with 2x2);
+* registering 4 of those photographs, each turned by 0.6 degrees, to each other: each camera's
+  least squares with its Jacobian in closed form against scipy's finite differences;
 * per-pixel Python loops doing the same work on a small image, for the ratio per pixel.
 
 Run: ``.venv/bin/python benchmarks/bench_texture.py``
@@ -144,6 +146,26 @@ def main() -> None:
     print(f"view-dependent render 64²: {1e3 * ours:.2f} ms vs a per-pixel Python loop {1e3 * py_vd:.0f} ms "
           f"({py_vd / ours:.0f}x); per covered pixel {1e6 * per_px_ours:.2f} µs at 1024² vs "
           f"{1e6 * per_px_py:.0f} µs in Python ({per_px_py / per_px_ours:.0f}x)")  # fmt: skip
+
+    from facesynth.images import Photo
+    from facesynth.rotation import rodrigues
+    from facesynth.texture.registration import register_photos
+
+    rng = np.random.default_rng(3)
+    off = []
+    for photo in train[:4]:
+        axis = rng.normal(size=3)
+        turn = rodrigues(np.radians(0.6) * axis / np.linalg.norm(axis))
+        off.append(Photo(photo.name, photo.camera.replace(R=turn @ photo.camera.R), photo.image))
+    runs = {}
+    for jacobian in ("analytic", "numeric"):
+        reg = register_photos(scene.mesh, off, jacobian=jacobian)
+        took = median_s(partial(register_photos, scene.mesh, off, jacobian=jacobian), repeat=3)
+        runs[jacobian] = (took, reg)
+    (ta, ra), (tn, rn) = runs["analytic"], runs["numeric"]
+    print(f"register 4 photos of 1024²: closed-form Jacobian {ta:.2f} s vs finite differences {tn:.2f} s "
+          f"({tn / ta:.1f}x); colour disagreement {ra.rms_before:.4f} -> {ra.rms_after:.4f} "
+          f"(finite differences: -> {rn.rms_after:.4f})")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -84,3 +84,56 @@ def test_one_photograph_has_nothing_to_agree_with(scene) -> None:  # type: ignor
 def test_bad_blurs_are_refused(scene, blur: tuple[float, ...]) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InputError, match="blur_px"):
         register_photos(scene.mesh, scene.photos[:2], blur_px=blur)
+
+
+# The analytic Jacobian matches central differences of the residuals to this share of its norm
+# (the residuals sample the image bilinearly, the Jacobian its central-difference gradient).
+JACOBIAN_TOLERANCE = 0.05
+
+
+def test_the_motions_jacobian_is_the_residuals_derivative(scene) -> None:  # type: ignore[no-untyped-def]
+    from facesynth.texture.registration import _blurred, _Motion, _sample, _sample_points
+
+    photo = scene.photos[0]
+    image = _blurred(photo.image, 4.0)  # smooth enough that bilinear lookups differentiate cleanly
+    points, _ = _sample_points(scene.mesh, 3000)
+    frag = rasterize(photo.camera, scene.mesh.vertices, scene.mesh.triangles)
+    px = photo.camera.project(points)
+    inside = (
+        np.all(np.isfinite(px), axis=1)
+        & (px[:, 0] > 2)
+        & (px[:, 0] < 509)
+        & (px[:, 1] > 2)
+        & (px[:, 1] < 509)
+    )
+    pts = points[inside][frag.mask[px[inside, 1].astype(int), px[inside, 0].astype(int)]]
+    motion = _Motion(photo)
+    target = _sample(image, photo.camera.project(pts))
+    weight = np.linspace(0.5, 1.0, len(pts))[:, None]
+    g, o = np.array([1.1, 0.9, 1.0]), np.zeros(3)
+    gx, gy = np.zeros_like(image), np.zeros_like(image)
+    gx[:, 1:-1] = 0.5 * (image[:, 2:] - image[:, :-2])
+    gy[1:-1] = 0.5 * (image[2:] - image[:-2])
+
+    def rows(x: np.ndarray) -> np.ndarray:
+        return ((_sample(image, motion.pixels(pts, x)) * g + o - target) * weight).ravel()
+
+    depth = float(np.median(photo.camera.depth(pts)))
+    centre = np.array([photo.camera.cx, photo.camera.cy])
+    r = float(np.median(np.linalg.norm(photo.camera.project(pts) - centre, axis=1)))
+    for x in (np.zeros(6), np.array([4e-4, -3e-4, 2e-4, 0.01, -0.02, 0.05])):
+        J = motion._jacobian(pts, x, gx, gy, g[None, :] * weight)
+        # Steps that move the points by about half a pixel (a turn about the optical axis and a
+        # shift along it move them in proportion to their distance from the image's centre).
+        f = photo.camera.f
+        step = np.array([0.5 / f, 0.5 / f, 0.5 / r, 0.5 * depth / f, 0.5 * depth / f, 0.5 * depth / r])
+        numeric = np.stack(
+            [
+                (rows(x + step[i] * e) - rows(x - step[i] * e)) / (2 * step[i])
+                for i, e in enumerate(np.eye(6))
+            ],
+            axis=1,
+        )
+        for i in range(6):
+            err = np.linalg.norm(J[:, i] - numeric[:, i]) / np.linalg.norm(numeric[:, i])
+            assert err < JACOBIAN_TOLERANCE, (x, i, err)

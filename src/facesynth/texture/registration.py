@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,6 +137,7 @@ def register_photos(
     photos: Sequence[Photo],
     *,
     blur_px: Sequence[float] = BLUR_PX,
+    jacobian: Literal["analytic", "numeric"] = "analytic",
 ) -> Registration:
     """Each photograph's camera corrected to agree in colour with the others on ``mesh``.
 
@@ -148,6 +150,10 @@ def register_photos(
     here, a 5 x 5 lattice left the held-out sharpness of the 16-view LPS build unchanged, 0.709
     against 0.711, for twice the time, and was left out.)
 
+    ``jacobian``: each camera's least squares with the residuals' derivative in closed form
+    (default) or by scipy's finite differences (the reference ``benchmarks/bench_texture.py``
+    times it against).
+
     Preconditions: ``mesh`` is what the photographs show, in their cameras' frame; fewer than
     :data:`MIN_PHOTOS` photographs are returned as they are.
 
@@ -156,6 +162,8 @@ def register_photos(
     """
     if not blur_px or not all(np.isfinite(b) and b > 0 for b in blur_px):
         raise InputError(f"blur_px: expected positive numbers of pixels, got {blur_px!r}")
+    if jacobian not in ("analytic", "numeric"):
+        raise InputError(f"jacobian: expected 'analytic' or 'numeric', got {jacobian!r}")
     current = list(photos)
     if len(current) < MIN_PHOTOS:
         return Registration(current, {p.name: 0.0 for p in current}, (), 0.0, 0.0)
@@ -188,7 +196,7 @@ def register_photos(
             if len(idx) < MIN_POINTS:
                 continue
             weight = np.sqrt(W[k, idx] * others / (W[k, idx] + others))[:, None]
-            motions[k].fit(image, points[idx], target, weight, gains[k], offsets[k])
+            motions[k].fit(image, points[idx], target, weight, gains[k], offsets[k], jacobian)
     moved: list[Photo] = []
     shift: dict[str, float] = {}
     kept = []
@@ -222,16 +230,64 @@ class _Motion:
     def pixels(self, points: F64, x: F64 | None = None) -> F64:
         return self.camera(x).project(points)
 
-    def fit(self, image: F32, pts: F64, target: F64, weight: F64, g: F64, o: F64) -> None:
+    def fit(
+        self, image: F32, pts: F64, target: F64, weight: F64, g: F64, o: F64, jacobian: str = "analytic"
+    ) -> None:
         def rows(x: F64) -> F64:
             out: F64 = ((_sample(image, self.pixels(pts, x)) * g + o - target) * weight).ravel()
             return out
 
-        fit = least_squares(
-            rows, self.x, x_scale=_pose_scale(self.photo, pts), loss="soft_l1", f_scale=LOSS_SCALE,
-            max_nfev=60, diff_step=np.full(6, 1e-3),
-        )  # fmt: skip
+        # The colour's image gradient (central differences), for the Jacobian.
+        gx = np.zeros_like(image)
+        gy = np.zeros_like(image)
+        gx[:, 1:-1] = 0.5 * (image[:, 2:] - image[:, :-2])
+        gy[1:-1] = 0.5 * (image[2:] - image[:-2])
+
+        def jac(x: F64) -> F64:
+            return self._jacobian(pts, x, gx, gy, g[None, :] * weight)
+
+        if jacobian == "numeric":
+            fit = least_squares(
+                rows, self.x, x_scale=_pose_scale(self.photo, pts), loss="soft_l1", f_scale=LOSS_SCALE,
+                max_nfev=60, diff_step=np.full(6, 1e-3),
+            )  # fmt: skip
+        else:
+            fit = least_squares(
+                rows, self.x, jac=jac, x_scale=_pose_scale(self.photo, pts), loss="soft_l1",
+                f_scale=LOSS_SCALE, max_nfev=60,
+            )  # fmt: skip
         self.x = fit.x
+
+    def _jacobian(self, pts: F64, x: F64, gx: F32, gy: F32, scale: F64) -> F64:
+        """(3N, 6) derivatives of the rows (colour residuals, point-major) in ``x``: the
+        image gradient at each point's pixel times the pixel's derivative in the camera's turn
+        (a small turn ``d`` applied on the left of the current one: exact at ``x = 0``, where
+        every pass starts, and off by ``|x| / 2`` of itself, a thousandth, at the few-pixel
+        motions found) and shift. Replaces 12 colour lookups of all points per Jacobian (finite
+        differences) by 2."""
+        cam = self.camera(x)
+        xc = pts @ cam.R.T + cam.t
+        rotated = xc - x[3:]
+        X, Y, Z = xc[:, 0], xc[:, 1], xc[:, 2]
+        inv = 1.0 / Z
+        du = np.zeros((len(pts), 3))
+        dv = np.zeros((len(pts), 3))
+        du[:, 0] = cam.f * inv
+        du[:, 2] = -cam.f * X * inv * inv
+        dv[:, 1] = cam.f * inv
+        dv[:, 2] = -cam.f * Y * inv * inv
+
+        # d(xc)/d(turn) = -[rotated]x, d(xc)/d(shift) = I.
+        def through(d: F64) -> F64:
+            out: F64 = np.concatenate([np.cross(rotated, d), d], axis=1)
+            return out
+
+        du6, dv6 = through(du), through(dv)
+        uv = np.stack([cam.f * X * inv + cam.cx, cam.f * Y * inv + cam.cy], axis=1)
+        sx, sy = _sample(gx, uv), _sample(gy, uv)
+        J = (sx * scale)[:, :, None] * du6[:, None, :] + (sy * scale)[:, :, None] * dv6[:, None, :]
+        out: F64 = J.reshape(-1, 6)
+        return out
 
     def apply(self, photo: Photo) -> Photo:
         return replace(photo, camera=self.camera())
