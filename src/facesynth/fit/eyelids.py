@@ -173,8 +173,9 @@ def _eyes(template: Template) -> tuple[tuple[str, _Eye], ...]:
         followers = np.nonzero(near & ~skin)[0].astype(np.int64)
         socket_start, socket_stop = template.parts.get("eye_sockets", (0, 0))
         lining = moving[(moving >= socket_start) & (moving < socket_stop)]
-        gap, _ = _Surface(V, ball).excess(V[lining])
-        excess, _ = _Surface(V, ball).excess(V[face])
+        surface = _Surface(V, ball)
+        gap, _ = surface.excess(V[lining])
+        excess, _ = surface.excess(V[face])
         outside = excess >= 0
         dist, nearest = cKDTree(V[moving]).query(V[followers], k=_CARRIERS)
         weights = 1.0 / np.maximum(np.asarray(dist), 1e-3) ** 2
