@@ -1061,8 +1061,8 @@ class Builder:
             "occluded_triangles": occluded,
         }
         hidden = (
-            "; hair (or something else) in front of the skin left out of the texture ("
-            + ", ".join(f"{k}: {n} triangles" for k, n in occluded.items())
+            "; skin covered in some photographs (hair, a collar) taken from those that see it bare ("
+            + ", ".join(f"{k} left out of {n} triangles" for k, n in occluded.items())
             + ")"
             if occluded
             else ""
