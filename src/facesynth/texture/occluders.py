@@ -178,10 +178,14 @@ def reject_occluders(
         others = [k for k in range(K) if k != j]
         backed = np.any(skin_seen[others] & (W[others] >= MIN_SHARE * W[j]), axis=0)
         hit = far & backed
-        # The hair's edge crosses triangles: those next to a dropped one whose colour is not
-        # clearly skin either go too (else a seam of half-hair triangles stays).
-        edge = backed & ~(spread[j] < NEAR) & (W[j] > 0)
-        for _ in range(EDGE_RINGS):
+        # The hair's edge crosses triangles, and one half in it can still look like skin at its
+        # centre: the ring of triangles around the dropped ones goes too wherever another
+        # photograph sees skin (left, they drew a thin dark line along the hair's edge down
+        # nersemble-038's neck), and a second ring where this photograph's colour is not
+        # clearly skin either.
+        seen_backed = backed & (W[j] > 0)
+        for ring in range(EDGE_RINGS):
+            edge = seen_backed if ring == 0 else seen_backed & ~(spread[j] < NEAR)
             near_hit = np.zeros(len(mesh.vertices), dtype=bool)
             near_hit[mesh.triangles[idx[hit]].ravel()] = True
             hit |= near_hit[mesh.triangles[idx]].any(axis=1) & edge
