@@ -79,17 +79,14 @@ def main() -> None:
             candidates = occluder_candidates(template, mesh.triangles)
             views = prepare_views(mesh, photos)
             t0 = time.perf_counter()
-            rejection = reject_occluders(
-                mesh, views, candidates, part_photos(template, vertices, photos, triangles=mesh.triangles)
-            )
+            parts = part_photos(template, vertices, photos, triangles=mesh.triangles)
+            rejection = reject_occluders(mesh, views, candidates, parts)
             took = time.perf_counter() - t0
             print(
                 f"  {rejection.candidates} candidate triangles; left out of: {rejection.dropped}; "
                 f"rejection {1000 * took:.0f} ms"
             )
-            changed = rejection.triangle_photos != part_photos(
-                template, vertices, photos, triangles=mesh.triangles
-            )
+            changed = rejection.triangle_photos != parts
             rows = []
             reference = None
             for on in (False, True):

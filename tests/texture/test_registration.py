@@ -92,7 +92,7 @@ JACOBIAN_TOLERANCE = 0.05
 
 
 def test_the_motions_jacobian_is_the_residuals_derivative(scene) -> None:  # type: ignore[no-untyped-def]
-    from facesynth.texture.registration import _blurred, _Motion, _sample, _sample_points
+    from facesynth.texture.registration import _blurred, _Motion, _sample, _sample_points, image_gradient
 
     photo = scene.photos[0]
     image = _blurred(photo.image, 4.0)  # smooth enough that bilinear lookups differentiate cleanly
@@ -111,9 +111,7 @@ def test_the_motions_jacobian_is_the_residuals_derivative(scene) -> None:  # typ
     target = _sample(image, photo.camera.project(pts))
     weight = np.linspace(0.5, 1.0, len(pts))[:, None]
     g, o = np.array([1.1, 0.9, 1.0]), np.zeros(3)
-    gx, gy = np.zeros_like(image), np.zeros_like(image)
-    gx[:, 1:-1] = 0.5 * (image[:, 2:] - image[:, :-2])
-    gy[1:-1] = 0.5 * (image[2:] - image[:-2])
+    gx, gy = image_gradient(image)
 
     def rows(x: np.ndarray) -> np.ndarray:
         return ((_sample(image, motion.pixels(pts, x)) * g + o - target) * weight).ravel()

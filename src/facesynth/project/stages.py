@@ -690,32 +690,25 @@ class Builder:
                 "socket_lining_lift_cm": {k: round(v, 3) for k, v in lids.lining_lift_cm.items()},
             }
         )
-        teeth = (
-            "; teeth moved back behind the lips ("
-            + ", ".join(f"{k.removeprefix('teeth_')} {v:.2f} cm" for k, v in moved.items())
-            + ")"
-            if moved
-            else ""
+        teeth = _clause(
+            "teeth moved back behind the lips",
+            [f"{k.removeprefix('teeth_')} {v:.2f} cm" for k, v in moved.items()],
         )
-        inside = {k.removeprefix("eye_"): v for k, v in lids.inside_before.items() if v}
-        lidded = ""
-        if inside:
-            lidded = (
-                "; lids moved back over the eyeballs ("
-                + ", ".join(
-                    f"{side} {n} vertices, up to {10 * lids.depth_cm['eye_' + side]:.1f} mm"
-                    for side, n in inside.items()
-                )
-                + ")"
-            )
-        lining = lids.lining_lift_cm
-        lifted = {k.removeprefix("eye_"): v for k, v in lining.items() if v > LINING_TOLERANCE_CM}
-        if lifted:
-            lidded += (
-                "; eye sockets' linings put back around the eyeballs ("
-                + ", ".join(f"{side} {10 * v:.1f} mm off" for side, v in lifted.items())
-                + ")"
-            )
+        lidded = _clause(
+            "lids moved back over the eyeballs",
+            [
+                f"{k.removeprefix('eye_')} {n} vertices, up to {10 * lids.depth_cm[k]:.1f} mm"
+                for k, n in lids.inside_before.items()
+                if n
+            ],
+        ) + _clause(
+            "eye sockets' linings put back around the eyeballs",
+            [
+                f"{k.removeprefix('eye_')} {10 * v:.1f} mm off"
+                for k, v in lids.lining_lift_cm.items()
+                if v > LINING_TOLERANCE_CM
+            ],
+        )
         return (
             f"{last.constraints} constraints ({n_stereo} from stereo between the photographs), marks "
             f"reproject at {last.reprojection_rms_px:.2f} px RMS{placed_note}{outline}{teeth}{lidded}"
@@ -1060,12 +1053,9 @@ class Builder:
             "photos": len(photos),
             "occluded_triangles": occluded,
         }
-        hidden = (
-            "; skin covered in some photographs (hair, a collar) taken from those that see it bare ("
-            + ", ".join(f"{k} left out of {n} triangles" for k, n in occluded.items())
-            + ")"
-            if occluded
-            else ""
+        hidden = _clause(
+            "skin covered in some photographs (hair, a collar) taken from those that see it bare",
+            [f"{k} left out of {n} triangles" for k, n in occluded.items()],
         )
         if first.unseen_fraction > MAX_UNSEEN_FRACTION:
             self.warnings.append(
@@ -1120,6 +1110,11 @@ class Builder:
             share = 100 * float(np.median(kept))
             note += f", {len(kept)} cut (they keep {share:.0f} % of the model's silhouette)"
         return out, note
+
+
+def _clause(label: str, items: list[str]) -> str:
+    """``"; label (a, b)"`` for a stage's summary line, or ``""`` when there are no items."""
+    return f"; {label} ({', '.join(items)})" if items else ""
 
 
 def _pose_summary(solved: PhotoPoseResult) -> str:

@@ -139,13 +139,15 @@ def accumulate_photo(
         y0, ay = texel_cell(v, H)
         wx = _catmull_rom(ax)
         wy = _catmull_rom(ay)
+        # The 4 x 4 taps, border pixels repeated.
+        xs = (max(x0 - 1, 0), x0, min(x0 + 1, W - 1), min(x0 + 2, W - 1))
+        ys = (max(y0 - 1, 0), y0, min(y0 + 1, H - 1), min(y0 + 2, H - 1))
         for c in range(3):
             col = 0.0
             for j in range(4):
-                y = min(max(y0 - 1 + j, 0), H - 1)
                 row = 0.0
                 for i in range(4):
-                    row += wx[i] * image[y, min(max(x0 - 1 + i, 0), W - 1), c]
+                    row += wx[i] * image[ys[j], xs[i], c]
                 col += wy[j] * row
             acc_c[k, c] += w * (gain[c] * col + offset[c])
             if store:

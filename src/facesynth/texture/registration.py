@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -98,6 +98,16 @@ def _sample_points(mesh: TexturedMesh, n: int) -> tuple[F64, F64]:
         pick = np.random.default_rng(0).choice(len(points), n, replace=False)
         points, norms = points[pick], norms[pick]
     return np.ascontiguousarray(points, dtype=np.float64), np.ascontiguousarray(norms, dtype=np.float64)
+
+
+def image_gradient(image: F32) -> tuple[F32, F32]:
+    """(d/dx, d/dy) of an (H, W, C) image by central differences (zero on the border rows and
+    columns), the colour's derivative in the pixel position for :class:`_Motion`'s Jacobian."""
+    gx = np.zeros_like(image)
+    gy = np.zeros_like(image)
+    gx[:, 1:-1] = 0.5 * (image[:, 2:] - image[:, :-2])
+    gy[1:-1] = 0.5 * (image[2:] - image[:-2])
+    return gx, gy
 
 
 def _blurred(image: F32, sigma: float) -> F32:
@@ -237,25 +247,16 @@ class _Motion:
             out: F64 = ((_sample(image, self.pixels(pts, x)) * g + o - target) * weight).ravel()
             return out
 
-        # The colour's image gradient (central differences), for the Jacobian.
-        gx = np.zeros_like(image)
-        gy = np.zeros_like(image)
-        gx[:, 1:-1] = 0.5 * (image[:, 2:] - image[:, :-2])
-        gy[1:-1] = 0.5 * (image[2:] - image[:-2])
-
-        def jac(x: F64) -> F64:
-            return self._jacobian(pts, x, gx, gy, g[None, :] * weight)
-
+        derivative: dict[str, Any]
         if jacobian == "numeric":
-            fit = least_squares(
-                rows, self.x, x_scale=_pose_scale(self.photo, pts), loss="soft_l1", f_scale=LOSS_SCALE,
-                max_nfev=60, diff_step=np.full(6, 1e-3),
-            )  # fmt: skip
+            derivative = {"diff_step": np.full(6, 1e-3)}
         else:
-            fit = least_squares(
-                rows, self.x, jac=jac, x_scale=_pose_scale(self.photo, pts), loss="soft_l1",
-                f_scale=LOSS_SCALE, max_nfev=60,
-            )  # fmt: skip
+            gx, gy = image_gradient(image)
+            derivative = {"jac": lambda x: self._jacobian(pts, x, gx, gy, g[None, :] * weight)}
+        fit = least_squares(
+            rows, self.x, x_scale=_pose_scale(self.photo, pts), loss="soft_l1", f_scale=LOSS_SCALE,
+            max_nfev=60, **derivative,
+        )  # fmt: skip
         self.x = fit.x
 
     def _jacobian(self, pts: F64, x: F64, gx: F32, gy: F32, scale: F64) -> F64:
