@@ -12,7 +12,10 @@ held-out camera is either located from that image's landmarks, as a user would
 (:func:`facesynth.project.holdout.holdout_check`), or the true one carried into the build's
 frame by the similarity between the build's camera centres and the true ones (with the build's
 focal length): that one measures the model, not the landmark detector. Also printed: the
-build's cameras against the truth (relative rotations, focal length). Pictures (image | fit |
+build's cameras against the truth (relative rotations, focal length), and the sharpness band by
+band (:func:`facesynth.texture.metrics.detail_by_band`: energy and correlation with the image in
+each difference-of-Gaussians band; a render whose detail is misplaced by a pixel keeps its
+energy and loses the correlation, so the band table tells sharp from merely busy). Pictures (image | fit |
 template) go to ``artifacts/many_views_N_BLEND.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_many_views.py [--size 512]``
@@ -21,6 +24,7 @@ Run: ``.venv/bin/python benchmarks/accuracy_many_views.py [--size 512]``
 from __future__ import annotations
 
 import argparse
+import itertools
 import tempfile
 import time
 from collections.abc import Mapping
@@ -37,6 +41,7 @@ from facesynth.project.holdout import holdout_check, save_side_by_side
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import BLENDS
+from facesynth.texture.metrics import BAND_EDGES_PX, BandDetail, detail_by_band
 
 SIXTEEN = tuple((float(az), float(el)) for el in (-8, 8) for az in range(-35, 36, 10))
 THREE = ((-25.0, 8.0), (5.0, -8.0), (25.0, 8.0))
@@ -55,6 +60,7 @@ def main() -> None:
     scene = lps_scene(ALL, size=args.size)
     print(f"rendered {len(scene.photos)} views at {args.size}^2 in {time.perf_counter() - t0:.1f} s")
     rows = []
+    bands: dict[tuple[str, str, str], BandDetail] = {}
     with tempfile.TemporaryDirectory() as tmp:
         files = {}
         for view, photo in zip(ALL, scene.photos, strict=True):
@@ -94,6 +100,7 @@ def main() -> None:
                             out / f"many_views_{label}_{blend}.png", r.photo, r.renders, r.region
                         )
                     rows.append((label, blend, how, r.scores["fit"]))
+                    bands[label, blend, how] = detail_by_band(r.renders["fit"], r.photo, r.inner)
     print(
         f"{'views':>5} {'blend':>10} {'camera':>8} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}"
     )
@@ -102,6 +109,14 @@ def main() -> None:
             f"{label:>5} {blend:>10} {how:>8} {s.psnr_db:7.2f} {s.ssim:6.3f} "
             f"{s.sharpness:9.3f} {s.coverage:8.3f}"
         )
+    # Sharpness band by band: energy counts detail that is there, correlation detail in place.
+    edges = BAND_EDGES_PX
+    names = [f"<{edges[0]:g}", *(f"{a:g}-{b:g}" for a, b in itertools.pairwise(edges)), f">{edges[-1]:g}"]
+    print("detail by band (px), render over image: energy / correlation")
+    print(f"{'views':>5} {'blend':>10} {'camera':>8} " + " ".join(f"{n:>11}" for n in names))
+    for key, d in bands.items():
+        cells = " ".join(f"{e:5.3f}/{c:5.3f}" for e, c in zip(d.energy, d.correlation, strict=True))
+        print(f"{key[0]:>5} {key[1]:>10} {key[2]:>8} {cells}")
 
 
 def _in_build_frame(

@@ -163,12 +163,14 @@ def save_side_by_side(
 
 @dataclass(frozen=True)
 class HoldoutResult:
-    """The held-out photograph, its face region and person mask (:func:`reference_mask`), and
-    per model (``"fit"``, ``"template"``) the render, the located camera's focal length, how it
-    was located (``"features"``, ``"landmarks"`` or ``"given"``) and the score."""
+    """The held-out photograph, its face region, inner face (where sharpness is measured) and
+    person mask (:func:`reference_mask`), and per model (``"fit"``, ``"template"``) the render,
+    the located camera's focal length, how it was located (``"features"``, ``"landmarks"`` or
+    ``"given"``) and the score."""
 
     photo: F64
     region: NDArray[np.bool_]
+    inner: NDArray[np.bool_]
     mask: NDArray[np.bool_]
     renders: dict[str, F64]
     scores: dict[str, HoldoutScore]
@@ -266,6 +268,7 @@ def holdout_check(
     return HoldoutResult(
         photo=image,
         region=region,
+        inner=inner,
         mask=mask,
         renders=renders,
         scores=scores,
