@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from facesynth.checks import as_array
-from facesynth.errors import DegenerateDataError
+from facesynth.errors import DegenerateDataError, InputError
 from facesynth.typing import F64
 
 __all__ = ["Similarity", "cubic_ramp", "planarity", "similarity_align"]
@@ -34,28 +34,38 @@ class Similarity:
         return self.scale * p @ self.R.T + self.t
 
 
-def similarity_align(source: ArrayLike, target: ArrayLike, *, allow_scale: bool = True) -> Similarity:
+def similarity_align(
+    source: ArrayLike, target: ArrayLike, *, allow_scale: bool = True, weights: ArrayLike | None = None
+) -> Similarity:
     """The least-squares similarity taking ``source`` onto ``target`` (Umeyama, PAMI 1991).
 
-    Minimises ``sum_i |scale R source_i + t - target_i|^2`` over rotations (no reflections).
+    Minimises ``sum_i w_i |scale R source_i + t - target_i|^2`` over rotations (no reflections).
 
     Args:
         source, target: (N, 3) corresponding points, N >= 3 and not collinear.
         allow_scale: if False, the scale is fixed to 1 (a rigid fit).
+        weights: (N,) non-negative weights ``w_i`` (default all 1).
     Raises:
-        InputError: shapes differ or are not (N, 3).
+        InputError: shapes differ or are not (N, 3); weights negative, not finite or all zero.
         DegenerateDataError: fewer than 3 points, or the source points are (nearly) collinear.
     """
     src = as_array(source, "source", ("N", 3))
     dst = as_array(target, "target", src.shape)
     if len(src) < 3:
         raise DegenerateDataError(f"a similarity needs at least 3 point pairs, got {len(src)}")
-    mu_s, mu_d = src.mean(axis=0), dst.mean(axis=0)
+    if weights is None:
+        w = np.full(len(src), 1.0 / len(src))
+    else:
+        w = as_array(weights, "weights", (len(src),), finite=True)
+        if (w < 0).any() or w.sum() <= 0:
+            raise InputError("weights: expected non-negative weights, not all zero")
+        w = w / w.sum()
+    mu_s, mu_d = w @ src, w @ dst
     a, b = src - mu_s, dst - mu_d
-    var_s = float(np.sum(a * a)) / len(src)
-    cov = b.T @ a / len(src)
+    var_s = float(np.sum(w[:, None] * a * a))
+    cov = b.T @ (w[:, None] * a)
     U, S, Vt = np.linalg.svd(cov)
-    sv_src = np.linalg.svd(a, compute_uv=False)
+    sv_src = np.linalg.svd(np.sqrt(w)[:, None] * a, compute_uv=False)
     if var_s <= 0 or sv_src[1] <= 1e-9 * sv_src[0]:
         raise DegenerateDataError("the source points are collinear: no unique rotation aligns them")
     D = np.eye(3)

@@ -166,6 +166,37 @@ def test_user_annotations_are_kept(built: Built, tmp_path: Path) -> None:
     assert len(labels) > 50
 
 
+# A morph target (the subject's expression less its neutral) may move the back of the head and
+# the eyeballs by no more than this (issue 15); each expression fitted on its own moved them by
+# 20-30 mm and 2-3 mm (median) on subject1.
+STILL_PARTS_MAX_MM = 0.5
+
+
+def test_the_smile_moves_only_what_a_smile_moves(built: Built, tmp_path: Path, template: Template) -> None:
+    root = tmp_path / "smile"
+    shutil.copytree(built.root, root)
+    add_photos(root, "smile", [UT / "subject1" / "smile" / f"{v}.jpg" for v in VIEWS])
+    report = build_project(root)
+    assert report.ok, report.failed
+    subject = load_subject(root / "subject")
+    neutral, smile = (subject.expressions[n].vertices for n in ("neutral", "smile"))
+    fitted = read_obj_vertices(root / "expressions" / "smile" / "mesh.obj")
+    v = template.vertices
+    skin = np.arange(template.parts["head_and_neck"][1])
+    back = skin[(v[skin, 2] < -3.0) & (v[skin, 1] > v[template.landmarks68[8], 1])]  # above the chin
+    eyes = np.concatenate([template.rigid_groups[g] for g in ("eye_left", "eye_right")])
+    for part in (back, eyes):
+        moved_mm = 10 * np.linalg.norm(smile[part] - neutral[part], axis=1)
+        assert moved_mm.max() <= STILL_PARTS_MAX_MM
+        # ... and the fit on its own did move them (else this would test nothing).
+        assert 10 * np.median(np.linalg.norm(fitted[part] - neutral[part], axis=1)) > 1.0
+    # The smile is still a smile: the mouth's corners move.
+    corners = [template.landmarks68[48], template.landmarks68[54]]
+    assert 10 * np.linalg.norm(smile[corners] - neutral[corners], axis=1).min() > 2.0
+    log = (root / "build.log").read_text()
+    assert "smile aligned to neutral" in log
+
+
 def test_uncalibrated_rotations_match_the_rig(built: Built, tmp_path: Path) -> None:
     """Nothing known about the cameras (no hints, no intrinsics, distortion ignored): the
     relative rotations still come within the target; the focal length is reported only."""

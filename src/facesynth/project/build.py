@@ -25,7 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from facesynth.errors import FacesynthError, InsufficientDataError, ProjectError
+from facesynth.expression.align import align_subject
 from facesynth.expression.io import save_subject
 from facesynth.expression.model import Expression, Subject
 from facesynth.images import load_image
@@ -339,8 +342,17 @@ def _write_subject(project: Project, template: Template, log: BuildLog) -> Path 
             cameras=folder.load_cameras(),
         )
     out = project.files.subject
-    save_subject(
-        out, Subject(project.subject, expressions, project.neutral), template, texture_sources=sources
-    )
+    # Each expression was fitted on its own: made expressions of the neutral (aligned on the
+    # steady skin, the rest of the head and the eyeballs the neutral's) so that a morph target
+    # or a blend moves only what the expression moves.
+    subject, aligned = align_subject(Subject(project.subject, expressions, project.neutral), template)
+    for name, r in aligned.items():
+        log(
+            f"subject: {name} aligned to {project.neutral} (turned {r.rotation_deg:.1f} deg, "
+            f"moved {np.linalg.norm(r.t) * 10:.1f} mm, scaled {r.scale:.3f}; steady skin "
+            f"{r.rms_cm * 10:.1f} mm RMS apart; {r.unseen or 0} skin vertices no photograph saw "
+            f"taken from {project.neutral})"
+        )
+    save_subject(out, subject, template, texture_sources=sources)
     log(f"subject: {len(built)} expression(s) in {out}")
     return out
