@@ -144,3 +144,57 @@ def test_a_gltf_name_gives_json_and_its_buffer(tmp_path: Path, subject: Subject,
     assert summary.vertices == glb.vertices
     with pytest.raises(InputError, match=r"\.glb or \.gltf"):
         write_glb(tmp_path / "subject.obj", subject, template)
+
+
+def _image(gltf: pygltflib.GLTF2, blob: bytes, material: int) -> np.ndarray:
+    import io
+
+    from PIL import Image
+
+    info = gltf.materials[material].pbrMetallicRoughness.baseColorTexture
+    view = gltf.bufferViews[gltf.images[gltf.textures[info.index].source].bufferView]
+    data = blob[view.byteOffset : view.byteOffset + view.byteLength]
+    return np.asarray(Image.open(io.BytesIO(data)), dtype=np.float64) / 255.0
+
+
+def test_each_expression_has_its_textures_as_a_material_variant(
+    tmp_path: Path, subject: Subject, template: Template
+) -> None:
+    """KHR_materials_variants: variant "happy" draws every material with happy's own pictures;
+    an expression whose pictures are the neutral's maps to the neutral's materials."""
+    from dataclasses import replace
+
+    happy = subject.expressions["happy"]
+    tinted = {m: np.clip(t * np.float32(0.8) + np.float32(0.1), 0, 1) for m, t in happy.textures.items()}
+    exprs = dict(subject.expressions)
+    exprs["happy"] = replace(happy, textures=tinted)
+    two = Subject(subject.name, exprs, subject.neutral)
+    path = tmp_path / "variants.glb"
+    summary = write_glb(path, two, template)
+    assert summary.variants == tuple(two.names)
+    report = _validate(path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:5]
+
+    gltf, blob = _read(path)
+    assert gltf.extensionsUsed == ["KHR_materials_variants"]
+    names = [v["name"] for v in gltf.extensions["KHR_materials_variants"]["variants"]]
+    assert names == two.names
+    v_happy, v_sad = names.index("happy"), names.index("sad")
+    for prim in gltf.meshes[0].primitives:
+        mappings = prim.extensions["KHR_materials_variants"]["mappings"]
+        chosen = {v: m["material"] for m in mappings for v in m["variants"]}
+        assert set(chosen) == set(range(len(names)))
+        assert chosen[0] == prim.material  # the neutral is the default
+        assert chosen[v_sad] == prim.material  # sad wears the neutral's (shared) pictures
+        own = gltf.materials[prim.material].name
+        picture = tinted.get(own, tinted.get(""))
+        if picture is None:
+            continue
+        assert chosen[v_happy] != prim.material
+        np.testing.assert_allclose(_image(gltf, blob, chosen[v_happy]), picture, atol=0.6 / 255)
+    # Without variants: the neutral's pictures only, no extension.
+    plain = write_glb(tmp_path / "plain.glb", two, template, variants=False)
+    assert plain.variants == ()
+    assert _read(tmp_path / "plain.glb")[0].extensionsUsed == []
+    assert plain.bytes < summary.bytes

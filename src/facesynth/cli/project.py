@@ -192,10 +192,13 @@ def _cmd_export(args: argparse.Namespace) -> int:
         from facesynth.animation import load_timeline
 
         animation = timeline_weights(load_timeline(args.timeline), subject, fps=args.fps)
-    summary = write_glb(args.output, subject, load_template(), weights_over_time=animation)
+    summary = write_glb(
+        args.output, subject, load_template(), weights_over_time=animation, variants=args.variants
+    )
     print(
         f"wrote {args.output}: {summary.vertices} vertices, {summary.primitives} materials, morph targets "
         f"{', '.join(summary.targets) or '(none)'}"
+        + (f", material variants {', '.join(summary.variants)}" if summary.variants else "")
         + (f", animation of {summary.animation_frames} frames" if summary.animation_frames else "")
         + f" ({summary.bytes / 1e6:.1f} MB)"
     )
@@ -293,6 +296,13 @@ def register_export(sub: Subcommands) -> None:
     exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
     exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
+    exp.add_argument(
+        "--no-variants",
+        dest="variants",
+        action="store_false",
+        help="write the neutral's textures only (default: every expression's textures as a "
+        "KHR_materials_variants material variant named after it)",
+    )
     exp.add_argument(
         "--units",
         choices=sorted(UNIT_SCALE),

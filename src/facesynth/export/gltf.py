@@ -16,8 +16,12 @@ animations):
   neutral; its name in ``mesh.extras.targetNames`` (read by three.js, Blender, Babylon.js);
 * a blend of the paper (§4) with weights ``w`` over expressions is the neutral plus
   ``sum_i w_i (E_i - N)`` when the weights sum to 1, exactly what morph weights ``w_i`` produce;
-* one texture set (the neutral's): a morph target cannot change a texture, so the expressions'
-  own textures are not used (wrinkles that appear only in one expression's photographs are lost).
+* every expression's own textures as a material variant (``KHR_materials_variants``, read by
+  Blender's importer, three.js's ``GLTFLoader`` with the variants plug-in of its examples,
+  Babylon.js and model-viewer): variant ``smile`` draws the mesh with the smile's photographs,
+  the default materials are the neutral's. A morph target cannot change a texture, so a viewer
+  that plays the smile's morph target selects the smile's variant with it (or, for blends
+  between expressions, mixes the variants' textures itself); identical pictures are stored once.
 
 Coordinates: the template's centimetres are scaled to metres (glTF's unit); +y up and the face
 looking toward +z are glTF's conventions already. Texture coordinates: glTF's v runs down, so
@@ -26,6 +30,7 @@ looking toward +z are glTF's conventions already. Texture coordinates: glTF's v 
 
 from __future__ import annotations
 
+import hashlib
 import io
 import os
 from collections.abc import Mapping
@@ -47,11 +52,13 @@ from facesynth.typing import F64
 __all__ = ["CM_TO_M", "GlbSummary", "timeline_weights", "write_glb"]
 
 CM_TO_M = 0.01
+VARIANTS = "KHR_materials_variants"
 
 
 @dataclass(frozen=True)
 class GlbSummary:
-    """What was written: vertex count after seam splitting, primitives, morph targets, frames."""
+    """What was written: vertex count after seam splitting, primitives, morph targets, frames,
+    size, material variants (expression names; empty when only one texture set was written)."""
 
     path: str
     vertices: int
@@ -59,6 +66,7 @@ class GlbSummary:
     targets: tuple[str, ...]
     animation_frames: int
     bytes: int
+    variants: tuple[str, ...] = ()
 
 
 def _png(image: NDArray[np.floating]) -> bytes:
@@ -74,6 +82,7 @@ def write_glb(
     template: Template,
     *,
     weights_over_time: tuple[F64, Mapping[str, F64]] | None = None,
+    variants: bool = True,
 ) -> GlbSummary:
     """Write ``subject`` as glTF 2.0 (atomically): binary ``.glb``, or ``.gltf`` JSON with its
     buffer in ``NAME.bin`` beside it, by the name given.
@@ -86,6 +95,9 @@ def write_glb(
         weights_over_time: optional ``(times (F,) seconds, expression -> (F,) weights)``: an
             animation of the morph weights (e.g. :func:`timeline_weights`); linear between
             samples. Weights of the neutral are implied (one minus the others' share).
+        variants: each expression's textures as a material variant (``KHR_materials_variants``,
+            variant names = expression names, the neutral's the default materials); off: the
+            neutral's textures only.
     """
     import pygltflib as g
 
@@ -150,31 +162,60 @@ def write_glb(
         )
 
     images, textures, materials, primitives = [], [], [], []
-    image_of: dict[int, int] = {}
-    for name, tris, _ in groups:
-        picture = tex.get(name, tex.get(""))
-        material = g.Material(name=name, doubleSided=False)
-        material.pbrMetallicRoughness = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
+    texture_of: dict[bytes, int] = {}  # a picture's PNG digest -> its texture index
+    material_of: dict[tuple[str, bytes | None], int] = {}  # (material, digest) -> its index
+
+    png_of: dict[int, bytes] = {}  # id(picture) -> its PNG (one picture may serve materials)
+
+    def material_for(name: str, label: str, picture: NDArray[np.floating] | None) -> int:
+        png = None
         if picture is not None:
-            key = id(picture)
-            if key not in image_of:
-                images.append(
-                    g.Image(bufferView=add(_png(picture)), mimeType="image/png", name=f"{name}.png")
-                )
+            if id(picture) not in png_of:
+                png_of[id(picture)] = _png(picture)
+            png = png_of[id(picture)]
+        digest = hashlib.sha1(png).digest() if png is not None else None
+        if (name, digest) in material_of:  # the same picture on the same material: one material
+            return material_of[name, digest]
+        material = g.Material(name=label, doubleSided=False)
+        material.pbrMetallicRoughness = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
+        if png is not None and digest is not None:
+            if digest not in texture_of:
+                images.append(g.Image(bufferView=add(png), mimeType="image/png", name=f"{label}.png"))
                 textures.append(g.Texture(source=len(images) - 1, sampler=0))
-                image_of[key] = len(textures) - 1
-            material.pbrMetallicRoughness.baseColorTexture = g.TextureInfo(index=image_of[key])
+                texture_of[digest] = len(textures) - 1
+            material.pbrMetallicRoughness.baseColorTexture = g.TextureInfo(index=texture_of[digest])
         materials.append(material)
+        material_of[name, digest] = len(materials) - 1
+        return len(materials) - 1
+
+    # One material variant per expression (KHR_materials_variants): the same mesh drawn with
+    # each expression's own photographs, so the smile's morph target can show the smile's teeth.
+    variant_names = [n for n in subject.names if subject.expressions[n].textures] if variants else []
+    if len(variant_names) < 2:
+        variant_names = []
+    for name, tris, _ in groups:
+        default = material_for(name, name, tex.get(name, tex.get("")))
+        mappings: dict[int, list[int]] = {default: [0]} if variant_names else {}
+        for v, expr in enumerate(variant_names):
+            if v == 0:
+                continue
+            own = subject.expressions[expr].textures
+            picture = own.get(name, own.get(""))
+            mine = default if picture is None else material_for(name, f"{name} ({expr})", picture)
+            mappings.setdefault(mine, []).append(v)
         idx = split_index[tris].astype(np.uint32).reshape(-1)
         idx_acc = accessor(idx, g.SCALAR, target=g.ELEMENT_ARRAY_BUFFER)
-        primitives.append(
-            g.Primitive(
-                attributes=g.Attributes(POSITION=pos_acc, NORMAL=nrm_acc, TEXCOORD_0=uv_acc),
-                indices=idx_acc,
-                material=len(materials) - 1,
-                targets=[g.Attributes(**t) for t in target_accs] if target_accs else None,
-            )
+        primitive = g.Primitive(
+            attributes=g.Attributes(POSITION=pos_acc, NORMAL=nrm_acc, TEXCOORD_0=uv_acc),
+            indices=idx_acc,
+            material=default,
+            targets=[g.Attributes(**t) for t in target_accs] if target_accs else None,
         )
+        if mappings:
+            primitive.extensions = {
+                VARIANTS: {"mappings": [{"material": m, "variants": vs} for m, vs in mappings.items()]}
+            }
+        primitives.append(primitive)
     gmesh = g.Mesh(name=subject.name, primitives=primitives, weights=[0.0] * len(others) if others else None)
     if others:
         gmesh.extras = {"targetNames": others}
@@ -229,6 +270,9 @@ def write_glb(
         buffers=[g.Buffer(byteLength=len(blob))],
         animations=animations,
     )
+    if variant_names:
+        gltf.extensionsUsed = [VARIANTS]
+        gltf.extensions = {VARIANTS: {"variants": [{"name": n} for n in variant_names]}}
     out = Path(path)
     if out.suffix.lower() == ".gltf":
         # JSON beside its binary buffer (NAME.bin, written first: the JSON never names a missing
@@ -244,7 +288,9 @@ def write_glb(
         data = b"".join(gltf.save_to_bytes())
         atomic_write_bytes(out, data)
         size = len(data)
-    return GlbSummary(str(path), len(split_v), len(primitives), tuple(others), frames, size)
+    return GlbSummary(
+        str(path), len(split_v), len(primitives), tuple(others), frames, size, tuple(variant_names)
+    )
 
 
 def timeline_weights(

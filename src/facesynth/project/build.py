@@ -349,9 +349,9 @@ def _write_subject(project: Project, template: Template, log: BuildLog) -> Path 
     for name, r in aligned.items():
         log(
             f"subject: {name} aligned to {project.neutral} (turned {r.rotation_deg:.1f} deg, "
-            f"moved {np.linalg.norm(r.t) * 10:.1f} mm, scaled {r.scale:.3f}; steady skin "
-            f"{r.rms_cm * 10:.1f} mm RMS apart; {r.unseen or 0} skin vertices no photograph saw "
-            f"taken from {project.neutral})"
+            f"moved {np.linalg.norm(r.t) * 10:.1f} mm, scaled {r.scale:.3f}; the faces "
+            f"{r.rms_cm * 10:.1f} mm RMS apart beyond what the template's expression shapes "
+            f"explain; {r.unseen or 0} skin vertices no photograph saw held to {project.neutral})"
         )
     save_subject(out, subject, template, texture_sources=sources)
     log(f"subject: {len(built)} expression(s) in {out}")
