@@ -6,7 +6,7 @@
 # Safe to run again: finished build stages are not redone. Output: out/demo (or $1).
 set -euo pipefail
 cd "$(dirname "$0")/.."
-bash scripts/setup.sh
+bash scripts/setup.sh --demo
 OUT="${1:-out/demo}"
 FS=.venv/bin/facesynth
 DATA=$(.venv/bin/python -c 'from facesynth.paths import data_root; print(data_root())')

@@ -1,12 +1,33 @@
 #!/usr/bin/env bash
-# Sets up everything facesynth needs in ./.venv; safe to run any number of times.
+# Sets up facesynth in ./.venv; safe to run any number of times.
+#
+#   bash scripts/setup.sh          everything the tests need: facesynth with its dev tools, the
+#                                  Khronos glTF validator (npm), the studio's front end (npm),
+#                                  Debian's Chromium for the browser tests
+#   bash scripts/setup.sh --demo   what the demo needs: facesynth alone (and the studio's front
+#                                  end when npm is there); no root, no Chromium, no npm needed
+#
+# Python packages come at the exact versions of constraints.txt (the lock).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-PYTHON="${PYTHON:-python3.11}"
-command -v "$PYTHON" >/dev/null 2>&1 || PYTHON=python3
-if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] != (3, 11))'; then
-    echo "facesynth needs Python 3.11 (found $("$PYTHON" --version 2>&1))" >&2
+profile=dev
+if [ "${1:-}" = "--demo" ]; then
+    profile=demo
+elif [ -n "${1:-}" ]; then
+    echo "usage: bash scripts/setup.sh [--demo]" >&2
+    exit 2
+fi
+
+PYTHON="${PYTHON:-}"
+if [ -z "$PYTHON" ]; then
+    PYTHON=python3
+    for candidate in python3.11 python3.12 python3.13 python3.14; do
+        if command -v "$candidate" >/dev/null 2>&1; then PYTHON=$candidate; break; fi
+    done
+fi
+if ! "$PYTHON" -c 'import sys; sys.exit(sys.version_info[:2] < (3, 11))' 2>/dev/null; then
+    echo "facesynth needs Python 3.11 or newer (found $("$PYTHON" --version 2>&1))" >&2
     exit 1
 fi
 
@@ -14,24 +35,68 @@ if [ ! -x .venv/bin/python ]; then
     "$PYTHON" -m venv .venv
 fi
 
-# Reinstall only when the pinned dependencies changed since the last successful install.
+# Reinstall only when the package's metadata or the lock changed since the last successful
+# install of this profile (a dev install serves the demo too).
 stamp=.venv/.facesynth-installed
-want=$(sha256sum pyproject.toml | cut -d' ' -f1)
-if [ ! -f "$stamp" ] || [ "$(cat "$stamp")" != "$want" ] || ! .venv/bin/python -c 'import facesynth' 2>/dev/null; then
+want=$(cat pyproject.toml constraints.txt | sha256sum | cut -d' ' -f1)
+have=$(cat "$stamp" 2>/dev/null || true)
+if [ "$have" != "$want dev" ] && { [ "$profile" = dev ] || [ "$have" != "$want demo" ]; } \
+    || ! .venv/bin/python -c 'import facesynth' 2>/dev/null; then
     .venv/bin/python -m pip install --quiet --upgrade pip
-    .venv/bin/python -m pip install --quiet -e ".[dev]"
-    echo "$want" > "$stamp"
+    if [ "$profile" = dev ]; then
+        .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev]"
+    else
+        .venv/bin/python -m pip install --quiet -c constraints.txt -e .
+    fi
+    echo "$want $profile" > "$stamp"
+fi
+
+need_npm() {
+    if command -v npm >/dev/null 2>&1; then
+        return 0
+    fi
+    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/dev/null
+        return 0
+    fi
+    return 1
+}
+
+# The studio's front end (TypeScript + three.js), built into src/facesynth/studio/static.
+build_front_end() {
+    local web=src/facesynth/studio/web
+    local wstamp=$web/node_modules/.facesynth-installed
+    local wwant
+    wwant=$(sha256sum $web/package-lock.json | cut -d' ' -f1)
+    if [ ! -f "$wstamp" ] || [ "$(cat "$wstamp")" != "$wwant" ]; then
+        npm ci --prefix $web --no-audit --no-fund --silent
+        echo "$wwant" > "$wstamp"
+    fi
+    local bstamp=src/facesynth/studio/static/.facesynth-built
+    local bwant
+    bwant=$(cat $web/package-lock.json $web/index.html $web/vite.config.ts $web/tsconfig.json $web/src/* | sha256sum | cut -d' ' -f1)
+    if [ ! -f "$bstamp" ] || [ "$(cat "$bstamp")" != "$bwant" ]; then
+        npm run --prefix $web --silent build >/dev/null
+        echo "$bwant" > "$bstamp"
+    fi
+}
+
+if [ "$profile" = demo ]; then
+    if command -v npm >/dev/null 2>&1; then
+        build_front_end
+    elif [ ! -f src/facesynth/studio/static/index.html ]; then
+        echo "facesynth: npm not found, so the studio's front end is not built (the demo does not" \
+            "need it; for 'facesynth studio', install Node.js and run bash scripts/setup.sh --demo again)" >&2
+    fi
+    exit 0
+fi
+
+if ! need_npm; then
+    echo "facesynth: npm not found; install Node.js (the glTF validator and the studio's front end)" >&2
+    exit 1
 fi
 
 # The Khronos glTF validator (npm), used by the tests of the .glb export.
-if ! command -v npm >/dev/null 2>&1; then
-    if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
-        apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nodejs npm >/dev/null
-    else
-        echo "facesynth: npm not found; install Node.js (for the glTF validator the tests use)" >&2
-        exit 1
-    fi
-fi
 validator=tools/gltf-validator
 vstamp=$validator/node_modules/.facesynth-installed
 vwant=$(sha256sum $validator/package-lock.json | cut -d' ' -f1)
@@ -40,20 +105,7 @@ if [ ! -f "$vstamp" ] || [ "$(cat "$vstamp")" != "$vwant" ]; then
     echo "$vwant" > "$vstamp"
 fi
 
-# The studio's front end (TypeScript + three.js), built into src/facesynth/studio/static.
-web=src/facesynth/studio/web
-wstamp=$web/node_modules/.facesynth-installed
-wwant=$(sha256sum $web/package-lock.json | cut -d' ' -f1)
-if [ ! -f "$wstamp" ] || [ "$(cat "$wstamp")" != "$wwant" ]; then
-    npm ci --prefix $web --no-audit --no-fund --silent
-    echo "$wwant" > "$wstamp"
-fi
-bstamp=src/facesynth/studio/static/.facesynth-built
-bwant=$(cat $web/package-lock.json $web/index.html $web/vite.config.ts $web/tsconfig.json $web/src/* | sha256sum | cut -d' ' -f1)
-if [ ! -f "$bstamp" ] || [ "$(cat "$bstamp")" != "$bwant" ]; then
-    npm run --prefix $web --silent build >/dev/null
-    echo "$bwant" > "$bstamp"
-fi
+build_front_end
 
 # Debian's Chromium for the studio's browser tests (Playwright drives it; it cannot download one).
 if ! command -v chromium >/dev/null 2>&1; then
