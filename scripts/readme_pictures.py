@@ -49,16 +49,16 @@ def main() -> None:
         panels.append(
             render_blend(camera, subject, global_weights(subject, {a: 0.5, b: 0.5}), mesh, background=0.5)
         )
-        lower = {r: {a: 1.0} for r in ("lower_face_left", "lower_face_right")}
+        upper = {r: {a: 1.0} for r in ("eyes_left", "eyes_right", "forehead_left", "forehead_right")}
         panels.append(
-            render_blend(camera, subject, regional_weights(subject, template, lower), mesh, background=0.5)
+            render_blend(camera, subject, regional_weights(subject, template, upper), mesh, background=0.5)
         )
     save_image(args.output / "expressions.png", np.concatenate(panels, axis=1))
     print(
         f"wrote {args.output / 'turntable.png'} and {args.output / 'expressions.png'} "
         f"({', '.join(subject.names)}"
         + (
-            f", {others[0]} + {others[-1]} at 50 % each, {others[0]} on the lower face only)"
+            f", {others[0]} + {others[-1]} at 50 % each, {others[0]} on the eyes and forehead only)"
             if len(others) >= 2
             else ")"
         )

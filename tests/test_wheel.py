@@ -46,6 +46,7 @@ def test_the_wheel_alone_works(tmp_path: Path) -> None:
         names = archive.namelist()
     assert "facesynth/studio/static/index.html" in names, "build the front end first (scripts/setup.sh)"
     assert any(n.startswith("facesynth/studio/static/assets/") for n in names)
+    assert "facesynth/export/viewer/facesynth-gltf.js" in names
     assert not any("node_modules" in n for n in names)
 
     venv = tmp_path / "venv"

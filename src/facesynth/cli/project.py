@@ -292,10 +292,18 @@ def register_locate(sub: Subcommands) -> None:
 def register_export(sub: Subcommands) -> None:
     exp = sub.add_parser("export", help="write the subject as glTF 2.0 (.glb) with morph targets")
     exp.add_argument("project", help="the project folder, with its subject built")
-    exp.add_argument("-o", "--output", required=True, help=".glb file to write")
+    exp.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="file to write: NAME.glb (binary) or NAME.gltf (JSON + NAME.bin)",
+    )
     exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
-    exp.add_argument("--obj-dir", help="also copy each expression's OBJ + MTL + PNG into this folder")
+    exp.add_argument(
+        "--obj-dir",
+        help="also write each expression's OBJ + MTL + PNG textures into this folder (one per expression)",
+    )
     exp.add_argument(
         "--no-variants",
         dest="variants",

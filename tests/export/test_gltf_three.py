@@ -1,0 +1,202 @@
+"""The GLB in three.js (the version the studio ships), in Debian's Chromium with software WebGL:
+GLTFLoader reads the material variants, facesynth-gltf.js selects them and blends expressions
+with their textures, and what three.js draws matches facesynth's own render from the same
+camera (issue 15). Pictures go to ``artifacts/gltf_three_*.png``."""
+
+from __future__ import annotations
+
+import base64
+import functools
+import http.server
+import shutil
+import threading
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from facesynth.camera import Camera
+from facesynth.export import write_glb
+from facesynth.expression import Subject, global_weights, render_blend, synthetic_subject
+from facesynth.images import save_image
+from facesynth.render import TexturedMesh
+from facesynth.render.turntable import turntable_camera
+from facesynth.template import Template
+from facesynth.texture.metrics import psnr
+from tests.studio.browser import CHROMIUM, CHROMIUM_ARGS, require_browser
+
+pytestmark = [pytest.mark.slow, pytest.mark.browser]
+
+REPO = Path(__file__).resolve().parents[2]
+THREE = REPO / "src" / "facesynth" / "studio" / "web" / "node_modules" / "three"
+VIEWER = REPO / "src" / "facesynth" / "export" / "viewer" / "facesynth-gltf.js"
+ARTIFACTS = REPO / "artifacts"
+SIZE = 512
+# three.js draws what facesynth draws (issue 15's target): the same geometry, UVs and textures;
+# what differs is filtering (three.js mip-maps, facesynth supersamples) and 8-bit output.
+MIN_FACE_PSNR_DB = 35.0
+
+PAGE = """<!doctype html><html><head><link rel="icon" href="data:,"></head><body style="margin:0">
+<script type="importmap">{"imports": {"three": "/three/build/three.module.js",
+"three/addons/": "/three/examples/jsm/"}}</script>
+<script type="module">
+import * as THREE from 'three';
+import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
+import * as fs from '/facesynth-gltf.js';
+window.fs = fs;
+window.THREE = THREE;
+window.gltf = await new GLTFLoader().loadAsync('/model.glb');
+document.body.dataset.ready = 'yes';
+</script></body></html>"""
+
+RENDER = """async ([size, view, proj, weights, variant]) => {
+  const THREE = window.THREE, gltf = window.gltf;
+  if (variant) await window.fs.selectVariant(gltf, variant);
+  else await window.fs.blendExpressions(gltf, weights, THREE);
+  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(1);
+  renderer.setSize(size, size);
+  renderer.setClearColor(0x000000, 1);
+  const scene = new THREE.Scene();
+  scene.add(gltf.scene);
+  scene.add(new THREE.AmbientLight(0xffffff, 3));
+  const camera = new THREE.Camera();
+  camera.matrixAutoUpdate = false;
+  camera.matrixWorldAutoUpdate = false;
+  camera.matrixWorldInverse.fromArray(view);
+  camera.matrix.copy(camera.matrixWorldInverse).invert();
+  camera.matrixWorld.copy(camera.matrix);
+  camera.projectionMatrix.fromArray(proj);
+  camera.projectionMatrixInverse.copy(camera.projectionMatrix).invert();
+  renderer.render(scene, camera);
+  const gl = renderer.getContext();
+  const px = new Uint8Array(size * size * 4);
+  gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  const names = [];
+  gltf.scene.traverse((o) => { if (o.isMesh) names.push(o.material.name); });
+  let s = '';
+  for (let i = 0; i < px.length; i += 32768) s += String.fromCharCode(...px.subarray(i, i + 32768));
+  renderer.dispose();
+  return [btoa(s), names];
+}"""
+
+
+def _gl_matrices(camera: Camera, near: float = 0.05, far: float = 10.0) -> tuple[list[float], list[float]]:
+    """three.js (column-major) view and projection matrices of an OpenCV camera, in metres."""
+    flip = np.diag([1.0, -1.0, -1.0, 1.0])
+    view = np.eye(4)
+    view[:3, :3] = camera.R
+    view[:3, 3] = camera.t * 0.01
+    view = flip @ view
+    W, H, f = camera.width, camera.height, camera.f
+    proj = np.zeros((4, 4))
+    proj[0, 0] = 2 * f / W
+    proj[0, 2] = 1 - 2 * (camera.cx + 0.5) / W
+    proj[1, 1] = 2 * f / H
+    proj[1, 2] = 2 * (camera.cy + 0.5) / H - 1
+    proj[2, 2] = -(far + near) / (far - near)
+    proj[2, 3] = -2 * far * near / (far - near)
+    proj[3, 2] = -1
+    return view.T.ravel().tolist(), proj.T.ravel().tolist()
+
+
+@pytest.fixture(scope="module")
+def subject(template: Template) -> Subject:
+    """The synthetic subject with "happy" wearing textures of its own (tinted)."""
+    base = synthetic_subject(3, template=template, textures=True, texture_size=512)
+    happy = base.expressions["happy"]
+    tinted = {
+        m: np.clip(t * np.float32(0.7) + np.float32([0.25, 0.05, 0.1]), 0, 1)
+        for m, t in happy.textures.items()
+    }
+    exprs = dict(base.expressions)
+    exprs["happy"] = replace(happy, textures={m: t.astype(np.float32) for m, t in tinted.items()})
+    return Subject(base.name, exprs, base.neutral)
+
+
+@pytest.fixture(scope="module")
+def site(tmp_path_factory: pytest.TempPathFactory, subject: Subject, template: Template) -> Iterator[str]:
+    root = tmp_path_factory.mktemp("three")
+    write_glb(root / "model.glb", subject, template)
+    shutil.copy(VIEWER, root / "facesynth-gltf.js")
+    (root / "three").symlink_to(THREE, target_is_directory=True)
+    (root / "index.html").write_text(PAGE)
+    handler = functools.partial(QuietHandler, directory=str(root))
+    server = http.server.ThreadingHTTPServer(("127.0.0.1", 0), handler)
+    thread = threading.Thread(target=server.serve_forever, daemon=True)
+    thread.start()
+    try:
+        yield f"http://127.0.0.1:{server.server_address[1]}/"
+    finally:
+        server.shutdown()
+        server.server_close()
+
+
+class QuietHandler(http.server.SimpleHTTPRequestHandler):
+    def log_message(self, format: str, *args: Any) -> None:
+        pass
+
+
+@pytest.fixture(scope="module")
+def page(site: str) -> Iterator[Any]:
+    require_browser()
+    assert (THREE / "build" / "three.module.js").is_file(), "run scripts/setup.sh (npm ci for the studio)"
+    from playwright.sync_api import sync_playwright
+
+    with sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        pg = browser.new_page(viewport={"width": SIZE, "height": SIZE})
+        errors: list[str] = []
+        pg.on("pageerror", lambda e: errors.append(str(e)))
+        pg.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+        pg.goto(site)
+        pg.wait_for_function("document.body.dataset.ready === 'yes'", timeout=120_000)
+        yield pg
+        browser.close()
+        assert not errors, errors
+
+
+def _three(
+    page: Any, camera: Camera, weights: dict[str, float], variant: str = ""
+) -> tuple[np.ndarray, list[str]]:
+    view, proj = _gl_matrices(camera)
+    data, names = page.evaluate(RENDER, [SIZE, view, proj, weights, variant])
+    px = np.frombuffer(base64.b64decode(data), dtype=np.uint8).reshape(SIZE, SIZE, 4)
+    return px[::-1, :, :3].astype(np.float64) / 255.0, names
+
+
+@pytest.mark.parametrize("weights", [{"happy": 1.0}, {"happy": 0.5, "sad": 0.5}], ids=["happy", "happy+sad"])
+def test_three_js_draws_the_blend_facesynth_draws(
+    page: Any, subject: Subject, template: Template, weights: dict[str, float]
+) -> None:
+    neutral = subject.expressions[subject.neutral].vertices
+    lo, hi = neutral.min(axis=0), neutral.max(axis=0)
+    camera = turntable_camera(0.5 * (lo + hi), 0.25 * float(hi[1] - lo[1]), 20.0, 5.0, size=SIZE)
+    ours = render_blend(
+        camera, subject, global_weights(subject, weights), TexturedMesh.from_template(template, neutral)
+    )
+    theirs, _ = _three(page, camera, weights)
+    face = (ours.sum(axis=2) > 0) & (theirs.sum(axis=2) > 0)
+    assert face.mean() > 0.3
+    tag = "_".join(weights)
+    ARTIFACTS.mkdir(exist_ok=True)
+    save_image(ARTIFACTS / f"gltf_three_{tag}.png", np.concatenate([ours, theirs], axis=1))
+    score = psnr(theirs, ours, face)
+    print(f"three.js vs facesynth, {tag}: {score:.1f} dB over the face")
+    assert score >= MIN_FACE_PSNR_DB, f"{score:.1f} dB"
+
+
+def test_a_variant_is_selected_by_its_expression_name(page: Any, subject: Subject) -> None:
+    neutral = subject.expressions[subject.neutral].vertices
+    lo, hi = neutral.min(axis=0), neutral.max(axis=0)
+    camera = turntable_camera(0.5 * (lo + hi), 0.5 * float(hi[1] - lo[1]), 0.0, 0.0, size=SIZE)
+    _, names = _three(page, camera, {}, variant="happy")
+    assert "M_Face (happy)" in names
+    _, names = _three(page, camera, {}, variant="neutral")
+    assert "M_Face" in names
+    assert not any("(happy)" in n for n in names)
+    with pytest.raises(Exception, match="no expression"):
+        page.evaluate("async () => window.fs.selectVariant(window.gltf, 'grin')")
