@@ -15,7 +15,7 @@ PROJECT="$OUT/subject1"
 mkdir -p "$OUT"
 
 # One rig of three cameras took every expression: its cameras are solved once for all five.
-[ -f "$PROJECT/project.json" ] || "$FS" init "$PROJECT" --subject subject1 --camera-model fixed-rig
+[ -f "$PROJECT/project.json" ] || "$FS" init "$PROJECT" --name subject1 --camera-model fixed-rig
 for expr in neutral smile tongue-out tongue-side lips-pressed; do
     "$FS" add "$PROJECT" --expression "$expr" "$PHOTOS/$expr/left.jpg" "$PHOTOS/$expr/middle.jpg" \
         "$PHOTOS/$expr/right.jpg"

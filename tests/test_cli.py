@@ -31,7 +31,7 @@ def test_pose_writes_cameras_and_prints_a_line_per_camera(
             str(out),
             "--method",
             method,
-            "--focal",
+            "--focal-mode",
             focal,
         ]
     )
@@ -58,7 +58,7 @@ def test_pose_with_known_focal_lengths_from_a_file(scene_dir: Path) -> None:
             str(scene_dir / "annotations.json"),
             "-o",
             str(out),
-            "--focal",
+            "--focal-mode",
             "fixed",
             "--intrinsics",
             str(scene_dir / "truth.json"),
@@ -141,7 +141,7 @@ def test_a_failed_solve_exits_2_and_keeps_the_old_output(tmp_path: Path, scene_d
 
 
 def test_synth_and_demo(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
-    assert main(["synth", "-o", str(tmp_path / "s"), "--cameras", "3", "--points", "dense112"]) == 0
+    assert main(["synth", "-o", str(tmp_path / "s"), "--views", "3", "--points", "dense112"]) == 0
     assert (tmp_path / "s" / "annotations.json").is_file()
     capsys.readouterr()
     assert main(["demo", "-o", str(tmp_path / "d")]) == 0
@@ -192,6 +192,16 @@ def test_fit_writes_the_template_topology_and_reports_stages(
     )
     assert read_obj(with_prior).vertices.shape == template.vertices.shape
     assert main([*args, "-o", str(with_prior), "--refinements", "-1"]) == 1  # a one-line error
+    # --json: one document with the stages the lines give, nothing else on stdout.
+    capsys.readouterr()
+    assert main([*args, "-o", str(tmp_path / "j.obj"), "--json", "--units", "m"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["format"] == "facesynth/fit-report@1"
+    assert [s["name"] for s in doc["stages"]] == ["template", "pose points", "refinement 1"]
+    assert doc["stages"][-1]["reprojection_rms_px"] < doc["stages"][0]["reprojection_rms_px"]
+    assert doc["units"] == "m"
+    assert doc["vertices"] == template.n_vertices
+    assert doc["constraints"] > 13
 
 
 def test_fit_with_stereo_points_is_the_builds_fit(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

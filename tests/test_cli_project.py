@@ -16,6 +16,10 @@ from facesynth.meshio import read_obj_vertices
 from facesynth.paths import data_root
 
 UT = data_root() / "data" / "utwente-3cam"
+# A held-out photograph (right, the model built from left and middle) against the model drawn
+# view-dependently from its located camera, grey levels over the head: measured 0.78 (the
+# view-independent texture's render 0.79); the same render 15 px to the side gives 0.64.
+HELD_OUT_CORRELATION = 0.72
 SUBJECT = UT / "subject1"
 
 
@@ -35,7 +39,7 @@ def test_calibrate_writes_a_rig(tmp_path: Path, capsys: pytest.CaptureFixture[st
 @pytest.mark.slow
 def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     project = tmp_path / "p"
-    assert main(["init", str(project), "--subject", "s1"]) == 0
+    assert main(["init", str(project), "--name", "s1"]) == 0
     photos = [str(SUBJECT / "neutral" / f"{v}.jpg") for v in ("left", "middle")]
     assert main(["add", str(project), "--expression", "neutral", *photos, "--azimuth", "left=-20"]) == 0
     assert (
@@ -80,9 +84,41 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     image = load_image(render)
     assert image.shape == (1024, 1024, 3)
     assert float(np.mean(image.max(axis=2) > 0.05)) > 0.2  # the head covers a good part of it
+    # The located camera with the project's photographs and cameras, no merging by hand: the
+    # view-dependent render of the held-out view resembles its photograph where the head is.
+    capsys.readouterr()
+    assert main(["locate", str(project), "--expression", "neutral", str(SUBJECT / "neutral" / "right.jpg"),
+                 "-o", str(located), "--json"]) == 0  # fmt: skip
+    report = json.loads(capsys.readouterr().out)
+    assert report["format"] == "facesynth/locate-report@1"
+    assert report["view"] == "right"
+    assert report["f_px"] == pytest.approx(cam.f, rel=1e-6)
+    vd = tmp_path / "right_vd.png"
+    code = main(
+        ["render", "--mesh", str(folder / "mesh.obj"), "--texture", str(folder / "texture.png"),
+         "--view-dependent", "--annotations", str(folder / "annotations.json"),
+         "--cameras", str(folder / "cameras.json"), "--view-cameras", str(located), "--view", "right",
+         "-o", str(vd)]
+    )  # fmt: skip
+    assert code == 0
+    drawn = load_image(vd)
+    photo = load_image(SUBJECT / "neutral" / "right.jpg")
+    head = image.max(axis=2) > 0.05
+    gray_d, gray_p = drawn.mean(axis=2)[head], photo.mean(axis=2)[head]
+    assert float(np.corrcoef(gray_d, gray_p)[0, 1]) > HELD_OUT_CORRELATION
+    bad = ["render", "--mesh", str(folder / "mesh.obj"), "--texture", str(folder / "texture.png"),
+           "--view-cameras", str(located), "--view", "left", "-o", str(vd)]  # fmt: skip
+    assert main(bad) == 1
+    assert "--view-cameras" in capsys.readouterr().err
 
     glb = tmp_path / "s1.glb"
-    assert main(["export", str(project), "-o", str(glb), "--obj-dir", str(tmp_path / "obj")]) == 0
+    capsys.readouterr()
+    assert main(["export", str(project), "-o", str(glb), "--obj-dir", str(tmp_path / "obj"), "--json"]) == 0
+    exported = json.loads(capsys.readouterr().out)
+    assert exported["format"] == "facesynth/export-report@1"
+    assert exported["bytes"] == glb.stat().st_size
+    assert exported["obj_units"] == "m"
+    assert str(tmp_path / "obj" / "neutral" / "mesh.obj") in exported["files"]
     assert glb.read_bytes()[:4] == b"glTF"
     assert (tmp_path / "obj" / "neutral" / "mesh.obj").is_file()
     assert "mtllib mesh.mtl" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
@@ -98,6 +134,19 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     np.testing.assert_allclose(
         read_obj_vertices(tmp_path / "cm" / "neutral" / "mesh.obj"), 100 * metres, atol=1e-3
     )
+    # OpenUSD by the name: one package with its textures, readable by pxr.
+    from pxr import Usd, UsdGeom
+
+    usdz = tmp_path / "s1.usdz"
+    capsys.readouterr()
+    assert main(["export", str(project), "-o", str(usdz), "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["bytes"] == usdz.stat().st_size
+    assert report["variants"] == ["neutral"]
+    stage = Usd.Stage.Open(str(usdz))
+    points = UsdGeom.Mesh(stage.GetPrimAtPath("/Head/Mesh")).GetPointsAttr().Get()
+    assert len(points) == report["points"]
+    assert 0.2 <= float(np.ptp(np.asarray(points)[:, 1])) <= 0.4  # metres
 
 
 def test_project_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -49,7 +49,7 @@ def test_texture_then_render_a_camera_without_photograph(
                 *common,
                 "-o",
                 str(tex),
-                "--size",
+                "--texture-size",
                 "1024",
             ]
         )
@@ -109,7 +109,7 @@ def test_texture_then_render_a_camera_without_photograph(
                 str(cyl),
                 "--kind",
                 "cylindrical",
-                "--size",
+                "--texture-size",
                 "512",
             ]
         )

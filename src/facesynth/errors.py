@@ -17,6 +17,7 @@ __all__ = [
     "FormatError",
     "InputError",
     "InsufficientDataError",
+    "MissingDependencyError",
     "NoFaceError",
     "NotFoundError",
     "ProjectError",
@@ -74,3 +75,7 @@ class ProjectError(InputError):
 
 class NotFoundError(ProjectError):
     """Something a request names (an expression, a camera view) is not in the project."""
+
+
+class MissingDependencyError(FacesynthError):
+    """An optional dependency a feature needs is not installed; the message says what to install."""

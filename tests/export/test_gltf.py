@@ -13,9 +13,9 @@ import pytest
 
 from facesynth.animation import Keyframe, Timeline
 from facesynth.errors import InputError
-from facesynth.export import timeline_weights, write_glb
+from facesynth.export import timeline_motion, timeline_weights, write_glb
 from facesynth.export.gltf import CM_TO_M
-from facesynth.expression import Subject, blend_vertices, synthetic_subject
+from facesynth.expression import Subject, blend_vertices, posed_vertices, synthetic_subject, weight_column
 from facesynth.template import Template
 
 VALIDATOR = Path(__file__).resolve().parents[2] / "tools" / "gltf-validator"
@@ -49,8 +49,12 @@ def _read(path: Path) -> tuple[pygltflib.GLTF2, bytes]:
 def _array(gltf: pygltflib.GLTF2, blob: bytes, index: int) -> np.ndarray:
     acc = gltf.accessors[index]
     view = gltf.bufferViews[acc.bufferView]
-    dtype = {pygltflib.FLOAT: np.float32, pygltflib.UNSIGNED_INT: np.uint32}[acc.componentType]
-    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc.type]
+    dtype = {
+        pygltflib.FLOAT: np.float32,
+        pygltflib.UNSIGNED_INT: np.uint32,
+        pygltflib.UNSIGNED_BYTE: np.uint8,
+    }[acc.componentType]
+    width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT4": 16}[acc.type]
     a = np.frombuffer(
         blob, dtype=dtype, count=acc.count * width, offset=view.byteOffset + (acc.byteOffset or 0)
     )
@@ -198,3 +202,111 @@ def test_each_expression_has_its_textures_as_a_material_variant(
     assert plain.variants == ()
     assert _read(tmp_path / "plain.glb")[0].extensionsUsed == []
     assert plain.bytes < summary.bytes
+
+
+def _trs(translation: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    m = np.eye(4)
+    m[:3, :3] = Rotation.from_quat(quaternion).as_matrix()
+    m[:3, 3] = translation
+    return m
+
+
+def test_head_pose_and_gaze_are_the_skins_joint_animation(
+    tmp_path: Path, subject: Subject, template: Template
+) -> None:
+    """The GLB's skin (head and eye joints) played at every sample, with the morph weights, puts
+    every vertex where facesynth's own renderer does for the timeline's blend, head pose and gaze."""
+    names = [n for n in subject.names if n != subject.neutral]
+    timeline = Timeline(
+        duration=2.0,
+        tracks={
+            "blend": [Keyframe(0.0, {"neutral": 1.0}), Keyframe(2.0, {names[0]: 1.0})],
+            "pose": [
+                Keyframe(0.0, {"rotation_deg": [0, 0, 0], "translation": [0, 0, 0]}),
+                Keyframe(1.0, {"rotation_deg": [25, -10, 5], "translation": [1, 0.5, -2]}),
+                Keyframe(2.0, {"rotation_deg": [-30, 8, 0], "translation": [0, 0, 0]}),
+            ],
+            "gaze": [Keyframe(0.0, [0, 0]), Keyframe(2.0, [20, -12])],
+        },
+        fps=5.0,
+    )
+    path = tmp_path / "posed.glb"
+    write_glb(
+        path,
+        subject,
+        template,
+        weights_over_time=timeline_weights(timeline, subject),
+        motion=timeline_motion(timeline),
+        variants=False,
+    )
+    report = _validate(path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert report["issues"]["numWarnings"] == 0, report["issues"]["messages"][:5]
+
+    gltf, blob = _read(path)
+    skin = gltf.skins[0]
+    assert [gltf.nodes[j].name for j in skin.joints] == ["head", "eye_left", "eye_right"]
+    assert gltf.nodes[0].skin == 0
+    assert gltf.nodes[0].translation is None
+    prim = gltf.meshes[0].primitives[0]
+    pos = _array(gltf, blob, prim.attributes.POSITION).astype(np.float64)
+    joint = _array(gltf, blob, prim.attributes.JOINTS_0)[:, 0]
+    ibm = _array(gltf, blob, skin.inverseBindMatrices).reshape(-1, 4, 4).transpose(0, 2, 1)
+    deltas = []
+    for target in prim.targets:
+        index = target["POSITION"] if isinstance(target, dict) else target.POSITION
+        deltas.append(_array(gltf, blob, index).astype(np.float64))
+    # What each sampler says at sample k, by (node, path).
+    anim = gltf.animations[0]
+    track = {}
+    for ch in anim.channels:
+        sampler = anim.samplers[ch.sampler]
+        track[ch.target.node, ch.target.path] = _array(gltf, blob, sampler.output)
+    times = _array(gltf, blob, anim.samplers[0].input)
+    assert len(times) == 11
+
+    from facesynth.render import TexturedMesh
+
+    tm = TexturedMesh.from_template(template, subject.expressions[subject.neutral].vertices)
+    split_to_vertex = np.full(len(pos), -1)
+    for (_, tris, _), p in zip(tm.texture_groups(), gltf.meshes[0].primitives, strict=True):
+        split_to_vertex[_array(gltf, blob, p.indices).ravel()] = tm.triangles[tris].ravel()
+    eyes = np.asarray(template.rigid_groups["eye_left"])
+    assert np.all(joint[np.isin(split_to_vertex, eyes)] == 1)
+    groups = dict(template.rigid_groups)
+    worst = 0.0
+    for k in (3, 5, 7, 10):
+        w = track[0, "weights"].reshape(len(times), len(names))[k]
+        morphed = pos + sum(w[j] * deltas[j] for j in range(len(names)))
+        head = _trs(track[1, "translation"].reshape(-1, 3)[k], track[1, "rotation"].reshape(-1, 4)[k])
+        world = [head]
+        for node in (2, 3):
+            local = _trs(
+                track[node, "translation"].reshape(-1, 3)[k], track[node, "rotation"].reshape(-1, 4)[k]
+            )
+            world.append(head @ local)
+        skinned = np.empty_like(morphed)
+        for j in range(3):
+            sel = joint == j
+            m = world[j] @ ibm[j]
+            skinned[sel] = morphed[sel] @ m[:3, :3].T + m[:3, 3]
+        state = timeline.sample(float(times[k]))
+        expected = posed_vertices(
+            subject,
+            weight_column(subject, state.weights),
+            gaze_deg=(float(state.gaze_deg[0]), float(state.gaze_deg[1])),
+            rigid_groups=groups,
+            head_pose=(state.rotation_deg, state.translation),
+        )
+        err = np.abs(skinned - expected[split_to_vertex] * CM_TO_M).max()
+        worst = max(worst, float(err))
+    assert worst < 20 * POSITION_TOL_M, worst  # float32 through four transforms
+    # No motion: the joints rest where they bind, so the skin changes nothing.
+    still = tmp_path / "still.glb"
+    write_glb(still, subject, template, variants=False)
+    g2, b2 = _read(still)
+    assert g2.animations == []
+    ibm_head = _array(g2, b2, g2.skins[0].inverseBindMatrices).reshape(-1, 16)[0]
+    np.testing.assert_allclose(np.asarray(g2.nodes[1].translation), -ibm_head[12:15], atol=1e-6)

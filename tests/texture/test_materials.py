@@ -89,7 +89,7 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
                 *common,
                 "-o",
                 str(tmp_path / "skin.png"),
-                "--size",
+                "--texture-size",
                 "128",
             ]
         )
@@ -136,7 +136,7 @@ def test_cli_textures_a_fitted_template_mesh_per_material(template, tmp_path, ca
         str(tmp_path / "p.png"),
     ]
     capsys.readouterr()
-    assert main([*plain, "--size", "128", "--blend", "paper", "--no-register"]) == 0
+    assert main([*plain, "--texture-size", "128", "--blend", "paper", "--no-register"]) == 0
     assert "registered" not in capsys.readouterr().out
     assert (tmp_path / "p.png").is_file()
 

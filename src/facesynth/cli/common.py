@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import argparse
-from typing import TypeAlias
+import json
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from typing import Any, TypeAlias
 
-__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands"]
+__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands", "print_report", "steps"]
 
 # What ``ArgumentParser.add_subparsers`` returns; argparse gives it no public name.
 Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
@@ -13,3 +17,35 @@ Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
 # facesynth's own files are in centimetres (DESIGN.md); a mesh export may be asked for in metres.
 UNIT_SCALE = {"cm": 1.0, "m": 0.01}
 UNIT_NAMES = {"cm": "centimetres", "m": "metres"}
+
+
+def print_report(doc: dict[str, Any]) -> None:
+    """A command's ``--json`` summary: one JSON document on stdout (nothing else is printed there)."""
+    print(json.dumps(doc, indent=1))
+
+
+@contextmanager
+def steps(total: int, desc: str, *, enabled: bool = True) -> Iterator[Callable[[str], None]]:
+    """A progress bar on stderr for a command of ``total`` steps; yields ``step(label)``, which
+    names the step starting now and counts the one before as done. Off (a no-op) when not
+    ``enabled`` (``--quiet``/``--json``) or stderr is not a terminal (tqdm still writes to a pipe,
+    which fills logs with bars)."""
+    if not enabled or not sys.stderr.isatty():
+        yield lambda label: None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False)
+    started = False
+
+    def step(label: str) -> None:
+        nonlocal started
+        if started:
+            bar.update(1)
+        started = True
+        bar.set_postfix_str(label)
+
+    try:
+        yield step
+    finally:
+        bar.close()

@@ -7,7 +7,7 @@ import time
 
 from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
-from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, print_report, steps
 from facesynth.errors import InputError
 
 __all__ = ["register_fit"]
@@ -40,27 +40,68 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     # command's default stays 1.
     refinements = args.refinements if args.refinements is not None else (2 if args.stereo_points else 1)
     start = time.perf_counter()
-    result = fit_annotations(
-        annotations,
-        cameras,
-        template,
-        kernel=args.kernel,
-        smoothing=args.smoothing,
-        rigid=not args.no_rigid,
-        refinements=refinements,
-        prior=prior,
-    )
-    stereo_note = ""
-    if args.stereo_points and len(annotations.images) < 2:
-        stereo_note = " (no stereo: one photograph)"
-    elif args.stereo_points:
-        # §2.3 refinement with points found between the photographs, as Builder.fit does it.
-        grays = load_grays(annotations, where=str(args.annotations))
-        options = StereoRefineOptions(points=args.stereo_points, smoothing=args.smoothing, prior=prior)
-        stereo = refine_with_stereo(annotations, cameras, template, grays, result, options)
-        result = stereo.fit
-        stereo_note = f" ({stereo.stereo_points} from stereo between the photographs)"
+    stereo = bool(args.stereo_points) and len(annotations.images) >= 2
+    stereo_points = 0
+    with steps(3 if stereo else 2, "fit", enabled=not args.json) as step:
+        step("marks")
+        result = fit_annotations(
+            annotations,
+            cameras,
+            template,
+            kernel=args.kernel,
+            smoothing=args.smoothing,
+            rigid=not args.no_rigid,
+            refinements=refinements,
+            prior=prior,
+        )
+        stereo_note = ""
+        if args.stereo_points and not stereo:
+            stereo_note = " (no stereo: one photograph)"
+        elif stereo:
+            # §2.3 refinement with points found between the photographs, as Builder.fit does it.
+            step("stereo")
+            grays = load_grays(annotations, where=str(args.annotations))
+            options = StereoRefineOptions(points=args.stereo_points, smoothing=args.smoothing, prior=prior)
+            refined = refine_with_stereo(annotations, cameras, template, grays, result, options)
+            result = refined.fit
+            stereo_points = refined.stereo_points
+            stereo_note = f" ({stereo_points} from stereo between the photographs)"
+        step("write")
+        vertices = result.vertices
+        if not args.no_rigid:
+            # As the build does: the teeth behind the lips, the lids over the eyeballs.
+            vertices = seat_eyelids(template, seat_teeth(template, vertices).vertices).vertices
+        write_obj(
+            args.output,
+            template,
+            vertices * UNIT_SCALE[args.units],
+            comment=f"fitted to {args.annotations}\nunits: {UNIT_NAMES[args.units]}",
+        )
     elapsed = time.perf_counter() - start
+    if args.json:
+        print_report(
+            {
+                "format": "facesynth/fit-report@1",
+                "output": str(args.output),
+                "units": args.units,
+                "vertices": template.n_vertices,
+                "constraints": len(result.targets),
+                "stereo_points": stereo_points,
+                "stages": [
+                    {
+                        "name": s.name,
+                        "constraints": s.constraints,
+                        "reprojection_rms_px": round(float(s.reprojection_rms_px), 4),
+                        "triangulation_rms_px": round(float(s.triangulation_rms_px), 4),
+                        "single_view": s.single_view,
+                        "curve_points": s.curve_points,
+                    }
+                    for s in result.stages
+                ],
+                "seconds": round(elapsed, 3),
+            }
+        )
+        return 0
     if args.report:
         for stage in result.stages:
             extra = ""
@@ -72,16 +113,6 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 f"{stage.name:>14}: {stage.constraints:4d} constraints, marks reproject at "
                 f"{stage.reprojection_rms_px:.3f} px RMS{extra}"
             )
-    vertices = result.vertices
-    if not args.no_rigid:
-        # As the build does: the teeth behind the lips, the lids over the eyeballs.
-        vertices = seat_eyelids(template, seat_teeth(template, vertices).vertices).vertices
-    write_obj(
-        args.output,
-        template,
-        vertices * UNIT_SCALE[args.units],
-        comment=f"fitted to {args.annotations}\nunits: {UNIT_NAMES[args.units]}",
-    )
     print(
         f"wrote {args.output} ({template.n_vertices} vertices, {len(result.targets)} constraints"
         f"{stereo_note}, {elapsed * 1e3:.0f} ms)"
@@ -131,4 +162,9 @@ def register_fit(sub: Subcommands) -> None:
         "as facesynth build does (it uses 4000; default 0: off). Needs the annotations' image files",
     )
     fit.add_argument("--report", action="store_true", help="print per-stage residuals")
+    fit.add_argument(
+        "--json",
+        action="store_true",
+        help="print one JSON report (per-stage residuals, counts), not the lines",
+    )
     fit.set_defaults(func=_cmd_fit)

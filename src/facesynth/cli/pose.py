@@ -73,7 +73,7 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     result = recover_pose(
         annotations,
         method=args.method,
-        focal_mode=args.focal,
+        focal_mode=args.focal_mode,
         known_focal_px=known,
         loss=args.loss,
         loss_scale_px=args.loss_scale,
@@ -91,7 +91,12 @@ def _cmd_pose(args: argparse.Namespace) -> int:
     if args.json:
         print(
             _report(
-                result, args.method, elapsed, focal=args.focal, iterations=result.iterations, k1=result.k1
+                result,
+                args.method,
+                elapsed,
+                focal=args.focal_mode,
+                iterations=result.iterations,
+                k1=result.k1,
             )
         )
         return 0
@@ -99,7 +104,7 @@ def _cmd_pose(args: argparse.Namespace) -> int:
         print(line)
     print(
         f"RMS reprojection error {result.rms_px:.3f} px over {len(result.cameras)} images and "
-        f"{len(result.points)} points ({args.method}, focal {args.focal}, {result.iterations} "
+        f"{len(result.points)} points ({args.method}, focal {args.focal_mode}, {result.iterations} "
         f"iterations, {elapsed * 1e3:.0f} ms)"
     )
     if args.estimate_k1:
@@ -132,7 +137,7 @@ def _pose_photos(
             f"--photos: {', '.join(ignored)} do not apply (the photo solver has its own robust loss)"
         )
     photos = {n: annotations.image_path(n) for n in annotations.images}
-    options = PhotoPoseOptions.for_photos(args.focal, known, photos)
+    options = PhotoPoseOptions.for_photos(args.focal_mode, known, photos)
     template = load_template()
     start = time.perf_counter()
     solved = recover_photo_pose(annotations, template, options)
@@ -175,14 +180,14 @@ def register_pose(sub: Subcommands) -> None:
         help="paper: §2.1 alone; lm: then bundle adjustment (default)",
     )
     pose.add_argument(
-        "--focal",
+        "--focal-mode",
         choices=list(FOCAL_MODES),
         default="per-camera",
         help="focal lengths: one unknown per image (default), one shared unknown, or known",
     )
     pose.add_argument(
         "--intrinsics",
-        help="cameras@1 file whose focal lengths are the known ones (with --focal fixed)",
+        help="cameras@1 file whose focal lengths are the known ones (with --focal-mode fixed)",
     )
     pose.add_argument(
         "--estimate-k1",

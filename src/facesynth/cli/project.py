@@ -6,10 +6,12 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, print_report, steps
 from facesynth.errors import InputError
 from facesynth.project.build import STAGES
 
@@ -40,9 +42,7 @@ def _cmd_init(args: argparse.Namespace) -> int:
     from facesynth.project import BuildSettings, init_project
 
     settings = BuildSettings(camera_model=args.camera_model)
-    project = init_project(
-        args.project, subject=args.subject, calibration=args.calibration, settings=settings
-    )
+    project = init_project(args.project, subject=args.name, calibration=args.calibration, settings=settings)
     print(f"created {project.file} (subject {project.subject!r}, cameras {settings.camera_model})")
     return 0
 
@@ -161,9 +161,31 @@ def _cmd_locate(args: argparse.Namespace) -> int:
             focal = float(args.focal)
         except ValueError:
             raise InputError(f"--focal: expected pixels, 'auto' or 'free', got {args.focal!r}") from None
-    located = locate_photo(args.project, args.expression, args.photo, focal=focal)
-    save_cameras(args.output, located.camera_set())
+    with steps(2, "locate", enabled=not args.json) as step:
+        step(Path(args.photo).name)
+        located = locate_photo(args.project, args.expression, args.photo, focal=focal)
+        step("write")
+        save_cameras(args.output, located.camera_set())
     cam = located.camera
+    if args.json:
+        print_report(
+            {
+                "format": "facesynth/locate-report@1",
+                "view": located.name,
+                "output": str(args.output),
+                "f_px": round(float(cam.f), 3),
+                "focal_source": located.focal_source,
+                "by": located.by,
+                "feature_inliers": located.feature_inliers,
+                "landmark_rms_px": round(float(located.result.rms_px), 4),
+                "landmarks_kept": int(located.result.inliers.sum()),
+                "landmarks": len(located.result.inliers),
+                "width": cam.width,
+                "height": cam.height,
+                "centre": [round(float(c), 4) for c in cam.centre],
+            }
+        )
+        return 0
     how = (
         f"placed by {located.feature_inliers} feature matches with the model's photographs"
         if located.by == "features"
@@ -175,9 +197,7 @@ def _cmd_locate(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    import shutil
-
-    from facesynth.export import timeline_weights, write_glb
+    from facesynth.export import timeline_motion, timeline_weights, write_glb
     from facesynth.expression.io import has_subject, load_subject
     from facesynth.project import load_project
     from facesynth.template import load_template
@@ -188,46 +208,138 @@ def _cmd_export(args: argparse.Namespace) -> int:
         raise InputError(f"{args.project}: no subject yet (run facesynth build first)")
     subject = load_subject(subject_dir)
     animation = None
+    motion = None
+    fps = args.fps or 30.0
     if args.timeline:
         from facesynth.animation import load_timeline
 
-        animation = timeline_weights(load_timeline(args.timeline), subject, fps=args.fps)
-    summary = write_glb(
-        args.output, subject, load_template(), weights_over_time=animation, variants=args.variants
-    )
-    print(
-        f"wrote {args.output}: {summary.vertices} vertices, {summary.primitives} materials, morph targets "
-        f"{', '.join(summary.targets) or '(none)'}"
-        + (f", material variants {', '.join(summary.variants)}" if summary.variants else "")
-        + (f", animation of {summary.animation_frames} frames" if summary.animation_frames else "")
-        + f" ({summary.bytes / 1e6:.1f} MB)"
-    )
-    if args.obj_dir:
-        from facesynth.meshio import read_obj_vertices, write_obj
+        timeline = load_timeline(args.timeline)
+        fps = args.fps or timeline.fps
+        animation = timeline_weights(timeline, subject, fps=args.fps)
+        if timeline.tracks.get("pose") or timeline.tracks.get("gaze"):
+            # Head pose and gaze as the skin's joints' animation, at the same samples.
+            motion = timeline_motion(timeline, fps=args.fps)
+    from facesynth.export.usd import USD_SUFFIXES
 
-        out = Path(args.obj_dir)
-        scale = UNIT_SCALE[args.units]
-        template = load_template()
-        for name in subject.names:
-            src = project.folder(name)
-            dest = out / name
-            dest.mkdir(parents=True, exist_ok=True)
-            for f in src.textured_mesh_files():
-                if f == src.mesh.name:
-                    # OBJ has no unit: the one asked for is written, and said in a comment.
-                    vertices = read_obj_vertices(src.mesh) * scale
-                    write_obj(dest / f, template, vertices, comment=f"units: {UNIT_NAMES[args.units]}",
-                              mtllib=src.mtl.name)  # fmt: skip
-                else:
-                    shutil.copyfile(src.root / f, dest / f)
-        print(f"wrote OBJ ({UNIT_NAMES[args.units]}) + MTL + PNG per expression under {out}/")
+    written = [str(args.output)]
+    if Path(args.output).suffix.lower() in USD_SUFFIXES:
+        from facesynth.export.usd import write_usd
+
+        usd = write_usd(
+            args.output, subject, load_template(), weights_over_time=animation, motion=motion, fps=fps
+        )
+        written += list(usd.texture_files)
+        report: dict[str, Any] = {
+            "points": usd.points,
+            "faces": usd.faces,
+            "blend_shapes": list(usd.blend_shapes),
+            "variants": list(usd.variants),
+            "animation_frames": usd.animation_frames,
+            "bytes": usd.bytes,
+        }
+        line = (
+            f"wrote {args.output}: {usd.points} points, {usd.faces} faces, blend shapes "
+            f"{', '.join(usd.blend_shapes) or '(none)'}, expression variants {', '.join(usd.variants)}"
+            + (f", animation of {usd.animation_frames} frames" if usd.animation_frames else "")
+            + f" ({usd.bytes / 1e6:.1f} MB"
+            + (f"; textures in {Path(usd.texture_files[0]).parent}/)" if usd.texture_files else ")")
+        )
+    else:
+        with glb_progress(enabled=not args.json) as progress:
+            summary = write_glb(
+                args.output,
+                subject,
+                load_template(),
+                weights_over_time=animation,
+                motion=motion,
+                variants=args.variants,
+                progress=progress,
+            )
+        report = {
+            "vertices": summary.vertices,
+            "primitives": summary.primitives,
+            "morph_targets": list(summary.targets),
+            "variants": list(summary.variants),
+            "animation_frames": summary.animation_frames,
+            "bytes": summary.bytes,
+        }
+        line = (
+            f"wrote {args.output}: {summary.vertices} vertices, {summary.primitives} materials, morph "
+            f"targets {', '.join(summary.targets) or '(none)'}"
+            + (f", material variants {', '.join(summary.variants)}" if summary.variants else "")
+            + (f", animation of {summary.animation_frames} frames" if summary.animation_frames else "")
+            + f" ({summary.bytes / 1e6:.1f} MB)"
+        )
+    if args.obj_dir:
+        written += _export_objs(project, subject, Path(args.obj_dir), args.units)
+    if args.json:
+        print_report(
+            {
+                "format": "facesynth/export-report@1",
+                "output": str(args.output),
+                **report,
+                "obj_units": args.units if args.obj_dir else None,
+                "files": written,
+            }
+        )
+        return 0
+    print(line)
+    if args.obj_dir:
+        print(f"wrote OBJ ({UNIT_NAMES[args.units]}) + MTL + PNG per expression under {args.obj_dir}/")
     return 0
+
+
+def _export_objs(project: Any, subject: Any, out: Path, units: str) -> list[str]:
+    """Each expression's OBJ (in ``units``) + MTL + textures under ``out/NAME/``; the files written."""
+    import shutil
+
+    from facesynth.meshio import read_obj_vertices, write_obj
+    from facesynth.template import load_template
+
+    scale = UNIT_SCALE[units]
+    template = load_template()
+    written = []
+    for name in subject.names:
+        src = project.folder(name)
+        dest = out / name
+        dest.mkdir(parents=True, exist_ok=True)
+        for f in src.textured_mesh_files():
+            if f == src.mesh.name:
+                # OBJ has no unit: the one asked for is written, and said in a comment.
+                vertices = read_obj_vertices(src.mesh) * scale
+                write_obj(dest / f, template, vertices, comment=f"units: {UNIT_NAMES[units]}",
+                          mtllib=src.mtl.name)  # fmt: skip
+            else:
+                shutil.copyfile(src.root / f, dest / f)
+            written.append(str(dest / f))
+    return written
+
+
+@contextmanager
+def glb_progress(*, enabled: bool) -> Iterator[Callable[[str, int, int], None] | None]:
+    """``write_glb``'s progress as a bar on stderr (when it is a terminal)."""
+    if not enabled or not sys.stderr.isatty():
+        yield None
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(desc="export", unit="step", file=sys.stderr, leave=False)
+
+    def progress(label: str, done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_postfix_str(label)
+
+    try:
+        yield progress
+    finally:
+        bar.close()
 
 
 def register_init(sub: Subcommands) -> None:
     init = sub.add_parser("init", help="create a project folder (project.json)")
     init.add_argument("project", help="folder to create the project in")
-    init.add_argument("--subject", help="the person's name (default: the folder's name)")
+    init.add_argument("--name", help="the person's name (default: the folder's name)")
     init.add_argument("--calibration", help="facesynth/calibration@1 file of the cameras (copied in)")
     init.add_argument(
         "--camera-model",
@@ -286,19 +398,27 @@ def register_locate(sub: Subcommands) -> None:
     loc.add_argument(
         "--focal", default="auto", help="pixels, 'free' or 'auto' (default: the expression's cameras')"
     )
+    loc.add_argument("--json", action="store_true", help="print one JSON report of the camera found")
     loc.set_defaults(func=_cmd_locate)
 
 
 def register_export(sub: Subcommands) -> None:
-    exp = sub.add_parser("export", help="write the subject as glTF 2.0 (.glb) with morph targets")
+    exp = sub.add_parser(
+        "export", help="write the subject as glTF 2.0 (.glb, .gltf) or OpenUSD (.usdz, .usda, .usdc)"
+    )
     exp.add_argument("project", help="the project folder, with its subject built")
     exp.add_argument(
         "-o",
         "--output",
         required=True,
-        help="file to write: NAME.glb (binary) or NAME.gltf (JSON + NAME.bin)",
+        help="file to write: NAME.glb (binary glTF), NAME.gltf (JSON + NAME.bin), NAME.usdz (USD "
+        "package), NAME.usda or NAME.usdc (USD text or binary, textures in NAME_textures/)",
     )
-    exp.add_argument("--timeline", help="timeline@1 file to include as an animation of the morph weights")
+    exp.add_argument(
+        "--timeline",
+        help="timeline@1 file to include as an animation: its blends as morph weights, its head pose "
+        "and gaze as the head's and eyes' joints",
+    )
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
     exp.add_argument(
         "--obj-dir",
@@ -318,6 +438,7 @@ def register_export(sub: Subcommands) -> None:
         help="units of the --obj-dir meshes (default m, as Blender and game engines expect; the GLB is "
         "always in metres, as glTF says)",
     )
+    exp.add_argument("--json", action="store_true", help="print one JSON report of what was written")
     exp.set_defaults(func=_cmd_export)
 
 

@@ -26,7 +26,7 @@ def _cmd_synth(args: argparse.Namespace) -> int:
     from facesynth.synth import make_scene, write_scene
 
     scene = make_scene(
-        args.seed, n_cameras=args.cameras, landmarks=args.points, refine=args.refine, sigma_px=args.sigma
+        args.seed, n_cameras=args.views, landmarks=args.points, refine=args.refine, sigma_px=args.sigma
     )
     ann, truth = write_scene(scene, args.output)
     print(f"wrote {ann} and {truth}")
@@ -38,7 +38,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
 
     scene = make_scene(
         args.seed,
-        n_cameras=args.cameras,
+        n_cameras=args.views,
         landmarks=args.points,
         refine="dense112",
         sigma_px=args.sigma,
@@ -148,7 +148,7 @@ def register_synth(sub: Subcommands) -> None:
     synth = sub.add_parser("synth", help="write a synthetic scene: annotations.json and truth.json")
     synth.add_argument("-o", "--output", required=True, help="folder to write into")
     synth.add_argument("--seed", type=int, default=0, help="random seed of the scene (default 0)")
-    synth.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
+    synth.add_argument("--views", type=int, default=5, help="number of views (cameras), 2-8 (default 5)")
     synth.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
     synth.add_argument("--refine", help="landmark set marked as refine points (e.g. dense112)")
     synth.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
@@ -158,7 +158,7 @@ def register_synth(sub: Subcommands) -> None:
 def register_demo(sub: Subcommands) -> None:
     demo = sub.add_parser("demo", help="pose recovery and fitting on a generated scene, against the truth")
     demo.add_argument("--seed", type=int, default=7, help="random seed of the scene (default 7)")
-    demo.add_argument("--cameras", type=int, default=5, help="number of views, 2-8 (default 5)")
+    demo.add_argument("--views", type=int, default=5, help="number of views (cameras), 2-8 (default 5)")
     demo.add_argument("--points", default="pose13", help="landmark set: pose13, ibug68 or dense112")
     demo.add_argument("--sigma", type=float, default=0.5, help="pixel noise σ (default 0.5)")
     demo.add_argument("-o", "--output", help="folder for the scene's files (default: a new temporary folder)")

@@ -75,7 +75,9 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         from facesynth.meshio import write_triangle_obj
         from facesynth.texture.cylinder import extract_cylindrical
 
-        atlas, cyl_mesh = extract_cylindrical(mesh, photos, size=args.size, colour_consistency=consistency)
+        atlas, cyl_mesh = extract_cylindrical(
+            mesh, photos, size=args.texture_size, colour_consistency=consistency
+        )
         obj = Path(args.output).with_suffix(".obj")
         write_triangle_obj(
             obj,
@@ -93,7 +95,7 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         textures = extract_material_textures(
             mesh,
             photos,
-            size=args.size,
+            size=args.texture_size,
             colour_consistency=consistency,
             progress=progress,
             triangle_photos=_part_photos_if_template(mesh, photos),
@@ -112,7 +114,12 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         )
     else:
         atlas = extract_atlas(
-            mesh, photos, size=args.size, colour_consistency=consistency, progress=progress, blend=args.blend
+            mesh,
+            photos,
+            size=args.texture_size,
+            colour_consistency=consistency,
+            progress=progress,
+            blend=args.blend,
         )
     bar.close()
     elapsed = time.perf_counter() - start
@@ -120,7 +127,8 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     seen_path = Path(args.output).with_name(Path(args.output).stem + "_seen.png")
     save_image(seen_path, atlas.seen.astype(np.float64))
     print(
-        f"wrote {args.output} ({args.size}x{args.size} from {len(photos)} photographs, {elapsed:.1f} s); "
+        f"wrote {args.output} ({args.texture_size}x{args.texture_size} from {len(photos)} photographs, "
+        f"{elapsed:.1f} s); "
         f"{100 * atlas.unseen_fraction:.1f} % of the UV area unseen and filled, mask in {seen_path}{note}"
     )
     return 0
@@ -130,11 +138,15 @@ def _render_camera(args: argparse.Namespace) -> Camera:
     from facesynth.rotation import view_direction, view_rotation
 
     if args.view is not None:
-        if not args.cameras:
-            raise InputError("--view needs --cameras")
-        cameras = load_cameras(args.cameras).cameras
+        # The camera to render from comes from --view-cameras (e.g. `facesynth locate`'s file)
+        # when given, else from the photographs' --cameras: the two need not be merged by hand.
+        source = args.view_cameras or args.cameras
+        if not source:
+            raise InputError("--view needs --cameras or --view-cameras")
+        cameras = load_cameras(source).cameras
         if args.view not in cameras:
-            raise InputError(f"--view: no camera {args.view!r} in {args.cameras} (has {sorted(cameras)})")
+            flag = "--view-cameras" if args.view_cameras else "--cameras"
+            raise InputError(f"--view: no camera {args.view!r} in {flag} {source} (has {sorted(cameras)})")
         return cameras[args.view]
     if args.azimuth is None:
         raise InputError("give --view NAME or a free viewpoint with --azimuth (and --elevation, --focal)")
@@ -206,7 +218,7 @@ def register_texture(sub: Subcommands) -> None:
         help="atlas: the mesh's own UVs (default); cylindrical: the paper's map (also writes an OBJ "
         "with its UVs)",
     )
-    tex.add_argument("--size", type=int, default=2048, help="texture size in texels (default 2048)")
+    tex.add_argument("--texture-size", type=int, default=2048, help="texture side in texels (default 2048)")
     tex.add_argument(
         "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"
     )
@@ -233,8 +245,19 @@ def register_render(sub: Subcommands) -> None:
     ren = sub.add_parser("render", help="render a textured mesh from a camera or a free viewpoint")
     ren.add_argument("--mesh", required=True, help="OBJ with texture coordinates")
     ren.add_argument("--texture", help="texture image (needed unless --view-dependent)")
-    ren.add_argument("--cameras", help="cameras@1 file (for --view and --view-dependent)")
-    ren.add_argument("--view", help="name of the camera to render from (it need not have a photograph)")
+    ren.add_argument(
+        "--cameras", help="cameras@1 file of the photographs (for --view-dependent) and of --view"
+    )
+    ren.add_argument(
+        "--view",
+        help="name of the camera to render from, in --view-cameras if given, else in --cameras (it need "
+        "not have a photograph)",
+    )
+    ren.add_argument(
+        "--view-cameras",
+        help="cameras@1 file holding the --view camera, e.g. from `facesynth locate` (default: --cameras); "
+        "with --view-dependent, --cameras stays the photographs' cameras",
+    )
     ren.add_argument("--azimuth", type=float, help="free viewpoint: azimuth in degrees")
     ren.add_argument("--elevation", type=float, default=0.0, help="free viewpoint: elevation in degrees")
     ren.add_argument("--focal", type=float, default=2000.0, help="free viewpoint: focal length in pixels")

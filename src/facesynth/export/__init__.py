@@ -4,6 +4,6 @@ OBJ and MTL files are written by :mod:`facesynth.meshio`, low in the house, sinc
 writes them too.
 """
 
-from facesynth.export.gltf import GlbSummary, timeline_weights, write_glb
+from facesynth.export.gltf import GlbSummary, HeadMotion, timeline_motion, timeline_weights, write_glb
 
-__all__ = ["GlbSummary", "timeline_weights", "write_glb"]
+__all__ = ["GlbSummary", "HeadMotion", "timeline_motion", "timeline_weights", "write_glb"]

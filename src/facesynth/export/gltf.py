@@ -23,6 +23,13 @@ animations):
   that plays the smile's morph target selects the smile's variant with it (or, for blends
   between expressions, mixes the variants' textures itself); identical pictures are stored once.
 
+* a skin of three joints, ``head`` (at the centre of the neutral's face, the point a head pose
+  turns about) and its children ``eye_left`` and ``eye_right`` (at the eyeballs' centres), every
+  eyeball vertex bound to its eye and every other vertex to the head: Blender imports it as an
+  armature whose bones turn the head and the eyes; with a timeline, its head pose and gaze are
+  node animations of the joints (rotation and translation), sampled with the morph weights so
+  that each sample is exactly facesynth's own pose (:func:`facesynth.expression.posed_vertices`).
+
 Coordinates: the template's centimetres are scaled to metres (glTF's unit); +y up and the face
 looking toward +z are glTF's conventions already. Texture coordinates: glTF's v runs down, so
 ``v_gltf = 1 - v``; ICT's UDIM tiles are shifted back to [0, 1] per material.
@@ -33,7 +40,7 @@ from __future__ import annotations
 import hashlib
 import io
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -43,16 +50,53 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from facesynth.errors import InputError
-from facesynth.expression import Subject
+from facesynth.expression import Subject, gaze_rotation, head_pose_rotation, pose_centre
 from facesynth.fileio import atomic_write_bytes
 from facesynth.render import TexturedMesh
 from facesynth.template import Template, vertex_normals
 from facesynth.typing import F64
 
-__all__ = ["CM_TO_M", "GlbSummary", "timeline_weights", "write_glb"]
+__all__ = [
+    "CM_TO_M",
+    "EYE_JOINTS",
+    "GlbSummary",
+    "HeadMotion",
+    "timeline_motion",
+    "timeline_weights",
+    "write_glb",
+]
 
 CM_TO_M = 0.01
 VARIANTS = "KHR_materials_variants"
+# The skin's joints below the head: the template's rigid groups that turn for the gaze.
+EYE_JOINTS = ("eye_left", "eye_right")
+
+
+@dataclass(frozen=True)
+class HeadMotion:
+    """A timeline's head pose and gaze, sampled (§5).
+
+    Attributes:
+        times: (F,) seconds, increasing.
+        rotation_deg: (F, 3) head yaw, pitch, roll (:func:`facesynth.expression.head_pose_rotation`)
+            about the centre of the face.
+        translation: (F, 3) head translation, centimetres.
+        gaze_deg: (F, 2) eye yaw, pitch (:func:`facesynth.expression.gaze_rotation`).
+    """
+
+    times: F64
+    rotation_deg: F64
+    translation: F64
+    gaze_deg: F64
+
+    def __post_init__(self) -> None:
+        n = len(self.times)
+        shapes = {"rotation_deg": (n, 3), "translation": (n, 3), "gaze_deg": (n, 2)}
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise InputError(
+                    f"HeadMotion.{name}: expected shape {shape}, got {np.shape(getattr(self, name))}"
+                )
 
 
 @dataclass(frozen=True)
@@ -82,7 +126,9 @@ def write_glb(
     template: Template,
     *,
     weights_over_time: tuple[F64, Mapping[str, F64]] | None = None,
+    motion: HeadMotion | None = None,
     variants: bool = True,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> GlbSummary:
     """Write ``subject`` as glTF 2.0 (atomically): binary ``.glb``, or ``.gltf`` JSON with its
     buffer in ``NAME.bin`` beside it, by the name given.
@@ -95,9 +141,13 @@ def write_glb(
         weights_over_time: optional ``(times (F,) seconds, expression -> (F,) weights)``: an
             animation of the morph weights (e.g. :func:`timeline_weights`); linear between
             samples. Weights of the neutral are implied (one minus the others' share).
+        motion: optional head pose and gaze (e.g. :func:`timeline_motion`), written as node
+            animations of the skin's joints; its times must be ``weights_over_time``'s when
+            both are given.
         variants: each expression's textures as a material variant (``KHR_materials_variants``,
             variant names = expression names, the neutral's the default materials); off: the
             neutral's textures only.
+        progress: called as ``progress(label, done, total)`` while the textures are encoded.
     """
     import pygltflib as g
 
@@ -139,7 +189,11 @@ def write_glb(
     def accessor(
         a: NDArray[Any], kind: str, *, target: int | None = g.ARRAY_BUFFER, bounds: bool = False
     ) -> int:
-        ctype = {np.dtype(np.float32): g.FLOAT, np.dtype(np.uint32): g.UNSIGNED_INT}[a.dtype]
+        ctype = {
+            np.dtype(np.float32): g.FLOAT,
+            np.dtype(np.uint32): g.UNSIGNED_INT,
+            np.dtype(np.uint8): g.UNSIGNED_BYTE,
+        }[a.dtype]
         view = add(np.ascontiguousarray(a).tobytes(), target)
         acc = g.Accessor(bufferView=view, componentType=ctype, count=len(a), type=kind)
         if bounds:
@@ -161,6 +215,24 @@ def write_glb(
             {"POSITION": accessor(d_pos, g.VEC3, bounds=True), "NORMAL": accessor(d_nrm, g.VEC3)}
         )
 
+    # The skin (glTF §3.7.3): every vertex bound with weight 1 to one joint, the eyeballs to
+    # their eyes, the rest to the head.
+    eye_names = [n for n in EYE_JOINTS if n in template.rigid_groups]
+    joint_of = np.zeros(template.n_vertices, dtype=np.uint8)
+    for k, name in enumerate(eye_names):
+        joint_of[np.asarray(template.rigid_groups[name])] = k + 1
+    joints = np.zeros((len(split_v), 4), dtype=np.uint8)
+    joints[:, 0] = joint_of[split_v]
+    joint_weights = np.zeros((len(split_v), 4), dtype=np.float32)
+    joint_weights[:, 0] = 1.0
+    joints_acc = accessor(joints, g.VEC4)
+    joint_weights_acc = accessor(joint_weights, g.VEC4)
+    head_centre = pose_centre(neutral.vertices)
+    eye_centres = [neutral.vertices[np.asarray(template.rigid_groups[n])].mean(axis=0) for n in eye_names]
+
+    n_pictures = len(groups) * max(1, len(subject.names) if variants else 1)
+    encoded = 0
+
     images, textures, materials, primitives = [], [], [], []
     texture_of: dict[bytes, int] = {}  # a picture's PNG digest -> its texture index
     material_of: dict[tuple[str, bytes | None], int] = {}  # (material, digest) -> its index
@@ -168,6 +240,7 @@ def write_glb(
     png_of: dict[int, bytes] = {}  # id(picture) -> its PNG (one picture may serve materials)
 
     def material_for(name: str, label: str, picture: NDArray[np.floating] | None) -> int:
+        nonlocal encoded
         png = None
         if picture is not None:
             if id(picture) not in png_of:
@@ -180,6 +253,9 @@ def write_glb(
         material.pbrMetallicRoughness = g.PbrMetallicRoughness(metallicFactor=0.0, roughnessFactor=0.8)
         if png is not None and digest is not None:
             if digest not in texture_of:
+                encoded += 1
+                if progress is not None:
+                    progress(label, min(encoded, n_pictures), n_pictures)
                 images.append(g.Image(bufferView=add(png), mimeType="image/png", name=f"{label}.png"))
                 textures.append(g.Texture(source=len(images) - 1, sampler=0))
                 texture_of[digest] = len(textures) - 1
@@ -206,7 +282,13 @@ def write_glb(
         idx = split_index[tris].astype(np.uint32).reshape(-1)
         idx_acc = accessor(idx, g.SCALAR, target=g.ELEMENT_ARRAY_BUFFER)
         primitive = g.Primitive(
-            attributes=g.Attributes(POSITION=pos_acc, NORMAL=nrm_acc, TEXCOORD_0=uv_acc),
+            attributes=g.Attributes(
+                POSITION=pos_acc,
+                NORMAL=nrm_acc,
+                TEXCOORD_0=uv_acc,
+                JOINTS_0=joints_acc,
+                WEIGHTS_0=joint_weights_acc,
+            ),
             indices=idx_acc,
             material=default,
             targets=[g.Attributes(**t) for t in target_accs] if target_accs else None,
@@ -219,12 +301,52 @@ def write_glb(
     gmesh = g.Mesh(name=subject.name, primitives=primitives, weights=[0.0] * len(others) if others else None)
     if others:
         gmesh.extras = {"targetNames": others}
+    # Nodes: 0 the skinned mesh (a root without a transform, as glTF asks of skinned meshes),
+    # 1 the head joint, then its eye joints.
+    head_node = 1
+    eye_nodes = list(range(2, 2 + len(eye_names)))
+    nodes = [
+        g.Node(mesh=0, skin=0, name=subject.name),
+        g.Node(name="head", translation=(head_centre * CM_TO_M).tolist(), children=eye_nodes or None),
+        *(
+            g.Node(name=name, translation=((e - head_centre) * CM_TO_M).tolist())
+            for name, e in zip(eye_names, eye_centres, strict=True)
+        ),
+    ]
+    inverse_bind = np.zeros((1 + len(eye_names), 16), dtype=np.float32)
+    for k, centre in enumerate([head_centre, *eye_centres]):
+        m = np.eye(4)
+        m[:3, 3] = -centre * CM_TO_M
+        inverse_bind[k] = m.T.reshape(-1)  # glTF matrices are column-major
+    ibm_acc = accessor(inverse_bind, g.MAT4, target=None)
+    skin = g.Skin(
+        name="head", inverseBindMatrices=ibm_acc, joints=[head_node, *eye_nodes], skeleton=head_node
+    )
+
     animations = []
     frames = 0
+    samplers: list[g.AnimationSampler] = []
+    channels: list[g.AnimationChannel] = []
+    t_acc: int | None = None
+    matrix: NDArray[np.float32] | None = None
+    times_s: NDArray[np.float32] | None = None
+
+    values_kind = {"weights": g.SCALAR, "translation": g.VEC3, "rotation": g.VEC4}
+
+    def channel(node: int, path: str, values: NDArray[Any]) -> None:
+        assert t_acc is not None
+        out = accessor(np.ascontiguousarray(values, dtype=np.float32), values_kind[path], target=None)
+        samplers.append(g.AnimationSampler(input=t_acc, output=out, interpolation="LINEAR"))
+        channels.append(
+            g.AnimationChannel(
+                sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=node, path=path)
+            )
+        )
+
     if weights_over_time is not None:
         times, w = weights_over_time
-        t = np.asarray(times, dtype=np.float32)
-        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
+        times_s = np.asarray(times, dtype=np.float32)
+        if times_s.ndim != 1 or len(times_s) < 2 or np.any(np.diff(times_s) <= 0):
             raise InputError("weights_over_time: times must be 2 or more increasing seconds")
         unknown = set(w) - set(subject.names)
         if unknown:
@@ -233,26 +355,47 @@ def write_glb(
             raise InputError(
                 "weights_over_time: the subject has no expression besides the neutral to animate"
             )
-        matrix = np.zeros((len(t), len(others)), dtype=np.float32)
+        matrix = np.zeros((len(times_s), len(others)), dtype=np.float32)
         for j, name in enumerate(others):
             if name in w:
                 col = np.asarray(w[name], dtype=np.float32)
-                if col.shape != t.shape:
-                    raise InputError(f"weights_over_time[{name!r}]: expected {len(t)} weights")
+                if col.shape != times_s.shape:
+                    raise InputError(f"weights_over_time[{name!r}]: expected {len(times_s)} weights")
                 matrix[:, j] = col
-        t_acc = accessor(t, g.SCALAR, target=None, bounds=True)
-        w_acc = accessor(matrix.reshape(-1), g.SCALAR, target=None)
-        sampler = g.AnimationSampler(input=t_acc, output=w_acc, interpolation="LINEAR")
-        channel = g.AnimationChannel(sampler=0, target=g.AnimationChannelTarget(node=0, path="weights"))
-        animations.append(g.Animation(name="timeline", samplers=[sampler], channels=[channel]))
-        frames = len(t)
+    if motion is not None:
+        motion_t = np.asarray(motion.times, dtype=np.float32)
+        if times_s is not None and not np.array_equal(motion_t, times_s):
+            raise InputError("motion: its times must be weights_over_time's")
+        if motion_t.ndim != 1 or len(motion_t) < 2 or np.any(np.diff(motion_t) <= 0):
+            raise InputError("motion: times must be 2 or more increasing seconds")
+        times_s = motion_t
+    if times_s is not None:
+        t_acc = accessor(times_s, g.SCALAR, target=None, bounds=True)
+        frames = len(times_s)
+    if matrix is not None:
+        channel(0, "weights", matrix.reshape(-1))
+    if motion is not None and times_s is not None:
+        W = matrix.astype(np.float64) if matrix is not None else np.zeros((len(times_s), len(others)))
+        for channel_path, node, values in _joint_tracks(
+            motion,
+            W,
+            [subject.expressions[n].vertices for n in others],
+            neutral.vertices,
+            template,
+            eye_names,
+        ):
+            joint_node = head_node if node == "head" else eye_nodes[eye_names.index(node)]
+            channel(joint_node, channel_path, values)
+    if channels:
+        animations.append(g.Animation(name="timeline", samplers=samplers, channels=channels))
     blob = b"".join(blobs)
     blob += b"\0" * ((-len(blob)) % 4)
     gltf = g.GLTF2(
         asset=g.Asset(version="2.0", generator="facesynth"),
         scene=0,
-        scenes=[g.Scene(nodes=[0])],
-        nodes=[g.Node(mesh=0, name=subject.name)],
+        scenes=[g.Scene(nodes=[0, head_node])],
+        nodes=nodes,
+        skins=[skin],
         meshes=[gmesh],
         materials=materials,
         textures=textures,
@@ -290,6 +433,81 @@ def write_glb(
         size = len(data)
     return GlbSummary(
         str(path), len(split_v), len(primitives), tuple(others), frames, size, tuple(variant_names)
+    )
+
+
+def _joint_tracks(
+    motion: HeadMotion,
+    weights: F64,
+    others: list[F64],
+    neutral: F64,
+    template: Template,
+    eye_names: list[str],
+) -> list[tuple[str, str, F64]]:
+    """(path, joint, (F, 3|4) values) of the head's and the eyes' translations and rotations
+    (quaternions x, y, z, w) such that the skinned, morphed mesh at every sample is
+    :func:`facesynth.expression.posed_vertices` of the same weights, gaze and head pose.
+
+    The pose turns about the centre of the *blended* face and the eyes about the blended
+    eyeballs' centres, which the morph weights move (linearly: a centre is a mean of vertices);
+    the joints rest at the neutral's. With joint rest points ``c0`` (head) and ``e0`` (eye), head
+    rotation ``R``, gaze rotation ``G``, translation ``t`` and blended centres ``c``, ``e``: the
+    head joint's translation is ``R (c0 - c) + c + t`` and an eye's (in the head's frame)
+    ``e - c0 + G (e0 - e)``.
+    """
+    from scipy.spatial.transform import Rotation
+
+    def centres(fn: Callable[[F64], F64]) -> F64:
+        c0 = fn(neutral)
+        if not others:
+            return np.repeat(c0[None], len(weights), axis=0)
+        deltas = np.stack([fn(v) - c0 for v in others])  # (E-1, 3)
+        out: F64 = c0 + weights @ deltas
+        return out
+
+    head_c0 = pose_centre(neutral)
+    head_c = centres(pose_centre)
+    R = np.stack([head_pose_rotation(r) for r in motion.rotation_deg])
+    head_t = np.einsum("fij,fj->fi", R, head_c0 - head_c) + head_c + motion.translation
+    tracks = [
+        ("translation", "head", head_t * CM_TO_M),
+        ("rotation", "head", _continuous(Rotation.from_matrix(R).as_quat())),
+    ]
+    G = np.stack([gaze_rotation(float(y), float(p)) for y, p in motion.gaze_deg])
+    gaze_q = _continuous(Rotation.from_matrix(G).as_quat())
+    for name in eye_names:
+        ids = np.asarray(template.rigid_groups[name])
+        e0 = neutral[ids].mean(axis=0)
+        e = centres(lambda v, ids=ids: v[ids].mean(axis=0))  # type: ignore[misc]
+        eye_t = e - head_c0 + np.einsum("fij,fj->fi", G, e0 - e)
+        tracks += [("translation", name, eye_t * CM_TO_M), ("rotation", name, gaze_q)]
+    return tracks
+
+
+def _continuous(q: F64) -> F64:
+    """(F, 4) quaternions with signs chosen so that neighbours are on the same side: linear
+    (slerp) interpolation then takes the short way."""
+    out = q.copy()
+    for k in range(1, len(out)):
+        if np.dot(out[k], out[k - 1]) < 0:
+            out[k] = -out[k]
+    return out
+
+
+def timeline_motion(timeline: object, fps: float | None = None) -> HeadMotion:
+    """Sample a :class:`facesynth.animation.Timeline`'s pose and gaze tracks (at the frame
+    times :func:`timeline_weights` uses, so the two go into one animation)."""
+    from facesynth.animation.timeline import Timeline
+
+    if not isinstance(timeline, Timeline):
+        raise InputError("timeline: expected a facesynth Timeline")
+    times = timeline.frame_times(fps)
+    states = [timeline.sample(float(t)) for t in times]
+    return HeadMotion(
+        times=np.asarray(times, dtype=np.float64),
+        rotation_deg=np.array([s.rotation_deg for s in states], dtype=np.float64).reshape(-1, 3),
+        translation=np.array([s.translation for s in states], dtype=np.float64).reshape(-1, 3),
+        gaze_deg=np.array([s.gaze_deg for s in states], dtype=np.float64).reshape(-1, 2),
     )
 
 

@@ -4,7 +4,14 @@ from facesynth.expression.blend import blend_vertices, global_weights, weight_co
 from facesynth.expression.model import Expression, Subject
 from facesynth.expression.paint import Brush, PaintCanvas
 from facesynth.expression.regions import REGIONS, region_memberships, regional_weights
-from facesynth.expression.render_blend import gaze_vertices, render_blend
+from facesynth.expression.render_blend import (
+    gaze_rotation,
+    gaze_vertices,
+    head_pose_rotation,
+    pose_centre,
+    posed_vertices,
+    render_blend,
+)
 from facesynth.expression.synthetic import EXPRESSION_RECIPES, synthetic_subject
 
 __all__ = [
@@ -15,8 +22,12 @@ __all__ = [
     "PaintCanvas",
     "Subject",
     "blend_vertices",
+    "gaze_rotation",
     "gaze_vertices",
     "global_weights",
+    "head_pose_rotation",
+    "pose_centre",
+    "posed_vertices",
     "region_memberships",
     "regional_weights",
     "render_blend",

@@ -18,7 +18,14 @@ from facesynth.rotation import rodrigues
 from facesynth.template import template_regions
 from facesynth.typing import F64
 
-__all__ = ["gaze_vertices", "render_blend"]
+__all__ = [
+    "gaze_rotation",
+    "gaze_vertices",
+    "head_pose_rotation",
+    "pose_centre",
+    "posed_vertices",
+    "render_blend",
+]
 
 
 def gaze_vertices(
@@ -26,12 +33,61 @@ def gaze_vertices(
 ) -> F64:
     """Turn both eyeballs about their centres: ``yaw`` toward the subject's left, ``pitch`` up."""
     out = vertices.copy()
-    R = rodrigues([0.0, np.radians(yaw_deg), 0.0]) @ rodrigues([-np.radians(pitch_deg), 0.0, 0.0])
+    R = gaze_rotation(yaw_deg, pitch_deg)
     for name in ("eye_left", "eye_right"):
         ids = groups[name]
         centre = vertices[ids].mean(axis=0)
         out[ids] = (vertices[ids] - centre) @ R.T + centre
     return out
+
+
+def head_pose_rotation(rotation_deg: ArrayLike) -> F64:
+    """(3, 3) rotation of a timeline's head pose (yaw, pitch, roll in degrees): yaw about +y
+    toward the subject's left, pitch up, roll about the view axis, applied in that order
+    (``R = R_y(yaw) R_x(-pitch) R_z(roll)``)."""
+    yaw, pitch, roll = np.radians(np.asarray(rotation_deg, dtype=np.float64))
+    R: F64 = rodrigues([0.0, yaw, 0.0]) @ rodrigues([-pitch, 0.0, 0.0]) @ rodrigues([0.0, 0.0, roll])
+    return R
+
+
+def gaze_rotation(yaw_deg: float, pitch_deg: float) -> F64:
+    """(3, 3) rotation of both eyeballs for a gaze (yaw toward the subject's left, pitch up)."""
+    R: F64 = rodrigues([0.0, np.radians(yaw_deg), 0.0]) @ rodrigues([-np.radians(pitch_deg), 0.0, 0.0])
+    return R
+
+
+def pose_centre(vertices: F64) -> F64:
+    """(3,) the point a head pose turns about: the mean of the face part's vertices."""
+    face_stop = template_regions()["face"][1]
+    centre: F64 = vertices[: min(len(vertices), face_stop)].mean(axis=0)
+    return centre
+
+
+def posed_vertices(
+    subject: Subject,
+    weights: ArrayLike,
+    *,
+    gaze_deg: tuple[float, float] = (0.0, 0.0),
+    rigid_groups: dict[str, NDArray[np.int64]] | None = None,
+    head_pose: tuple[ArrayLike, ArrayLike] | None = None,
+) -> F64:
+    """(V, 3) the blend ``weights`` ((E,) or (E, V)) of ``subject`` with the eyes turned for
+    ``gaze_deg`` about their centres and the head moved by ``head_pose`` = (rotation_deg (3,)
+    yaw, pitch, roll; translation (3,)) about :func:`pose_centre`: what :func:`render_blend`
+    draws and a GLB export's skin reproduces."""
+    W = np.asarray(weights, dtype=np.float64)
+    if W.ndim == 1:
+        W = np.repeat(W[:, None], subject.n_vertices, axis=1)
+    vertices = blend_vertices(subject, W)
+    if gaze_deg != (0.0, 0.0):
+        if rigid_groups is None:
+            raise InputError("gaze: needs the template's rigid groups (eyeballs)")
+        vertices = gaze_vertices(vertices, rigid_groups, *gaze_deg)
+    if head_pose is not None:
+        R = head_pose_rotation(head_pose[0])
+        centre = pose_centre(vertices)
+        vertices = (vertices - centre) @ R.T + centre + np.asarray(head_pose[1], dtype=np.float64)
+    return vertices
 
 
 def render_blend(
@@ -59,17 +115,7 @@ def render_blend(
     W = np.asarray(weights, dtype=np.float64)
     if W.ndim == 1:
         W = np.repeat(W[:, None], subject.n_vertices, axis=1)
-    vertices = blend_vertices(subject, W)
-    if gaze_deg != (0.0, 0.0):
-        if rigid_groups is None:
-            raise InputError("gaze: needs the template's rigid groups (eyeballs)")
-        vertices = gaze_vertices(vertices, rigid_groups, *gaze_deg)
-    if head_pose is not None:
-        yaw, pitch, roll = np.radians(np.asarray(head_pose[0], dtype=np.float64))
-        R = rodrigues([0.0, yaw, 0.0]) @ rodrigues([-pitch, 0.0, 0.0]) @ rodrigues([0.0, 0.0, roll])
-        face_stop = template_regions()["face"][1]
-        centre = vertices[: min(len(vertices), face_stop)].mean(axis=0)
-        vertices = (vertices - centre) @ R.T + centre + np.asarray(head_pose[1], dtype=np.float64)
+    vertices = posed_vertices(subject, W, gaze_deg=gaze_deg, rigid_groups=rigid_groups, head_pose=head_pose)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
     texels, offset, shape, tri_group, corner_uvs = _packed(subject, mesh)
     out: F64 = _kernel.shade_blend(

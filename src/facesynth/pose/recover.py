@@ -242,9 +242,9 @@ def _check_conditioning(
         if problem.n_cameras == 2
         else ""
     )
-    remedy = "add a view, or give known focal lengths (--focal fixed)"
+    remedy = "add a view, or give known focal lengths (pose --focal-mode fixed)"
     if focal_mode == "per-camera":
-        remedy += " or share one (--focal shared)"
+        remedy += " or share one (--focal-mode shared)"
     return PoseFailure(
         "ill_conditioned",
         f"image {name!r}: its focal length is not determined by the marks (±{relative[k]:.0%} for "
