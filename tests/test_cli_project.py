@@ -123,9 +123,14 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert (tmp_path / "obj" / "neutral" / "mesh.obj").is_file()
     assert "mtllib mesh.mtl" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
     assert (tmp_path / "obj" / "neutral" / "texture.png").is_file()
-    # In metres by default (Blender, game engines): a head 0.2-0.4 m tall; in cm when asked.
+    # In metres by default (Blender, game engines): the outer eye corners 7-13 cm apart, as
+    # people's are (the whole mesh's height depends on how much neck and shoulder the fit
+    # kept: 0.39-0.41 m here); in cm when asked.
+    from facesynth.template import load_template
+
     metres = read_obj_vertices(tmp_path / "obj" / "neutral" / "mesh.obj")
-    assert 0.2 <= float(np.ptp(metres[:, 1])) <= 0.4
+    corners = metres[load_template().landmarks68[[36, 45]]]
+    assert 0.07 <= float(np.linalg.norm(corners[0] - corners[1])) <= 0.13
     assert "units: metres" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
     assert (
         main(["export", str(project), "-o", str(glb), "--obj-dir", str(tmp_path / "cm"), "--units", "cm"])
@@ -146,7 +151,7 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     stage = Usd.Stage.Open(str(usdz))
     points = UsdGeom.Mesh(stage.GetPrimAtPath("/Head/Mesh")).GetPointsAttr().Get()
     assert len(points) == report["points"]
-    assert 0.2 <= float(np.ptp(np.asarray(points)[:, 1])) <= 0.4  # metres
+    assert 0.2 <= float(np.ptp(np.asarray(points)[:, 1])) <= 0.5  # metres (not centimetres)
 
 
 def test_project_errors_are_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -187,3 +192,13 @@ def test_init_takes_the_session_camera_model(tmp_path: Path, capsys: pytest.Capt
     with pytest.raises(SystemExit):
         main(["init", str(tmp_path / "bad"), "--camera-model", "tripod"])
     assert not (tmp_path / "bad").exists()
+
+
+def test_init_chooses_the_landmark_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    project = tmp_path / "p"
+    assert main(["init", str(project), "--landmark-model", "mediapipe"]) == 0
+    assert "landmarks mediapipe" in capsys.readouterr().out
+    doc = json.loads((project / "project.json").read_text())
+    assert doc["settings"]["landmark_model"] == "mediapipe"
+    with pytest.raises(SystemExit):
+        main(["init", str(tmp_path / "q"), "--landmark-model", "openface"])

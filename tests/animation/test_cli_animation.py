@@ -21,7 +21,9 @@ def subject_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-def test_demo_subject_and_blend(subject_dir: Path, tmp_path: Path) -> None:
+def test_demo_subject_and_blend(
+    subject_dir: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     doc = json.loads((subject_dir / "subject.json").read_text())
     expressions = doc["expressions"]
     assert list(expressions) == [
@@ -45,6 +47,13 @@ def test_demo_subject_and_blend(subject_dir: Path, tmp_path: Path) -> None:
     assert image.std() > 0.1
     assert main([*args, "--weights", "joyful=1"]) == 1
     assert main([*args, "--weights", "happy"]) == 1
+    # With the neutral named the weights must sum to 1; without it, it takes the rest, and a
+    # negative rest (an exaggerated blend) is said.
+    capsys.readouterr()
+    assert main([*args, "--weights", "neutral=0.5,happy=0.9", "--size", "64"]) == 1
+    assert "sum to 1.4" in capsys.readouterr().err
+    assert main([*args, "--weights", "happy=1.4", "--size", "64"]) == 0
+    assert "exaggerated" in capsys.readouterr().err
 
 
 def test_animate_to_gif_frames_and_mp4(subject_dir: Path, tmp_path: Path) -> None:

@@ -12,25 +12,31 @@ import pytest
 
 from facesynth.cli.app import main
 from facesynth.paths import data_root
-from facesynth.project import add_photos, init_project
+from facesynth.project import BuildSettings, add_photos, init_project
 
 DATA = data_root() / "data"
 
 pytestmark = pytest.mark.slow
 
 
+# With dlib's marks the fit of two people leaves 93 % of the skin unseen (a texture warning too);
+# with MediaPipe's 48 %, under the limit, and the marks reproject at 5.1 px: the focal length
+# no camera has is what says it.
+@pytest.mark.parametrize(
+    ("model", "stages_warned"), [("dlib", ("pose", "texture")), ("mediapipe", ("pose",))]
+)
 def test_photographs_of_two_people_are_built_with_warnings(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], model: str, stages_warned: tuple[str, ...]
 ) -> None:
     root = tmp_path / "p"
-    init_project(root, subject="x")
+    init_project(root, subject="x", settings=BuildSettings(landmark_model=model))  # type: ignore[arg-type]
     other = tmp_path / "middle.png"  # another person, named as if she were the middle camera
     shutil.copyfile(DATA / "nersemble-038" / "view1_center.png", other)
     add_photos(root, "mixed", [DATA / "utwente-3cam" / "subject1" / "neutral" / "left.jpg", other])
     assert main(["build", str(root), "--quiet"]) == 0  # built, as far as it goes ...
     err = capsys.readouterr().err
-    assert "mixed: warning: pose:" in err  # ... and said: a focal length no camera has
-    assert "mixed: warning: texture:" in err  # most of the skin seen in no photograph
+    for stage in stages_warned:  # ... and said (pose: a focal length no camera has)
+        assert f"mixed: warning: {stage}:" in err
     state = json.loads((root / "expressions" / "mixed" / "build.json").read_text())
     assert state["stages"]["pose"]["warnings"]
     assert "WARNING" in (root / "build.log").read_text()

@@ -41,9 +41,12 @@ def _hints(values: list[str] | None, flag: str) -> dict[str, float]:
 def _cmd_init(args: argparse.Namespace) -> int:
     from facesynth.project import BuildSettings, init_project
 
-    settings = BuildSettings(camera_model=args.camera_model)
+    settings = BuildSettings(camera_model=args.camera_model, landmark_model=args.landmark_model)
     project = init_project(args.project, subject=args.name, calibration=args.calibration, settings=settings)
-    print(f"created {project.file} (subject {project.subject!r}, cameras {settings.camera_model})")
+    print(
+        f"created {project.file} (subject {project.subject!r}, cameras {settings.camera_model}, "
+        f"landmarks {settings.landmark_model})"
+    )
     return 0
 
 
@@ -348,6 +351,14 @@ def register_init(sub: Subcommands) -> None:
         help="were the expressions photographed with the same cameras? per-photo: each expression's "
         "cameras on their own (default); same-intrinsics: a photograph's name is its camera, focal "
         "length shared; fixed-rig: also the cameras' poses relative to each other shared",
+    )
+    init.add_argument(
+        "--landmark-model",
+        choices=["auto", "dlib", "mediapipe"],
+        default="auto",
+        help="which model finds the landmarks: mediapipe (Apache-2.0; needs MediaPipe installed, see "
+        "the README), dlib (its training images are for non-commercial research) or auto (default: "
+        "mediapipe where it is installed, else dlib)",
     )
     init.set_defaults(func=_cmd_init)
 

@@ -50,7 +50,22 @@ def _cmd_blend(args: argparse.Namespace) -> int:
     subject = load_subject(args.subject)
     template = load_template()
     camera = default_camera(subject, args.size, args.azimuth, args.elevation)
-    weights = weight_column(subject, _parse_weights(args.weights))
+    given = _parse_weights(args.weights)
+    total = sum(given.values())
+    if subject.neutral in given and abs(total - 1.0) > 1e-6:
+        # The paper's blends are affine (§4): with the neutral named, the weights must add up.
+        raise InputError(
+            f"--weights: they sum to {total:g}; expected 1 (or leave {subject.neutral!r} out and it "
+            "takes what the others leave)"
+        )
+    weights = weight_column(subject, given)
+    neutral_share = float(weights[subject.index(subject.neutral)])
+    if neutral_share < -1e-9:
+        print(
+            f"facesynth blend: note: the weights sum to {total:g}, so {subject.neutral!r} gets "
+            f"{neutral_share:g}: an exaggerated blend (past the expressions)",
+            file=sys.stderr,
+        )
     image = render_blend(
         camera, subject, weights, TexturedMesh.from_template(template),
         gaze_deg=(args.gaze[0], args.gaze[1]), rigid_groups=dict(template.rigid_groups),

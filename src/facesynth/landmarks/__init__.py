@@ -8,13 +8,19 @@ from facesynth.landmarks.annotate import (
     scaled_window,
 )
 from facesynth.landmarks.detect import (
+    LANDMARK_CHOICES,
+    LANDMARK_MODELS,
     FaceDetection,
+    LandmarkChoice,
+    LandmarkModel,
     ViewDetections,
+    check_landmark_model,
     detect_faces,
     detect_landmarks,
     detect_views,
     landmark_model_path,
     landmarks_in_box,
+    resolve_landmark_model,
 )
 from facesynth.landmarks.ncc import PointMatches, load_grays, match_points, to_gray
 from facesynth.landmarks.transfer import (
@@ -25,12 +31,17 @@ from facesynth.landmarks.transfer import (
 )
 
 __all__ = [
+    "LANDMARK_CHOICES",
+    "LANDMARK_MODELS",
     "FaceDetection",
+    "LandmarkChoice",
+    "LandmarkModel",
     "PointMatches",
     "TransferResult",
     "TransferredMark",
     "ViewConsistency",
     "ViewDetections",
+    "check_landmark_model",
     "consistent_views",
     "detect_faces",
     "detect_landmarks",
@@ -41,6 +52,7 @@ __all__ = [
     "load_grays",
     "match_points",
     "reference_view",
+    "resolve_landmark_model",
     "scaled_window",
     "to_gray",
     "transfer_annotations",

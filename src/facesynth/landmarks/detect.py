@@ -1,4 +1,5 @@
-"""Automatic facial landmarks: dlib's HOG face detector and its 68-point shape predictor.
+"""Automatic facial landmarks: dlib's HOG face detector and its 68-point shape predictor, or
+MediaPipe's face mesh (:mod:`facesynth.landmarks.mediapipe`), both as the template's 68 points.
 
 The paper marks feature points by hand and names automatic modelling as future work (§7). Here
 the 68 points of the iBUG / Multi-PIE markup come from dlib's ensemble-of-regression-trees
@@ -31,22 +32,40 @@ from facesynth.typing import F64
 __all__ = [
     "DETECTION_MAX_SIDE",
     "FACE_SELECTS",
+    "LANDMARK_CHOICES",
+    "LANDMARK_MODELS",
     "RETRY_THRESHOLD",
     "RETRY_WIDTH_RANGE",
     "FaceDetection",
     "FaceSelect",
+    "LandmarkChoice",
+    "LandmarkModel",
     "ViewDetections",
     "check_face_select",
+    "check_landmark_model",
     "detect_faces",
     "detect_landmarks",
     "detect_views",
     "landmark_model_path",
     "landmarks_in_box",
+    "resolve_landmark_model",
 ]
 
 # Which face of a photograph with several (see :func:`detect_landmarks`).
 FaceSelect = Literal["dominant", "largest", "only"]
 FACE_SELECTS: tuple[FaceSelect, ...] = get_args(FaceSelect)
+# Which model finds the landmarks: dlib's (trained on iBUG 300-W, non-commercial images) or
+# MediaPipe's face mesh (Apache-2.0), where it is installed.
+LandmarkModel = Literal["dlib", "mediapipe"]
+LANDMARK_MODELS: tuple[LandmarkModel, ...] = get_args(LandmarkModel)
+# A setting may also say "auto": MediaPipe's where it is installed (its licence lets the results
+# be used for anything), dlib's otherwise.
+LandmarkChoice = Literal["auto", "dlib", "mediapipe"]
+LANDMARK_CHOICES: tuple[LandmarkChoice, ...] = get_args(LandmarkChoice)
+# MediaPipe's face-detection confidence at dlib's default threshold (0) and below it (a second
+# look at a view whose face was missed).
+MEDIAPIPE_CONFIDENCE = 0.5
+MEDIAPIPE_RETRY_CONFIDENCE = 0.2
 
 # Faces are searched for on a copy whose longer side is at most this (pixels); the shape
 # predictor then runs on the full-resolution photograph. dlib's detector finds faces down to
@@ -132,8 +151,9 @@ def detect_faces(
     upsample: int = 1,
     threshold: float = 0.0,
     max_side: int = DETECTION_MAX_SIDE,
+    model: LandmarkModel = "dlib",
 ) -> list[FaceDetection]:
-    """Every face dlib finds in ``image``, largest first, each with its 68 landmarks.
+    """Every face the ``model`` finds in ``image``, largest first, each with its 68 landmarks.
 
     Args:
         image: (H, W, 3) RGB, float in [0, 1] (:func:`facesynth.images.load_image`) or uint8.
@@ -143,8 +163,15 @@ def detect_faces(
         threshold: the detector's score threshold; below 0 it finds harder faces (tilted, small,
             in a crowd) at the price of false ones.
         max_side: faces are searched on a copy reduced to at most this longer side.
+        model: ``"dlib"`` (its HOG detector and 68-point predictor) or ``"mediapipe"`` (its face
+            mesh; ``upsample`` and ``max_side`` do not apply, ``threshold`` below 0 lowers its
+            detection confidence). A MediaPipe face's box is the square around its 68 points
+            and its score the detection confidence it was found at.
     """
+    check_landmark_model(model, "model")
     rgb = _as_uint8(image, name)
+    if model == "mediapipe":
+        return _mediapipe_faces(rgb, threshold)
     detector, predictor = _models(str(landmark_model_path()))
     import dlib
 
@@ -165,6 +192,41 @@ def detect_faces(
         shape = predictor(rgb, full)
         pts = np.array([[p.x, p.y] for p in shape.parts()], dtype=np.float64)
         out.append(FaceDetection(box=box, score=float(score), points=pts))
+    out.sort(key=lambda d: -d.width)
+    return out
+
+
+def check_landmark_model(model: object, what: str, error: type[InputError] = InputError) -> None:
+    """Raise ``error``, naming ``what``, unless ``model`` is one of :data:`LANDMARK_MODELS`."""
+    if model not in LANDMARK_MODELS:
+        raise error(f"{what}: expected one of {', '.join(map(repr, LANDMARK_MODELS))}, got {model!r}")
+
+
+def resolve_landmark_model(choice: LandmarkChoice) -> LandmarkModel:
+    """The model a setting means: ``"auto"`` is ``"mediapipe"`` where MediaPipe's face mesh can be
+    imported, else ``"dlib"``."""
+    if choice not in LANDMARK_CHOICES:
+        raise InputError(
+            f"landmark model: expected one of {', '.join(map(repr, LANDMARK_CHOICES))}, got {choice!r}"
+        )
+    if choice != "auto":
+        return choice
+    from facesynth.landmarks.mediapipe import mediapipe_available
+
+    return "mediapipe" if mediapipe_available() else "dlib"
+
+
+def _mediapipe_faces(rgb: NDArray[np.uint8], threshold: float) -> list[FaceDetection]:
+    from facesynth.landmarks.mediapipe import mediapipe_points, mediapipe_to_ibug68
+
+    confidence = MEDIAPIPE_CONFIDENCE if threshold >= 0 else MEDIAPIPE_RETRY_CONFIDENCE
+    out = []
+    for points in mediapipe_points(rgb, min_confidence=confidence):
+        pts = mediapipe_to_ibug68(points)
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        centre, half = (lo + hi) / 2, float(np.max(hi - lo)) / 2
+        box = np.array([centre[0] - half, centre[1] - half, centre[0] + half, centre[1] + half])
+        out.append(FaceDetection(box=box, score=confidence, points=pts))
     out.sort(key=lambda d: -d.width)
     return out
 
@@ -192,7 +254,12 @@ def check_face_select(select: object, what: str, error: type[InputError] = Input
 
 
 def detect_landmarks(
-    image: NDArray[Any], *, name: str = "image", select: FaceSelect = "dominant", upsample: int = 1
+    image: NDArray[Any],
+    *,
+    name: str = "image",
+    select: FaceSelect = "dominant",
+    upsample: int = 1,
+    model: LandmarkModel = "dlib",
 ) -> FaceDetection:
     """The one face of a photograph, with its 68 landmarks.
 
@@ -203,18 +270,22 @@ def detect_landmarks(
             than one; ``"dominant"`` (default) takes the largest unless another is nearly as
             large (:data:`AMBIGUOUS_WIDTH_RATIO`), the usual case of a bystander in the
             background; ``"largest"`` always takes the largest.
+        model: as for :func:`detect_faces`.
 
     Raises:
         NoFaceError: no face.
         DetectionError: several faces the selection rule cannot choose between.
     """
     check_face_select(select, "select")
-    faces = detect_faces(image, name=name, upsample=upsample)
+    faces = detect_faces(image, name=name, upsample=upsample, model=model)
     if not faces:
-        raise NoFaceError(
-            f"{name}: no face found (dlib's detector needs a roughly frontal face, up to about 45 "
-            "degrees turned, at least 1/30 of the picture wide); mark its points by hand instead"
+        needs = (
+            "dlib's detector needs a roughly frontal face, up to about 45 degrees turned, at least "
+            "1/30 of the picture wide"
+            if model == "dlib"
+            else "MediaPipe's needs a face up to about 60 degrees turned, at least 1/10 of the picture"
         )
+        raise NoFaceError(f"{name}: no face found ({needs}); mark its points by hand instead")
     if len(faces) > 1:
         boxes = ", ".join(f"{f.width:.0f} px wide at ({f.box[0]:.0f}, {f.box[1]:.0f})" for f in faces)
         ambiguous = select == "only" or (
@@ -251,6 +322,7 @@ def detect_views(
     retry_threshold: float = RETRY_THRESHOLD,
     width_range: tuple[float, float] = RETRY_WIDTH_RANGE,
     skip_faceless: bool = False,
+    model: LandmarkModel = "dlib",
 ) -> ViewDetections:
     """The face of each of several photographs of one person (:func:`detect_landmarks`).
 
@@ -267,6 +339,7 @@ def detect_views(
         select: as for :func:`detect_landmarks`.
         skip_faceless: a view without a face even at the second look is left out (listed in
             :attr:`ViewDetections.left_out` with the reason) instead of raising.
+        model: as for :func:`detect_faces`.
 
     Raises:
         NoFaceError: a view without a face even at the second look (unless ``skip_faceless``),
@@ -279,7 +352,7 @@ def detect_views(
     for view, image in images.items():
         name = view if names is None else names.get(view, view)
         try:
-            faces[view] = detect_landmarks(image, name=name, select=select)
+            faces[view] = detect_landmarks(image, name=name, select=select, model=model)
         except NoFaceError as error:
             missed[view] = error
     left_out: dict[str, str] = {}
@@ -290,7 +363,7 @@ def detect_views(
         name = view if names is None else names.get(view, view)
         near = [
             f
-            for f in detect_faces(images[view], name=name, threshold=retry_threshold)
+            for f in detect_faces(images[view], name=name, threshold=retry_threshold, model=model)
             if lo * width <= f.width <= hi * width
         ]
         if not near:

@@ -229,7 +229,16 @@ def holdout_check(
                 undistort_image(image.astype(np.float32), calib.cameras[stem]), dtype=np.float64
             )
     h, w = image.shape[:2]
+    # The regions measured over are dlib's, whatever the project uses, so that figures of
+    # projects built with either landmark model compare; the camera is placed by the project's.
     face = detect_landmarks(image, name=Path(photo_path).name)
+    marked = (
+        face
+        if project.settings.resolved_landmark_model == "dlib"
+        else detect_landmarks(
+            image, name=Path(photo_path).name, model=project.settings.resolved_landmark_model
+        )
+    )
     region = face_region(face.points, w, h)
     inner = inner_face_region(face.points, w, h)
     mask = reference_mask(image, face.points)
@@ -249,7 +258,7 @@ def holdout_check(
             template, vertices, photos, texture_size, blend=blend, register=register
         )
         if camera is None:
-            marks = (vertices[template.landmarks68[ids]], face.points[ids])
+            marks = (vertices[template.landmarks68[ids]], marked.points[ids])
             start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
             seen, located_by[label] = start, "landmarks"
             if by_features:

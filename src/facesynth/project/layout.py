@@ -360,12 +360,20 @@ class ExpressionFolder:
         return [MTL, *(p.name for p in self.texture_files().values())]
 
     def save_landmarks_report(
-        self, reference: str, views: Mapping[str, Any], *, left_out: Mapping[str, str] | None = None
+        self,
+        reference: str,
+        views: Mapping[str, Any],
+        *,
+        left_out: Mapping[str, str] | None = None,
+        model: str | None = None,
     ) -> None:
         """``landmarks.json``: the raw detections per view (box, score, points, match scores),
-        the view correlation matching started from, and the photographs left out (view -> why:
-        no face found), which the fit stage then tries to place (:meth:`faceless`)."""
+        the view correlation matching started from, the photographs left out (view -> why:
+        no face found), which the fit stage then tries to place (:meth:`faceless`), and the
+        landmark model that found them."""
         doc: dict[str, Any] = {"format": LANDMARKS_FORMAT, "reference": reference, "views": views}
+        if model is not None:
+            doc["model"] = model
         if left_out:
             doc["left_out"] = dict(left_out)
         atomic_write_json(self.landmarks, doc)

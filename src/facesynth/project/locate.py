@@ -106,7 +106,12 @@ def locate_photo(
         raise ProjectError(f"focal: expected a number of pixels, 'auto' or 'free', got {focal!r}")
     elif focal == "free":
         known, source = None, "estimated from this photograph"
-    face = detect_landmarks(image, name=path.name, select=project.settings.face_select)
+    face = detect_landmarks(
+        image,
+        name=path.name,
+        select=project.settings.face_select,
+        model=project.settings.resolved_landmark_model,
+    )
     ids = np.array(IBUG_POSE)
     marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
     result = locate_camera(*marks, w, h, focal_px=known, name=path.name)

@@ -28,7 +28,14 @@ from typing import Any, get_args
 
 from facesynth.errors import NotFoundError, ProjectError
 from facesynth.fileio import atomic_write_json
-from facesynth.landmarks.detect import FaceSelect, check_face_select
+from facesynth.landmarks.detect import (
+    LANDMARK_CHOICES,
+    FaceSelect,
+    LandmarkChoice,
+    LandmarkModel,
+    check_face_select,
+    resolve_landmark_model,
+)
 from facesynth.pose.problem import FocalMode
 from facesynth.pose.session import CAMERA_MODELS, CameraModel
 from facesynth.project.layout import PROJECT_FILE, ExpressionFolder, ProjectFiles
@@ -139,6 +146,11 @@ class BuildSettings:
         feature_tracks: adjust the pose stage's cameras to features found in several
             photographs (:func:`facesynth.pose.refine_with_tracks`): the landmarks alone leave
             the angles between many close views and the focal length poorly determined.
+        landmark_model: which model finds the landmarks (:func:`facesynth.landmarks.detect_faces`):
+            ``"auto"`` (default for new projects: MediaPipe's where it is installed, dlib's
+            otherwise), ``"mediapipe"`` (Apache-2.0; needs MediaPipe, see the README) or
+            ``"dlib"`` (its model's training images are for non-commercial research). A project
+            written before the setting existed was built with dlib's and keeps it.
     """
 
     focal_mode: FocalMode = "shared"
@@ -154,6 +166,7 @@ class BuildSettings:
     drop_occluders: bool = True
     silhouettes: bool = True
     feature_tracks: bool = True
+    landmark_model: LandmarkChoice = "auto"
 
     def __post_init__(self) -> None:
         if self.focal_mode not in get_args(FocalMode) or self.focal_mode == "fixed":
@@ -175,6 +188,11 @@ class BuildSettings:
                 f"settings.stereo_points: expected 0..100000 vertices, got {self.stereo_points!r}"
             )
         check_face_select(self.face_select, "settings.face_select", ProjectError)
+        if self.landmark_model not in LANDMARK_CHOICES:
+            raise ProjectError(
+                f"settings.landmark_model: expected one of {', '.join(LANDMARK_CHOICES)}, "
+                f"got {self.landmark_model!r}"
+            )
         if not isinstance(self.person_masks, bool):
             raise ProjectError(f"settings.person_masks: expected true or false, got {self.person_masks!r}")
         if self.camera_model not in CAMERA_MODELS:
@@ -202,6 +220,11 @@ class BuildSettings:
             )
 
     @property
+    def resolved_landmark_model(self) -> LandmarkModel:
+        """The landmark model the build uses here (``"auto"`` resolved)."""
+        return resolve_landmark_model(self.landmark_model)
+
+    @property
     def fit_cuts_masks(self) -> bool:
         """Whether the fit stage cuts the person masks (for the silhouettes), not the texture stage."""
         return self.person_masks and self.silhouettes
@@ -221,6 +244,7 @@ class BuildSettings:
             "drop_occluders": self.drop_occluders,
             "silhouettes": self.silhouettes,
             "feature_tracks": self.feature_tracks,
+            "landmark_model": self.landmark_model,
         }
 
 
@@ -331,6 +355,8 @@ def _parse(doc: dict[str, Any], root: Path, where: str) -> Project:
         drop_occluders=s.get("drop_occluders", defaults.drop_occluders),
         silhouettes=s.get("silhouettes", defaults.silhouettes),
         feature_tracks=s.get("feature_tracks", defaults.feature_tracks),
+        # Written before the setting existed: built with dlib's model, which it keeps.
+        landmark_model=s.get("landmark_model", "dlib"),
     )
     exprs_doc = doc.get("expressions") or {}
     if not isinstance(exprs_doc, dict):

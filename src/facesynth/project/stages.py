@@ -185,6 +185,9 @@ class Builder:
         source = [source_digest] if source_digest is not None else []
         calib = self.calibration_digest
         landmarks_extra = [hints, calib, settings["face_select"], *source]
+        model = self.project.settings.resolved_landmark_model
+        if model != "dlib":  # projects built before the setting keep their digests
+            landmarks_extra.append(model)
         fit_masks = self.project.settings.fit_cuts_masks
         return [
             StagePlan(
@@ -300,7 +303,11 @@ class Builder:
         raw: dict[str, Any] = {}
         names = {v: f"{entry.name}/{Path(entry.photos[v].path).name}" for v in photos}
         found = detect_views(
-            photos, names=names, select=self.project.settings.face_select, skip_faceless=True
+            photos,
+            names=names,
+            select=self.project.settings.face_select,
+            skip_faceless=True,
+            model=self.project.settings.resolved_landmark_model,
         )
         if found.left_out:
             # A photograph without a face (a profile, a back view) is left out, and said; the
@@ -356,7 +363,9 @@ class Builder:
         for view in images:
             raw[view]["match_score"] = views.score[view].tolist()
             raw[view]["replaced"] = views.replaced[view].tolist()
-        folder.save_landmarks_report(ref, raw, left_out=dict(found.left_out))
+        folder.save_landmarks_report(
+            ref, raw, left_out=dict(found.left_out), model=self.project.settings.resolved_landmark_model
+        )
         folder.save_annotations(ann)
         moved = [
             float(np.median(views.moved_px[v][views.replaced[v]])) for v in images if views.replaced[v].any()
@@ -368,7 +377,8 @@ class Builder:
             else ""
         )
         return (
-            f"68 landmarks in {len(images)} views; {n_rep} side-view points re-matched to {ref!r} "
+            f"68 landmarks ({self.project.settings.resolved_landmark_model}) in {len(images)} views; "
+            f"{n_rep} side-view points re-matched to {ref!r} "
             "by correlation" + (f" (median shift {np.median(moved):.1f} px)" if moved else "") + left
         )
 
