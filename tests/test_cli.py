@@ -192,6 +192,15 @@ def test_fit_writes_the_template_topology_and_reports_stages(
     )
     assert read_obj(with_prior).vertices.shape == template.vertices.shape
     assert main([*args, "-o", str(with_prior), "--refinements", "-1"]) == 1  # a one-line error
+    # A failure with --json still gives a document on stdout (and the line on stderr).
+    capsys.readouterr()
+    assert main([*args, "-o", str(tmp_path / "j.obj"), "--json", "--refinements", "-1"]) == 1
+    out = capsys.readouterr()
+    assert json.loads(out.out) == {
+        "format": "facesynth/error@1",
+        "command": "fit",
+        "error": out.err.split("error: ", 1)[1].strip(),
+    }
     # --json: one document with the stages the lines give, nothing else on stdout.
     capsys.readouterr()
     assert main([*args, "-o", str(tmp_path / "j.obj"), "--json", "--units", "m"]) == 0

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -129,6 +130,10 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     from facesynth.template import load_template
 
     metres = read_obj_vertices(tmp_path / "obj" / "neutral" / "mesh.obj")
+    from facesynth.expression.io import load_subject
+
+    aligned = load_subject(project / "subject").expressions["neutral"].vertices
+    np.testing.assert_allclose(metres, aligned / 100, atol=1e-6)  # the subject's, as the GLB's
     corners = metres[load_template().landmarks68[[36, 45]]]
     assert 0.07 <= float(np.linalg.norm(corners[0] - corners[1])) <= 0.13
     assert "units: metres" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
@@ -202,3 +207,11 @@ def test_init_chooses_the_landmark_model(tmp_path: Path, capsys: pytest.CaptureF
     assert doc["settings"]["landmark_model"] == "mediapipe"
     with pytest.raises(SystemExit):
         main(["init", str(tmp_path / "q"), "--landmark-model", "openface"])
+    # The default, auto, is settled when the project is made: it keeps the model it got.
+    from facesynth.landmarks import resolve_landmark_model
+
+    assert main(["init", str(tmp_path / "r")]) == 0
+    doc = json.loads((tmp_path / "r" / "project.json").read_text())
+    # (the set-up installs MediaPipe where its wheels exist: Python 3.11 and 3.12)
+    expected = "mediapipe" if sys.version_info < (3, 13) else "dlib"
+    assert doc["settings"]["landmark_model"] == resolve_landmark_model("auto") == expected

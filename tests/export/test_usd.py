@@ -76,6 +76,16 @@ def test_usd_reads_back_as_the_subject(tmp_path: Path, subject: Subject, templat
         np.testing.assert_allclose(
             moved, subject.expressions[name].vertices[ids] * CM_TO_M, atol=POSITION_TOL_M
         )
+    # Without a timeline the skeleton's animation holds weights 0 and the rest pose, so that a
+    # tool can set a weight: at weight 1, UsdSkel's skinning gives the expression.
+    anim = UsdSkel.Animation(stage.GetPrimAtPath("/Head/Skeleton/Animation"))
+    assert list(anim.GetBlendShapeWeightsAttr().Get()) == [0.0] * len(names)
+    anim.GetBlendShapeWeightsAttr().Set([1.0 if n == "happy" else 0.0 for n in names])
+    assert UsdSkel.BakeSkinning(stage.Traverse())
+    baked = np.asarray(mesh.GetPointsAttr().Get(Usd.TimeCode.Default()), dtype=np.float64)
+    np.testing.assert_allclose(
+        baked, subject.expressions["happy"].vertices[ids] * CM_TO_M, atol=5 * POSITION_TOL_M
+    )
     # The expression variant chooses each expression's pictures; the neutral's are selected.
     vset = stage.GetPrimAtPath("/Head").GetVariantSets().GetVariantSet("expression")
     assert sorted(vset.GetVariantNames()) == sorted(subject.names)
@@ -145,3 +155,59 @@ def test_bad_usd_requests(tmp_path: Path, subject: Subject, template: Template) 
         )
     assert not (tmp_path / "head.usda").exists()
     assert list(tmp_path.iterdir()) == []  # nothing half-written
+
+
+def test_usd_holds_what_the_glb_holds(tmp_path: Path, subject: Subject, template: Template) -> None:
+    """The same model in both files: every (point, UV) pair, the triangles (USD's polygons
+    fanned), and every blend shape's offsets equal to the morph target's."""
+    import pygltflib
+
+    from facesynth.export import write_glb
+    from tests.export.test_gltf import _array
+
+    write_glb(tmp_path / "head.glb", subject, template, variants=False)
+    write_usd(tmp_path / "head.usdc", subject, template)
+    gltf = pygltflib.GLTF2().load_binary(str(tmp_path / "head.glb"))
+    blob = gltf.binary_blob()
+    prim0 = gltf.meshes[0].primitives[0]
+    g_pos = _array(gltf, blob, prim0.attributes.POSITION).astype(np.float64)
+    g_uv = _array(gltf, blob, prim0.attributes.TEXCOORD_0).astype(np.float64)
+    g_tris = np.concatenate([_array(gltf, blob, p.indices).reshape(-1, 3) for p in gltf.meshes[0].primitives])
+
+    stage = Usd.Stage.Open(str(tmp_path / "head.usdc"))
+    mesh = UsdGeom.Mesh(stage.GetPrimAtPath("/Head/Mesh"))
+    u_pos = np.asarray(mesh.GetPointsAttr().Get(), dtype=np.float64)
+    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get())
+    corners = np.asarray(mesh.GetFaceVertexIndicesAttr().Get())
+    st = np.asarray(UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar("st").Get(), dtype=np.float64)
+    assert int(np.sum(counts - 2)) == len(g_tris)  # the same triangles, USD's quads fanned
+
+    # Each GLB vertex is a (point, UV) pair; USD has the same pairs at its face corners (and no
+    # other): each set's nearest neighbour in the other is within float32's rounding.
+    from scipy.spatial import cKDTree
+
+    glb_pairs = np.concatenate([g_pos, g_uv[:, :1], 1.0 - g_uv[:, 1:]], axis=1)  # glTF's v runs down
+    usd_pairs = np.concatenate([u_pos[corners], st], axis=1)
+    for a, b in ((glb_pairs, usd_pairs), (usd_pairs, glb_pairs)):
+        gap, _ = cKDTree(b).query(a)
+        assert float(gap.max()) < 1e-5
+    # Blend shapes: the morph target's offset at every GLB vertex is the USD shape's at its point.
+    from facesynth.render import TexturedMesh
+
+    tm = TexturedMesh.from_template(template)
+    split_to_vertex = np.full(len(g_pos), -1)
+    for (_, tris, _), p in zip(tm.texture_groups(), gltf.meshes[0].primitives, strict=True):
+        split_to_vertex[_array(gltf, blob, p.indices).ravel()] = tm.triangles[tris].ravel()
+    ids = np.asarray(UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar("facesynth:templateVertex").Get())
+    point_of = np.full(template.n_vertices, -1)
+    point_of[ids] = np.arange(len(ids))
+    g_to_u = point_of[split_to_vertex]
+    assert np.all(g_to_u >= 0)
+    binding = UsdSkel.BindingAPI(mesh.GetPrim())
+    for k, target in enumerate(binding.GetBlendShapeTargetsRel().GetTargets()):
+        shape = UsdSkel.BlendShape(stage.GetPrimAtPath(target))
+        dense = np.zeros_like(u_pos)
+        dense[np.asarray(shape.GetPointIndicesAttr().Get())] = np.asarray(shape.GetOffsetsAttr().Get())
+        t = prim0.targets[k]
+        delta = _array(gltf, blob, t["POSITION"] if isinstance(t, dict) else t.POSITION).astype(np.float64)
+        np.testing.assert_allclose(dense[g_to_u], delta, atol=POSITION_TOL_M)

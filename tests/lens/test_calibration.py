@@ -24,10 +24,21 @@ from facesynth.rotation import rotation_angle_deg
 CAL = data_root() / "data" / "utwente-3cam" / "calibration1"
 
 
+STEPS: list[str] = []
+
+
 @pytest.fixture(scope="module")
 def rig() -> Calibration:
     frames = {cam: sorted((CAL / cam).glob("*.jpg")) for cam in ("middle", "left", "right")}
-    return calibrate_checkerboard(frames, square_size=1.0).calibration
+    return calibrate_checkerboard(frames, square_size=1.0, progress=STEPS.append).calibration
+
+
+def test_progress_names_every_step(rig: Calibration) -> None:
+    """What `facesynth calibrate`'s progress bar shows: each camera's board search and
+    intrinsics, then each other camera's pose in the rig, in that order."""
+    boards = [f"{c}: board" for c in ("middle", "left", "right")]
+    intrinsics = [f"{c}: intrinsics" for c in ("middle", "left", "right")]
+    assert [*boards, *intrinsics, "left: rig", "right: rig"] == STEPS
 
 
 def test_rig_matches_the_dataset_description(rig: Calibration) -> None:

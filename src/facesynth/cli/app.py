@@ -75,8 +75,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except FacesynthError as exc:
-        print(f"facesynth {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+        return _failed(args, str(exc))
     except OSError as exc:  # disk full, read-only folder, a file where a folder should be
-        print(f"facesynth {args.command}: error: {describe_os_error(exc)}", file=sys.stderr)
-        return 1
+        return _failed(args, describe_os_error(exc))
+
+
+def _failed(args: argparse.Namespace, message: str) -> int:
+    """The one-line error on stderr; with ``--json`` also a JSON document on stdout, so that a
+    script reading the report always gets one."""
+    print(f"facesynth {args.command}: error: {message}", file=sys.stderr)
+    if getattr(args, "json", False):
+        import json
+
+        print(json.dumps({"format": "facesynth/error@1", "command": args.command, "error": message}))
+    return 1

@@ -140,7 +140,9 @@ def _cmd_calibrate(args: argparse.Namespace) -> int:
             pattern = (int(cols), int(rows))
         except ValueError:
             raise InputError(f"--pattern: expected COLSxROWS inner corners, got {args.pattern!r}") from None
-    result = calibrate_checkerboard(frames, pattern=pattern, square_size=args.square)
+    total = 3 * len(frames) - 1  # each camera's board and intrinsics, the others' rig poses
+    with steps(total, "calibrate") as step:
+        result = calibrate_checkerboard(frames, pattern=pattern, square_size=args.square, progress=step)
     save_calibration(args.output, result.calibration)
     print(f"board: {result.pattern[0]} x {result.pattern[1]} inner corners")
     for name, intr in result.calibration.cameras.items():
@@ -293,10 +295,11 @@ def _cmd_export(args: argparse.Namespace) -> int:
 
 
 def _export_objs(project: Any, subject: Any, out: Path, units: str) -> list[str]:
-    """Each expression's OBJ (in ``units``) + MTL + textures under ``out/NAME/``; the files written."""
+    """Each expression of the subject (aligned to the neutral, as in the GLB) as OBJ (in
+    ``units``) + its MTL and textures under ``out/NAME/``; the files written."""
     import shutil
 
-    from facesynth.meshio import read_obj_vertices, write_obj
+    from facesynth.meshio import write_obj
     from facesynth.template import load_template
 
     scale = UNIT_SCALE[units]
@@ -308,8 +311,9 @@ def _export_objs(project: Any, subject: Any, out: Path, units: str) -> list[str]
         dest.mkdir(parents=True, exist_ok=True)
         for f in src.textured_mesh_files():
             if f == src.mesh.name:
-                # OBJ has no unit: the one asked for is written, and said in a comment.
-                vertices = read_obj_vertices(src.mesh) * scale
+                # OBJ has no unit: the one asked for is written, and said in a comment. The
+                # subject's vertices (each expression aligned to the neutral), not the fit's.
+                vertices = subject.expressions[name].vertices * scale
                 write_obj(dest / f, template, vertices, comment=f"units: {UNIT_NAMES[units]}",
                           mtllib=src.mtl.name)  # fmt: skip
             else:
@@ -433,14 +437,16 @@ def register_export(sub: Subcommands) -> None:
     exp.add_argument("--fps", type=float, help="animation samples per second (default: the timeline's)")
     exp.add_argument(
         "--obj-dir",
-        help="also write each expression's OBJ + MTL + PNG textures into this folder (one per expression)",
+        help="also write each expression's OBJ + MTL + PNG textures into this folder (one per expression; "
+        "the subject's shapes, aligned to the neutral as in the GLB)",
     )
     exp.add_argument(
         "--no-variants",
         dest="variants",
         action="store_false",
-        help="write the neutral's textures only (default: every expression's textures as a "
-        "KHR_materials_variants material variant named after it)",
+        help="glTF only: write the neutral's textures only (default: every expression's textures as a "
+        "KHR_materials_variants material variant named after it; a USD file always has its "
+        "expression variant set)",
     )
     exp.add_argument(
         "--units",
@@ -457,7 +463,9 @@ def _cmd_self_calibrate(args: argparse.Namespace) -> int:
     from facesynth.lens import save_calibration
     from facesynth.project import build_project, self_calibrate, set_calibration
 
-    report = build_project(args.project, until="pose", only=args.expression or None)
+    report = build_project(
+        args.project, until="pose", only=args.expression or None, progress=sys.stderr.isatty()
+    )
     if report.failed:
         for name, why in report.failed.items():
             print(f"{name}: {why}")

@@ -28,5 +28,10 @@ def register_template(sub: Subcommands) -> None:
         help="a folder or archive (.zip, .tar.gz) of the ICT-FaceKit repository, or a URL "
         "(default: download the public repository)",
     )
-    fetch.add_argument("--to", help="folder to put it in (default: ~/.local/share/facesynth/ict-facekit)")
+    fetch.add_argument(
+        "--to",
+        help="folder to put it in (default, and where facesynth looks for it: "
+        "$XDG_DATA_HOME/facesynth/ict-facekit, ~/.local/share/facesynth/ict-facekit without "
+        "XDG_DATA_HOME; a copy elsewhere is not found)",
+    )
     fetch.set_defaults(func=_cmd_fetch)

@@ -218,7 +218,9 @@ def register_texture(sub: Subcommands) -> None:
         help="atlas: the mesh's own UVs (default); cylindrical: the paper's map (also writes an OBJ "
         "with its UVs)",
     )
-    tex.add_argument("--texture-size", type=int, default=2048, help="texture side in texels (default 2048)")
+    tex.add_argument(
+        "--texture-size", type=int, default=1024, help="texture side in texels (default 1024, as the build's)"
+    )
     tex.add_argument(
         "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"
     )

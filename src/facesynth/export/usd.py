@@ -341,9 +341,25 @@ def _animate(
     eye_names: list[str],
     pxr: Any,
 ) -> int:
-    """The SkelAnimation of the blend-shape weights and the joints; the frame count (0: none)."""
+    """The SkelAnimation of the blend-shape weights and the joints; the frame count (0: none).
+
+    Without a timeline it holds the rest pose and weights 0 as plain values (no time samples):
+    the weights a tool sets to show a blend shape."""
     Gf, UsdSkel, Vt = pxr.Gf, pxr.UsdSkel, pxr.Vt
     if weights_over_time is None and motion is None:
+        neutral = subject.expressions[subject.neutral].vertices
+        head_c = pose_centre(neutral)
+        rest = [head_c * CM_TO_M]
+        for n in eye_names:
+            rest.append((neutral[np.asarray(template.rigid_groups[n])].mean(axis=0) - head_c) * CM_TO_M)
+        anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Animation"))
+        anim.CreateJointsAttr(joints)
+        anim.CreateBlendShapesAttr(others)
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(np.asarray(rest, dtype=np.float32)))
+        anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(1.0, 0.0, 0.0, 0.0)] * len(joints)))
+        anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1.0, 1.0, 1.0)] * len(joints)))
+        anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray.FromNumpy(np.zeros(len(others), np.float32)))
+        UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
         return 0
     times = np.asarray(weights_over_time[0] if weights_over_time is not None else motion.times)  # type: ignore[union-attr]
     if times.ndim != 1 or len(times) < 2 or np.any(np.diff(times) <= 0):

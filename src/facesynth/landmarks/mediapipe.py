@@ -54,7 +54,8 @@ def _solutions() -> Any:
         from mediapipe.python.solutions import face_mesh
     except ImportError:
         raise MissingDependencyError(
-            f"landmark model 'mediapipe' needs MediaPipe's face mesh: {MEDIAPIPE_INSTALL}"
+            f"landmark model 'mediapipe' needs MediaPipe's face mesh: {MEDIAPIPE_INSTALL}; or set "
+            "the project's settings.landmark_model to 'dlib'"
         ) from None
     return face_mesh
 

@@ -11,7 +11,7 @@ freeing them from a few frames overfits.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -76,6 +76,7 @@ def calibrate_checkerboard(
     *,
     pattern: tuple[int, int] | None = None,
     square_size: float = 1.0,
+    progress: Callable[[str], None] | None = None,
 ) -> CheckerboardResult:
     """Calibrate each camera from its checkerboard frames, and the rig if frames are shared.
 
@@ -84,6 +85,8 @@ def calibrate_checkerboard(
             taken as simultaneous.
         pattern: inner corners (columns, rows); tried from :data:`BOARD_PATTERNS` when None.
         square_size: the board's square side, in the units the rig poses should have.
+        progress: called with the name of each step as it starts (a camera's board search, its
+            calibration, its pose in the rig).
 
     Raises:
         InsufficientDataError: a camera with fewer than 3 frames where the board was found, or
@@ -110,7 +113,9 @@ def calibrate_checkerboard(
     obj = np.zeros((pattern[0] * pattern[1], 3), np.float32)
     obj[:, :2] = np.mgrid[0 : pattern[0], 0 : pattern[1]].T.reshape(-1, 2) * square_size
     corners: dict[str, dict[str, F32]] = {}
+    step = progress or (lambda label: None)
     for cam, images in grays.items():
+        step(f"{cam}: board")
         found = {name: c for name, g in images.items() if (c := find_board(g, pattern)) is not None}
         if len(found) < MIN_FRAMES:
             raise InsufficientDataError(
@@ -123,6 +128,7 @@ def calibrate_checkerboard(
     rms: dict[str, float] = {}
     sizes: dict[str, tuple[int, int]] = {}
     for cam, found in corners.items():
+        step(f"{cam}: intrinsics")
         h, w = next(iter(grays[cam].values())).shape
         sizes[cam] = (w, h)
         err, K, D, _, _ = cv2.calibrateCamera(
@@ -142,6 +148,7 @@ def calibrate_checkerboard(
         if len(common) < MIN_FRAMES:
             out[cam] = intr[cam]
             continue
+        step(f"{cam}: rig")
         a, b = intr[base], intr[cam]
         res = cv2.stereoCalibrate(
             [obj] * len(common),

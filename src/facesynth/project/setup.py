@@ -35,7 +35,10 @@ def init_project(
 ) -> Project:
     """Create ``root/project.json`` (refusing to overwrite an existing project).
 
-    A calibration file (``facesynth/calibration@1``) is validated and copied in.
+    A calibration file (``facesynth/calibration@1``) is validated and copied in. A landmark
+    model of ``"auto"`` is resolved here, once (MediaPipe's where it is installed, dlib's
+    otherwise), and the project keeps the one it got: built on another machine it uses the same
+    model, or says what to install.
     """
     folder = Path(root)
     if (folder / PROJECT_FILE).exists():
@@ -46,7 +49,10 @@ def init_project(
         load_calibration(calibration)  # validate before anything is written
         calib_name = CALIBRATION_FILE
         atomic_write_bytes(folder / calib_name, Path(calibration).read_bytes())
-    project = Project(root=folder, subject=name, calibration=calib_name, settings=settings or BuildSettings())
+    chosen = settings or BuildSettings()
+    if chosen.landmark_model == "auto":
+        chosen = replace(chosen, landmark_model=chosen.resolved_landmark_model)
+    project = Project(root=folder, subject=name, calibration=calib_name, settings=chosen)
     save_project(project)
     return project
 
