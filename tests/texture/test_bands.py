@@ -19,9 +19,11 @@ from facesynth.texture.atlas import blend_points, prepare_views, texel_surface
 
 # The multi-band texture is sharper than the paper's average (held-out gradient energy ratio;
 # benchmarks/accuracy_many_views.py measured 0.802 against 0.744 from 3 views; this test's build
-# 0.912 against 0.884 since the skin fill and the outline's colour trust, 0.900 against 0.830
-# before them: the paper's blend gained more) ...
-MIN_SHARPER = 1.02
+# 0.912 against 0.884 with dlib's landmarks since the skin fill and the outline's colour trust,
+# 0.900 against 0.830 before them; with MediaPipe's, 0.946 against 0.934: the better the
+# photographs are in register, the less the paper's average blurs and the less there is to
+# gain) ...
+MIN_SHARPER = 1.005
 # ... keeps most of the photograph's gradient energy in the inner face ...
 MIN_SHARPNESS = 0.88
 # ... and reproduces the held-out view no worse than it, within this (dB).
