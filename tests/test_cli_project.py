@@ -136,6 +136,16 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     np.testing.assert_allclose(metres, aligned / 100, atol=1e-6)  # the subject's, as the GLB's
     corners = metres[load_template().landmarks68[[36, 45]]]
     assert 0.07 <= float(np.linalg.norm(corners[0] - corners[1])) <= 0.13
+    # render reads the unit the exported OBJ says: drawn as the build's centimetre mesh is.
+    in_metres = tmp_path / "right_m.png"
+    code = main(
+        ["render", "--mesh", str(tmp_path / "obj" / "neutral" / "mesh.obj"),
+         "--texture", str(tmp_path / "obj" / "neutral" / "texture.png"),
+         "--cameras", str(located), "--view", "right", "-o", str(in_metres)]
+    )  # fmt: skip
+    assert code == 0
+    drawn_m = load_image(in_metres)
+    assert float(np.mean(np.abs(drawn_m - image) > 0.1)) < 0.01, "the metre OBJ drawn at another size"
     assert "units: metres" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
     assert (
         main(["export", str(project), "-o", str(glb), "--obj-dir", str(tmp_path / "cm"), "--units", "cm"])

@@ -5,6 +5,7 @@ import pytest
 
 from facesynth.errors import InputError, TemplateError
 from facesynth.meshio import (
+    obj_unit_cm,
     read_mtl_textures,
     read_obj,
     read_obj_vertices,
@@ -83,6 +84,12 @@ def test_write_obj_keeps_polygons_uvs_and_materials(tmp_path: Path) -> None:
     assert again.materials == mesh.materials
     text = out.read_text()
     assert "# two\n# lines\nmtllib out.mtl\n" in text
+    # The unit comment facesynth writes is read back; an OBJ that says none has no unit.
+    assert obj_unit_cm(out) is None
+    assert obj_unit_cm(path) is None
+    for unit, cm in (("metres", 100.0), ("centimetres", 1.0)):
+        write_obj(out, mesh, moved, comment=f"exported\nunits: {unit}", mtllib="out.mtl")
+        assert obj_unit_cm(out) == cm
 
 
 def test_meshes_written_one_after_another_keep_their_own_vertices(template, tmp_path: Path) -> None:

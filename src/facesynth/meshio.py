@@ -30,9 +30,11 @@ from facesynth.errors import TemplateError
 from facesynth.fileio import atomic_write_bytes
 
 __all__ = [
+    "OBJ_UNIT_CM",
     "ObjMesh",
     "PolygonTopology",
     "material_library",
+    "obj_unit_cm",
     "read_mtl_textures",
     "read_obj",
     "read_obj_vertices",
@@ -82,6 +84,26 @@ def _floats(rows: list[str], width: int, path: Path, what: str) -> NDArray[np.fl
             return np.array([[float(x) for x in r.split()[:width]] for r in rows])
         except ValueError as exc:
             raise TemplateError(f"{path}: malformed {what} line ({exc})") from None
+
+
+# The unit comment facesynth writes into an OBJ (``# units: metres``) -> centimetres per unit.
+OBJ_UNIT_CM = {"centimetres": 1.0, "metres": 100.0}
+
+
+def obj_unit_cm(path: str | Path) -> float | None:
+    """Centimetres per unit of an OBJ that says its unit in facesynth's comment (``# units:
+    metres`` or ``centimetres``, among the comments before the first vertex); None when it does
+    not say."""
+    with open(path, encoding="utf-8", errors="replace") as f:
+        for line in f:
+            if not line.startswith("#"):
+                if line.strip():
+                    break
+                continue
+            key, sep, value = line[1:].partition(":")
+            if sep and key.strip() == "units" and value.strip() in OBJ_UNIT_CM:
+                return OBJ_UNIT_CM[value.strip()]
+    return None
 
 
 def read_obj_vertices(path: str | Path) -> NDArray[np.float64]:

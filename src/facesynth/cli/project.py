@@ -388,7 +388,15 @@ def register_remove(sub: Subcommands) -> None:
 def register_build(sub: Subcommands) -> None:
     build = sub.add_parser("build", help="landmarks, pose, fit and texture for every expression")
     build.add_argument("project", help="the project folder")
-    build.add_argument("--only", action="append", metavar="EXPR", help="build only this expression")
+    build.add_argument(
+        "--expression",
+        dest="only",
+        action="append",
+        metavar="NAME",
+        help="build only this expression (repeatable; default every one)",
+    )
+    # The earlier name of --expression, still accepted.
+    build.add_argument("--only", dest="only", action="append", help=argparse.SUPPRESS)
     build.add_argument("--quiet", action="store_true", help="no progress bar")
     build.add_argument(
         "--json", action="store_true", help="print one JSON report (stages, figures, warnings), not the log"

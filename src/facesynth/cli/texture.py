@@ -55,7 +55,7 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     from facesynth.texture import extract_atlas
 
     photos = _load_photos(args.annotations, args.cameras)
-    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    mesh = TexturedMesh.from_obj(args.mesh, scale=_mesh_scale(args))
     start = time.perf_counter()
     consistency = not args.no_colour_consistency
     note = ""
@@ -134,6 +134,15 @@ def _cmd_texture(args: argparse.Namespace) -> int:
     return 0
 
 
+def _mesh_scale(args: argparse.Namespace) -> float:
+    """Centimetres per unit of ``--mesh`` (its ``--units``, else the unit its facesynth comment
+    says, else centimetres), times ``--mesh-scale``."""
+    from facesynth.meshio import obj_unit_cm
+
+    unit = (100.0 if args.units == "m" else 1.0) if args.units != "auto" else obj_unit_cm(args.mesh) or 1.0
+    return unit * float(args.mesh_scale)
+
+
 def _render_camera(args: argparse.Namespace) -> Camera:
     from facesynth.rotation import view_direction, view_rotation
 
@@ -162,7 +171,7 @@ def _cmd_render(args: argparse.Namespace) -> int:
     from facesynth.render import TexturedMesh, render_textured
     from facesynth.texture.view_dependent import ViewDependentRenderer
 
-    mesh = TexturedMesh.from_obj(args.mesh, scale=args.mesh_scale)
+    mesh = TexturedMesh.from_obj(args.mesh, scale=_mesh_scale(args))
     camera = _render_camera(args)
     texture: object = load_image(args.texture) if args.texture else None
     groups = mesh.texture_groups()
@@ -222,7 +231,17 @@ def register_texture(sub: Subcommands) -> None:
         "--texture-size", type=int, default=1024, help="texture side in texels (default 1024, as the build's)"
     )
     tex.add_argument(
-        "--mesh-scale", type=float, default=1.0, help="multiply the mesh's coordinates (e.g. 100: m -> cm)"
+        "--mesh-scale",
+        type=float,
+        default=1.0,
+        help="multiply the mesh's coordinates further (e.g. 100 for an OBJ in metres that does not say so)",
+    )
+    tex.add_argument(
+        "--units",
+        choices=["auto", "cm", "m"],
+        default="auto",
+        help="units of --mesh (default auto: what its '# units:' comment says, as facesynth's exports "
+        "write it, else cm, facesynth's own)",
     )
     tex.add_argument(
         "--no-colour-consistency", action="store_true", help="blend photographs without gain/offset matching"
@@ -261,13 +280,21 @@ def register_render(sub: Subcommands) -> None:
         "with --view-dependent, --cameras stays the photographs' cameras",
     )
     ren.add_argument("--azimuth", type=float, help="free viewpoint: azimuth in degrees")
-    ren.add_argument("--elevation", type=float, default=0.0, help="free viewpoint: elevation in degrees")
-    ren.add_argument("--focal", type=float, default=2000.0, help="free viewpoint: focal length in pixels")
-    ren.add_argument("--distance", type=float, default=70.0, help="free viewpoint: distance in mesh units")
+    ren.add_argument(
+        "--elevation", type=float, default=0.0, help="free viewpoint: elevation in degrees (default 0)"
+    )
+    ren.add_argument(
+        "--focal", type=float, default=2000.0, help="free viewpoint: focal length in pixels (default 2000)"
+    )
+    ren.add_argument(
+        "--distance", type=float, default=70.0, help="free viewpoint: distance in centimetres (default 70)"
+    )
     ren.add_argument(
         "--target", type=float, nargs=3, default=(0.0, 0.0, 0.0), help="free viewpoint: point looked at"
     )
-    ren.add_argument("--size", type=int, default=1024, help="free viewpoint: image size")
+    ren.add_argument(
+        "--size", type=int, default=1024, help="free viewpoint: image side, pixels (default 1024)"
+    )
     ren.add_argument("--view-dependent", action="store_true", help="blend the nearest photographs (§3.3)")
     ren.add_argument("--annotations", help="annotations listing the photographs (with --view-dependent)")
     ren.add_argument("--neighbours", type=int, default=2, help="photographs blended per view (2 = the paper)")
@@ -275,7 +302,14 @@ def register_render(sub: Subcommands) -> None:
         "--mesh-scale",
         type=float,
         default=1.0,
-        help="multiply the OBJ's coordinates (100 for metres)",
+        help="multiply the mesh's coordinates further (e.g. 100 for an OBJ in metres that does not say so)",
+    )
+    ren.add_argument(
+        "--units",
+        choices=["auto", "cm", "m"],
+        default="auto",
+        help="units of --mesh (default auto: what its '# units:' comment says, as facesynth's exports "
+        "write it, else cm, facesynth's own)",
     )
     ren.add_argument("-o", "--output", required=True, help="image to write")
     ren.set_defaults(func=_cmd_render)
