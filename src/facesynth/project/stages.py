@@ -990,7 +990,11 @@ class Builder:
         masks = {p.name: p.mask for p in photos if p.mask is not None}
         cameras = {p.name: p.camera for p in photos}
         smoothing = self.project.settings.smoothing
-        jaw = folder.detected_jawlines()
+        # dlib's jawline follows the face's outline as the head turns; MediaPipe's are fixed
+        # surface points, inside the outline on a turned face's near side (LPS, 3 views: as
+        # outline constraints they narrowed the cheek in a held-out view, 23.35 dB against
+        # dlib's 25.91), so the person mask's outline alone places the outline then.
+        jaw = folder.detected_jawlines() if self.project.settings.resolved_landmark_model == "dlib" else {}
         n_jaw = 0
         if jaw:
             # The detected jawline in every view says where the face's outline is (the stereo
