@@ -124,12 +124,14 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     assert (tmp_path / "obj" / "neutral" / "mesh.obj").is_file()
     assert "mtllib mesh.mtl" in (tmp_path / "obj" / "neutral" / "mesh.obj").read_text()[:400]
     assert (tmp_path / "obj" / "neutral" / "texture.png").is_file()
-    # In metres by default (Blender, game engines): the outer eye corners 7-13 cm apart, as
-    # people's are (the whole mesh's height depends on how much neck and shoulder the fit
-    # kept: 0.39-0.41 m here); in cm when asked.
+    # In metres by default (Blender, game engines): the head 0.2-0.4 m tall from the chin to the
+    # crown (0.24 here; the whole mesh, neck and shoulders too, 0.39-0.41) and the outer eye
+    # corners 7-13 cm apart, as people's are; in cm when asked.
     from facesynth.template import load_template
 
     metres = read_obj_vertices(tmp_path / "obj" / "neutral" / "mesh.obj")
+    chin = metres[load_template().landmarks68[8]]
+    assert 0.2 <= float(metres[:, 1].max() - chin[1]) <= 0.4
     from facesynth.expression.io import load_subject
 
     aligned = load_subject(project / "subject").expressions["neutral"].vertices
