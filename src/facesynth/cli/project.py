@@ -87,7 +87,8 @@ def _cmd_build(args: argparse.Namespace) -> int:
         args.project,
         only=args.only,
         echo=None if args.json else print,
-        progress=not (args.quiet or args.json),
+        # A bar on a terminal only: through a pipe it would fill the log with its redraws.
+        progress=not (args.quiet or args.json) and sys.stderr.isatty(),
         until=args.until,
     )
     if args.json:

@@ -85,7 +85,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     fps = args.fps or timeline.fps
     n = len(timeline.frame_times(fps))
     frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps)
-    with tqdm(total=n, desc="animate", unit="frame", file=sys.stderr, leave=False) as bar:
+    bar_off = not sys.stderr.isatty()  # no bar through a pipe (a log)
+    with tqdm(total=n, desc="animate", unit="frame", file=sys.stderr, leave=False, disable=bar_off) as bar:
 
         def tick() -> None:
             bar.update()

@@ -65,7 +65,14 @@ def _cmd_texture(args: argparse.Namespace) -> int:
         reg = register_photos(mesh, photos)
         photos = reg.photos
         note = f"; photographs registered (median shift {np.median(list(reg.shift_px.values())):.1f} px)"
-    bar = tqdm(total=2 + 2 * len(photos), desc="texture", unit="step", file=sys.stderr, leave=False)
+    bar = tqdm(
+        total=2 + 2 * len(photos),
+        desc="texture",
+        unit="step",
+        file=sys.stderr,
+        leave=False,
+        disable=not sys.stderr.isatty(),  # no bar through a pipe (a log)
+    )
 
     def progress(label: str) -> None:
         bar.set_postfix_str(label)
