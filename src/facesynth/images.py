@@ -23,6 +23,7 @@ __all__ = [
     "PHOTO_SUFFIXES",
     "Photo",
     "check_image",
+    "encode_image",
     "exif_focal_px",
     "image_size",
     "load_image",
@@ -148,6 +149,13 @@ def load_image(path: str | os.PathLike[str], *, apply_exif: bool = True) -> F32:
 
 def save_image(path: str | os.PathLike[str], image: ArrayLike) -> None:
     """Write a float image in [0, 1] (H, W, 3) or (H, W) as 8-bit PNG (or by the suffix), atomically."""
+    fmt = {".jpg": "JPEG", ".jpeg": "JPEG"}.get(Path(path).suffix.lower(), "PNG")
+    atomic_write_bytes(path, encode_image(image, fmt))
+
+
+def encode_image(image: ArrayLike, fmt: str = "PNG") -> bytes:
+    """The bytes of a float image in [0, 1] (H, W, 3) or (H, W) as an 8-bit ``fmt`` file (Pillow's
+    format name), as :func:`save_image` writes it."""
     a = np.asarray(image, dtype=np.float64)
     if a.ndim not in (2, 3) or (a.ndim == 3 and a.shape[2] not in (1, 3, 4)):
         raise InputError(f"image: expected (H, W), (H, W, 3) or (H, W, 4), got {a.shape}")
@@ -155,9 +163,8 @@ def save_image(path: str | os.PathLike[str], image: ArrayLike) -> None:
         a = a[:, :, 0]
     u8 = np.clip(np.round(np.nan_to_num(a) * 255.0), 0, 255).astype(np.uint8)
     buf = io.BytesIO()
-    fmt = {".jpg": "JPEG", ".jpeg": "JPEG"}.get(Path(path).suffix.lower(), "PNG")
     Image.fromarray(u8).save(buf, format=fmt)
-    atomic_write_bytes(path, buf.getvalue())
+    return buf.getvalue()
 
 
 @dataclass(frozen=True, eq=False)

@@ -204,6 +204,18 @@ def test_each_expression_has_its_textures_as_a_material_variant(
     assert plain.bytes < summary.bytes
 
 
+def posed_at(timeline: Timeline, t: float, subject: Subject, groups: dict) -> np.ndarray:
+    """(V, 3) facesynth's own pose of ``timeline`` at ``t``: blend, gaze and head pose."""
+    state = timeline.sample(t)
+    return posed_vertices(
+        subject,
+        weight_column(subject, state.weights),
+        gaze_deg=(float(state.gaze_deg[0]), float(state.gaze_deg[1])),
+        rigid_groups=groups,
+        head_pose=(state.rotation_deg, state.translation),
+    )
+
+
 def _trs(translation: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
     from scipy.spatial.transform import Rotation
 
@@ -292,14 +304,7 @@ def test_head_pose_and_gaze_are_the_skins_joint_animation(
             sel = joint == j
             m = world[j] @ ibm[j]
             skinned[sel] = morphed[sel] @ m[:3, :3].T + m[:3, 3]
-        state = timeline.sample(float(times[k]))
-        expected = posed_vertices(
-            subject,
-            weight_column(subject, state.weights),
-            gaze_deg=(float(state.gaze_deg[0]), float(state.gaze_deg[1])),
-            rigid_groups=groups,
-            head_pose=(state.rotation_deg, state.translation),
-        )
+        expected = posed_at(timeline, float(times[k]), subject, groups)
         err = np.abs(skinned - expected[split_to_vertex] * CM_TO_M).max()
         worst = max(worst, float(err))
     assert worst < 20 * POSITION_TOL_M, worst  # float32 through four transforms

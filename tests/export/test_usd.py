@@ -15,8 +15,9 @@ from facesynth.errors import InputError
 from facesynth.export import timeline_motion, timeline_weights
 from facesynth.export.gltf import CM_TO_M
 from facesynth.export.usd import write_usd
-from facesynth.expression import Subject, posed_vertices, synthetic_subject, weight_column
+from facesynth.expression import Subject, synthetic_subject
 from facesynth.template import Template
+from tests.export.test_gltf import posed_at
 
 POSITION_TOL_M = 2e-6  # float32 of positions of tens of centimetres, through the skinning
 
@@ -131,14 +132,7 @@ def test_usd_animation_is_facesynths_pose_when_usdskel_bakes_it(
     assert UsdSkel.BakeSkinning(stage.Traverse())
     groups = dict(template.rigid_groups)
     for frame in (0, 4, 7, 10):
-        state = timeline.sample(frame / 5.0)
-        expected = posed_vertices(
-            subject,
-            weight_column(subject, state.weights),
-            gaze_deg=(float(state.gaze_deg[0]), float(state.gaze_deg[1])),
-            rigid_groups=groups,
-            head_pose=(state.rotation_deg, state.translation),
-        )
+        expected = posed_at(timeline, frame / 5.0, subject, groups)
         baked = np.asarray(mesh.GetPointsAttr().Get(float(frame)), dtype=np.float64)
         np.testing.assert_allclose(baked, expected[ids] * CM_TO_M, atol=5 * POSITION_TOL_M)
 

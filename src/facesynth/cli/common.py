@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeAlias
 
-__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands", "print_report", "steps"]
+__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands", "counted", "print_report", "steps"]
 
 # What ``ArgumentParser.add_subparsers`` returns; argparse gives it no public name.
 Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
@@ -24,18 +24,25 @@ def print_report(doc: dict[str, Any]) -> None:
     print(json.dumps(doc, indent=1))
 
 
-@contextmanager
-def steps(total: int, desc: str, *, enabled: bool = True) -> Iterator[Callable[[str], None]]:
-    """A progress bar on stderr for a command of ``total`` steps; yields ``step(label)``, which
-    names the step starting now and counts the one before as done. Off (a no-op) when not
-    ``enabled`` (``--quiet``/``--json``) or stderr is not a terminal (tqdm still writes to a pipe,
-    which fills logs with bars)."""
+def _terminal_bar(desc: str, total: int | None, enabled: bool) -> Any:
+    """A tqdm bar on stderr, or None when not ``enabled`` (``--quiet``/``--json``) or stderr is
+    not a terminal (tqdm still writes to a pipe, which fills logs with bars)."""
     if not enabled or not sys.stderr.isatty():
-        yield lambda label: None
-        return
+        return None
     from tqdm import tqdm
 
-    bar = tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False)
+    return tqdm(total=total, desc=desc, unit="step", file=sys.stderr, leave=False)
+
+
+@contextmanager
+def steps(total: int, desc: str, *, enabled: bool = True) -> Iterator[Callable[[str], None]]:
+    """A progress bar (:func:`_terminal_bar`) for a command of ``total`` steps; yields
+    ``step(label)``, which names the step starting now and counts the one before as done (a
+    no-op without a bar)."""
+    bar = _terminal_bar(desc, total, enabled)
+    if bar is None:
+        yield lambda label: None
+        return
     started = False
 
     def step(label: str) -> None:
@@ -47,5 +54,25 @@ def steps(total: int, desc: str, *, enabled: bool = True) -> Iterator[Callable[[
 
     try:
         yield step
+    finally:
+        bar.close()
+
+
+@contextmanager
+def counted(desc: str, *, enabled: bool = True) -> Iterator[Callable[[str, int, int], None] | None]:
+    """A progress bar (:func:`_terminal_bar`) for work that reports ``progress(label, done,
+    total)`` itself (e.g. :func:`facesynth.export.write_glb`); yields that callback, or None."""
+    bar = _terminal_bar(desc, None, enabled)
+    if bar is None:
+        yield None
+        return
+
+    def progress(label: str, done: int, total: int) -> None:
+        bar.total = total
+        bar.n = done
+        bar.set_postfix_str(label)
+
+    try:
+        yield progress
     finally:
         bar.close()

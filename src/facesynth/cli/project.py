@@ -6,12 +6,10 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
-from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, print_report, steps
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, counted, print_report, steps
 from facesynth.errors import InputError
 from facesynth.project.build import STAGES
 
@@ -251,7 +249,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             + (f"; textures in {Path(usd.texture_files[0]).parent}/)" if usd.texture_files else ")")
         )
     else:
-        with glb_progress(enabled=not args.json) as progress:
+        with counted("export", enabled=not args.json) as progress:
             summary = write_glb(
                 args.output,
                 subject,
@@ -321,27 +319,6 @@ def _export_objs(project: Any, subject: Any, out: Path, units: str) -> list[str]
                 shutil.copyfile(src.root / f, dest / f)
             written.append(str(dest / f))
     return written
-
-
-@contextmanager
-def glb_progress(*, enabled: bool) -> Iterator[Callable[[str, int, int], None] | None]:
-    """``write_glb``'s progress as a bar on stderr (when it is a terminal)."""
-    if not enabled or not sys.stderr.isatty():
-        yield None
-        return
-    from tqdm import tqdm
-
-    bar = tqdm(desc="export", unit="step", file=sys.stderr, leave=False)
-
-    def progress(label: str, done: int, total: int) -> None:
-        bar.total = total
-        bar.n = done
-        bar.set_postfix_str(label)
-
-    try:
-        yield progress
-    finally:
-        bar.close()
 
 
 def register_init(sub: Subcommands) -> None:

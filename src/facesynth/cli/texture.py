@@ -150,6 +150,23 @@ def _mesh_scale(args: argparse.Namespace) -> float:
     return unit * float(args.mesh_scale)
 
 
+def _add_mesh_units(parser: argparse.ArgumentParser) -> None:
+    """``--units`` and ``--mesh-scale`` of ``--mesh`` (:func:`_mesh_scale` reads them)."""
+    parser.add_argument(
+        "--mesh-scale",
+        type=float,
+        default=1.0,
+        help="multiply the mesh's coordinates further (e.g. 100 for an OBJ in metres that does not say so)",
+    )
+    parser.add_argument(
+        "--units",
+        choices=["auto", "cm", "m"],
+        default="auto",
+        help="units of --mesh (default auto: what its '# units:' comment says, as facesynth's exports "
+        "write it, else cm, facesynth's own)",
+    )
+
+
 def _render_camera(args: argparse.Namespace) -> Camera:
     from facesynth.rotation import view_direction, view_rotation
 
@@ -237,19 +254,7 @@ def register_texture(sub: Subcommands) -> None:
     tex.add_argument(
         "--texture-size", type=int, default=1024, help="texture side in texels (default 1024, as the build's)"
     )
-    tex.add_argument(
-        "--mesh-scale",
-        type=float,
-        default=1.0,
-        help="multiply the mesh's coordinates further (e.g. 100 for an OBJ in metres that does not say so)",
-    )
-    tex.add_argument(
-        "--units",
-        choices=["auto", "cm", "m"],
-        default="auto",
-        help="units of --mesh (default auto: what its '# units:' comment says, as facesynth's exports "
-        "write it, else cm, facesynth's own)",
-    )
+    _add_mesh_units(tex)
     tex.add_argument(
         "--no-colour-consistency", action="store_true", help="blend photographs without gain/offset matching"
     )
@@ -305,18 +310,6 @@ def register_render(sub: Subcommands) -> None:
     ren.add_argument("--view-dependent", action="store_true", help="blend the nearest photographs (§3.3)")
     ren.add_argument("--annotations", help="annotations listing the photographs (with --view-dependent)")
     ren.add_argument("--neighbours", type=int, default=2, help="photographs blended per view (2 = the paper)")
-    ren.add_argument(
-        "--mesh-scale",
-        type=float,
-        default=1.0,
-        help="multiply the mesh's coordinates further (e.g. 100 for an OBJ in metres that does not say so)",
-    )
-    ren.add_argument(
-        "--units",
-        choices=["auto", "cm", "m"],
-        default="auto",
-        help="units of --mesh (default auto: what its '# units:' comment says, as facesynth's exports "
-        "write it, else cm, facesynth's own)",
-    )
+    _add_mesh_units(ren)
     ren.add_argument("-o", "--output", required=True, help="image to write")
     ren.set_defaults(func=_cmd_render)

@@ -38,7 +38,6 @@ looking toward +z are glTF's conventions already. Texture coordinates: glTF's v 
 from __future__ import annotations
 
 import hashlib
-import io
 import os
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -47,11 +46,11 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from PIL import Image
 
 from facesynth.errors import InputError
 from facesynth.expression import Subject, gaze_rotation, head_pose_rotation, pose_centre
 from facesynth.fileio import atomic_write_bytes
+from facesynth.images import encode_image
 from facesynth.render import TexturedMesh
 from facesynth.template import Template, vertex_normals
 from facesynth.typing import F64
@@ -113,11 +112,63 @@ class GlbSummary:
     variants: tuple[str, ...] = ()
 
 
-def _png(image: NDArray[np.floating]) -> bytes:
-    u8 = np.clip(np.round(np.asarray(image, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
-    buf = io.BytesIO()
-    Image.fromarray(u8).save(buf, format="PNG")
-    return buf.getvalue()
+@dataclass(frozen=True)
+class SkinRest:
+    """Where the skin's joints rest (centimetres): the head at the neutral face's centre, each
+    eye at its eyeball's centre (:data:`EYE_JOINTS` the template has)."""
+
+    eye_names: tuple[str, ...]
+    head: F64
+    eyes: tuple[F64, ...]
+
+    @classmethod
+    def of(cls, neutral: F64, template: Template) -> SkinRest:
+        names = tuple(n for n in EYE_JOINTS if n in template.rigid_groups)
+        eyes = tuple(neutral[np.asarray(template.rigid_groups[n])].mean(axis=0) for n in names)
+        return cls(names, pose_centre(neutral), eyes)
+
+    def local_translations_m(self) -> F64:
+        """(1 + eyes, 3) each joint's rest translation relative to its parent, metres."""
+        out: F64 = np.stack([self.head, *(e - self.head for e in self.eyes)]) * CM_TO_M
+        return out
+
+
+def animation_samples(
+    subject: Subject,
+    weights_over_time: tuple[F64, Mapping[str, F64]] | None,
+    motion: HeadMotion | None,
+) -> tuple[F64, F64] | None:
+    """The animation's ``(times (F,) seconds, (F, E-1) morph weights of the non-neutral
+    expressions)``, checked, or None without either; weights 0 where only ``motion`` is given."""
+    if weights_over_time is None and motion is None:
+        return None
+    others = [n for n in subject.names if n != subject.neutral]
+    if weights_over_time is not None:
+        times, w = weights_over_time
+        t = np.asarray(times, dtype=np.float64)
+        if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
+            raise InputError("weights_over_time: times must be 2 or more increasing seconds")
+        unknown = set(w) - set(subject.names)
+        if unknown:
+            raise InputError(f"weights_over_time: unknown expression(s) {sorted(unknown)}")
+    else:
+        assert motion is not None
+        t = np.asarray(motion.times, dtype=np.float64)
+        w = {}
+    if motion is not None:
+        motion_t = np.asarray(motion.times, dtype=np.float64)
+        if motion_t.shape != t.shape or not np.allclose(motion_t, t):
+            raise InputError("motion: its times must be weights_over_time's")
+        if motion_t.ndim != 1 or len(motion_t) < 2 or np.any(np.diff(motion_t) <= 0):
+            raise InputError("motion: times must be 2 or more increasing seconds")
+    matrix = np.zeros((len(t), len(others)))
+    for j, name in enumerate(others):
+        if name in w:
+            col = np.asarray(w[name], dtype=np.float64)
+            if col.shape != t.shape:
+                raise InputError(f"weights_over_time[{name!r}]: expected {len(t)} weights")
+            matrix[:, j] = col
+    return t, matrix
 
 
 def write_glb(
@@ -217,7 +268,8 @@ def write_glb(
 
     # The skin (glTF §3.7.3): every vertex bound with weight 1 to one joint, the eyeballs to
     # their eyes, the rest to the head.
-    eye_names = [n for n in EYE_JOINTS if n in template.rigid_groups]
+    rest = SkinRest.of(neutral.vertices, template)
+    eye_names = list(rest.eye_names)
     joint_of = np.zeros(template.n_vertices, dtype=np.uint8)
     for k, name in enumerate(eye_names):
         joint_of[np.asarray(template.rigid_groups[name])] = k + 1
@@ -227,8 +279,6 @@ def write_glb(
     joint_weights[:, 0] = 1.0
     joints_acc = accessor(joints, g.VEC4)
     joint_weights_acc = accessor(joint_weights, g.VEC4)
-    head_centre = pose_centre(neutral.vertices)
-    eye_centres = [neutral.vertices[np.asarray(template.rigid_groups[n])].mean(axis=0) for n in eye_names]
 
     n_pictures = len(groups) * max(1, len(subject.names) if variants else 1)
     encoded = 0
@@ -244,7 +294,7 @@ def write_glb(
         png = None
         if picture is not None:
             if id(picture) not in png_of:
-                png_of[id(picture)] = _png(picture)
+                png_of[id(picture)] = encode_image(picture)
             png = png_of[id(picture)]
         digest = hashlib.sha1(png).digest() if png is not None else None
         if (name, digest) in material_of:  # the same picture on the same material: one material
@@ -305,16 +355,14 @@ def write_glb(
     # 1 the head joint, then its eye joints.
     head_node = 1
     eye_nodes = list(range(2, 2 + len(eye_names)))
+    local = rest.local_translations_m()
     nodes = [
         g.Node(mesh=0, skin=0, name=subject.name),
-        g.Node(name="head", translation=(head_centre * CM_TO_M).tolist(), children=eye_nodes or None),
-        *(
-            g.Node(name=name, translation=((e - head_centre) * CM_TO_M).tolist())
-            for name, e in zip(eye_names, eye_centres, strict=True)
-        ),
+        g.Node(name="head", translation=local[0].tolist(), children=eye_nodes or None),
+        *(g.Node(name=name, translation=t.tolist()) for name, t in zip(eye_names, local[1:], strict=True)),
     ]
     inverse_bind = np.zeros((1 + len(eye_names), 16), dtype=np.float32)
-    for k, centre in enumerate([head_centre, *eye_centres]):
+    for k, centre in enumerate([rest.head, *rest.eyes]):
         m = np.eye(4)
         m[:3, 3] = -centre * CM_TO_M
         inverse_bind[k] = m.T.reshape(-1)  # glTF matrices are column-major
@@ -324,68 +372,32 @@ def write_glb(
     )
 
     animations = []
-    frames = 0
     samplers: list[g.AnimationSampler] = []
     channels: list[g.AnimationChannel] = []
-    t_acc: int | None = None
-    matrix: NDArray[np.float32] | None = None
-    times_s: NDArray[np.float32] | None = None
-
     values_kind = {"weights": g.SCALAR, "translation": g.VEC3, "rotation": g.VEC4}
+    if weights_over_time is not None and not others:
+        raise InputError("weights_over_time: the subject has no expression besides the neutral to animate")
+    samples = animation_samples(subject, weights_over_time, motion)
+    frames = 0 if samples is None else len(samples[0])
+    if samples is not None:
+        times_s, matrix = samples
+        t_acc = accessor(times_s.astype(np.float32), g.SCALAR, target=None, bounds=True)
 
-    def channel(node: int, path: str, values: NDArray[Any]) -> None:
-        assert t_acc is not None
-        out = accessor(np.ascontiguousarray(values, dtype=np.float32), values_kind[path], target=None)
-        samplers.append(g.AnimationSampler(input=t_acc, output=out, interpolation="LINEAR"))
-        channels.append(
-            g.AnimationChannel(
-                sampler=len(samplers) - 1, target=g.AnimationChannelTarget(node=node, path=path)
-            )
-        )
+        def channel(node: int, path: str, values: NDArray[Any]) -> None:
+            out = accessor(np.ascontiguousarray(values, dtype=np.float32), values_kind[path], target=None)
+            samplers.append(g.AnimationSampler(input=t_acc, output=out, interpolation="LINEAR"))
+            target = g.AnimationChannelTarget(node=node, path=path)
+            channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=target))
 
-    if weights_over_time is not None:
-        times, w = weights_over_time
-        times_s = np.asarray(times, dtype=np.float32)
-        if times_s.ndim != 1 or len(times_s) < 2 or np.any(np.diff(times_s) <= 0):
-            raise InputError("weights_over_time: times must be 2 or more increasing seconds")
-        unknown = set(w) - set(subject.names)
-        if unknown:
-            raise InputError(f"weights_over_time: unknown expression(s) {sorted(unknown)}")
-        if not others:
-            raise InputError(
-                "weights_over_time: the subject has no expression besides the neutral to animate"
-            )
-        matrix = np.zeros((len(times_s), len(others)), dtype=np.float32)
-        for j, name in enumerate(others):
-            if name in w:
-                col = np.asarray(w[name], dtype=np.float32)
-                if col.shape != times_s.shape:
-                    raise InputError(f"weights_over_time[{name!r}]: expected {len(times_s)} weights")
-                matrix[:, j] = col
-    if motion is not None:
-        motion_t = np.asarray(motion.times, dtype=np.float32)
-        if times_s is not None and not np.array_equal(motion_t, times_s):
-            raise InputError("motion: its times must be weights_over_time's")
-        if motion_t.ndim != 1 or len(motion_t) < 2 or np.any(np.diff(motion_t) <= 0):
-            raise InputError("motion: times must be 2 or more increasing seconds")
-        times_s = motion_t
-    if times_s is not None:
-        t_acc = accessor(times_s, g.SCALAR, target=None, bounds=True)
-        frames = len(times_s)
-    if matrix is not None:
-        channel(0, "weights", matrix.reshape(-1))
-    if motion is not None and times_s is not None:
-        W = matrix.astype(np.float64) if matrix is not None else np.zeros((len(times_s), len(others)))
-        for channel_path, node, values in _joint_tracks(
-            motion,
-            W,
-            [subject.expressions[n].vertices for n in others],
-            neutral.vertices,
-            template,
-            eye_names,
-        ):
-            joint_node = head_node if node == "head" else eye_nodes[eye_names.index(node)]
-            channel(joint_node, channel_path, values)
+        if weights_over_time is not None:
+            channel(0, "weights", matrix.reshape(-1))
+        if motion is not None:
+            others_v = [subject.expressions[n].vertices for n in others]
+            for path_name, node, values in _joint_tracks(
+                motion, matrix, others_v, neutral.vertices, template, eye_names
+            ):
+                joint_node = head_node if node == "head" else eye_nodes[eye_names.index(node)]
+                channel(joint_node, path_name, values)
     if channels:
         animations.append(g.Animation(name="timeline", samplers=samplers, channels=channels))
     blob = b"".join(blobs)

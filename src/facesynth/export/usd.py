@@ -42,13 +42,12 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
-from PIL import Image
 
 from facesynth.errors import InputError, MissingDependencyError
-from facesynth.export.gltf import CM_TO_M, EYE_JOINTS, HeadMotion, _joint_tracks
-from facesynth.expression import Subject, pose_centre
+from facesynth.export.gltf import CM_TO_M, HeadMotion, SkinRest, _joint_tracks, animation_samples
+from facesynth.expression import Subject
 from facesynth.fileio import atomic_write_bytes
+from facesynth.images import encode_image
 from facesynth.render.mesh import OVERLAY_MATERIALS
 from facesynth.template import Template, vertex_normals
 from facesynth.typing import F64
@@ -91,15 +90,6 @@ def _identifier(name: str) -> str:
     """A prim name for ``name``: letters, digits and underscores, not starting with a digit."""
     out = re.sub(r"[^A-Za-z0-9_]", "_", name)
     return out if out and not out[0].isdigit() else f"_{out}"
-
-
-def _png(image: NDArray[np.floating]) -> bytes:
-    import io
-
-    u8 = np.clip(np.round(np.asarray(image, dtype=np.float64) * 255.0), 0, 255).astype(np.uint8)
-    buf = io.BytesIO()
-    Image.fromarray(u8).save(buf, format="PNG")
-    return buf.getvalue()
 
 
 def write_usd(
@@ -198,20 +188,18 @@ def write_usd(
         ).Set(Vt.IntArray.FromNumpy(used.astype(np.int32)))
 
         # Skeleton: head and eyes, as in the GLB.
-        eye_names = [n for n in EYE_JOINTS if n in template.rigid_groups]
+        rest = SkinRest.of(neutral.vertices, template)
+        eye_names = list(rest.eye_names)
         joints = ["head", *(f"head/{n}" for n in eye_names)]
-        head_c = pose_centre(neutral.vertices)
-        eye_c = [neutral.vertices[np.asarray(template.rigid_groups[n])].mean(axis=0) for n in eye_names]
 
-        def translate(v: F64) -> Any:
-            return Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(*map(float, v * CM_TO_M)))
+        def translate(v_m: F64) -> Any:
+            return Gf.Matrix4d(1.0).SetTranslate(Gf.Vec3d(*map(float, v_m)))
 
         skel = UsdSkel.Skeleton.Define(stage, "/Head/Skeleton")
         skel.CreateJointsAttr(joints)
-        skel.CreateBindTransformsAttr(Vt.Matrix4dArray([translate(c) for c in [head_c, *eye_c]]))
-        skel.CreateRestTransformsAttr(
-            Vt.Matrix4dArray([translate(head_c), *(translate(e - head_c) for e in eye_c)])
-        )
+        bind = [rest.head, *rest.eyes]
+        skel.CreateBindTransformsAttr(Vt.Matrix4dArray([translate(c * CM_TO_M) for c in bind]))
+        skel.CreateRestTransformsAttr(Vt.Matrix4dArray([translate(t) for t in rest.local_translations_m()]))
         joint_of = np.zeros(template.n_vertices, dtype=np.int32)
         for k, n in enumerate(eye_names):
             joint_of[np.asarray(template.rigid_groups[n])] = k + 1
@@ -290,7 +278,7 @@ def write_usd(
                     picture = own.get(name, own.get("", fallback.get(name, fallback.get(""))))
                     if picture is None:
                         continue
-                    png = _png(picture)
+                    png = encode_image(picture)
                     digest = hashlib.sha1(png).digest()
                     if digest not in written:
                         rel = f"{textures_dir}/{_identifier(expr)}_{_identifier(name)}.png"
@@ -301,15 +289,13 @@ def write_usd(
             vset.SetVariantSelection(subject.neutral if subject.neutral in variants else variants[0])
 
         frames = _animate(
-            stage, skel, joints, others, weights_over_time, motion, fps, subject, template, eye_names, pxr
+            stage, skel, joints, others, weights_over_time, motion, fps, subject, template, rest, pxr
         )
         stage.GetRootLayer().Save()
         del stage
         if suffix == ".usdz":
             package = work / f"{out.stem}.usdz"
-            from pxr import UsdUtils
-
-            if not UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(package)):
+            if not pxr.UsdUtils.CreateNewUsdzPackage(Sdf.AssetPath(str(layer_path)), str(package)):
                 raise InputError(f"path: could not package {out.name}")  # pragma: no cover
             atomic_write_bytes(out, package.read_bytes())
             size = out.stat().st_size
@@ -338,7 +324,7 @@ def _animate(
     fps: float,
     subject: Subject,
     template: Template,
-    eye_names: list[str],
+    rest: SkinRest,
     pxr: Any,
 ) -> int:
     """The SkelAnimation of the blend-shape weights and the joints; the frame count (0: none).
@@ -346,48 +332,26 @@ def _animate(
     Without a timeline it holds the rest pose and weights 0 as plain values (no time samples):
     the weights a tool sets to show a blend shape."""
     Gf, UsdSkel, Vt = pxr.Gf, pxr.UsdSkel, pxr.Vt
-    if weights_over_time is None and motion is None:
-        neutral = subject.expressions[subject.neutral].vertices
-        head_c = pose_centre(neutral)
-        rest = [head_c * CM_TO_M]
-        for n in eye_names:
-            rest.append((neutral[np.asarray(template.rigid_groups[n])].mean(axis=0) - head_c) * CM_TO_M)
+    local = rest.local_translations_m()
+    samples = animation_samples(subject, weights_over_time, motion)
+    if samples is None:
         anim = UsdSkel.Animation.Define(stage, skel.GetPath().AppendChild("Animation"))
         anim.CreateJointsAttr(joints)
         anim.CreateBlendShapesAttr(others)
-        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(np.asarray(rest, dtype=np.float32)))
+        anim.CreateTranslationsAttr().Set(Vt.Vec3fArray.FromNumpy(local.astype(np.float32)))
         anim.CreateRotationsAttr().Set(Vt.QuatfArray([Gf.Quatf(1.0, 0.0, 0.0, 0.0)] * len(joints)))
         anim.CreateScalesAttr().Set(Vt.Vec3hArray([Gf.Vec3h(1.0, 1.0, 1.0)] * len(joints)))
         anim.CreateBlendShapeWeightsAttr().Set(Vt.FloatArray.FromNumpy(np.zeros(len(others), np.float32)))
         UsdSkel.BindingAPI.Apply(skel.GetPrim()).CreateAnimationSourceRel().SetTargets([anim.GetPath()])
         return 0
-    times = np.asarray(weights_over_time[0] if weights_over_time is not None else motion.times)  # type: ignore[union-attr]
-    if times.ndim != 1 or len(times) < 2 or np.any(np.diff(times) <= 0):
-        raise InputError("weights_over_time: times must be 2 or more increasing seconds")
-    if motion is not None and not np.allclose(motion.times, times):
-        raise InputError("motion: its times must be weights_over_time's")
-    W = np.zeros((len(times), len(others)))
-    if weights_over_time is not None:
-        unknown = set(weights_over_time[1]) - set(subject.names)
-        if unknown:
-            raise InputError(f"weights_over_time: unknown expression(s) {sorted(unknown)}")
-        for j, name in enumerate(others):
-            if name in weights_over_time[1]:
-                col = np.asarray(weights_over_time[1][name], dtype=np.float64)
-                if col.shape != times.shape:
-                    raise InputError(f"weights_over_time[{name!r}]: expected {len(times)} weights")
-                W[:, j] = col
-    neutral = subject.expressions[subject.neutral].vertices
-    head_c = pose_centre(neutral)
+    times, W = samples
+    eye_names = list(rest.eye_names)
     n_joints = len(joints)
-    translations = np.zeros((len(times), n_joints, 3))
+    translations = np.repeat(local[None], len(times), axis=0)
     rotations = np.zeros((len(times), n_joints, 4))
     rotations[:, :, 3] = 1.0  # x, y, z, w: identity
-    translations[:, 0] = head_c * CM_TO_M
-    for k, n in enumerate(eye_names):
-        e = neutral[np.asarray(template.rigid_groups[n])].mean(axis=0)
-        translations[:, k + 1] = (e - head_c) * CM_TO_M
     if motion is not None:
+        neutral = subject.expressions[subject.neutral].vertices
         tracks = _joint_tracks(
             motion, W, [subject.expressions[n].vertices for n in others], neutral, template, eye_names
         )

@@ -40,8 +40,10 @@ MEDIAPIPE_INSTALL = (
 MAX_FACES = 4
 
 
+@lru_cache(maxsize=1)
 def mediapipe_available() -> bool:
-    """Whether MediaPipe's face mesh can be imported here."""
+    """Whether MediaPipe's face mesh can be imported here (asked once: a failed import is slow
+    to repeat, and the build asks at every stage)."""
     try:
         _solutions()
     except MissingDependencyError:
