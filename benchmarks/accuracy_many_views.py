@@ -18,6 +18,12 @@ each difference-of-Gaussians band; a render whose detail is misplaced by a pixel
 energy and loses the correlation, so the band table tells sharp from merely busy). Pictures (image | fit |
 template) go to ``artifacts/many_views_N_BLEND.png``.
 
+The two builds differ in their shapes as well as in their photographs, and a shape that is wrong
+moves and stretches the detail it carries (a render is no less "sharp" for that). So the
+16-view build's mesh is also textured from only the 3 photographs of the small set (all among
+the 16; their registered cameras are the 16-view build's) and rendered with the true camera:
+more photographs against fewer on the same surface ("same mesh" rows).
+
 Run: ``.venv/bin/python benchmarks/accuracy_many_views.py [--size 512]``
 """
 
@@ -37,7 +43,13 @@ from facesynth.camera_file import load_cameras
 from facesynth.geometry import similarity_align
 from facesynth.images import save_image
 from facesynth.project import add_photos, build_project, init_project
-from facesynth.project.holdout import holdout_check, save_side_by_side
+from facesynth.project.holdout import (
+    HoldoutResult,
+    HoldoutScore,
+    holdout_check,
+    save_side_by_side,
+    score_render,
+)
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import lps_scene
 from facesynth.texture import BLENDS
@@ -59,7 +71,7 @@ def main() -> None:
     t0 = time.perf_counter()
     scene = lps_scene(ALL, size=args.size)
     print(f"rendered {len(scene.photos)} views at {args.size}^2 in {time.perf_counter() - t0:.1f} s")
-    rows = []
+    rows: list[tuple[str, str, str, HoldoutScore]] = []
     bands: dict[tuple[str, str, str], BandDetail] = {}
     with tempfile.TemporaryDirectory() as tmp:
         files = {}
@@ -101,12 +113,14 @@ def main() -> None:
                         )
                     rows.append((label, blend, how, r.scores["fit"]))
                     bands[label, blend, how] = detail_by_band(r.renders["fit"], r.photo, r.inner)
+            if label == "16":
+                rows += _same_mesh_rows(root, held, r)
     print(
-        f"{'views':>5} {'blend':>10} {'camera':>8} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}"
+        f"{'views':>14} {'blend':>10} {'camera':>8} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}"
     )
-    for label, blend, how, s in rows:
+    for label, blend_name, how, s in rows:
         print(
-            f"{label:>5} {blend:>10} {how:>8} {s.psnr_db:7.2f} {s.ssim:6.3f} "
+            f"{label:>14} {blend_name:>10} {how:>8} {s.psnr_db:7.2f} {s.ssim:6.3f} "
             f"{s.sharpness:9.3f} {s.coverage:8.3f}"
         )
     # Sharpness band by band: energy counts detail that is there, correlation detail in place.
@@ -117,6 +131,33 @@ def main() -> None:
     for key, d in bands.items():
         cells = " ".join(f"{e:5.3f}/{c:5.3f}" for e, c in zip(d.energy, d.correlation, strict=True))
         print(f"{key[0]:>5} {key[1]:>10} {key[2]:>8} {cells}")
+
+
+def _same_mesh_rows(
+    root: Path, camera: Camera, reference: HoldoutResult
+) -> list[tuple[str, str, str, HoldoutScore]]:
+    """The 16-view build's mesh textured from all its photographs and from the 3 of the small
+    set, each blend, rendered with ``camera`` and scored over ``reference``'s regions."""
+    from facesynth.project.locate import model_photos
+    from facesynth.project.model import load_project
+    from facesynth.render import render_textured
+    from facesynth.template import load_template
+    from facesynth.texture.materials import template_textures
+
+    project = load_project(root)
+    folder = project.folder("neutral")
+    photos = model_photos(project, "neutral", folder.load_cameras())
+    few = {f"az{v[0]:.0f}_el{v[1]:.0f}" for v in THREE}
+    subsets = {"16 (same mesh)": photos, "3 (same mesh)": [p for p in photos if Path(p.name).stem in few]}
+    template, vertices = load_template(), folder.read_vertices()
+    rows: list[tuple[str, str, str, HoldoutScore]] = []
+    for label, subset in subsets.items():
+        for blend in BLENDS:
+            mesh, textures = template_textures(template, vertices, subset, 1024, blend=blend)
+            render, coverage = render_textured(camera, mesh, {n: t.texture for n, t in textures.items()})
+            score = score_render(render, coverage, reference.photo, reference.region, reference.inner)
+            rows.append((label, blend, "true", score))
+    return rows
 
 
 def _in_build_frame(

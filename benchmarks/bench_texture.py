@@ -129,6 +129,12 @@ def main() -> None:
     extract_atlas(scene.mesh, train, size=256)
     atlas = median_s(partial(extract_atlas, scene.mesh, train, size=2048), repeat=3)
     print(f"atlas 2048² from 5 photos of 1024²: {atlas:.2f} s (target 3)")
+    times = {
+        b: median_s(partial(extract_atlas, scene.mesh, train, size=2048, blend=b), repeat=3)
+        for b in ("paper", "select")
+    }
+    print(f"  the same, blend select {times['select']:.2f} s, paper {times['paper']:.2f} s "
+          f"(multiband, the default, above: {atlas / times['paper']:.2f}x the paper's)")  # fmt: skip
     cyl = median_s(partial(extract_cylindrical, scene.mesh, train, size=1024), repeat=3)
     print(f"cylindrical map 1024² from 5 photos: {cyl:.2f} s")
     vd = ViewDependentRenderer(scene.mesh, train)

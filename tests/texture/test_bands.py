@@ -26,8 +26,12 @@ from facesynth.texture.atlas import blend_points, prepare_views, texel_surface
 MIN_SHARPER = 1.005
 # ... keeps most of the photograph's gradient energy in the inner face ...
 MIN_SHARPNESS = 0.88
-# ... and reproduces the held-out view no worse than it, within this (dB).
+# ... and reproduces the held-out view no worse than it, within this (dB). The selection blend
+# (each patch from its best photograph alone) is sharper still, by this factor over the
+# multi-band (measured on this test's build: 0.958 against 0.946, 27.09 dB both), within the
+# same slack.
 PSNR_SLACK_DB = 0.3
+MIN_SELECT_SHARPER = 1.005
 
 
 @given(st.floats(0.5, 6.0), st.integers(0, 2**31 - 1))
@@ -57,7 +61,8 @@ def test_one_photograph_gives_the_same_texture_either_way(scene) -> None:  # typ
 def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """The LPS scan built from three of its renders (cameras and shape recovered, a few pixels
     out of register), rendered into a fourth: the multi-band texture keeps more of the detail
-    than the paper's average, and reproduces the view as faithfully."""
+    than the paper's average, and reproduces the view as faithfully; the selection blend keeps
+    more still."""
     files = []
     for photo in scene.photos:
         files.append(tmp_path / f"{photo.name}.png")
@@ -68,13 +73,16 @@ def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None: 
     report = build_project(root)
     assert report.ok, report.failed
     scores = {
-        b: holdout_check(root, "neutral", files[4], blend=b).scores["fit"] for b in ("paper", "multiband")
+        b: holdout_check(root, "neutral", files[4], blend=b).scores["fit"]
+        for b in ("paper", "multiband", "select")
     }
     sharp = {b: s.sharpness for b, s in scores.items()}
     assert sharp["multiband"] >= MIN_SHARPER * sharp["paper"], sharp
     assert sharp["multiband"] >= MIN_SHARPNESS, sharp
     db = {b: s.psnr_db for b, s in scores.items()}
     assert db["multiband"] >= db["paper"] - PSNR_SLACK_DB, db
+    assert sharp["select"] >= MIN_SELECT_SHARPER * sharp["multiband"], sharp
+    assert db["select"] >= db["paper"] - PSNR_SLACK_DB, db
 
 
 def test_an_unknown_blend_is_refused(scene) -> None:  # type: ignore[no-untyped-def]

@@ -260,10 +260,12 @@ def register_texture(sub: Subcommands) -> None:
     )
     tex.add_argument(
         "--blend",
-        choices=["multiband", "paper"],
+        choices=["multiband", "select", "paper"],  # texture.BLENDS (imported lazily)
         default="multiband",
         help="multiband: low frequencies blended with the paper's weights, detail from the best-placed "
-        "photographs (default); paper: the paper's weighted average (§3.2)",
+        "photographs (default); select: each patch of the surface from its best photograph alone, "
+        "cross-faded at the borders (sharpest from many photographs); paper: the paper's weighted "
+        "average (§3.2)",
     )
     tex.add_argument(
         "--no-register",

@@ -130,8 +130,10 @@ class BuildSettings:
             other are the same in every expression). The shared unknowns are then estimated
             jointly over all the expressions built together.
         texture_blend: ``"multiband"`` (default: the low frequencies blended with the paper's
-            weights, the detail from the best-placed photographs) or ``"paper"`` (§3.2's
-            weighted average); :func:`facesynth.texture.extract_atlas`.
+            weights, the detail from the best-placed photographs), ``"select"`` (each patch of
+            the surface from its best photograph alone, cross-faded at the borders: sharper from
+            many photographs, a little further from a held-out view's pixels) or ``"paper"``
+            (§3.2's weighted average); :func:`facesynth.texture.extract_atlas`.
         register_photos: before blending, turn and shift each photograph's camera slightly so
             that its colours agree with the others' on the fitted mesh
             (:func:`facesynth.texture.registration.register_photos`; the texture only, the

@@ -21,7 +21,7 @@ from facesynth.typing import F32, F64
 
 __all__ = ["BLENDS", "AtlasTexture", "TextureBlend", "extract_atlas"]
 
-TextureBlend = Literal["multiband", "paper"]
+TextureBlend = Literal["multiband", "select", "paper"]
 BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
 
 # The multi-band blend (Burt & Adelson 1983; for textures from photographs, Baumberg 2002): each
@@ -39,6 +39,22 @@ BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
 # the compromise kept.
 BAND_SIGMA_PX = 4.0
 DETAIL_POWER = 32.0
+
+# The selection blend (view selection as in Lempitsky & Ivanov 2007 and Waechter et al. 2014,
+# without their Markov random field): every band of a surface point from the photograph with the
+# largest weight m_k there, the regions of one photograph cross-faded over a Gaussian of this
+# standard deviation (centimetres on the surface) at their borders. m_k varies smoothly over
+# the surface, so the regions are whole patches and their borders lie where two photographs see
+# equally well. The low band of the multi-band blend still averages the photographs' coarse
+# structure (brows, lid creases), which misregistration blurs too; here nothing is averaged but
+# at the borders. Measured (benchmarks/accuracy_many_views.py, landmarks-located held-out camera,
+# sharpness / PSNR): 16 views multiband 0.897 / 26.49 dB, select 0.930 / 26.42 (a 0.6 cm fade:
+# 0.924 / 26.43); 3 views 0.924 / 24.77, select 0.947 / 24.75. On real photographs (UTwente
+# subject1 from two views, the third held out, and nersemble-038) sharper by -0.005 to +0.011
+# but 0.02-0.42 dB further from the held-out photograph (mean 27.23 against 27.39 dB): where two
+# photographs disagree in light and register, a border shows what an average would hide. So it
+# is a choice, not the default.
+SELECT_FADE_CM = 0.3
 
 CONSISTENCY_SAMPLES = 60000
 
@@ -185,6 +201,9 @@ def blend_points(
             bands = [split_bands(view[0].image) for view in views]
         _blend_bands(points, normals, views, bands, corrections, allowed, acc_w, acc_c, tick)
         return acc_w, acc_c, corrections
+    if blend == "select":
+        _blend_select(points, normals, views, corrections, allowed, acc_w, acc_c, tick)
+        return acc_w, acc_c, corrections
     for k, (photo, zbuf, feather) in enumerate(views):
         gain, offset = corrections[photo.name]
         _contribution(
@@ -240,6 +259,78 @@ def _blend_bands(
             tick(f"blend {photo.name}")
     seen = detail_w > 0
     acc_c[seen] += acc_w[seen, None] * (detail_c[seen] / detail_w[seen, None])
+
+
+def _blend_select(
+    points: F64,
+    normals: F64,
+    views: Sequence[PreparedView],
+    corrections: dict[str, tuple[F64, F64]],
+    allowed: NDArray[np.int64] | None,
+    acc_w: F64,
+    acc_c: F64,
+    tick: Callable[[str], None] | None,
+    fade_cm: float = SELECT_FADE_CM,
+) -> None:
+    """The selection blend into ``acc_w``, ``acc_c`` (see :data:`SELECT_FADE_CM`): on return
+    ``acc_w`` is the paper's ``sum_k m_k`` and ``acc_c / acc_w`` the colour of each point's best
+    photograph, cross-faded with its neighbours' best at the regions' borders. Two passes over
+    the photographs (weights, then colours), so that memory stays that of one photograph's
+    samples whatever their number."""
+    N = len(points)
+    best = np.zeros(N)
+    label = np.full(N, -1, dtype=np.int64)
+    for k, (photo, zbuf, feather) in enumerate(views):
+        w, _ = _contribution(photo, zbuf, feather, points, normals, store=True, allowed=allowed, bit=k)
+        acc_w += w
+        better = w > best
+        best[better] = w[better]
+        label[better] = k
+    share = _SurfaceSmoother(points, fade_cm)
+    sel_w = np.zeros(N)
+    sel_c = np.zeros((N, 3))
+    for k, (photo, zbuf, feather) in enumerate(views):
+        if not (label == k).any():
+            continue
+        gain, offset = corrections[photo.name]
+        w, c = _contribution(photo, zbuf, feather, points, normals, store=True, allowed=allowed, bit=k)
+        m = w * share(label == k)
+        sel_w += m
+        sel_c += m[:, None] * (c * gain + offset)
+        if tick:
+            tick(f"blend {photo.name}")
+    seen = sel_w > 0
+    acc_c[seen] = acc_w[seen, None] * (sel_c[seen] / sel_w[seen, None])
+
+
+class _SurfaceSmoother:
+    """Gaussian smoothing of a per-point indicator over surface points ((N, 3), centimetres),
+    by splatting into a voxel grid of half the Gaussian's width, blurring (normalised by the
+    points' own density, so the border of the point set is not darkened) and reading back
+    trilinearly. 3D neighbourhoods stand in for the surface's: the width is a few millimetres,
+    far below the head's curvature radius and the gaps between its sheets (lips, lids)."""
+
+    CELLS_PER_SIGMA = 2.0
+
+    def __init__(self, points: F64, sigma_cm: float) -> None:
+        cell = sigma_cm / self.CELLS_PER_SIGMA
+        lo = points.min(axis=0) - 3 * sigma_cm
+        self._coords = ((points - lo) / cell).T
+        self._index = tuple(np.rint(self._coords).astype(np.int64))
+        self._shape = tuple(int(i.max()) + 1 + int(np.ceil(3 * self.CELLS_PER_SIGMA)) for i in self._index)
+        self._density = self._blur(np.ones(len(points)))
+
+    def _blur(self, values: F64) -> F64:
+        from scipy.ndimage import gaussian_filter, map_coordinates
+
+        grid = np.zeros(self._shape, dtype=np.float32)
+        np.add.at(grid, self._index, values.astype(np.float32))
+        grid = gaussian_filter(grid, self.CELLS_PER_SIGMA, mode="constant", truncate=3.0)
+        return np.asarray(map_coordinates(grid, self._coords, order=1, mode="nearest"), dtype=np.float64)
+
+    def __call__(self, indicator: NDArray[np.bool_]) -> F64:
+        """(N,) the indicator's share among the points around each point, in [0, 1]."""
+        return np.clip(self._blur(indicator.astype(np.float64)) / np.maximum(self._density, 1e-12), 0.0, 1.0)
 
 
 def finish_texture(
@@ -335,8 +426,9 @@ def extract_atlas(
 
     ``blend``: ``"multiband"`` (default; beyond the paper: the low frequencies blended with the
     paper's weights, the detail from the best-placed photographs, so that many photographs give a
-    sharper texture, not a blurrier one; :data:`BAND_SIGMA_PX`) or ``"paper"`` (§3.2's weighted
-    average of the colours).
+    sharper texture, not a blurrier one; :data:`BAND_SIGMA_PX`), ``"select"`` (beyond the paper:
+    each patch of the surface from its best photograph alone, cross-faded at the patches'
+    borders; :data:`SELECT_FADE_CM`) or ``"paper"`` (§3.2's weighted average of the colours).
 
     Raises:
         InputError: no photographs, no UVs, a bad size, a photograph that sees nothing of the mesh.
