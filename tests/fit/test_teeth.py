@@ -2,8 +2,8 @@ import numpy as np
 import pytest
 
 from facesynth.errors import InputError
-from facesynth.fit import seat_teeth, teeth_in_front
-from facesynth.fit.teeth import CLEARANCE_CM
+from facesynth.fit import seat_mouth_inside, seat_teeth, teeth_in_front
+from facesynth.fit.teeth import CLEARANCE_CM, mouth_inside_vertices
 from facesynth.rotation import rodrigues
 from facesynth.template.shape_model import compose_shape
 
@@ -86,3 +86,79 @@ def test_non_finite_vertices_are_refused(template) -> None:
     v[template.landmarks68[30]] = np.nan
     with pytest.raises(InputError, match="vertices"):
         seat_teeth(template, v)
+
+
+# --- the rest of the mouth's inside (seat_mouth_inside) ---
+
+# Pushed forward by this (cm), the socket comes through the closed lips (by up to 0.47 cm, less
+# than a lip's thickness; 3368 frontal pixels of it show, against 4 of the template's).
+SOCKET_PUSH_CM = 0.8
+# The frontal view's socket pixels after seating may exceed the untouched template's by this
+# share of those before (the lips' line, a crease, is resolved to a pixel).
+SOCKET_LEFT_SHARE = 0.1
+
+
+def _socket_pixels(template, v: np.ndarray) -> int:
+    """Pixels of a frontal view of the whole head that show the mouth's socket or gums."""
+    from facesynth.fit.teeth import _head_axes, _views
+    from facesynth.render.raster import rasterize
+
+    forward, up, centre = _head_axes(template, v)
+    (cam,) = _views(forward, up, centre, (0.0,))
+    frag = rasterize(cam, v, template.triangles)
+    first = template.triangles[frag.triangle[frag.triangle >= 0], 0]
+    inside = np.zeros(len(v), dtype=bool)
+    for part in ("mouth_socket", "gums_and_tongue"):
+        inside[slice(*template.parts[part])] = True
+    return int(inside[first].sum())
+
+
+def test_the_template_and_its_mouth_shapes_keep_their_inside(template) -> None:
+    for expression in (
+        {},
+        {"jawOpen": 1.0},
+        {"mouthSmile_L": 1.0, "mouthSmile_R": 1.0},
+        {"mouthFunnel": 1.0},
+    ):
+        v = compose_shape(template, expression=expression)
+        seated = seat_mouth_inside(template, v)
+        assert seated.moved == {"mouth_socket": 0, "gums_and_tongue": 0}, expression
+        np.testing.assert_array_equal(seated.vertices, v)
+
+
+def test_a_socket_through_the_lips_goes_back_and_nothing_else_moves(template) -> None:
+    v = template.vertices.copy()
+    socket = np.arange(*template.parts["mouth_socket"])
+    v[socket] += [0.0, 0.0, SOCKET_PUSH_CM]
+    before, untouched = _socket_pixels(template, v), _socket_pixels(template, template.vertices)
+    assert before > untouched + 1000
+    seated = seat_mouth_inside(template, v)
+    assert seated.moved["mouth_socket"] > 0
+    assert 0.0 < seated.depth_cm["mouth_socket"] < SOCKET_PUSH_CM + 0.1
+    after = _socket_pixels(template, seated.vertices)
+    assert after <= untouched + SOCKET_LEFT_SHARE * before, (untouched, before, after)
+    moved = np.any(seated.vertices != v, axis=1)
+    assert set(np.nonzero(moved)[0]) <= set(socket.tolist())
+    # Straight back along the head's forward axis (+z for the template), never forward.
+    np.testing.assert_allclose(seated.vertices[:, :2], v[:, :2], atol=1e-9)
+    assert np.all(seated.vertices[:, 2] <= v[:, 2])
+    assert seat_mouth_inside(template, seated.vertices).moved["mouth_socket"] == 0
+
+
+def test_a_tongue_put_out_stays_out(template) -> None:
+    """The tongue (below the bite) may come out through the mouth: far out it stays, and so does
+    anything of the inside further in front of the skin than a lip is thick."""
+    v = compose_shape(template, expression={"jawOpen": 0.6})
+    gums = np.arange(*template.parts["gums_and_tongue"])
+    low = gums[~np.isin(gums, mouth_inside_vertices(template)["gums_and_tongue"])]
+    assert len(low) > 0
+    v[low] += [0.0, -0.5, 2.5]
+    seated = seat_mouth_inside(template, v)
+    np.testing.assert_array_equal(seated.vertices[low], v[low])
+
+
+def test_seating_the_inside_refuses_bad_arguments(template) -> None:
+    with pytest.raises(InputError, match="clearance_cm"):
+        seat_mouth_inside(template, template.vertices, clearance_cm=float("nan"))
+    with pytest.raises(InputError, match="vertices"):
+        seat_mouth_inside(template, template.vertices[:10])

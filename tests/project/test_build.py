@@ -14,7 +14,7 @@ from facesynth.annotations import load_annotations
 from facesynth.camera_file import load_cameras
 from facesynth.errors import ProjectError
 from facesynth.expression.io import load_subject
-from facesynth.fit import teeth_in_front
+from facesynth.fit import seat_mouth_inside, teeth_in_front
 from facesynth.images import load_image, save_image
 from facesynth.lens import Calibration, calibrate_checkerboard, save_calibration
 from facesynth.meshio import read_obj_vertices
@@ -195,6 +195,9 @@ def test_the_smile_moves_only_what_a_smile_moves(built: Built, tmp_path: Path, t
     assert 10 * np.linalg.norm(smile[corners] - neutral[corners], axis=1).min() > 2.0
     log = (root / "build.log").read_text()
     assert "smile aligned to neutral" in log
+    # Nothing of the mouth's inside shows through the lips (the demo's smile built before the
+    # build seated it: 77 vertices of the socket and 43 of the upper gums came through).
+    assert seat_mouth_inside(template, fitted).moved == {"mouth_socket": 0, "gums_and_tongue": 0}
 
 
 def test_uncalibrated_rotations_match_the_rig(built: Built, tmp_path: Path) -> None:

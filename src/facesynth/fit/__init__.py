@@ -21,7 +21,7 @@ from facesynth.fit.stereo import (
     refine_with_stereo,
     stereo_points,
 )
-from facesynth.fit.teeth import TeethSeating, seat_teeth, teeth_in_front
+from facesynth.fit.teeth import InsideSeating, TeethSeating, seat_mouth_inside, seat_teeth, teeth_in_front
 from facesynth.fit.triangulate import Triangulated, closest_point_on_ray, triangulate
 from facesynth.fit.warp import WarpResult, warp_template
 
@@ -29,6 +29,7 @@ __all__ = [
     "KERNELS",
     "FitResult",
     "FitStage",
+    "InsideSeating",
     "LidSeating",
     "RBFInterpolant",
     "SilhouetteMarks",
@@ -50,6 +51,7 @@ __all__ = [
     "refine_with_stereo",
     "rigidify",
     "seat_eyelids",
+    "seat_mouth_inside",
     "seat_teeth",
     "silhouette_iou",
     "silhouette_marks",

@@ -10,6 +10,12 @@ degrees, against 0.4 % for the untouched template; from the side, a user sees th
 in front of the lips. :func:`seat_teeth` moves each row straight back, along the head's forward
 axis, until no vertex of it is in front of the skin in any of a few views around the face. A row
 the skin already covers does not move.
+
+The rest of the mouth's inside comes through the lips the same way where the fit thins them or
+presses them in: the mouth's socket (the lining behind the lips) and the upper gums showed as a
+dark patch in the middle of UTwente's pressed lips and as a dot of gum above the upper lip in
+its smile (two-photograph builds). They are not rigid: :func:`seat_mouth_inside` moves each
+vertex back behind the skin where its triangles are less than a lip's thickness in front of it.
 """
 
 from __future__ import annotations
@@ -26,7 +32,16 @@ from facesynth.render.raster import rasterize
 from facesynth.template import Template
 from facesynth.typing import F64, I64
 
-__all__ = ["SEAT_VIEWS_DEG", "TEETH_GROUPS", "TeethSeating", "seat_teeth", "teeth_in_front"]
+__all__ = [
+    "SEAT_VIEWS_DEG",
+    "TEETH_GROUPS",
+    "InsideSeating",
+    "TeethSeating",
+    "mouth_inside_vertices",
+    "seat_mouth_inside",
+    "seat_teeth",
+    "teeth_in_front",
+]
 
 # Rigid groups that must stay inside the mouth (the eyeballs show through the eye openings
 # by design, and the tongue may be put out).
@@ -48,6 +63,21 @@ INSIDE_CM = 8.0
 MOUTH_RADIUS_CM = 4.5
 _SIZE_PX = 512
 _SPAN_CM = 14.0
+
+# The parts of the mouth's inside that :func:`seat_mouth_inside` keeps behind the lips: all of
+# the socket, and of the gums and tongue what lies above the teeth's bite (the upper gums; the
+# tongue and the lower gums below it may come out through an open mouth, as the tongue-out
+# expressions put them).
+INSIDE_PARTS = ("mouth_socket", "gums_and_tongue")
+# The views it looks from (degrees about the head's up axis): the oblique ones of
+# :data:`SEAT_VIEWS_DEG` look through an open mouth onto the far lips' outside, which puts the
+# inside "in front of" skin that is not in front of it.
+INSIDE_VIEWS_DEG = (-30.0, 0.0, 30.0)
+# A point of the inside in front of the skin by less than this (cm, about a lip's thickness)
+# has come through the lips; one further out is seen through the mouth's opening.
+LIP_THICKNESS_CM = 1.0
+# Rounds of moving back (each vertex by how far it is ahead along the views' rays).
+INSIDE_ROUNDS = 6
 
 
 @dataclass(frozen=True)
@@ -81,9 +111,11 @@ def _head_axes(template: Template, vertices: F64) -> tuple[F64, F64, F64]:
     return forward, up, centre
 
 
-def _views(forward: F64, up: F64, centre: F64) -> list[Camera]:
+def _views(
+    forward: F64, up: F64, centre: F64, azimuths_deg: tuple[float, ...] = SEAT_VIEWS_DEG
+) -> list[Camera]:
     cams = []
-    for az in np.radians(SEAT_VIEWS_DEG):
+    for az in np.radians(azimuths_deg):
         side = np.cross(up, forward)
         d = np.cos(az) * forward + np.sin(az) * side  # unit: camera direction from the mouth
         z_cam = -d
@@ -136,9 +168,11 @@ def _depth_ahead(cameras: list[Camera], depths: list[F64], points: F64) -> float
     return max(worst, default=-np.inf)
 
 
-def _renders(template: Template, vertices: F64) -> tuple[list[Camera], list[F64], F64]:
+def _renders(
+    template: Template, vertices: F64, azimuths_deg: tuple[float, ...] = SEAT_VIEWS_DEG
+) -> tuple[list[Camera], list[F64], F64]:
     forward, up, centre = _head_axes(template, vertices)
-    cameras = _views(forward, up, centre)
+    cameras = _views(forward, up, centre, azimuths_deg)
     skin = _outer_skin(template, vertices, forward, centre)
     # Back faces culled: through the mouth's opening an oblique view would otherwise see the
     # inside of the far cheek, behind the teeth.
@@ -209,3 +243,96 @@ def seat_teeth(template: Template, vertices: F64, *, clearance_cm: float = CLEAR
             V[ids] = pts - total * forward
         shifts[name] = total
     return TeethSeating(vertices=V, shift_cm=shifts, in_front_before=before, unseated=tuple(unseated))
+
+
+@dataclass(frozen=True)
+class InsideSeating:
+    """What :func:`seat_mouth_inside` did.
+
+    Attributes:
+        vertices: (V, 3) float64 the mesh with the mouth's inside behind the lips.
+        moved: part name -> how many of its vertices moved back.
+        depth_cm: part name -> how far in front of the skin the worst of its points was (0 if
+            none was).
+    """
+
+    vertices: F64
+    moved: dict[str, int]
+    depth_cm: dict[str, float]
+
+
+def mouth_inside_vertices(template: Template) -> dict[str, I64]:
+    """Part name -> the vertices of :data:`INSIDE_PARTS` that must stay behind the lips: all of
+    the mouth's socket; of the gums and tongue those above the bite (half way between the
+    upper teeth's lowest vertex and the lower teeth's highest, in the template). Empty for a
+    template without those parts."""
+    out: dict[str, I64] = {}
+    if not all(p in template.parts for p in INSIDE_PARTS):
+        return out
+    bite = np.inf
+    if all(g in template.rigid_groups for g in TEETH_GROUPS):
+        upper, lower = (template.vertices[template.rigid_groups[g], 1] for g in TEETH_GROUPS)
+        bite = 0.5 * (float(upper.min()) + float(lower.max()))
+    for name in INSIDE_PARTS:
+        start, stop = template.parts[name]
+        ids = np.arange(start, stop, dtype=np.int64)
+        if name == "gums_and_tongue":
+            ids = ids[template.vertices[ids, 1] > bite]
+        out[name] = ids
+    return out
+
+
+def _inside_samples(V: F64, ids: I64, tri: I64) -> tuple[F64, list[I64]]:
+    """Points to test of a part: its vertices, its triangles' centres and their edges' middles;
+    and for each point the vertices it belongs to ((n, k) index arrays, one per kind)."""
+    edges = [tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]
+    owners = [ids[:, None], tri, *edges]
+    points = np.concatenate([V[o].mean(axis=1) for o in owners])
+    return points, owners
+
+
+def seat_mouth_inside(
+    template: Template, vertices: F64, *, clearance_cm: float = CLEARANCE_CM
+) -> InsideSeating:
+    """Move the mouth's inside (:func:`mouth_inside_vertices`) back behind the lips: where a
+    point of it (a vertex, a triangle's centre or an edge's middle) is in front of the skin
+    around the mouth in a view of :data:`INSIDE_VIEWS_DEG`, by more than :data:`TOLERANCE_CM`
+    and less than :data:`LIP_THICKNESS_CM`, its vertices go straight back along the head's
+    forward axis until it is ``clearance_cm`` behind it (a few rounds). A triangle whose corners
+    are all behind the skin can still cross it at the lips' line, a crease: hence the centres and
+    middles. ``vertices``: (V, 3) float64, template topology; nothing else moves."""
+    V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
+    if not (np.isfinite(clearance_cm) and clearance_cm >= 0):
+        raise InputError(f"clearance_cm: expected a length >= 0, got {clearance_cm!r}")
+    parts = mouth_inside_vertices(template)
+    moved = dict.fromkeys(parts, 0)
+    depth = dict.fromkeys(parts, 0.0)
+    if not parts:
+        return InsideSeating(vertices=V, moved=moved, depth_cm=depth)
+    cameras, depths, forward = _renders(template, V, INSIDE_VIEWS_DEG)  # the skin does not move
+    triangles = template.triangles.astype(np.int64)
+    for name, ids in parts.items():
+        member = np.zeros(len(V), dtype=bool)
+        member[ids] = True
+        tri = triangles[member[triangles].all(axis=1)]
+        ever = np.zeros(len(V), dtype=bool)
+        for round_ in range(INSIDE_ROUNDS):
+            points, owners = _inside_samples(V, ids, tri)
+            ahead = np.max([np.nan_to_num(a, nan=-np.inf) for a in _ahead(cameras, depths, points)], axis=0)
+            through = (ahead > TOLERANCE_CM) & (ahead < LIP_THICKNESS_CM)
+            if not through.any():
+                break
+            if round_ == 0:
+                depth[name] = float(ahead[through].max())
+            need = np.zeros(len(V))
+            start = 0
+            for owner in owners:
+                hit = np.where(through[start : start + len(owner)], ahead[start : start + len(owner)], 0.0)
+                for column in owner.T:
+                    np.maximum.at(need, column, hit)
+                start += len(owner)
+            go = need > 0
+            ever |= go
+            V[go] -= (need[go] + clearance_cm)[:, None] * forward
+        moved[name] = int(ever.sum())
+    return InsideSeating(vertices=V, moved=moved, depth_cm=depth)

@@ -638,6 +638,7 @@ class Builder:
             fit_annotations,
             refine_with_stereo,
             seat_eyelids,
+            seat_mouth_inside,
             seat_teeth,
         )
         from facesynth.fit.eyelids import LINING_TOLERANCE_CM
@@ -673,7 +674,8 @@ class Builder:
                 outline += again
             result = refined
         seated = seat_teeth(self.template, result.vertices)
-        lids = seat_eyelids(self.template, seated.vertices)
+        inside = seat_mouth_inside(self.template, seated.vertices)
+        lids = seat_eyelids(self.template, inside.vertices)
         folder.write_mesh(self.template, lids.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         side = max(max(i.width, i.height) for i in ann.images.values())
@@ -696,6 +698,7 @@ class Builder:
                 "stereo_points": n_stereo,
                 "reprojection_rms_px": round(float(last.reprojection_rms_px), 3),
                 "teeth_shift_cm": {k: round(v, 3) for k, v in seated.shift_cm.items()},
+                "mouth_inside_moved": inside.moved,
                 "lid_vertices_inside_eyeballs": lids.inside_before,
                 "socket_lining_lift_cm": {k: round(v, 3) for k, v in lids.lining_lift_cm.items()},
             }
@@ -703,6 +706,13 @@ class Builder:
         teeth = _clause(
             "teeth moved back behind the lips",
             [f"{k.removeprefix('teeth_')} {v:.2f} cm" for k, v in moved.items()],
+        ) + _clause(
+            "the mouth's inside put back behind the lips",
+            [
+                f"{_INSIDE_LABELS.get(k, k)} {n} vertices, up to {10 * inside.depth_cm[k]:.1f} mm"
+                for k, n in inside.moved.items()
+                if n
+            ],
         )
         lidded = _clause(
             "lids moved back over the eyeballs",
@@ -1124,6 +1134,11 @@ class Builder:
             share = 100 * float(np.median(kept))
             note += f", {len(kept)} cut (they keep {share:.0f} % of the model's silhouette)"
         return out, note
+
+
+# How the build's summary names what seat_mouth_inside moved (of the gums and tongue, only the
+# part above the bite).
+_INSIDE_LABELS = {"mouth_socket": "socket", "gums_and_tongue": "upper gums"}
 
 
 def _clause(label: str, items: list[str]) -> str:
