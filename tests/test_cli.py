@@ -223,8 +223,7 @@ def test_fit_with_stereo_points_is_the_builds_fit(tmp_path: Path, capsys: pytest
         StereoRefineOptions,
         fit_annotations,
         refine_with_stereo,
-        seat_eyelids,
-        seat_teeth,
+        seat_inner_parts,
     )
     from facesynth.images import save_image
     from facesynth.landmarks import load_grays
@@ -253,8 +252,9 @@ def test_fit_with_stereo_points_is_the_builds_fit(tmp_path: Path, capsys: pytest
     stereo = refine_with_stereo(ann, cameras, template, load_grays(ann), first, options)
     assert stereo.stereo_points > 20
     assert f"({stereo.stereo_points} from stereo between the photographs" in capsys.readouterr().out
-    # Then, as the build does, the teeth behind the lips and the lids over the eyeballs.
-    seated = seat_eyelids(template, seat_teeth(template, stereo.fit.vertices).vertices).vertices
+    # Then, as the build does, the teeth and the mouth's inside behind the lips and the lids
+    # over the eyeballs.
+    seated = seat_inner_parts(template, stereo.fit.vertices).vertices
     write_obj(tmp_path / "direct.obj", template, seated, comment="direct")
     np.testing.assert_array_equal(read_obj_vertices(out), read_obj_vertices(tmp_path / "direct.obj"))
     assert main([*args, "--stereo-points", "-1"]) == 1  # a one-line error

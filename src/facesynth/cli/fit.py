@@ -18,8 +18,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         StereoRefineOptions,
         fit_annotations,
         refine_with_stereo,
-        seat_eyelids,
-        seat_teeth,
+        seat_inner_parts,
     )
     from facesynth.landmarks import load_grays
     from facesynth.meshio import write_obj
@@ -69,8 +68,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         step("write")
         vertices = result.vertices
         if not args.no_rigid:
-            # As the build does: the teeth behind the lips, the lids over the eyeballs.
-            vertices = seat_eyelids(template, seat_teeth(template, vertices).vertices).vertices
+            # As the build does: the teeth and the mouth's inside behind the lips, the lids
+            # over the eyeballs.
+            vertices = seat_inner_parts(template, vertices).vertices
         write_obj(
             args.output,
             template,

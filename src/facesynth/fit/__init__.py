@@ -6,6 +6,7 @@ from facesynth.fit.eyelids import LidSeating, lids_inside, seat_eyelids
 from facesynth.fit.pipeline import FitResult, FitStage, fit_annotations
 from facesynth.fit.rbf import KERNELS, RBFInterpolant, fit_rbf, merge_coincident
 from facesynth.fit.rigid import rigidify
+from facesynth.fit.seating import Seated, seat_inner_parts
 from facesynth.fit.silhouette import (
     SilhouetteMarks,
     SilhouetteOptions,
@@ -32,6 +33,7 @@ __all__ = [
     "InsideSeating",
     "LidSeating",
     "RBFInterpolant",
+    "Seated",
     "SilhouetteMarks",
     "SilhouetteOptions",
     "SilhouetteRefinement",
@@ -51,6 +53,7 @@ __all__ = [
     "refine_with_stereo",
     "rigidify",
     "seat_eyelids",
+    "seat_inner_parts",
     "seat_mouth_inside",
     "seat_teeth",
     "silhouette_iou",

@@ -637,9 +637,7 @@ class Builder:
             StereoRefineOptions,
             fit_annotations,
             refine_with_stereo,
-            seat_eyelids,
-            seat_mouth_inside,
-            seat_teeth,
+            seat_inner_parts,
         )
         from facesynth.fit.eyelids import LINING_TOLERANCE_CM
         from facesynth.landmarks import load_grays
@@ -673,10 +671,9 @@ class Builder:
                 placed, again = self.place_again(folder, ann, cams, refined.vertices, placed)
                 outline += again
             result = refined
-        seated = seat_teeth(self.template, result.vertices)
-        inside = seat_mouth_inside(self.template, seated.vertices)
-        lids = seat_eyelids(self.template, inside.vertices)
-        folder.write_mesh(self.template, lids.vertices, comment=f"{self.project.subject}: {entry.name}")
+        parts = seat_inner_parts(self.template, result.vertices)
+        seated, inside, lids = parts.teeth, parts.inside, parts.lids
+        folder.write_mesh(self.template, parts.vertices, comment=f"{self.project.subject}: {entry.name}")
         last = result.stages[-1]
         side = max(max(i.width, i.height) for i in ann.images.values())
         limit = MAX_FIT_RMS_PX_PER_1024 * side / 1024
