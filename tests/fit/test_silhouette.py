@@ -34,6 +34,8 @@ MARKS_RMS_PX = 1.0
 # The held inner face moves at most this on average (the RBF's smoothing; with the modes first,
 # what the modes change there the RBF takes back only up to its smoothing), mm.
 HELD_MOVE_MM = 0.15
+# The head's top this far (pixels) below the image's edge, within the outline's reach.
+FRAME_GAP_PX = 6
 
 
 @dataclass(frozen=True, eq=False)
@@ -178,3 +180,44 @@ def test_points_on_the_outline_pull_the_nearest_contour_vertex(head: Head, templ
     projected = cam.project(np.array([targets[v] for v in vids]))
     nearest = np.min(np.linalg.norm(projected[:, None, :] - points[None, :-1, :], axis=2), axis=1)
     assert np.all(nearest < 1e-6)
+
+
+def test_hair_cut_off_by_the_frame_pulls_the_outline_to_the_edge(head: Head, template: Template) -> None:
+    """The photograph's top edge a few pixels above the head, and the person (hair) going on
+    from the head's top to it: with ``frame_bound`` the top's marks go out to the edge (the head
+    ends beyond it), without it there are none there; the rest of the outline is the same."""
+    tris = head_triangles(template)
+    allowed = silhouette_vertices(template)
+    cam = head.cameras.cameras["view1"]
+    top = int(np.flatnonzero(rasterize(cam, head.truth, tris).mask.any(axis=1))[0])
+    cam = cam.replace(cy=cam.cy - (top - FRAME_GAP_PX))  # the head's top FRAME_GAP_PX below the edge
+    own = rasterize(cam, head.truth, tris).mask
+    cols = np.flatnonzero(own[FRAME_GAP_PX + 2])
+    person = own.copy()
+    person[: FRAME_GAP_PX + 3, cols.min() : cols.max() + 1] = True  # hair up to the frame
+    bound = silhouette_marks(cam, head.truth, tris, person, allowed, frame_bound=True)
+    plain = silhouette_marks(cam, head.truth, tris, person, allowed)
+    at_edge = bound.target_px[:, 1] < 1.0
+    assert at_edge.sum() >= 3
+    assert np.all(bound.model_px[at_edge, 1] < FRAME_GAP_PX + 3)  # marks of the head's top
+    assert not np.any(plain.target_px[:, 1] < 1.0)
+    common, i, j = np.intersect1d(bound.vertex, plain.vertex, return_indices=True)
+    assert len(common) == len(plain.vertex)
+    np.testing.assert_array_equal(bound.target_px[i], plain.target_px[j])
+    # At the side, the person going on to the edge (long hair, a shoulder) bounds nothing: the
+    # head's right side above the chin FRAME_GAP_PX from the right edge, the person on from it
+    # to the edge there.
+    chin_row = int(cam.project(head.truth[template.landmarks68[8]][None])[0, 1]) - 10
+    extent = np.where(
+        own[:chin_row].any(axis=1), own.shape[1] - 1 - np.argmax(own[:chin_row, ::-1], axis=1), -1
+    )
+    cam = cam.replace(cx=cam.cx + (cam.width - 1 - int(extent.max()) - FRAME_GAP_PX))
+    own = rasterize(cam, head.truth, tris).mask
+    side = own.copy()
+    for row in np.flatnonzero(extent >= extent.max() - FRAME_GAP_PX):
+        side[row, np.flatnonzero(own[row])[-1] :] = True
+    sideways = silhouette_marks(cam, head.truth, tris, side, allowed, frame_bound=True)
+    assert len(sideways.vertex) > 50
+    unbound = silhouette_marks(cam, head.truth, tris, side, allowed)
+    np.testing.assert_array_equal(sideways.vertex, unbound.vertex)
+    np.testing.assert_array_equal(sideways.target_px, unbound.target_px)

@@ -86,6 +86,9 @@ class SilhouetteOptions:
         prior: shape modes changed first (:func:`facesynth.fit.prior.fit_shape_change`), ``()``
             for the RBF alone (the build's choice: LPS whole head 2.28 mm, 2.32 with the modes).
         smoothing, kernel: as :func:`facesynth.fit.fit_annotations`.
+        frame_bound: where the person goes on from the model's outline up to the image's top
+            edge (hair cut off by the frame), pull the outline out to the edge: the head ends
+            beyond it. Without it the outline there is left as the template has it.
     """
 
     rounds: int = 3
@@ -97,6 +100,7 @@ class SilhouetteOptions:
     smoothing: float = 0.0
     prior: tuple[str, ...] = ()
     kernel: KernelName = "paper"
+    frame_bound: bool = True
 
     def __post_init__(self) -> None:
         if not (isinstance(self.rounds, int) and 1 <= self.rounds <= 20):
@@ -223,10 +227,12 @@ def _outward(mask: B, points: F64, tangent: F64) -> F64:
     return out
 
 
-def _person_edge(mask: B, start: F64, normal: F64, reach: float) -> F64:
+def _person_edge(mask: B, start: F64, normal: F64, reach: float, *, frame_bound: bool = False) -> F64:
     """(n,) the signed distance along ``normal`` from each ``start`` to the nearest place where
     ``mask`` goes from person to background walking outward; NaN where there is none within
-    ``reach``. A change at the image's edge does not count (the person may go on beyond it)."""
+    ``reach``. A change at the image's edge does not count (the person may go on beyond it);
+    with ``frame_bound``, where the person goes on from the start up to the image's top edge
+    within ``reach`` and nothing else is found, the distance to that edge."""
     h, w = mask.shape
     step = 0.5
     t = np.arange(-reach, reach + step, step)
@@ -241,6 +247,16 @@ def _person_edge(mask: B, start: F64, normal: F64, reach: float) -> F64:
     dist = np.where(leaves, np.abs(mid)[None, :], np.inf)
     best = np.argmin(dist, axis=1)
     out: F64 = np.where(np.isfinite(dist[np.arange(len(start)), best]), mid[best], np.nan)
+    if frame_bound:
+        # The person goes on from the start up to the image's top edge: the head (its hair)
+        # ends beyond the frame, at least at it (a bound from one side: never a reason to
+        # shrink). Only the top: at the sides and the bottom the person going on to the edge is
+        # as likely long hair, shoulders or an arm (nersemble-038's hair to the right edge of
+        # its left view pulled the cheek 45 px out).
+        outward = t >= 0
+        to_edge = np.all(person[:, outward] | ~inside_image[:, outward], axis=1) & (yi[:, -1] < 0)
+        last = np.where(inside_image[:, outward], t[outward][None, :], -np.inf).max(axis=1)
+        out = np.where(np.isnan(out) & to_edge & (last > 0), last, out)
     return out
 
 
@@ -255,6 +271,7 @@ def silhouette_marks(
     max_shift: float = 0.08,
     contour_px: float = 2.5,
     edges: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
+    frame_bound: bool = False,
 ) -> SilhouetteMarks:
     """Where the model's outline in one photograph should go: see the module's steps 1-3.
 
@@ -265,6 +282,7 @@ def silhouette_marks(
         mask: (H, W) bool the person mask (camera.height, camera.width).
         allowed: (V,) bool the vertices that may be marked (:func:`silhouette_vertices`).
         edges: ``triangles``' shared edges and their triangle pairs, when already computed.
+        frame_bound: see :class:`SilhouetteOptions`.
 
     Raises:
         InputError: a mask whose shape is not the camera's image.
@@ -298,7 +316,7 @@ def silhouette_marks(
         points, tangent, nearest = points[found], tangent[found], nearest[found]
         normal = _outward(model, points, tangent)
         q = projected[nearest]
-        shift = _person_edge(m, q, normal, reach)
+        shift = _person_edge(m, q, normal, reach, frame_bound=frame_bound)
         ok = np.isfinite(shift)
         vertex.append(generator[nearest[ok]])
         model_px.append(q[ok])
@@ -427,6 +445,7 @@ def refine_with_silhouettes(
                 max_shift=opts.max_shift,
                 contour_px=opts.contour_px,
                 edges=edges,
+                frame_bound=opts.frame_bound,
             )
             for v in names
         }
