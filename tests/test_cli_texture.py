@@ -16,6 +16,10 @@ from facesynth.texture.metrics import psnr
 pytestmark = pytest.mark.slow
 
 VIEWS = ((-40.0, 5.0), (0.0, 5.0), (40.0, 5.0))
+# The selection blend may be this much (dB) further from the truth than the default: its
+# patches' borders, where an average would hide that photographs differ (measured: 41.76 dB
+# against the default's 41.21: with the true shape nothing is out of register).
+SELECT_SLACK_DB = 0.5
 
 
 @pytest.fixture(scope="module")
@@ -191,3 +195,25 @@ def test_bad_input_is_one_line(photo_dir: Path, capsys: pytest.CaptureFixture[st
     )
     assert code == 1
     assert "no camera 'nope'" in capsys.readouterr().err
+
+
+def test_texture_with_the_selection_blend(photo_dir: Path) -> None:
+    """`--blend select` (each patch from its best photograph): with the true mesh and cameras the
+    novel view is as faithful as the default blend's."""
+    from facesynth.render import render_textured
+    from facesynth.synth.scan import load_lps_head
+
+    mesh = str(data_root() / "data" / "lps-head" / "head.obj")
+    common = ["--cameras", str(photo_dir / "cameras.json"), "--mesh", mesh, "--mesh-scale", "100"]
+    mesh_obj, texture = load_lps_head()
+    truth, cov = render_textured(lps_camera(20.0, 0.0, 256), mesh_obj, texture)
+    scores = {}
+    for blend in ("multiband", "select"):
+        tex, out = photo_dir / f"tex_{blend}.png", photo_dir / f"novel_{blend}.png"
+        args = ["texture", "--annotations", str(photo_dir / "photos.json"), *common, "-o", str(tex)]
+        assert main([*args, "--texture-size", "512", "--blend", blend]) == 0
+        render = ["render", *common, "--texture", str(tex), "--view", "novel", "-o", str(out)]
+        assert main(render) == 0
+        scores[blend] = psnr(load_image(out), truth, cov > 0.99)
+    assert scores["select"] > 25.0, scores
+    assert scores["select"] > scores["multiband"] - SELECT_SLACK_DB, scores
