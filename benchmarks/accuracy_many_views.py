@@ -22,7 +22,10 @@ The two builds differ in their shapes as well as in their photographs, and a sha
 moves and stretches the detail it carries (a render is no less "sharp" for that). So the
 16-view build's mesh is also textured from only the 3 photographs of the small set (all among
 the 16; their registered cameras are the 16-view build's) and rendered with the true camera:
-more photographs against fewer on the same surface ("same mesh" rows).
+more photographs against fewer on the same surface ("same mesh" rows). And each build is
+rendered view-dependently (§3.3: the photographs nearest the view blended per pixel,
+:class:`facesynth.texture.view_dependent.ViewDependentRenderer`, registered as the texture's
+are, the multi-band texture where they do not see) with the true camera ("view-dependent" rows).
 
 Run: ``.venv/bin/python benchmarks/accuracy_many_views.py [--size 512]``
 """
@@ -115,6 +118,7 @@ def main() -> None:
                     bands[label, blend, how] = detail_by_band(r.renders["fit"], r.photo, r.inner)
             if label == "16":
                 rows += _same_mesh_rows(root, held, r)
+            rows.append((f"{label} (view-dep.)", "-", "true", _view_dependent_score(root, held, r)))
     print(
         f"{'views':>14} {'blend':>10} {'camera':>8} {'PSNR':>7} {'SSIM':>6} {'sharpness':>9} {'coverage':>8}"
     )
@@ -158,6 +162,33 @@ def _same_mesh_rows(
             score = score_render(render, coverage, reference.photo, reference.region, reference.inner)
             rows.append((label, blend, "true", score))
     return rows
+
+
+def _view_dependent_score(root: Path, camera: Camera, reference: HoldoutResult) -> HoldoutScore:
+    """The build rendered view-dependently with ``camera``, scored over ``reference``'s regions."""
+    from facesynth.project.locate import model_photos
+    from facesynth.project.model import load_project
+    from facesynth.render import TexturedMesh
+    from facesynth.template import load_template
+    from facesynth.texture.materials import template_textures
+    from facesynth.texture.parts import part_photos
+    from facesynth.texture.registration import register_photos
+    from facesynth.texture.view_dependent import ViewDependentRenderer
+
+    project = load_project(root)
+    folder = project.folder("neutral")
+    template, vertices = load_template(), folder.read_vertices()
+    photos = model_photos(project, "neutral", folder.load_cameras())
+    _, textures = template_textures(template, vertices, photos, 1024)
+    mesh = TexturedMesh.from_template(template, vertices)
+    registered = register_photos(mesh, photos).photos
+    renderer = ViewDependentRenderer(
+        mesh,
+        registered,
+        triangle_photos=part_photos(template, vertices, registered, triangles=mesh.triangles),
+    )
+    render, coverage = renderer.render(camera, fallback_texture={n: t.texture for n, t in textures.items()})
+    return score_render(render, coverage, reference.photo, reference.region, reference.inner)
 
 
 def _in_build_frame(

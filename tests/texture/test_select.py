@@ -100,3 +100,10 @@ def test_inside_a_patch_the_colour_is_its_photographs_alone(scene) -> None:  # t
     assert np.allclose(colour_s, colour_best, atol=1e-4)
     mixed = c_p[inside] / w_p[inside, None]
     assert np.abs(mixed - colour_best).max() > 0.05  # the paper's average does mix them
+
+
+def test_no_points_blend_to_nothing(scene) -> None:  # type: ignore[no-untyped-def]
+    views = prepare_views(scene.mesh, scene.photos[:1])
+    w, c, _ = blend_points(np.zeros((0, 3)), np.zeros((0, 3)), views, blend="select")
+    assert w.shape == (0,)
+    assert c.shape == (0, 3)

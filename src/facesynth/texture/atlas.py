@@ -278,6 +278,8 @@ def _blend_select(
     the photographs (weights, then colours), so that memory stays that of one photograph's
     samples whatever their number."""
     N = len(points)
+    if N == 0:
+        return
     best = np.zeros(N)
     label = np.full(N, -1, dtype=np.int64)
     for k, (photo, zbuf, feather) in enumerate(views):
