@@ -16,10 +16,6 @@ from facesynth.texture.metrics import psnr
 pytestmark = pytest.mark.slow
 
 VIEWS = ((-40.0, 5.0), (0.0, 5.0), (40.0, 5.0))
-# The selection blend may be this much (dB) further from the truth than the default: its
-# patches' borders, where an average would hide that photographs differ (measured: 41.76 dB
-# against the default's 41.21: with the true shape nothing is out of register).
-SELECT_SLACK_DB = 0.5
 
 
 @pytest.fixture(scope="module")
@@ -199,7 +195,7 @@ def test_bad_input_is_one_line(photo_dir: Path, capsys: pytest.CaptureFixture[st
 
 def test_texture_with_the_selection_blend(photo_dir: Path) -> None:
     """`--blend select` (each patch from its best photograph): with the true mesh and cameras the
-    novel view is as faithful as the default blend's."""
+    novel view is closer to the truth than the default blend's."""
     from facesynth.render import render_textured
     from facesynth.synth.scan import load_lps_head
 
@@ -216,4 +212,6 @@ def test_texture_with_the_selection_blend(photo_dir: Path) -> None:
         assert main(render) == 0
         scores[blend] = psnr(load_image(out), truth, cov > 0.99)
     assert scores["select"] > 25.0, scores
-    assert scores["select"] > scores["multiband"] - SELECT_SLACK_DB, scores
+    # With the true shape nothing is out of register, and one photograph's patch is sharper
+    # than an average (measured: 41.76 dB against the default's 41.21).
+    assert scores["select"] > scores["multiband"], scores

@@ -196,7 +196,7 @@ def test_hair_cut_off_by_the_frame_pulls_the_outline_to_the_edge(head: Head, tem
     person = own.copy()
     person[: FRAME_GAP_PX + 3, cols.min() : cols.max() + 1] = True  # hair up to the frame
     bound = silhouette_marks(cam, head.truth, tris, person, allowed, frame_bound=True)
-    plain = silhouette_marks(cam, head.truth, tris, person, allowed)
+    plain = silhouette_marks(cam, head.truth, tris, person, allowed, frame_bound=False)
     at_edge = bound.target_px[:, 1] < 1.0
     assert at_edge.sum() >= 3
     assert np.all(bound.model_px[at_edge, 1] < FRAME_GAP_PX + 3)  # marks of the head's top
@@ -218,6 +218,6 @@ def test_hair_cut_off_by_the_frame_pulls_the_outline_to_the_edge(head: Head, tem
         side[row, np.flatnonzero(own[row])[-1] :] = True
     sideways = silhouette_marks(cam, head.truth, tris, side, allowed, frame_bound=True)
     assert len(sideways.vertex) > 50
-    unbound = silhouette_marks(cam, head.truth, tris, side, allowed)
+    unbound = silhouette_marks(cam, head.truth, tris, side, allowed, frame_bound=False)
     np.testing.assert_array_equal(sideways.vertex, unbound.vertex)
     np.testing.assert_array_equal(sideways.target_px, unbound.target_px)

@@ -93,6 +93,8 @@ def test_non_finite_vertices_are_refused(template) -> None:
 # Pushed forward by this (cm), the socket comes through the closed lips (by up to 0.47 cm, less
 # than a lip's thickness; 3368 frontal pixels of it show, against 4 of the template's).
 SOCKET_PUSH_CM = 0.8
+# Pushed this far (cm), most of the socket is more than a lip's thickness in front of the lips.
+FAR_PUSH_CM = 4.0
 # The frontal view's socket pixels after seating may exceed the untouched template's by this
 # share of those before (the lips' line, a crease, is resolved to a pixel).
 SOCKET_LEFT_SHARE = 0.1
@@ -145,16 +147,29 @@ def test_a_socket_through_the_lips_goes_back_and_nothing_else_moves(template) ->
     assert seat_mouth_inside(template, seated.vertices).moved["mouth_socket"] == 0
 
 
-def test_a_tongue_put_out_stays_out(template) -> None:
-    """The tongue (below the bite) may come out through the mouth: far out it stays, and so does
-    anything of the inside further in front of the skin than a lip is thick."""
-    v = compose_shape(template, expression={"jawOpen": 0.6})
+def test_the_tongue_is_not_the_inside_that_stays_in(template) -> None:
+    """The tongue and the lower gums (below the bite) may come out through an open mouth; the
+    upper gums and the palate are above it."""
     gums = np.arange(*template.parts["gums_and_tongue"])
-    low = gums[~np.isin(gums, mouth_inside_vertices(template)["gums_and_tongue"])]
-    assert len(low) > 0
-    v[low] += [0.0, -0.5, 2.5]
+    upper = mouth_inside_vertices(template)["gums_and_tongue"]
+    upper_teeth = template.vertices[template.rigid_groups["teeth_upper"]]
+    assert 0 < len(upper) < len(gums)
+    assert np.all(template.vertices[upper, 1] > upper_teeth[:, 1].min() - 0.5)
+    low = np.setdiff1d(gums, upper)
+    assert np.median(template.vertices[low, 1]) < upper_teeth[:, 1].min()
+
+
+def test_what_is_further_out_than_a_lip_is_thick_stays(template) -> None:
+    """A socket pushed far out (more than a lip's thickness in front of the skin) is something
+    else seen through the mouth, not the inside come through the lips: it is left alone."""
+    v = template.vertices.copy()
+    socket = np.arange(*template.parts["mouth_socket"])
+    v[socket] += [0.0, 0.0, FAR_PUSH_CM]
     seated = seat_mouth_inside(template, v)
-    np.testing.assert_array_equal(seated.vertices[low], v[low])
+    ahead = seated.depth_cm["mouth_socket"]
+    assert ahead < 1.0
+    # Only what is within a lip's thickness of the skin moved; most of the socket did not.
+    assert seated.moved["mouth_socket"] < 0.5 * len(socket)
 
 
 def test_seating_the_inside_refuses_bad_arguments(template) -> None:

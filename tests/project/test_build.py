@@ -197,7 +197,9 @@ def test_the_smile_moves_only_what_a_smile_moves(built: Built, tmp_path: Path, t
     assert "smile aligned to neutral" in log
     # Nothing of the mouth's inside shows through the lips (the demo's smile built before the
     # build seated it: 77 vertices of the socket and 43 of the upper gums came through).
-    assert seat_mouth_inside(template, fitted).moved == {"mouth_socket": 0, "gums_and_tongue": 0}
+    # ... neither in the fit nor once aligned to the neutral (which moves the lips part way back).
+    for vertices in (fitted, smile):
+        assert seat_mouth_inside(template, vertices).moved == {"mouth_socket": 0, "gums_and_tongue": 0}
 
 
 def test_uncalibrated_rotations_match_the_rig(built: Built, tmp_path: Path) -> None:

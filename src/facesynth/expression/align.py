@@ -31,7 +31,9 @@ expression an expression of the neutral:
    seated over them again (:func:`facesynth.fit.seat_eyelids`).
 
 Teeth, gums and tongue, the mouth's lining and the lashes keep the expression's positions (the
-fit and the teeth seating placed them for that expression).
+fit and the teeth seating placed them for that expression), except that the lining and the upper
+gums are seated behind the lips again where the lips moved back towards the neutral's
+(:func:`facesynth.fit.teeth.seat_mouth_inside`).
 """
 
 from __future__ import annotations
@@ -49,6 +51,7 @@ from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.expression.model import Expression, Subject
 from facesynth.fit.eyelids import seat_eyelids
+from facesynth.fit.teeth import seat_mouth_inside
 from facesynth.geometry import cubic_ramp, similarity_align
 from facesynth.rotation import rodrigues, rotation_angle_deg
 from facesynth.template import Template
@@ -223,7 +226,8 @@ def align_to_neutral(
         seen_share = cubic_ramp(2.0 * _smooth(seen_b.astype(np.float64), template, SEEN_RINGS) - 0.5)
     measured = seen_share * cubic_ramp((reach - STILL_CM) / (MEASURED_CM - STILL_CM))
     kept = np.where(skin, 1.0 - (1.0 - motion) * (1.0 - measured), motion)
-    out = seat_eyelids(template, n + kept[:, None] * d).vertices
+    # The lips moved part way back to the neutral's, the mouth's inside did not: seated again.
+    out = seat_eyelids(template, seat_mouth_inside(template, n + kept[:, None] * d).vertices).vertices
     named = dict(zip(_expression_names(), (float(x) for x in weights), strict=True))
     return AlignedExpression(out, scale, R, t, rms, len(used), named, kept, unseen)
 

@@ -254,9 +254,17 @@ def _person_edge(mask: B, start: F64, normal: F64, reach: float, *, frame_bound:
         # as likely long hair, shoulders or an arm (nersemble-038's hair to the right edge of
         # its left view pulled the cheek 45 px out).
         outward = t >= 0
-        to_edge = np.all(person[:, outward] | ~inside_image[:, outward], axis=1) & (yi[:, -1] < 0)
-        last = np.where(inside_image[:, outward], t[outward][None, :], -np.inf).max(axis=1)
-        out = np.where(np.isnan(out) & to_edge & (last > 0), last, out)
+        inside_out = inside_image[:, outward]
+        # The first sample beyond the image must be beyond its top edge, between its sides
+        # (near a top corner a ray can leave through a side).
+        first_out = np.argmin(inside_out, axis=1)
+        leaves_image = ~inside_out[np.arange(len(start)), first_out]
+        rows = np.arange(len(start))
+        x_out, y_out = xi[:, outward][rows, first_out], yi[:, outward][rows, first_out]
+        through_top = leaves_image & (y_out < 0) & (x_out >= 0) & (x_out < w)
+        person_on = np.all(person[:, outward] | ~inside_out, axis=1)
+        last = np.where(inside_out, t[outward][None, :], -np.inf).max(axis=1)
+        out = np.where(np.isnan(out) & through_top & person_on & (last > 0), last, out)
     return out
 
 
@@ -271,7 +279,7 @@ def silhouette_marks(
     max_shift: float = 0.08,
     contour_px: float = 2.5,
     edges: tuple[NDArray[np.int64], NDArray[np.int64]] | None = None,
-    frame_bound: bool = False,
+    frame_bound: bool = True,
 ) -> SilhouetteMarks:
     """Where the model's outline in one photograph should go: see the module's steps 1-3.
 
@@ -282,7 +290,7 @@ def silhouette_marks(
         mask: (H, W) bool the person mask (camera.height, camera.width).
         allowed: (V,) bool the vertices that may be marked (:func:`silhouette_vertices`).
         edges: ``triangles``' shared edges and their triangle pairs, when already computed.
-        frame_bound: see :class:`SilhouetteOptions`.
+        frame_bound: see :class:`SilhouetteOptions` (the same default).
 
     Raises:
         InputError: a mask whose shape is not the camera's image.

@@ -20,7 +20,7 @@ vertex back behind the skin where its triangles are less than a lip's thickness 
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -252,20 +252,23 @@ class InsideSeating:
     Attributes:
         vertices: (V, 3) float64 the mesh with the mouth's inside behind the lips.
         moved: part name -> how many of its vertices moved back.
-        depth_cm: part name -> how far in front of the skin the worst of its points was (0 if
-            none was).
+        depth_cm: part name -> how far in front of the skin the worst of its points that had
+            come through the lips was (less than :data:`LIP_THICKNESS_CM`; 0 if none had).
+        left: part name -> how many of its points were still through the lips after
+            :data:`INSIDE_ROUNDS` rounds (0 when seated).
     """
 
     vertices: F64
     moved: dict[str, int]
     depth_cm: dict[str, float]
+    left: dict[str, int] = field(default_factory=dict)
 
 
 def mouth_inside_vertices(template: Template) -> dict[str, I64]:
     """Part name -> the vertices of :data:`INSIDE_PARTS` that must stay behind the lips: all of
     the mouth's socket; of the gums and tongue those above the bite (half way between the
-    upper teeth's lowest vertex and the lower teeth's highest, in the template). Empty for a
-    template without those parts."""
+    upper teeth's lowest vertex and the lower teeth's highest, in the template; none of them in
+    a template without both rows of teeth). Empty for a template without those parts."""
     out: dict[str, I64] = {}
     if not all(p in template.parts for p in INSIDE_PARTS):
         return out
@@ -298,29 +301,38 @@ def seat_mouth_inside(
     point of it (a vertex, a triangle's centre or an edge's middle) is in front of the skin
     around the mouth in a view of :data:`INSIDE_VIEWS_DEG`, by more than :data:`TOLERANCE_CM`
     and less than :data:`LIP_THICKNESS_CM`, its vertices go straight back along the head's
-    forward axis until it is ``clearance_cm`` behind it (a few rounds). A triangle whose corners
-    are all behind the skin can still cross it at the lips' line, a crease: hence the centres and
-    middles. ``vertices``: (V, 3) float64, template topology; nothing else moves."""
+    forward axis until it is about ``clearance_cm`` behind it (a few rounds; the clearance is
+    added once). A triangle whose corners are all behind the skin can still cross it at the
+    lips' line, a crease: hence the centres and middles, of the part's own triangles and of those
+    stitching it to the face. ``vertices``: (V, 3) float64, template topology; only the part's
+    vertices move."""
     V = as_array(vertices, "vertices", template.vertices.shape, finite=True).copy()
     if not (np.isfinite(clearance_cm) and clearance_cm >= 0):
         raise InputError(f"clearance_cm: expected a length >= 0, got {clearance_cm!r}")
     parts = mouth_inside_vertices(template)
     moved = dict.fromkeys(parts, 0)
     depth = dict.fromkeys(parts, 0.0)
+    left: dict[str, int] = dict.fromkeys(parts, 0)
     if not parts:
-        return InsideSeating(vertices=V, moved=moved, depth_cm=depth)
+        return InsideSeating(vertices=V, moved=moved, depth_cm=depth, left=left)
     cameras, depths, forward = _renders(template, V, INSIDE_VIEWS_DEG)  # the skin does not move
     triangles = template.triangles.astype(np.int64)
     for name, ids in parts.items():
         member = np.zeros(len(V), dtype=bool)
         member[ids] = True
-        tri = triangles[member[triangles].all(axis=1)]
+        # Its own triangles and those that stitch it to the rest (the socket to the lips): the
+        # stitches stretch as the part moves, and cross the lips' line as much.
+        tri = triangles[member[triangles].any(axis=1)]
         ever = np.zeros(len(V), dtype=bool)
-        for round_ in range(INSIDE_ROUNDS):
+        left[name] = 0
+        for round_ in range(INSIDE_ROUNDS + 1):
             points, owners = _inside_samples(V, ids, tri)
             ahead = np.max([np.nan_to_num(a, nan=-np.inf) for a in _ahead(cameras, depths, points)], axis=0)
             through = (ahead > TOLERANCE_CM) & (ahead < LIP_THICKNESS_CM)
             if not through.any():
+                break
+            if round_ == INSIDE_ROUNDS:
+                left[name] = int(through.sum())
                 break
             if round_ == 0:
                 depth[name] = float(ahead[through].max())
@@ -331,8 +343,10 @@ def seat_mouth_inside(
                 for column in owner.T:
                     np.maximum.at(need, column, hit)
                 start += len(owner)
+            need[~member] = 0.0
             go = need > 0
+            # The clearance once: a later round only makes up what an oblique ray still sees.
+            V[go] -= (need[go] + np.where(ever[go], 0.0, clearance_cm))[:, None] * forward
             ever |= go
-            V[go] -= (need[go] + clearance_cm)[:, None] * forward
         moved[name] = int(ever.sum())
-    return InsideSeating(vertices=V, moved=moved, depth_cm=depth)
+    return InsideSeating(vertices=V, moved=moved, depth_cm=depth, left=left)

@@ -292,6 +292,8 @@ def _blend_select(
     sel_w = np.zeros(N)
     sel_c = np.zeros((N, 3))
     for k, (photo, zbuf, feather) in enumerate(views):
+        if tick:
+            tick(f"blend {photo.name}")
         if not (label == k).any():
             continue
         gain, offset = corrections[photo.name]
@@ -299,27 +301,32 @@ def _blend_select(
         m = w * share(label == k)
         sel_w += m
         sel_c += m[:, None] * (c * gain + offset)
-        if tick:
-            tick(f"blend {photo.name}")
     seen = sel_w > 0
     acc_c[seen] = acc_w[seen, None] * (sel_c[seen] / sel_w[seen, None])
 
 
 class _SurfaceSmoother:
     """Gaussian smoothing of a per-point indicator over surface points ((N, 3), centimetres),
-    by splatting into a voxel grid of half the Gaussian's width, blurring (normalised by the
-    points' own density, so the border of the point set is not darkened) and reading back
-    trilinearly. 3D neighbourhoods stand in for the surface's: the width is a few millimetres,
-    far below the head's curvature radius and the gaps between its sheets (lips, lids)."""
+    by splatting into a voxel grid of half the Gaussian's width (coarser where that would
+    exceed :attr:`MAX_VOXELS`), blurring (normalised by the points' own density, so the border
+    of the point set is not darkened) and reading back trilinearly. 3D neighbourhoods stand in
+    for the surface's: the Gaussian is cut at 3 widths (9 mm at the blend's 3 mm), far below
+    the head's curvature radius but more than the gap between closed lips or a lid and its
+    eyeball, whose two sides then share their mix (both mostly take the same photograph).
+    ``points``: (N, 3), N >= 1."""
 
     CELLS_PER_SIGMA = 2.0
+    MAX_VOXELS = 2**26
 
     def __init__(self, points: F64, sigma_cm: float) -> None:
-        cell = sigma_cm / self.CELLS_PER_SIGMA
         lo = points.min(axis=0) - 3 * sigma_cm
+        extent = points.max(axis=0) + 3 * sigma_cm - lo
+        cell = sigma_cm / self.CELLS_PER_SIGMA
+        cell = max(cell, float(np.prod(extent + cell) / self.MAX_VOXELS) ** (1 / 3))
+        self._sigma_cells = sigma_cm / cell
         self._coords = ((points - lo) / cell).T
         self._index = tuple(np.rint(self._coords).astype(np.int64))
-        self._shape = tuple(int(i.max()) + 1 + int(np.ceil(3 * self.CELLS_PER_SIGMA)) for i in self._index)
+        self._shape = tuple(int(i.max()) + 1 + int(np.ceil(3 * self._sigma_cells)) for i in self._index)
         self._density = self._blur(np.ones(len(points)))
 
     def _blur(self, values: F64) -> F64:
@@ -327,7 +334,7 @@ class _SurfaceSmoother:
 
         grid = np.zeros(self._shape, dtype=np.float32)
         np.add.at(grid, self._index, values.astype(np.float32))
-        grid = gaussian_filter(grid, self.CELLS_PER_SIGMA, mode="constant", truncate=3.0)
+        grid = gaussian_filter(grid, self._sigma_cells, mode="constant", truncate=3.0)
         return np.asarray(map_coordinates(grid, self._coords, order=1, mode="nearest"), dtype=np.float64)
 
     def __call__(self, indicator: NDArray[np.bool_]) -> F64:
