@@ -221,3 +221,16 @@ def test_hair_cut_off_by_the_frame_pulls_the_outline_to_the_edge(head: Head, tem
     unbound = silhouette_marks(cam, head.truth, tris, side, allowed, frame_bound=False)
     np.testing.assert_array_equal(sideways.vertex, unbound.vertex)
     np.testing.assert_array_equal(sideways.target_px, unbound.target_px)
+
+
+def test_a_ray_out_through_the_side_near_a_top_corner_bounds_nothing() -> None:
+    from facesynth.fit.silhouette import _person_edge
+
+    mask = np.zeros((100, 100), dtype=bool)
+    mask[:60, :60] = True  # the person fills the top-left corner
+    up = np.array([[0.0, -1.0]])
+    side = np.array([[-0.9, -0.44]]) / np.hypot(0.9, 0.44)
+    starts = np.array([[30.0, 10.0]])
+    assert _person_edge(mask, starts, up, 30.0, frame_bound=True)[0] == pytest.approx(10.0, abs=0.6)
+    assert np.isnan(_person_edge(mask, starts, up, 30.0)[0])
+    assert np.isnan(_person_edge(mask, np.array([[3.0, 10.0]]), side, 30.0, frame_bound=True)[0])
