@@ -44,7 +44,7 @@ import numpy as np
 from facesynth.camera import Camera
 from facesynth.camera_file import load_cameras
 from facesynth.geometry import similarity_align
-from facesynth.images import save_image
+from facesynth.images import Photo, save_image
 from facesynth.project import add_photos, build_project, init_project
 from facesynth.project.holdout import (
     HoldoutResult,
@@ -53,8 +53,10 @@ from facesynth.project.holdout import (
     save_side_by_side,
     score_render,
 )
+from facesynth.render import TexturedMesh
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import lps_scene
+from facesynth.template import Template
 from facesynth.texture import BLENDS
 from facesynth.texture.metrics import BAND_EDGES_PX, BandDetail, detail_by_band
 
@@ -137,27 +139,39 @@ def main() -> None:
         print(f"{key[0]:>5} {key[1]:>10} {key[2]:>8} {cells}")
 
 
+def _built(root: Path) -> tuple[Template, TexturedMesh, list[Photo]]:
+    """The template, the built neutral mesh and the photographs it was built from."""
+    from facesynth.project.locate import model_photos
+    from facesynth.project.model import load_project
+    from facesynth.template import load_template
+
+    project = load_project(root)
+    folder = project.folder("neutral")
+    template = load_template()
+    mesh = TexturedMesh.from_template(template, folder.read_vertices())
+    return template, mesh, model_photos(project, "neutral", folder.load_cameras())
+
+
 def _same_mesh_rows(
     root: Path, camera: Camera, reference: HoldoutResult
 ) -> list[tuple[str, str, str, HoldoutScore]]:
     """The 16-view build's mesh textured from all its photographs and from the 3 of the small
-    set, each blend, rendered with ``camera`` and scored over ``reference``'s regions."""
-    from facesynth.project.locate import model_photos
-    from facesynth.project.model import load_project
+    set (each set registered on its own, as the build would), each blend, rendered with
+    ``camera`` and scored over ``reference``'s regions."""
     from facesynth.render import render_textured
-    from facesynth.template import load_template
     from facesynth.texture.materials import template_textures
+    from facesynth.texture.registration import register_photos
 
-    project = load_project(root)
-    folder = project.folder("neutral")
-    photos = model_photos(project, "neutral", folder.load_cameras())
+    template, mesh, photos = _built(root)
     few = {f"az{v[0]:.0f}_el{v[1]:.0f}" for v in THREE}
     subsets = {"16 (same mesh)": photos, "3 (same mesh)": [p for p in photos if Path(p.name).stem in few]}
-    template, vertices = load_template(), folder.read_vertices()
     rows: list[tuple[str, str, str, HoldoutScore]] = []
     for label, subset in subsets.items():
+        registered = register_photos(mesh, subset).photos
         for blend in BLENDS:
-            mesh, textures = template_textures(template, vertices, subset, 1024, blend=blend)
+            _, textures = template_textures(
+                template, mesh.vertices, registered, 1024, blend=blend, register=False
+            )
             render, coverage = render_textured(camera, mesh, {n: t.texture for n, t in textures.items()})
             score = score_render(render, coverage, reference.photo, reference.region, reference.inner)
             rows.append((label, blend, "true", score))
@@ -166,26 +180,18 @@ def _same_mesh_rows(
 
 def _view_dependent_score(root: Path, camera: Camera, reference: HoldoutResult) -> HoldoutScore:
     """The build rendered view-dependently with ``camera``, scored over ``reference``'s regions."""
-    from facesynth.project.locate import model_photos
-    from facesynth.project.model import load_project
-    from facesynth.render import TexturedMesh
-    from facesynth.template import load_template
     from facesynth.texture.materials import template_textures
     from facesynth.texture.parts import part_photos
     from facesynth.texture.registration import register_photos
     from facesynth.texture.view_dependent import ViewDependentRenderer
 
-    project = load_project(root)
-    folder = project.folder("neutral")
-    template, vertices = load_template(), folder.read_vertices()
-    photos = model_photos(project, "neutral", folder.load_cameras())
-    _, textures = template_textures(template, vertices, photos, 1024)
-    mesh = TexturedMesh.from_template(template, vertices)
+    template, mesh, photos = _built(root)
     registered = register_photos(mesh, photos).photos
+    _, textures = template_textures(template, mesh.vertices, registered, 1024, register=False)
     renderer = ViewDependentRenderer(
         mesh,
         registered,
-        triangle_photos=part_photos(template, vertices, registered, triangles=mesh.triangles),
+        triangle_photos=part_photos(template, mesh.vertices, registered, triangles=mesh.triangles),
     )
     render, coverage = renderer.render(camera, fallback_texture={n: t.texture for n, t in textures.items()})
     return score_render(render, coverage, reference.photo, reference.region, reference.inner)

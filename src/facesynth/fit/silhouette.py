@@ -257,9 +257,9 @@ def _person_edge(mask: B, start: F64, normal: F64, reach: float, *, frame_bound:
         inside_out = inside_image[:, outward]
         # The first sample beyond the image must be beyond its top edge, between its sides
         # (near a top corner a ray can leave through a side).
-        first_out = np.argmin(inside_out, axis=1)
-        leaves_image = ~inside_out[np.arange(len(start)), first_out]
         rows = np.arange(len(start))
+        first_out = np.argmin(inside_out, axis=1)
+        leaves_image = ~inside_out[rows, first_out]
         x_out, y_out = xi[:, outward][rows, first_out], yi[:, outward][rows, first_out]
         through_top = leaves_image & (y_out < 0) & (x_out >= 0) & (x_out < w)
         person_on = np.all(person[:, outward] | ~inside_out, axis=1)

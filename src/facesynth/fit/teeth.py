@@ -161,11 +161,17 @@ def _ahead(cameras: list[Camera], depths: list[F64], points: F64) -> list[F64]:
     return out
 
 
+def _worst_ahead(cameras: list[Camera], depths: list[F64], points: F64) -> F64:
+    """(N,) how far each point is in front of the skin in the view where it is furthest
+    (:func:`_ahead`); -inf where no view has skin behind it."""
+    out: F64 = np.max([np.nan_to_num(a, nan=-np.inf) for a in _ahead(cameras, depths, points)], axis=0)
+    return out
+
+
 def _depth_ahead(cameras: list[Camera], depths: list[F64], points: F64) -> float:
     """How far the points reach in front of the skin, worst over the views; <= 0 when the skin
     hides them all (-inf when no view has skin behind any of them)."""
-    worst = [float(np.nanmax(a)) for a in _ahead(cameras, depths, points) if not np.all(np.isnan(a))]
-    return max(worst, default=-np.inf)
+    return float(_worst_ahead(cameras, depths, points).max(initial=-np.inf))
 
 
 def _renders(
@@ -184,8 +190,7 @@ def _in_front(template: Template, V: F64, cameras: list[Camera], depths: list[F6
     out = {}
     for name in TEETH_GROUPS:
         if name in template.rigid_groups:
-            ahead = _ahead(cameras, depths, V[template.rigid_groups[name]])
-            seen = np.any([np.nan_to_num(a, nan=-np.inf) > TOLERANCE_CM for a in ahead], axis=0)
+            seen = _worst_ahead(cameras, depths, V[template.rigid_groups[name]]) > TOLERANCE_CM
             out[name] = float(seen.mean())
     return out
 
@@ -285,13 +290,10 @@ def mouth_inside_vertices(template: Template) -> dict[str, I64]:
     return out
 
 
-def _inside_samples(V: F64, ids: I64, tri: I64) -> tuple[F64, list[I64]]:
-    """Points to test of a part: its vertices, its triangles' centres and their edges' middles;
-    and for each point the vertices it belongs to ((n, k) index arrays, one per kind)."""
-    edges = [tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]
-    owners = [ids[:, None], tri, *edges]
-    points = np.concatenate([V[o].mean(axis=1) for o in owners])
-    return points, owners
+def _inside_owners(ids: I64, tri: I64) -> list[I64]:
+    """The points to test of a part, as the vertices each is the mean of ((n, k) index arrays,
+    one per kind): its vertices, its triangles' centres and their edges' middles."""
+    return [ids[:, None], tri, tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]
 
 
 def seat_mouth_inside(
@@ -312,7 +314,7 @@ def seat_mouth_inside(
     parts = mouth_inside_vertices(template)
     moved = dict.fromkeys(parts, 0)
     depth = dict.fromkeys(parts, 0.0)
-    left: dict[str, int] = dict.fromkeys(parts, 0)
+    left = dict.fromkeys(parts, 0)
     if not parts:
         return InsideSeating(vertices=V, moved=moved, depth_cm=depth, left=left)
     cameras, depths, forward = _renders(template, V, INSIDE_VIEWS_DEG)  # the skin does not move
@@ -323,11 +325,11 @@ def seat_mouth_inside(
         # Its own triangles and those that stitch it to the rest (the socket to the lips): the
         # stitches stretch as the part moves, and cross the lips' line as much.
         tri = triangles[member[triangles].any(axis=1)]
+        owners = _inside_owners(ids, tri)
         ever = np.zeros(len(V), dtype=bool)
-        left[name] = 0
         for round_ in range(INSIDE_ROUNDS + 1):
-            points, owners = _inside_samples(V, ids, tri)
-            ahead = np.max([np.nan_to_num(a, nan=-np.inf) for a in _ahead(cameras, depths, points)], axis=0)
+            points = np.concatenate([V[o].mean(axis=1) for o in owners])
+            ahead = _worst_ahead(cameras, depths, points)
             through = (ahead > TOLERANCE_CM) & (ahead < LIP_THICKNESS_CM)
             if not through.any():
                 break
