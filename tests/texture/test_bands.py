@@ -22,16 +22,18 @@ from facesynth.texture.atlas import blend_points, prepare_views, texel_surface
 # 0.912 against 0.884 with dlib's landmarks since the skin fill and the outline's colour trust,
 # 0.900 against 0.830 before them; with MediaPipe's, 0.946 against 0.934: the better the
 # photographs are in register, the less the paper's average blurs and the less there is to
-# gain) ...
+# gain; 0.961 against 0.935 since the bands are split on the surface) ...
 MIN_SHARPER = 1.005
 # ... keeps most of the photograph's gradient energy in the inner face ...
-MIN_SHARPNESS = 0.88
+MIN_SHARPNESS = 0.94
 # ... and reproduces the held-out view no worse than it, within this (dB). The selection blend
-# (each patch from its best photograph alone) is sharper still, by this factor over the
-# multi-band (measured on this test's build: 0.958 against 0.946, 27.09 dB both), within the
-# same slack.
+# (each patch from its best photograph alone) is sharper than the paper's too, by the same
+# factor (measured on this test's build: 0.958, 27.09 dB; the multi-band 0.961, 27.10 dB).
 PSNR_SLACK_DB = 0.3
-MIN_SELECT_SHARPER = 1.005
+# With the photographs in perfect register the multi-band blend must not lose to the paper's
+# average: sharpness (ratio) and PSNR (dB) within these.
+IN_REGISTER_SLACK = 0.005
+IN_REGISTER_SLACK_DB = 0.1
 
 
 @given(st.floats(0.5, 6.0), st.integers(0, 2**31 - 1))
@@ -61,8 +63,7 @@ def test_one_photograph_gives_the_same_texture_either_way(scene) -> None:  # typ
 def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     """The LPS scan built from three of its renders (cameras and shape recovered, a few pixels
     out of register), rendered into a fourth: the multi-band texture keeps more of the detail
-    than the paper's average, and reproduces the view as faithfully; the selection blend keeps
-    more still."""
+    than the paper's average, and reproduces the view as faithfully; so does the selection blend."""
     files = []
     for photo in scene.photos:
         files.append(tmp_path / f"{photo.name}.png")
@@ -81,10 +82,34 @@ def test_a_built_head_textures_sharper_in_bands(scene, tmp_path: Path) -> None: 
     assert sharp["multiband"] >= MIN_SHARPNESS, sharp
     db = {b: s.psnr_db for b, s in scores.items()}
     assert db["multiband"] >= db["paper"] - PSNR_SLACK_DB, db
-    assert sharp["select"] >= MIN_SELECT_SHARPER * sharp["multiband"], sharp
+    assert sharp["select"] >= MIN_SHARPER * sharp["paper"], sharp
     assert db["select"] >= db["paper"] - PSNR_SLACK_DB, db
 
 
 def test_an_unknown_blend_is_refused(scene) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(InputError, match="blend"):
         extract_atlas(scene.mesh, scene.photos[:1], size=64, blend="median")  # type: ignore[arg-type]
+
+
+def test_in_register_the_bands_lose_nothing(scene) -> None:  # type: ignore[no-untyped-def]
+    """The scan's own mesh and true cameras (photographs in perfect register): the multi-band
+    texture rendered into a held-out view is as sharp and as faithful as the paper's average,
+    which has nothing to blur there. (Bands split in each photograph's own pixels did not add
+    back up: a Gaussian of a few pixels covers more of the surface in an oblique photograph, so
+    the render lost 1.3 dB to the paper's here.)"""
+    import cv2
+
+    from facesynth.render import render_textured
+    from facesynth.texture.metrics import gradient_energy, psnr
+
+    held = scene.photos[4]
+    renders = {}
+    for blend in ("paper", "multiband"):
+        tex = extract_atlas(scene.mesh, scene.photos[:4], size=1024, blend=blend).texture
+        renders[blend], coverage = render_textured(held.camera, scene.mesh, tex)
+    # The covered face and head away from the outline (where the background comes in).
+    inside = cv2.erode((coverage > 0.99).astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    sharp = {b: gradient_energy(r, inside) / gradient_energy(held.image, inside) for b, r in renders.items()}
+    db = {b: psnr(r, held.image, inside) for b, r in renders.items()}
+    assert sharp["multiband"] >= sharp["paper"] - IN_REGISTER_SLACK, sharp
+    assert db["multiband"] >= db["paper"] - IN_REGISTER_SLACK_DB, db

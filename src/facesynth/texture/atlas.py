@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Literal, get_args
 
 import numpy as np
@@ -25,18 +25,20 @@ TextureBlend = Literal["multiband", "select", "paper"]
 BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
 
 # The multi-band blend (Burt & Adelson 1983; for textures from photographs, Baumberg 2002): each
-# photograph is split at a Gaussian of this standard deviation (its pixels) into a low band,
-# blended with the paper's weights (§3.2), and the detail above it, taken per texel from the
-# photographs weighted by m_k ** DETAIL_POWER, i.e. nearly all from the best-placed one. Cameras
+# surface point's colour from the photographs weighted by m_k ** DETAIL_POWER (nearly all from
+# the best-placed one), its low band, a Gaussian over the surface of this standard deviation in
+# the best photograph's pixels, replaced by the low band of the paper's blend (§3.2). Cameras
 # and shape err by a few pixels between photographs: averaged, the detail of the eyes and mouth
 # ghosts; taken from one photograph it stays sharp, while the low band still hides the seams.
-# Measured (benchmarks/accuracy_many_views.py's builds, photographs registered, held-out
-# sharpness / PSNR): 16 views: paper 0.660 / 23.06 dB; sigma 2, power 8: 0.672 / 23.07;
-# 4, 32: 0.693 / 23.09; 8, 64: 0.718 / 23.06. 3 views: paper 0.744 / 23.06; 4, 32: 0.802 /
-# 23.03; 8, 64: 0.839 / 23.02. But with the true cameras and shape (the LPS scan's own renders)
-# the wider detail band costs PSNR, where the best photograph changes from texel to texel:
-# 43.43 dB with the paper's blend, 43.41 at 2, 8; 42.78 at 4, 32; 40.08 at 8, 64. 4, 32 is
-# the compromise kept.
+# The bands are split on the surface, not in each photograph: a Gaussian of a few pixels covers
+# more of the surface in an oblique photograph than in a frontal one, so photograph-space bands
+# of different views did not add back up. Measured with the true shape and cameras (the LPS
+# scan's own mesh, benchmarks/accuracy_many_views.py's 16 views, 2048² texture, held-out view;
+# PSNR / sharpness): paper 43.01 dB / 0.955, photograph-space bands 41.81 / 0.933, surface
+# bands 43.41 / 0.965. On the builds (cameras and shape recovered, held-out camera located):
+# 16 views 26.49 dB / 0.897 -> 26.49 / 0.926, 3 views 24.77 / 0.924 -> 24.69 / 0.949 (the paper's
+# blend 26.62 / 0.899 and 24.59 / 0.922). Earlier, with photograph-space bands, sigma 2, 4 and 8
+# with powers 8, 32 and 64 were tried on these builds: 4, 32 was the compromise kept.
 BAND_SIGMA_PX = 4.0
 DETAIL_POWER = 32.0
 
@@ -125,8 +127,6 @@ def _contribution(
 
 
 PreparedView = tuple[Photo, F64, F64]
-# A photograph's (low, detail) images for the multi-band blend (:func:`split_bands`).
-Bands = tuple[F32, F32]
 
 
 def push_pull_fill(image: NDArray[np.floating], known: NDArray[np.bool_]) -> NDArray[np.floating]:
@@ -170,13 +170,11 @@ def blend_points(
     allowed: NDArray[np.int64] | None = None,
     tick: Callable[[str], None] | None = None,
     blend: TextureBlend = "paper",
-    bands: Sequence[Bands] | None = None,
 ) -> tuple[F64, F64, dict[str, tuple[F64, F64]]]:
     """Sums ``sum m_k`` (N,) and ``sum m_k (g_k I_k + o_k)`` (N, 3) over the photographs, for
     surface points with unit normals, and the colour corrections used (estimated from a random
     subset of the points unless given). With ``blend="multiband"`` the colour sums are those of
-    the multi-band blend (:data:`BAND_SIGMA_PX`): ``acc_c / acc_w`` is still the texel's colour;
-    ``bands``: each view's :func:`split_bands`, when already made (for another material)."""
+    the multi-band blend (:data:`BAND_SIGMA_PX`): ``acc_c / acc_w`` is still the texel's colour."""
     if blend not in BLENDS:
         raise InputError(f"blend: expected one of {BLENDS}, got {blend!r}")
     N = len(points)
@@ -197,9 +195,7 @@ def blend_points(
     acc_w = np.zeros(N)
     acc_c = np.zeros((N, 3))
     if blend == "multiband":
-        if bands is None:
-            bands = [split_bands(view[0].image) for view in views]
-        _blend_bands(points, normals, views, bands, corrections, allowed, acc_w, acc_c, tick)
+        _blend_bands(points, normals, views, corrections, allowed, acc_w, acc_c, tick)
         return acc_w, acc_c, corrections
     if blend == "select":
         _blend_select(points, normals, views, corrections, allowed, acc_w, acc_c, tick)
@@ -229,36 +225,50 @@ def _blend_bands(
     points: F64,
     normals: F64,
     views: Sequence[PreparedView],
-    bands: Sequence[Bands],
     corrections: dict[str, tuple[F64, F64]],
     allowed: NDArray[np.int64] | None,
     acc_w: F64,
     acc_c: F64,
     tick: Callable[[str], None] | None,
+    sigma_px: float = BAND_SIGMA_PX,
 ) -> None:
     """The multi-band blend into ``acc_w``, ``acc_c`` (see :data:`BAND_SIGMA_PX`): on return
-    ``acc_c / acc_w`` is the low bands' paper blend plus the detail of the best views."""
+    ``acc_w`` is the paper's ``sum_k m_k`` and ``acc_c / acc_w`` the colour of the best views
+    (``m_k ** DETAIL_POWER``) with its low band, a Gaussian over the surface, replaced by that of
+    the paper's blend. The bands are split on the surface, not in each photograph: a Gaussian
+    of a few pixels covers more of the surface in an oblique photograph than in a frontal one,
+    so photograph-space bands of different views do not add back up to the surface's colour."""
     N = len(points)
-    detail_w = np.zeros(N)
-    detail_c = np.zeros((N, 3))
-    for k, ((photo, zbuf, feather), (low, detail)) in enumerate(zip(views, bands, strict=True)):
+    if N == 0:
+        return
+    sharp_w = np.zeros(N)
+    sharp_c = np.zeros((N, 3))
+    best = np.zeros(N)
+    footprint = np.zeros(N)  # centimetres per pixel of the best-placed photograph
+    for k, (photo, zbuf, feather) in enumerate(views):
         gain, offset = corrections[photo.name]
-        w, c_low = _contribution(
-            replace(photo, image=low), zbuf, feather, points, normals, store=True, allowed=allowed, bit=k
-        )
-        _, c_detail = _contribution(
-            replace(photo, image=detail), zbuf, feather, points, normals, store=True, allowed=allowed, bit=k
-        )
+        w, c = _contribution(photo, zbuf, feather, points, normals, store=True, allowed=allowed, bit=k)
         w64 = w.astype(np.float64)
+        colour = c * gain + offset
         acc_w += w64
-        acc_c += w64[:, None] * (c_low * gain + offset)
+        acc_c += w64[:, None] * colour
         sharp = w64**DETAIL_POWER
-        detail_w += sharp
-        detail_c += sharp[:, None] * (c_detail * gain)
+        sharp_w += sharp
+        sharp_c += sharp[:, None] * colour
+        better = w64 > best
+        cam = photo.camera
+        footprint[better] = (points[better] @ cam.R[2] + cam.t[2]) / cam.f
+        best[better] = w64[better]
         if tick:
             tick(f"blend {photo.name}")
-    seen = detail_w > 0
-    acc_c[seen] += acc_w[seen, None] * (detail_c[seen] / detail_w[seen, None])
+    seen = sharp_w > 0
+    if not seen.any():
+        return
+    sharp_colour = sharp_c[seen] / sharp_w[seen, None]
+    mean_colour = acc_c[seen] / acc_w[seen, None]
+    sigma_cm = sigma_px * float(np.median(footprint[seen]))
+    low = _SurfaceSmoother(points[seen], sigma_cm).mean(mean_colour - sharp_colour)
+    acc_c[seen] = acc_w[seen, None] * (sharp_colour + low)
 
 
 def _blend_select(
@@ -337,6 +347,11 @@ class _SurfaceSmoother:
         grid = gaussian_filter(grid, self._sigma_cells, mode="constant", truncate=3.0)
         return np.asarray(map_coordinates(grid, self._coords, order=1, mode="nearest"), dtype=np.float64)
 
+    def mean(self, values: F64) -> F64:
+        """(N, C) each point's Gaussian-weighted mean of the points' (N, C) ``values``."""
+        density = np.maximum(self._density, 1e-12)
+        return np.stack([self._blur(values[:, j]) / density for j in range(values.shape[1])], axis=1)
+
     def __call__(self, indicator: NDArray[np.bool_]) -> F64:
         """(N,) the indicator's share among the points around each point, in [0, 1]."""
         return np.clip(self._blur(indicator.astype(np.float64)) / np.maximum(self._density, 1e-12), 0.0, 1.0)
@@ -407,7 +422,6 @@ def extract_atlas(
     views: list[PreparedView] | None = None,
     corrections: dict[str, tuple[F64, F64]] | None = None,
     blend: TextureBlend = "multiband",
-    bands: Sequence[Bands] | None = None,
     fill: SurfaceFill | None = None,
 ) -> AtlasTexture:
     """Blend the photographs into a texture in ``mesh``'s UVs: ``T = sum m_k I_k / sum m_k``.
@@ -424,8 +438,7 @@ def extract_atlas(
 
     For meshes whose parts have their own textures (:func:`extract_material_textures`):
     ``triangles`` restricts the texture to a subset of triangles whose UVs are shifted by
-    ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`), ``corrections`` and
-    ``bands`` (:func:`split_bands`, one per view)
+    ``-uv_offset`` in u (a UDIM tile); ``views`` (:func:`prepare_views`) and ``corrections``
     reuse work done for another part.
 
     ``fill`` (:func:`facesynth.texture.fill.surface_fill`): colour on the mesh for what the
@@ -468,7 +481,7 @@ def extract_atlas(
 
     acc_w, acc_c, corrections = blend_points(
         points, normals, views, colour_consistency=colour_consistency, corrections=corrections,
-        allowed=allowed, tick=tick, blend=blend, bands=bands,
+        allowed=allowed, tick=tick, blend=blend,
     )  # fmt: skip
     if fill is None:
         texture, seen, weight = finish_texture(flat, acc_w, acc_c, size, min_weight)

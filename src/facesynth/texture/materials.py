@@ -67,7 +67,6 @@ def extract_material_textures(
     if occluder_triangles is not None:
         rejection = reject_occluders(mesh, views, occluder_triangles, triangle_photos)
         triangle_photos, occluded = rejection.triangle_photos, rejection.dropped
-    bands = [split_bands(p.image) for p in photos] if blend == "multiband" else None
     out: dict[str, AtlasTexture] = {}
     corrections = None
     fill = None
@@ -86,7 +85,6 @@ def extract_material_textures(
             corrections=corrections,
             triangle_photos=triangle_photos,
             blend=blend,
-            bands=bands,
             fill=fill,
         )
         corrections = atlas.corrections
