@@ -100,21 +100,16 @@ class BuildLog:
             self.echo(line)
 
 
-def _first_guess_reference(entry: ExpressionEntry) -> str:
-    """The view correlation matching starts from: the most frontal given hint, else the first
-    view (every view then is matched to it; any one works, a frontal one best)."""
+def _first_guess_reference(entry: ExpressionEntry, estimated: Mapping[str, tuple[float, float]]) -> str:
+    """The view correlation matching starts from (the others' landmarks are re-matched to its
+    along a chain of neighbours, so it should be the most frontal): the most frontal given hint,
+    else the most frontal by the (azimuth, elevation) ``estimated`` from each view's landmarks.
+    (The middle photograph in the list was used before: of 16 photographs listed row by row,
+    that was a 35 degree side view, whose re-matched marks cost the fit 0.7 mm on the LPS scan.)"""
     given = {v: p for v, p in entry.photos.items() if p.azimuth_deg is not None}
     if given:
         return min(given, key=lambda v: abs(given[v].azimuth_deg or 0.0) + abs(given[v].elevation_deg or 0.0))
-    return _middle_view(entry)
-
-
-def _middle_view(entry: ExpressionEntry) -> str:
-    names = list(entry.photos)
-    for preferred in ("middle", "centre", "center", "front", "frontal"):
-        if preferred in names:
-            return preferred
-    return names[len(names) // 2]
+    return min(estimated, key=lambda v: abs(estimated[v][0]) + abs(estimated[v][1]))
 
 
 # The build's consistency checks (issue 14): beyond these a result is reported with a warning
@@ -330,18 +325,16 @@ class Builder:
                 "points": face.points.tolist(),
                 "second_look": view in found.second_look,
             }
-        ref = _first_guess_reference(entry)
         half, search = scaled_window(float(np.median([d["box"][2] - d["box"][0] for d in raw.values()])))
+        estimated = {
+            view: hint_from_landmarks(detected[view], self.template, info.width, info.height, info.focal_px)
+            for view, info in images.items()
+        }
+        ref = _first_guess_reference(entry, estimated)
         rough = {}
-        for view, info in images.items():
+        for view in images:
             given = entry.photos[view].azimuth_deg
-            rough[view] = (
-                given
-                if given is not None
-                else hint_from_landmarks(
-                    detected[view], self.template, info.width, info.height, info.focal_px
-                )[0]
-            )
+            rough[view] = given if given is not None else estimated[view][0]
         views = consistent_views(grays, detected, ref, azimuth_deg=rough, half_size=half, search_px=search)
         for view, photo in entry.photos.items():
             az, el = photo.azimuth_deg, photo.elevation_deg
