@@ -101,15 +101,21 @@ class BuildLog:
 
 
 def _first_guess_reference(entry: ExpressionEntry, estimated: Mapping[str, tuple[float, float]]) -> str:
-    """The view correlation matching starts from (the others' landmarks are re-matched to its
-    along a chain of neighbours, so it should be the most frontal): the most frontal given hint,
-    else the most frontal by the (azimuth, elevation) ``estimated`` from each view's landmarks.
-    (The middle photograph in the list was used before: of 16 photographs listed row by row,
-    that was a 35 degree side view, whose re-matched marks cost the fit 0.7 mm on the LPS scan.)"""
+    """The view correlation matching starts from: the most frontal given hint, else, by the
+    (azimuth, elevation) ``estimated`` from each view's landmarks, the view that is frontal (the
+    detector reads it best) and central in azimuth (the others' marks are re-matched to its
+    along a chain of azimuth neighbours, shortest from the middle): the least
+    ``|az| + |el| + |az - median az|``. (The middle photograph of the list was used before: of
+    16 photographs listed row by row, that was a 35 degree side view, whose re-matched marks
+    cost the fit 0.45 mm on the LPS scan. Centrality breaks near-ties: UTwente's tongue-side
+    middle and right photographs are 4.4 and 4.1 degrees from frontal.)"""
     given = {v: p for v, p in entry.photos.items() if p.azimuth_deg is not None}
     if given:
         return min(given, key=lambda v: abs(given[v].azimuth_deg or 0.0) + abs(given[v].elevation_deg or 0.0))
-    return min(estimated, key=lambda v: abs(estimated[v][0]) + abs(estimated[v][1]))
+    middle = float(np.median([az for az, _ in estimated.values()]))
+    return min(
+        estimated, key=lambda v: abs(estimated[v][0]) + abs(estimated[v][1]) + abs(estimated[v][0] - middle)
+    )
 
 
 # The build's consistency checks (issue 14): beyond these a result is reported with a warning
