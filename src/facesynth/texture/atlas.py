@@ -41,6 +41,11 @@ BLENDS: tuple[TextureBlend, ...] = get_args(TextureBlend)
 # with powers 8, 32 and 64 were tried on these builds: 4, 32 was the compromise kept.
 BAND_SIGMA_PX = 4.0
 DETAIL_POWER = 32.0
+# The low band's Gaussian is sampled on a voxel grid of at most this many cells: for photographs
+# of 1024² the band's 4 px is about a millimetre on the face, and a finer grid costs seconds
+# (benchmarks/bench_texture.py, 2048² from 5 photographs: 7.2 s at 2^26 cells, 4.3 s at 2^24;
+# 3.2 s with the photograph-space bands) for a band that is only ever low.
+BAND_MAX_VOXELS = 2**24
 
 # The selection blend (view selection as in Lempitsky & Ivanov 2007 and Waechter et al. 2014,
 # without their Markov random field): every band of a surface point from the photograph with the
@@ -50,8 +55,10 @@ DETAIL_POWER = 32.0
 # equally well. The low band of the multi-band blend still averages the photographs' coarse
 # structure (brows, lid creases), which misregistration blurs too; here nothing is averaged but
 # at the borders. Measured (benchmarks/accuracy_many_views.py, landmarks-located held-out camera,
-# sharpness / PSNR): 16 views multiband 0.897 / 26.49 dB, select 0.930 / 26.42 (a 0.6 cm fade:
-# 0.924 / 26.43); 3 views 0.924 / 24.77, select 0.947 / 24.75. On real photographs (UTwente
+# sharpness / PSNR; the multi-band's bands then split in each photograph): 16 views multiband
+# 0.897 / 26.49 dB, select 0.930 / 26.42 (a 0.6 cm fade: 0.924 / 26.43); 3 views 0.924 / 24.77,
+# select 0.947 / 24.75. With the bands split on the surface the two are near (16 views, true
+# held-out camera: multiband 0.955 / 28.17 dB, select 0.961 / 28.04). On real photographs (UTwente
 # subject1 from two views, the third held out, and nersemble-038) sharper by -0.005 to +0.011
 # but 0.02-0.42 dB further from the held-out photograph (mean 27.23 against 27.39 dB): where two
 # photographs disagree in light and register, a border shows what an average would hide. So it
@@ -267,7 +274,7 @@ def _blend_bands(
     sharp_colour = sharp_c[seen] / sharp_w[seen, None]
     mean_colour = acc_c[seen] / acc_w[seen, None]
     sigma_cm = sigma_px * float(np.median(footprint[seen]))
-    low = _SurfaceSmoother(points[seen], sigma_cm).mean(mean_colour - sharp_colour)
+    low = _SurfaceSmoother(points[seen], sigma_cm, BAND_MAX_VOXELS).mean(mean_colour - sharp_colour)
     acc_c[seen] = acc_w[seen, None] * (sharp_colour + low)
 
 
@@ -328,11 +335,11 @@ class _SurfaceSmoother:
     CELLS_PER_SIGMA = 2.0
     MAX_VOXELS = 2**26
 
-    def __init__(self, points: F64, sigma_cm: float) -> None:
+    def __init__(self, points: F64, sigma_cm: float, max_voxels: int = MAX_VOXELS) -> None:
         lo = points.min(axis=0) - 3 * sigma_cm
         extent = points.max(axis=0) + 3 * sigma_cm - lo
         cell = sigma_cm / self.CELLS_PER_SIGMA
-        cell = max(cell, float(np.prod(extent + cell) / self.MAX_VOXELS) ** (1 / 3))
+        cell = max(cell, float(np.prod(extent + cell) / max_voxels) ** (1 / 3))
         self._sigma_cells = sigma_cm / cell
         self._coords = ((points - lo) / cell).T
         self._index = tuple(np.rint(self._coords).astype(np.int64))
