@@ -101,17 +101,21 @@ class BuildLog:
 
 
 def _first_guess_reference(entry: ExpressionEntry, estimated: Mapping[str, tuple[float, float]]) -> str:
-    """The view correlation matching starts from: the most frontal given hint, else, by the
-    (azimuth, elevation) ``estimated`` from each view's landmarks, the view that is frontal (the
-    detector reads it best) and central in azimuth (the others' marks are re-matched to its
-    along a chain of azimuth neighbours, shortest from the middle): the least
-    ``|az| + |el| + |az - median az|``. (The middle photograph of the list was used before: of
-    16 photographs listed row by row, that was a 35 degree side view, whose re-matched marks
-    cost the fit 0.45 mm on the LPS scan. Centrality breaks near-ties: UTwente's tongue-side
-    middle and right photographs are 4.4 and 4.1 degrees from frontal.)"""
+    """The view correlation matching starts from: the most frontal given hint, else a view
+    named ``middle``, ``front`` (or the like), else, by the (azimuth, elevation) ``estimated``
+    from each view's landmarks, the view that is frontal (the detector reads it best) and
+    central in azimuth (the others' marks are re-matched to its along a chain of azimuth
+    neighbours, shortest from the middle): the least ``|az| + |el| + |az - median az|``. (The
+    middle photograph of the list was used before: of 16 photographs listed row by row, that
+    was a 35 degree side view, whose re-matched marks cost the fit 0.45 mm on the LPS scan.
+    Centrality breaks near-ties: UTwente's tongue-side middle and right photographs are 4.4 and
+    4.1 degrees from frontal by their landmarks.)"""
     given = {v: p for v, p in entry.photos.items() if p.azimuth_deg is not None}
     if given:
         return min(given, key=lambda v: abs(given[v].azimuth_deg or 0.0) + abs(given[v].elevation_deg or 0.0))
+    for preferred in ("middle", "centre", "center", "front", "frontal"):
+        if preferred in entry.photos:  # named so by the user: a hint as good as any
+            return preferred
     middle = float(np.median([az for az, _ in estimated.values()]))
     return min(
         estimated, key=lambda v: abs(estimated[v][0]) + abs(estimated[v][1]) + abs(estimated[v][0] - middle)
