@@ -204,7 +204,7 @@ def holdout_check(
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.pose.locate import locate_by_features, locate_camera
-    from facesynth.project.locate import model_photos
+    from facesynth.project.locate import MIN_CONSISTENT_POINTS, consistent_marks, model_photos
     from facesynth.project.model import load_project
     from facesynth.render import render_textured
     from facesynth.template import IBUG_POSE, load_template
@@ -217,6 +217,7 @@ def holdout_check(
     cams = camera_set.cameras
     # The photographs the build placed by feature matches texture the model too.
     photos = model_photos(project, expression, camera_set)
+    annotations = folder.load_annotations()
     image = np.asarray(load_image(photo_path), dtype=np.float64)
     if project.calibration is not None:
         # The model was built from undistorted photographs: the held-out one is seen the same way.
@@ -260,6 +261,12 @@ def holdout_check(
         if camera is None:
             marks = (vertices[template.landmarks68[ids]], marked.points[ids])
             start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
+            # The marks re-matched from the build's nearest photograph, as `facesynth locate` does.
+            again = consistent_marks(annotations, photos, image, marked.points, start, marked.width)
+            ok = np.zeros(len(ids), dtype=bool) if again is None else np.all(np.isfinite(again[ids]), axis=1)
+            if again is not None and ok.sum() >= MIN_CONSISTENT_POINTS:
+                marks = (marks[0][ok], again[ids][ok])
+                start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
             seen, located_by[label] = start, "landmarks"
             if by_features:
                 found = locate_by_features(

@@ -3,11 +3,14 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
+from facesynth.annotations import Annotations
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
 from facesynth.errors import ProjectError
@@ -17,8 +20,20 @@ from facesynth.pose.locate import LocateResult, locate_by_features, locate_camer
 from facesynth.project.model import Project, check_name, load_project
 from facesynth.template import IBUG_POSE, Template, load_template
 from facesynth.texture.photos import load_photos
+from facesynth.typing import F64
 
-__all__ = ["Located", "locate_photo", "model_photos"]
+__all__ = ["Located", "consistent_marks", "locate_photo", "model_photos"]
+
+# A located camera is resected again from the consistent marks only when this many of its pose
+# points were re-matched (a resection needs six; a few more keep it from being a guess).
+MIN_CONSISTENT_POINTS = 10
+# ... and only from a build photograph within this angle of the new one: patches correlate while
+# the view changes little (the landmark stage chains its re-matching through neighbours for the
+# same reason). Measured, held-out views re-matched from the nearest build photograph: the LPS
+# scan's 16-view build, 5 deg away, the face 2.3 px -> 0.7 px off; UTwente subject1 from two
+# views, the right photograph 19 deg from the middle one: held-out PSNR -0.4 to -1.3 dB on four
+# of five expressions (+0.6 on the smile).
+MAX_REMATCH_TURN_DEG = 15.0
 
 
 @dataclass(frozen=True)
@@ -54,6 +69,53 @@ def model_photos(project: Project, expression: str, cameras: CameraSet) -> list[
     entry = project.expressions[expression]
     photos += folder.placed_photos({v: project.photo_path(p) for v, p in entry.photos.items()})
     return folder.with_masks(photos)
+
+
+def consistent_marks(
+    annotations: Annotations,
+    photos: Sequence[Photo],
+    image: NDArray[np.floating],
+    points68: F64,
+    start: Camera,
+    face_width_px: float,
+) -> F64 | None:
+    """(68, 2) ``points68`` (detected in ``image``) with the non-jaw points re-matched by
+    correlation from the marks of the build's photograph whose camera turns least from ``start``
+    (:func:`facesynth.landmarks.annotate.consistent_views`, as the landmark stage re-matches its
+    own photographs to one reference); NaN where a match fails. Landmarks slide with the view by
+    pixels, and the model's landmark vertices were fitted to the re-matched marks, not to fresh
+    detections: on the LPS scan's 16-view build, a held-out view's landmarks put its face 2.3 px
+    off on average (2.2 deg), re-matched 0.7 px (1.3 deg), after which its feature matches agree
+    with them and place it 0.15 px off. ``annotations``: the build's; ``photos``: its
+    photographs with their cameras (:func:`model_photos`); ``face_width_px``: for the
+    correlation window (:func:`facesynth.landmarks.annotate.scaled_window`). None where no
+    marked photograph is within :data:`MAX_REMATCH_TURN_DEG` of ``start``."""
+    from facesynth.landmarks import to_gray
+    from facesynth.landmarks.annotate import consistent_views, scaled_window
+    from facesynth.rotation import rotation_angle_deg
+
+    marked = {p.name: p for p in photos if p.name in annotations.images}
+    if not marked:
+        raise ProjectError("photos: none of the build's marked photographs is among them")
+    turn = {v: float(rotation_angle_deg(p.camera.R, start.R)) for v, p in marked.items()}
+    near = min(turn, key=lambda v: turn[v])
+    if turn[near] > MAX_REMATCH_TURN_DEG:
+        return None
+    theirs = np.full((68, 2), np.nan)
+    for point in annotations.points:
+        label = point.label or ""
+        if label.startswith("ibug") and label[4:].isdigit() and near in point.at:
+            theirs[int(label[4:])] = point.at[near]
+    held = "\0held"  # a name no photograph has
+    half, search = scaled_window(face_width_px)
+    views = consistent_views(
+        {near: to_gray(marked[near].image), held: to_gray(np.asarray(image, dtype=np.float32))},
+        {near: theirs, held: np.asarray(points68, dtype=np.float64)},
+        near,
+        half_size=half,
+        search_px=search,
+    )
+    return np.asarray(views.points[held], dtype=np.float64)
 
 
 def locate_photo(
@@ -116,11 +178,16 @@ def locate_photo(
     marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
     result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     camera_set = folder.load_cameras()
+    photos = model_photos(project, expression, camera_set)
+    again = consistent_marks(folder.load_annotations(), photos, image, face.points, result.camera, face.width)
+    ok = np.zeros(len(ids), dtype=bool) if again is None else np.all(np.isfinite(again[ids]), axis=1)
+    if again is not None and ok.sum() >= MIN_CONSISTENT_POINTS:
+        marks = (marks[0][ok], again[ids][ok])
+        result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     # Features lifted onto the model are only as right as the model off the face: one whose
     # cameras the feature tracks fixed, not one from two photographs (see holdout_check).
     if not (features and camera_set.extra.get("tracks")):
         return Located(name=name, result=result, focal_source=source, camera=result.camera)
-    photos = model_photos(project, expression, camera_set)
     found = locate_by_features(
         image, vertices, tmpl.triangles, photos, result.camera, marks=marks, name=path.name
     )
