@@ -17,6 +17,9 @@ pytestmark = pytest.mark.slow
 
 VIEWS = ((-40.0, 5.0), (0.0, 5.0), (40.0, 5.0))
 SELECT_SLACK_DB = 0.3
+# The selection texture differs from the paper's somewhere by at least this (colours in [0, 1];
+# measured 0.071: with the true shape the two agree nearly everywhere).
+MIN_TEXTURE_DIFFERENCE = 0.03
 
 
 @pytest.fixture(scope="module")
@@ -205,6 +208,7 @@ def test_texture_with_the_selection_blend(photo_dir: Path) -> None:
     mesh_obj, texture = load_lps_head()
     truth, cov = render_textured(lps_camera(20.0, 0.0, 256), mesh_obj, texture)
     scores = {}
+    textures = {}
     for blend in ("paper", "select"):
         tex, out = photo_dir / f"tex_{blend}.png", photo_dir / f"novel_{blend}.png"
         args = ["texture", "--annotations", str(photo_dir / "photos.json"), *common, "-o", str(tex)]
@@ -212,7 +216,10 @@ def test_texture_with_the_selection_blend(photo_dir: Path) -> None:
         render = ["render", *common, "--texture", str(tex), "--view", "novel", "-o", str(out)]
         assert main(render) == 0
         scores[blend] = psnr(load_image(out), truth, cov > 0.99)
+        textures[blend] = load_image(tex)
     assert scores["select"] > 25.0, scores
+    # The option is honoured: not the paper's average under another name.
+    assert np.abs(textures["select"] - textures["paper"]).max() > MIN_TEXTURE_DIFFERENCE
     # With the true shape nothing is out of register: taking each patch from one photograph
     # loses little to the paper's average (measured: 41.76 dB against 41.93; the multi-band
     # 41.80, 41.21 when its bands were split in each photograph).

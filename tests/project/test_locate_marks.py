@@ -9,7 +9,7 @@ from facesynth.annotations import Annotations, ImageInfo, PointAnnotation
 from facesynth.errors import ProjectError
 from facesynth.landmarks import detect_landmarks
 from facesynth.landmarks.annotate import IBUG_JAW
-from facesynth.project.locate import consistent_marks
+from facesynth.project.locate import consistent_marks, rematched_points
 from facesynth.render import rasterize
 from facesynth.synth.scan import load_lps_head
 from tests.pose.helpers import render_lps
@@ -36,8 +36,12 @@ def test_re_matched_marks_sit_on_the_build_photographs_surface_points() -> None:
         ),
     )
     face = detect_landmarks(new.image, name="new", model="mediapipe")
-    again = consistent_marks(annotations, [near], new.image, face.points, new.camera, face.width)
+    centre = mesh.vertices.mean(axis=0)
+    again = consistent_marks(annotations, [near], new.image, face.points, new.camera, face.width, centre)
     assert again is not None
+    # What a located photograph is resected from: these, as there are enough of them.
+    used = rematched_points(annotations, [near], new.image, face.points, new.camera, face.width, centre)
+    assert np.array_equal(used, again, equal_nan=True)
 
     # Where the build photograph's marks are on the scan, and so where the new view sees them.
     depth = rasterize(near.camera, mesh.vertices, mesh.triangles).depth
@@ -67,7 +71,28 @@ def test_no_photograph_near_enough_leaves_the_detections() -> None:
         images={near.name: ImageInfo(name=near.name, width=128, height=128)},
         points=(PointAnnotation(vertex=0, at={near.name: np.array([60.0, 60.0])}, label="ibug30"),),
     )
-    assert consistent_marks(annotations, [near], new.image, np.zeros((68, 2)), new.camera, 60.0) is None
+    centre = load_lps_head()[0].vertices.mean(axis=0)
+    detected = np.full((68, 2), 50.0)
+    assert consistent_marks(annotations, [near], new.image, detected, new.camera, 60.0, centre) is None
+    # ... and the detections are located by as they are.
+    used = rematched_points(annotations, [near], new.image, detected, new.camera, 60.0, centre)
+    assert np.array_equal(used, detected)
+
+
+def test_a_photograph_at_another_scale_is_not_re_matched() -> None:
+    """The correlation window is the same size in both photographs: a new photograph seeing the
+    face half as large (a camera twice as far) is not re-matched."""
+    near, _ = render_lps(0.0, 2.0, 128)
+    new, _ = render_lps(5.0, 3.0, 128)
+    c = new.camera.centre
+    centre = load_lps_head()[0].vertices.mean(axis=0)
+    far = new.camera.replace(t=-new.camera.R @ (centre + 2.0 * (c - centre)))
+    annotations = Annotations(
+        expression="neutral",
+        images={near.name: ImageInfo(name=near.name, width=128, height=128)},
+        points=(PointAnnotation(vertex=0, at={near.name: np.array([60.0, 60.0])}, label="ibug30"),),
+    )
+    assert consistent_marks(annotations, [near], new.image, np.zeros((68, 2)), far, 60.0, centre) is None
 
 
 def test_no_marked_photograph_is_refused() -> None:
@@ -76,4 +101,4 @@ def test_no_marked_photograph_is_refused() -> None:
         expression="neutral", images={"other": ImageInfo(name="other", width=128, height=128)}
     )
     with pytest.raises(ProjectError, match="photos"):
-        consistent_marks(annotations, [near], near.image, np.zeros((68, 2)), near.camera, 60.0)
+        consistent_marks(annotations, [near], near.image, np.zeros((68, 2)), near.camera, 60.0, np.zeros(3))

@@ -91,6 +91,7 @@ def test_an_unknown_blend_is_refused(scene) -> None:  # type: ignore[no-untyped-
         extract_atlas(scene.mesh, scene.photos[:1], size=64, blend="median")  # type: ignore[arg-type]
 
 
+@pytest.mark.slow
 def test_in_register_the_bands_lose_nothing(scene) -> None:  # type: ignore[no-untyped-def]
     """The scan's own mesh and true cameras (photographs in perfect register): the multi-band
     texture rendered into a held-out view is as sharp and as faithful as the paper's average,

@@ -191,7 +191,9 @@ def holdout_check(
     """Render the built ``expression`` and, for comparison, the untouched template textured the
     same way (same cameras, same photographs) into a held-out photograph; score both.
 
-    Each model locates the held-out camera from the photograph's landmarks against its own
+    Each model locates the held-out camera from the photograph's landmarks (re-matched from
+    the build's nearest photograph where one is close,
+    :func:`facesynth.project.locate.rematched_points`, once for both models) against its own
     landmark vertices (``facesynth locate``), then, when the build's cameras were adjusted to
     feature tracks, by feature matches with the photographs it was built from lifted onto its
     own mesh (:func:`facesynth.pose.locate.locate_by_features`), so a model whose shape is
@@ -204,7 +206,7 @@ def holdout_check(
     from facesynth.images import load_image
     from facesynth.landmarks import detect_landmarks
     from facesynth.pose.locate import locate_by_features, locate_camera
-    from facesynth.project.locate import MIN_CONSISTENT_POINTS, consistent_marks, model_photos
+    from facesynth.project.locate import model_photos, rematched_points
     from facesynth.project.model import load_project
     from facesynth.render import render_textured
     from facesynth.template import IBUG_POSE, load_template
@@ -254,19 +256,23 @@ def holdout_check(
     by_features = bool(camera_set.extra.get("tracks"))
     renders, scores, focal = {}, {}, {}
     located_by: dict[str, str] = {}
+    points = marked.points
+    if camera is None:
+        # The marks re-matched from the build's nearest photograph, as `facesynth locate` does,
+        # once, from the fit's camera, so that both models are located from the same marks.
+        fit_marks = models["fit"][template.landmarks68[ids]]
+        start = locate_camera(fit_marks, marked.points[ids], w, h, focal_px=shared_f, name="fit").camera
+        points = rematched_points(
+            annotations, photos, image, marked.points, start, marked.width, fit_marks.mean(axis=0)
+        )
+    ok = np.all(np.isfinite(points[ids]), axis=1)
     for label, vertices in models.items():
         mesh, textures = template_textures(
             template, vertices, photos, texture_size, blend=blend, register=register
         )
         if camera is None:
-            marks = (vertices[template.landmarks68[ids]], marked.points[ids])
+            marks = (vertices[template.landmarks68[ids]][ok], points[ids][ok])
             start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
-            # The marks re-matched from the build's nearest photograph, as `facesynth locate` does.
-            again = consistent_marks(annotations, photos, image, marked.points, start, marked.width)
-            ok = np.zeros(len(ids), dtype=bool) if again is None else np.all(np.isfinite(again[ids]), axis=1)
-            if again is not None and ok.sum() >= MIN_CONSISTENT_POINTS:
-                marks = (marks[0][ok], again[ids][ok])
-                start = locate_camera(*marks, w, h, focal_px=shared_f, name=label).camera
             seen, located_by[label] = start, "landmarks"
             if by_features:
                 found = locate_by_features(

@@ -22,7 +22,7 @@ from facesynth.template import IBUG_POSE, Template, load_template
 from facesynth.texture.photos import load_photos
 from facesynth.typing import F64
 
-__all__ = ["Located", "consistent_marks", "locate_photo", "model_photos"]
+__all__ = ["Located", "consistent_marks", "locate_photo", "model_photos", "rematched_points"]
 
 # A located camera is resected again from the consistent marks only when this many of its pose
 # points were re-matched (a resection needs six; a few more keep it from being a guess).
@@ -34,6 +34,9 @@ MIN_CONSISTENT_POINTS = 10
 # views, the right photograph 19 deg from the middle one: held-out PSNR -0.4 to -1.3 dB on four
 # of five expressions (+0.6 on the smile).
 MAX_REMATCH_TURN_DEG = 15.0
+# ... and seeing the face at nearly the same scale (pixels per centimetre, either way): the
+# correlation window is the same size in both photographs.
+MAX_REMATCH_SCALE = 1.25
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,7 @@ def consistent_marks(
     points68: F64,
     start: Camera,
     face_width_px: float,
+    centre: F64,
 ) -> F64 | None:
     """(68, 2) ``points68`` (detected in ``image``) with the non-jaw points re-matched by
     correlation from the marks of the build's photograph whose camera turns least from ``start``
@@ -88,8 +92,14 @@ def consistent_marks(
     off on average (2.2 deg), re-matched 0.7 px (1.3 deg), after which its feature matches agree
     with them and place it 0.15 px off. ``annotations``: the build's; ``photos``: its
     photographs with their cameras (:func:`model_photos`); ``face_width_px``: for the
-    correlation window (:func:`facesynth.landmarks.annotate.scaled_window`). None where no
-    marked photograph is within :data:`MAX_REMATCH_TURN_DEG` of ``start``."""
+    correlation window (:func:`facesynth.landmarks.annotate.scaled_window`); ``centre`` (3,):
+    the face's centre on the model, for the scale. None where no marked photograph is within
+    :data:`MAX_REMATCH_TURN_DEG` of ``start``, or it sees the face at another scale
+    (:data:`MAX_REMATCH_SCALE`).
+
+    Raises:
+        ProjectError: none of ``photos`` is one of the annotations' photographs.
+    """
     from facesynth.landmarks import to_gray
     from facesynth.landmarks.annotate import consistent_views, scaled_window
     from facesynth.rotation import rotation_angle_deg
@@ -101,10 +111,14 @@ def consistent_marks(
     near = min(turn, key=lambda v: turn[v])
     if turn[near] > MAX_REMATCH_TURN_DEG:
         return None
+    cam = marked[near].camera
+    scale = (start.f / float(start.depth(centre))) / (cam.f / float(cam.depth(centre)))
+    if not (1.0 / MAX_REMATCH_SCALE <= scale <= MAX_REMATCH_SCALE):
+        return None
     theirs = np.full((68, 2), np.nan)
     for point in annotations.points:
         label = point.label or ""
-        if label.startswith("ibug") and label[4:].isdigit() and near in point.at:
+        if label.startswith("ibug") and label[4:].isdecimal() and int(label[4:]) < 68 and near in point.at:
             theirs[int(label[4:])] = point.at[near]
     held = "\0held"  # a name no photograph has
     half, search = scaled_window(face_width_px)
@@ -116,6 +130,27 @@ def consistent_marks(
         search_px=search,
     )
     return np.asarray(views.points[held], dtype=np.float64)
+
+
+def rematched_points(
+    annotations: Annotations,
+    photos: Sequence[Photo],
+    image: NDArray[np.floating],
+    points68: F64,
+    start: Camera,
+    face_width_px: float,
+    centre: F64,
+) -> F64:
+    """(68, 2) the points a new photograph is located by: :func:`consistent_marks` where at
+    least :data:`MIN_CONSISTENT_POINTS` of the pose points were re-matched, else ``points68``
+    as detected (a copy)."""
+    again = consistent_marks(annotations, photos, image, points68, start, face_width_px, centre)
+    if (
+        again is not None
+        and np.all(np.isfinite(again[list(IBUG_POSE)]), axis=1).sum() >= MIN_CONSISTENT_POINTS
+    ):
+        return again
+    return np.array(points68, dtype=np.float64)
 
 
 def locate_photo(
@@ -179,10 +214,13 @@ def locate_photo(
     result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     camera_set = folder.load_cameras()
     photos = model_photos(project, expression, camera_set)
-    again = consistent_marks(folder.load_annotations(), photos, image, face.points, result.camera, face.width)
-    ok = np.zeros(len(ids), dtype=bool) if again is None else np.all(np.isfinite(again[ids]), axis=1)
-    if again is not None and ok.sum() >= MIN_CONSISTENT_POINTS:
-        marks = (marks[0][ok], again[ids][ok])
+    centre = vertices[tmpl.landmarks68[ids]].mean(axis=0)
+    points = rematched_points(
+        folder.load_annotations(), photos, image, face.points, result.camera, face.width, centre
+    )
+    if not np.array_equal(points, face.points, equal_nan=True):
+        ok = np.all(np.isfinite(points[ids]), axis=1)
+        marks = (marks[0][ok], points[ids][ok])
         result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     # Features lifted onto the model are only as right as the model off the face: one whose
     # cameras the feature tracks fixed, not one from two photographs (see holdout_check).

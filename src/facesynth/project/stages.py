@@ -105,7 +105,9 @@ def _first_guess_reference(entry: ExpressionEntry, estimated: Mapping[str, tuple
     named ``middle``, ``front`` (or the like), else, by the (azimuth, elevation) ``estimated``
     from each view's landmarks, the view that is frontal (the detector reads it best) and
     central in azimuth (the others' marks are re-matched to its along a chain of azimuth
-    neighbours, shortest from the middle): the least ``|az| + |el| + |az - median az|``. (The
+    neighbours, shortest from the middle): the least ``|az| + |el| + |az - median az| / 2`` (at
+    full weight every azimuth between 0 and the median would tie), over the views whose estimate
+    succeeded (a failed resection reads as (0, 0)). (The
     middle photograph of the list was used before: of 16 photographs listed row by row, that
     was a 35 degree side view, whose re-matched marks cost the fit 0.45 mm on the LPS scan.
     Centrality breaks near-ties: UTwente's tongue-side middle and right photographs are 4.4 and
@@ -116,10 +118,9 @@ def _first_guess_reference(entry: ExpressionEntry, estimated: Mapping[str, tuple
     for preferred in ("middle", "centre", "center", "front", "frontal"):
         if preferred in entry.photos:  # named so by the user: a hint as good as any
             return preferred
-    middle = float(np.median([az for az, _ in estimated.values()]))
-    return min(
-        estimated, key=lambda v: abs(estimated[v][0]) + abs(estimated[v][1]) + abs(estimated[v][0] - middle)
-    )
+    read = {v: e for v, e in estimated.items() if e != (0.0, 0.0)} or dict(estimated)
+    middle = float(np.median([az for az, _ in read.values()]))
+    return min(read, key=lambda v: abs(read[v][0]) + abs(read[v][1]) + 0.5 * abs(read[v][0] - middle))
 
 
 # The build's consistency checks (issue 14): beyond these a result is reported with a warning
