@@ -75,6 +75,15 @@ def test_build_locate_render_export(tmp_path: Path, capsys: pytest.CaptureFixtur
     )
     cam = load_cameras(located).cameras["right"]
     assert cam.width == 1024
+    # A two-photograph build locates by the landmarks: with its photographs moved away too
+    # (their marks, re-matched from the nearest one, are then left out).
+    kept = project / "photos" / "neutral"
+    kept.rename(tmp_path / "moved")
+    try:
+        args = ["locate", str(project), "--expression", "neutral", str(SUBJECT / "neutral" / "right.jpg")]
+        assert main([*args, "-o", str(tmp_path / "right_moved.json")]) == 0
+    finally:
+        (tmp_path / "moved").rename(kept)
     render = tmp_path / "right.png"
     folder = project / "expressions" / "neutral"
     code = main(

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 from facesynth.annotations import Annotations
 from facesynth.camera import Camera
 from facesynth.camera_file import CameraSet
-from facesynth.errors import ProjectError
+from facesynth.errors import InputError, ProjectError
 from facesynth.images import Photo, load_image
 from facesynth.lens import load_calibration, undistort_image
 from facesynth.pose.locate import LocateResult, locate_by_features, locate_camera
@@ -213,10 +213,17 @@ def locate_photo(
     marks = (vertices[tmpl.landmarks68[ids]], face.points[ids])
     result = locate_camera(*marks, w, h, focal_px=known, name=path.name)
     camera_set = folder.load_cameras()
-    photos = model_photos(project, expression, camera_set)
+    try:
+        photos = model_photos(project, expression, camera_set)
+    except (InputError, ProjectError):
+        photos = []  # the build's photographs moved or gone: located by the detections alone
     centre = vertices[tmpl.landmarks68[ids]].mean(axis=0)
-    points = rematched_points(
-        folder.load_annotations(), photos, image, face.points, result.camera, face.width, centre
+    points = (
+        rematched_points(
+            folder.load_annotations(), photos, image, face.points, result.camera, face.width, centre
+        )
+        if photos
+        else face.points
     )
     if not np.array_equal(points, face.points, equal_nan=True):
         ok = np.all(np.isfinite(points[ids]), axis=1)
@@ -226,6 +233,7 @@ def locate_photo(
     # cameras the feature tracks fixed, not one from two photographs (see holdout_check).
     if not (features and camera_set.extra.get("tracks")):
         return Located(name=name, result=result, focal_source=source, camera=result.camera)
+    photos = photos or model_photos(project, expression, camera_set)  # says what is missing
     found = locate_by_features(
         image, vertices, tmpl.triangles, photos, result.camera, marks=marks, name=path.name
     )
