@@ -217,15 +217,16 @@ def locate_photo(
         photos = model_photos(project, expression, camera_set)
     except (InputError, ProjectError):
         photos = []  # the build's photographs moved or gone: located by the detections alone
-    centre = vertices[tmpl.landmarks68[ids]].mean(axis=0)
-    points = (
-        rematched_points(
-            folder.load_annotations(), photos, image, face.points, result.camera, face.width, centre
+    if photos:
+        points = rematched_points(
+            folder.load_annotations(),
+            photos,
+            image,
+            face.points,
+            result.camera,
+            face.width,
+            marks[0].mean(axis=0),
         )
-        if photos
-        else face.points
-    )
-    if not np.array_equal(points, face.points, equal_nan=True):
         ok = np.all(np.isfinite(points[ids]), axis=1)
         marks = (marks[0][ok], points[ids][ok])
         result = locate_camera(*marks, w, h, focal_px=known, name=path.name)

@@ -361,7 +361,7 @@ class _SurfaceSmoother:
 
     def __call__(self, indicator: NDArray[np.bool_]) -> F64:
         """(N,) the indicator's share among the points around each point, in [0, 1]."""
-        return np.clip(self._blur(indicator.astype(np.float64)) / np.maximum(self._density, 1e-12), 0.0, 1.0)
+        return np.clip(self.mean(indicator.astype(np.float64)[:, None])[:, 0], 0.0, 1.0)
 
 
 def finish_texture(
