@@ -2,18 +2,19 @@
 
 The LPS head scan (CC BY 3.0) is rendered over a plain green from -90 to +90 degrees and from
 behind, and ``facesynth build`` runs on the renders alone (automatic landmarks, no hints, no
-intrinsics). The landmark detector reads the views within about 40 degrees of frontal; the
-others are placed by feature matches against the model built from those
+intrinsics). The landmark detector (MediaPipe's) reads the views within about 60 degrees of
+frontal; the others are placed by feature matches against the model built from those
 (:mod:`facesynth.pose.place`). Printed: which views were placed and each placed camera's error
 (its rotation relative to the frontal camera against the truth's, degrees); the whole head's
 mean distance above the chin to the scan (:func:`facesynth.project.scan_eval.head_to_scan_mm`)
 for the untouched template, the build without silhouettes and the build (target <= 0.8x the
-template's); and, for a held-out view (az 25, el 2) rendered from the build, its camera
-located from its landmarks (``facesynth locate``): the PSNR over the face (the polygon of its
-detected jawline and brows) and the head outline's IoU above the chin against the scan's
-coverage. Built twice: with everything (placement, silhouettes; after) and from the views with
-a face alone and no silhouettes (before). Pictures (truth | build) of the held-out view go to
-``artifacts/profiles_*.png``, and turntables (the scan above, the build below) to
+template's); and, for a held-out view (az 25, el 2) rendered from the build, its camera located
+as ``facesynth locate`` does (re-matched landmarks, then feature matches), the error of that
+camera, the PSNR over the face (the polygon of its detected jawline and brows) and the head
+outline's IoU above the chin against the scan's coverage. Built twice: with everything
+(placement, silhouettes; after) and from the views with a face alone and no silhouettes
+(before). Pictures (truth | build) of the held-out view go to ``artifacts/profiles_*.png``, and
+turntables (the scan above, the build below) to
 ``artifacts/profiles_turntable_*.png``.
 
 Run: ``.venv/bin/python benchmarks/accuracy_profiles.py``
@@ -35,15 +36,15 @@ from facesynth.fit.silhouette import head_triangles, silhouette_iou
 from facesynth.images import load_image, save_image
 from facesynth.landmarks import detect_landmarks
 from facesynth.meshio import read_obj_vertices
-from facesynth.pose.locate import locate_camera
 from facesynth.project import BuildSettings, add_photos, build_project, init_project
 from facesynth.project.holdout import face_region
 from facesynth.project.layout import ExpressionFolder
+from facesynth.project.locate import locate_photo
 from facesynth.project.scan_eval import head_to_scan_mm, narrow_face_to_scan_mm
 from facesynth.render import TexturedMesh, render_textured, turntable
 from facesynth.rotation import rotation_angle_deg
 from facesynth.synth.scan import load_lps_head, lps_camera
-from facesynth.template import IBUG_POSE, load_template
+from facesynth.template import load_template
 from facesynth.texture.metrics import psnr
 
 SIZE = 512
@@ -129,17 +130,27 @@ def main() -> None:
                 f"  whole head to scan {head:.2f} mm ({head / t_head:.2f}x the template's); "
                 f"narrow face {face:.2f} mm"
             )
-            # The held-out camera: located from its landmarks against the model, as
-            # facesynth locate does (the build's frame and focal length are its own).
+            # The held-out camera: located against the model as facesynth locate does (its
+            # marks re-matched from the nearest build photograph, then feature matches lifted
+            # onto the model; the build's frame and focal length are its own). Located from
+            # the fresh detections alone, as this benchmark did until 2026-12-23, the camera
+            # was 0.5-0.9 deg off and the PSNR 20.4 / 20.9 dB (before / after) instead of
+            # 25.1 / 31.2: the figure measured the location, not the model.
             held = lps_camera(*HELD_OUT, SIZE)
             photo, cover = render_textured(held, mesh, texture, supersample=2)
             photo = np.where(cover[..., None] > 0.5, photo, GREEN)
+            held_file = Path(tmp) / "held_out" / "azp025.png"
+            held_file.parent.mkdir(exist_ok=True)
+            save_image(held_file, photo)
             found = detect_landmarks(photo, name="held-out")
-            ids = np.array(IBUG_POSE)
-            f_med = float(np.median([c.f for c in cams.values()]))
-            located = locate_camera(
-                vertices[template.landmarks68[ids]], found.points[ids], SIZE, SIZE, focal_px=f_med
-            ).camera
+            located_by = locate_photo(root, "neutral", held_file)
+            located = located_by.camera
+            rel = located.R @ cams_all[ref].R.T
+            rel_true = held.R @ truth[ref].R.T
+            print(
+                f"  held-out camera located by {located_by.by}: relative rotation error "
+                f"{rotation_angle_deg(rel, rel_true):.2f} deg"
+            )
             model = TexturedMesh.from_template(template, vertices)
             maps = {m: load_image(f) for m, f in ExpressionFolder(folder).texture_files().items()}
             render, _ = render_textured(located, model, maps)
