@@ -39,6 +39,7 @@ FLOORS: dict[str, int] = {
     "texture": 5,
     "expression": 6,
     "animation": 6,
+    "rig": 6,
     "export": 7,
     "project": 7,
     "studio": 8,

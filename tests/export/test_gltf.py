@@ -315,3 +315,51 @@ def test_head_pose_and_gaze_are_the_skins_joint_animation(
     assert g2.animations == []
     ibm_head = _array(g2, b2, g2.skins[0].inverseBindMatrices).reshape(-1, 16)[0]
     np.testing.assert_allclose(np.asarray(g2.nodes[1].translation), -ibm_head[12:15], atol=1e-6)
+
+
+def test_a_rigs_52_arkit_shapes_are_morph_targets_after_the_expressions(
+    tmp_path: Path, subject: Subject, template: Template
+) -> None:
+    """The person's rig goes into the GLB as 52 morph targets named as ARKit names them, after
+    the expressions'; each makes the rig's shape (jawOpen: the jaw; eyeLookUpLeft: the left
+    eyeball turned up, as a straight-line displacement), and an animation keeps them at 0."""
+    from facesynth.render import TexturedMesh
+    from facesynth.rig import ARKIT_NAMES, build_rig
+
+    rig = build_rig(template, subject, correct=False).rig
+    extra = rig.arkit_deltas()
+    names = [n for n in subject.names if n != subject.neutral]
+    times = np.array([0.0, 1.0])
+    path = tmp_path / "rig.glb"
+    summary = write_glb(
+        path,
+        subject,
+        template,
+        weights_over_time=(times, {names[0]: np.array([0.0, 1.0])}),
+        extra_targets=extra,
+    )
+    report = _validate(path)
+    assert report["issues"]["numErrors"] == 0, report["issues"]["messages"][:5]
+    assert summary.targets == (*names, *ARKIT_NAMES)
+    gltf, blob = _read(path)
+    prim = gltf.meshes[0].primitives[0]
+    assert gltf.meshes[0].extras["targetNames"] == [*names, *ARKIT_NAMES]
+    tm = TexturedMesh.from_template(template, subject.expressions[subject.neutral].vertices)
+    split_to_vertex = np.full(int(gltf.accessors[prim.attributes.POSITION].count), -1)
+    for (_, tris, _), p in zip(tm.texture_groups(), gltf.meshes[0].primitives, strict=True):
+        split_to_vertex[_array(gltf, blob, p.indices).ravel()] = tm.triangles[tris].ravel()
+    for name in ("jawOpen", "eyeLookUpLeft", "cheekPuff"):
+        target = prim.targets[len(names) + ARKIT_NAMES.index(name)]
+        index = target["POSITION"] if isinstance(target, dict) else target.POSITION
+        delta = _array(gltf, blob, index).astype(np.float64)
+        np.testing.assert_allclose(delta, extra[name][split_to_vertex] * CM_TO_M, atol=POSITION_TOL_M)
+        assert np.abs(delta).max() > 1e-4, name  # each moves something
+    up = extra["eyeLookUpLeft"]
+    left = template.rigid_groups["eye_left"]
+    assert up[left, 1].max() > 0.2  # the eyeball's front went up by millimetres
+    np.testing.assert_array_equal(extra["tongueOut"], 0.0)  # no tongue shape assigned
+    anim = gltf.animations[0]
+    w = _array(gltf, blob, anim.samplers[0].output).reshape(2, len(names) + 52)
+    np.testing.assert_array_equal(w[:, len(names) :], 0.0)
+    with pytest.raises(InputError, match="also an expression's name"):
+        write_glb(tmp_path / "x.glb", subject, template, extra_targets={names[0]: extra["jawOpen"]})

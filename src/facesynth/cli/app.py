@@ -16,6 +16,7 @@ from facesynth.cli.project import (
     register_init,
     register_locate,
     register_remove,
+    register_rig,
 )
 from facesynth.cli.studio import register_studio
 from facesynth.cli.subject import register_animate, register_blend, register_demo_subject
@@ -60,6 +61,7 @@ def build_parser() -> argparse.ArgumentParser:
         register_remove,
         register_build,
         register_locate,
+        register_rig,
         register_export,
         register_studio,
         register_calibrate,

@@ -200,6 +200,25 @@ def _cmd_locate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rig_targets(project: Any, subject: Any) -> dict[str, Any] | None:
+    """The project's rig as ARKit-named morph targets (None without a rig)."""
+    import numpy as np
+
+    from facesynth.rig import load_rig
+    from facesynth.rig.io import RIG_FILE
+
+    if not (project.files.rig / RIG_FILE).is_file():
+        return None
+    rig = load_rig(project.files.rig)
+    neutral = subject.expressions[subject.neutral].vertices
+    if rig.neutral.shape != neutral.shape or not np.allclose(rig.neutral, neutral, atol=1e-6):
+        raise InputError(
+            f"{project.files.rig}: the rig was made from an earlier build of the neutral "
+            "(run facesynth rig again, or export with --no-rig)"
+        )
+    return rig.arkit_deltas()
+
+
 def _cmd_export(args: argparse.Namespace) -> int:
     from facesynth.export import timeline_motion, timeline_weights, write_glb
     from facesynth.expression.io import has_subject, load_subject
@@ -249,6 +268,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             + (f"; textures in {Path(usd.texture_files[0]).parent}/)" if usd.texture_files else ")")
         )
     else:
+        extra = _rig_targets(project, subject) if args.rig else None
         with counted("export", enabled=not args.json) as progress:
             summary = write_glb(
                 args.output,
@@ -258,6 +278,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
                 motion=motion,
                 variants=args.variants,
                 progress=progress,
+                extra_targets=extra,
             )
         report = {
             "vertices": summary.vertices,
@@ -403,6 +424,56 @@ def register_locate(sub: Subcommands) -> None:
     loc.set_defaults(func=_cmd_locate)
 
 
+def register_rig(sub: Subcommands) -> None:
+    rig = sub.add_parser(
+        "rig",
+        help="make the person's ARKit-compatible rig (52 shapes) from the built subject",
+        description=(
+            "Every ICT-FaceKit expression shape carried onto the person's neutral by deformation "
+            "transfer, then corrected so that their combinations reproduce the captured "
+            "expressions; written to PROJECT/rig/ (facesynth/rig@1)."
+        ),
+    )
+    rig.add_argument("project", help="the project folder, with its subject built")
+    rig.add_argument(
+        "--no-correct",
+        action="store_true",
+        help="keep the transferred shapes as they are (no example-based correction)",
+    )
+    rig.add_argument(
+        "--assign",
+        action="append",
+        default=[],
+        metavar="SHAPE=EXPRESSION",
+        help="make an ARKit shape the template lacks from a captured expression (e.g. tongueOut=tongue-out)",
+    )
+    rig.add_argument("--json", action="store_true", help="print one JSON report")
+    rig.set_defaults(func=_cmd_rig)
+
+
+def _cmd_rig(args: argparse.Namespace) -> int:
+    from facesynth.project.rig import rig_project
+
+    assign = {}
+    for item in args.assign:
+        shape, sep, expr = item.partition("=")
+        if not sep or not shape or not expr:
+            raise InputError(f"--assign: expected SHAPE=EXPRESSION, got {item!r}")
+        assign[shape] = expr
+    with steps(1, "rig", enabled=not args.json) as step:
+        step("transfer and correct")
+        report = rig_project(args.project, correct=not args.no_correct, assign=assign)
+    doc = report.document()
+    if args.json:
+        print_report(doc)
+        return 0
+    print(f"rig: {doc['shapes']} shapes in {doc['seconds']:.1f} s -> {report.path}")
+    for name, before in doc["error_before_mm"].items():
+        after = doc["error_after_mm"][name]
+        print(f"  {name}: reproduced within {before:.2f} mm before the correction, {after:.2f} mm after")
+    return 0
+
+
 def register_export(sub: Subcommands) -> None:
     exp = sub.add_parser(
         "export", help="write the subject as glTF 2.0 (.glb, .gltf) or OpenUSD (.usdz, .usda, .usdc)"
@@ -433,6 +504,13 @@ def register_export(sub: Subcommands) -> None:
         help="glTF only: write the neutral's textures only (default: every expression's textures as a "
         "KHR_materials_variants material variant named after it; a USD file always has its "
         "expression variant set)",
+    )
+    exp.add_argument(
+        "--no-rig",
+        dest="rig",
+        action="store_false",
+        help="glTF only: leave out the person's rig (default: when facesynth rig made one, its 52 "
+        "ARKit-named shapes are morph targets after the expressions')",
     )
     exp.add_argument(
         "--units",

@@ -180,6 +180,7 @@ def write_glb(
     motion: HeadMotion | None = None,
     variants: bool = True,
     progress: Callable[[str, int, int], None] | None = None,
+    extra_targets: Mapping[str, F64] | None = None,
 ) -> GlbSummary:
     """Write ``subject`` as glTF 2.0 (atomically): binary ``.glb``, or ``.gltf`` JSON with its
     buffer in ``NAME.bin`` beside it, by the name given.
@@ -199,6 +200,13 @@ def write_glb(
             variant names = expression names, the neutral's the default materials); off: the
             neutral's textures only.
         progress: called as ``progress(label, done, total)`` while the textures are encoded.
+        extra_targets: more morph targets after the expressions': name -> (V, 3) displacement
+            from the neutral in centimetres (a personal rig's 52 ARKit shapes,
+            :meth:`facesynth.rig.PersonalRig.arkit_deltas`); weight 0 in the animation.
+
+    Raises:
+        InputError: a bad suffix, a subject that is not the template's topology, an extra
+            target of another shape or named as an expression.
     """
     import pygltflib as g
 
@@ -211,6 +219,14 @@ def write_glb(
             f"the template {template.n_vertices}"
         )
     others = [n for n in subject.names if n != subject.neutral]
+    extra = dict(extra_targets or {})
+    for name, d in extra.items():
+        if name in subject.names:
+            raise InputError(f"extra_targets: {name!r} is also an expression's name")
+        if np.shape(d) != neutral.vertices.shape or not np.all(np.isfinite(d)):
+            raise InputError(
+                f"extra_targets[{name!r}]: expected finite ({template.n_vertices}, 3) displacements"
+            )
     mesh = TexturedMesh.from_template(template, neutral.vertices)
     groups = mesh.texture_groups()
     tex = neutral.textures
@@ -257,10 +273,11 @@ def write_glb(
     nrm_acc = accessor(normals, g.VEC3)
     uv_acc = accessor(uv_gltf, g.VEC2)
     target_accs = []
-    for name in others:
-        ex = subject.expressions[name]
-        d_pos = ((ex.vertices - neutral.vertices)[split_v] * CM_TO_M).astype(np.float32)
-        n_ex = vertex_normals(ex.vertices, template.triangles.astype(np.int32))
+    moved = [subject.expressions[n].vertices for n in others]
+    moved += [neutral.vertices + np.asarray(d, dtype=np.float64) for d in extra.values()]
+    for vertices in moved:
+        d_pos = ((vertices - neutral.vertices)[split_v] * CM_TO_M).astype(np.float32)
+        n_ex = vertex_normals(vertices, template.triangles.astype(np.int32))
         d_nrm = (n_ex - base_n)[split_v].astype(np.float32)
         target_accs.append(
             {"POSITION": accessor(d_pos, g.VEC3, bounds=True), "NORMAL": accessor(d_nrm, g.VEC3)}
@@ -348,9 +365,12 @@ def write_glb(
                 VARIANTS: {"mappings": [{"material": m, "variants": vs} for m, vs in mappings.items()]}
             }
         primitives.append(primitive)
-    gmesh = g.Mesh(name=subject.name, primitives=primitives, weights=[0.0] * len(others) if others else None)
-    if others:
-        gmesh.extras = {"targetNames": others}
+    target_names = [*others, *extra]
+    gmesh = g.Mesh(
+        name=subject.name, primitives=primitives, weights=[0.0] * len(target_names) if target_names else None
+    )
+    if target_names:
+        gmesh.extras = {"targetNames": target_names}
     # Nodes: 0 the skinned mesh (a root without a transform, as glTF asks of skinned meshes),
     # 1 the head joint, then its eye joints.
     head_node = 1
@@ -390,7 +410,9 @@ def write_glb(
             channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=target))
 
         if weights_over_time is not None:
-            channel(0, "weights", matrix.reshape(-1))
+            # Every morph target has a weight in every sample: the extra targets' stay 0.
+            full = np.concatenate([matrix, np.zeros((len(matrix), len(extra)))], axis=1)
+            channel(0, "weights", full.reshape(-1))
         if motion is not None:
             others_v = [subject.expressions[n].vertices for n in others]
             for path_name, node, values in _joint_tracks(
@@ -444,7 +466,7 @@ def write_glb(
         atomic_write_bytes(out, data)
         size = len(data)
     return GlbSummary(
-        str(path), len(split_v), len(primitives), tuple(others), frames, size, tuple(variant_names)
+        str(path), len(split_v), len(primitives), tuple(target_names), frames, size, tuple(variant_names)
     )
 
 

@@ -8,6 +8,7 @@ Layout::
     PROJECT/build.log                     every build's log lines, appended
     PROJECT/expressions/EXPR/             one folder per expression (:class:`ExpressionFolder`)
     PROJECT/subject/                      the Subject of all of them (facesynth/subject@1)
+    PROJECT/rig/                          the person's rig (facesynth/rig@1), by ``facesynth rig``
     PROJECT/design.json, design_paint.npz the studio's design view (sliders, painted weights)
     PROJECT/timeline.json                 the studio's timeline
     PROJECT/exports/                      the studio's exports (GLB, MP4)
@@ -79,6 +80,7 @@ LANDMARKS_FORMAT = "facesynth/landmarks@1"
 TRANSFER_FORMAT = "facesynth/transfer@1"
 
 SUBJECT_DIR = "subject"
+RIG_DIR = "rig"
 BUILD_LOG = "build.log"
 DESIGN_FILE = "design.json"
 PAINT_FILE = "design_paint.npz"
@@ -426,6 +428,11 @@ class ProjectFiles:
     def subject(self) -> Path:
         """The Subject folder (``facesynth/subject@1``)."""
         return self.root / SUBJECT_DIR
+
+    @property
+    def rig(self) -> Path:
+        """The rig folder (``facesynth/rig@1``)."""
+        return self.root / RIG_DIR
 
     @property
     def design(self) -> Path:

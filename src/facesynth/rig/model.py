@@ -1,0 +1,138 @@
+"""A person's rig: their neutral and one shape per ICT expression (and any ARKit-only shape
+assigned from a captured expression), with the eyeballs turned for the gaze shapes."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from facesynth.checks import as_array
+from facesynth.errors import InputError
+from facesynth.rig.arkit import ARKIT_NAMES, arkit_to_ict
+from facesynth.rotation import rodrigues
+from facesynth.typing import F64
+
+__all__ = ["EYE_LOOK_DEG", "PersonalRig"]
+
+# How far an eye turns at a gaze shape's full weight (degrees): ARKit leaves it to the rig;
+# these are the usual ranges of a comfortable gaze (Live Link Face's eye yaw reaches about 30
+# degrees sideways and 25 up or down).
+EYE_LOOK_DEG = {"Out": 30.0, "In": 30.0, "Up": 25.0, "Down": 25.0}
+
+
+@dataclass(frozen=True, eq=False)
+class PersonalRig:
+    """A person's blendshape rig on the template's topology.
+
+    ``vertices(w) = neutral + sum_s w_s deltas_s``, then each eyeball turned about its centre by
+    the gaze its ``eyeLook*`` weights say (:data:`EYE_LOOK_DEG`; ICT's gaze shapes move the
+    lids, not the eyeballs).
+
+    Attributes:
+        names: (S,) shape names (ICT's, e.g. ``jawOpen``, ``eyeBlink_L``; ``tongueOut`` when a
+            captured expression was assigned to it).
+        neutral: (V, 3) float64 the person's neutral.
+        deltas: (S, V, 3) float64 each shape minus the neutral.
+        eyes: ``eye_left`` / ``eye_right`` -> (N,) int64 eyeball vertex ids (the person's left
+            is +x).
+        captured: captured expression -> its weights (shape name -> weight), as fitted.
+    """
+
+    names: tuple[str, ...]
+    neutral: F64
+    deltas: F64
+    eyes: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
+    captured: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n = as_array(self.neutral, "neutral", ("V", 3), finite=True)
+        d = as_array(self.deltas, "deltas", (len(self.names), n.shape[0], 3), finite=True)
+        if len(set(self.names)) != len(self.names):
+            raise InputError("names: expected each shape once")
+        object.__setattr__(self, "neutral", n)
+        object.__setattr__(self, "deltas", d)
+        for side in self.eyes:
+            if side not in ("eye_left", "eye_right"):
+                raise InputError(f"eyes: expected 'eye_left' and 'eye_right', got {side!r}")
+
+    @property
+    def n_vertices(self) -> int:
+        return int(self.neutral.shape[0])
+
+    def weight_vector(self, weights: Mapping[str, float] | ArrayLike) -> F64:
+        """(S,) the weights in :attr:`names`' order, from a name -> weight mapping (missing
+        names 0) or an (S,) array.
+
+        Raises:
+            InputError: an unknown name, a weight that is not finite, an array of another length.
+        """
+        if isinstance(weights, Mapping):
+            index = {n: i for i, n in enumerate(self.names)}
+            out = np.zeros(len(self.names))
+            for name, w in weights.items():
+                if name not in index:
+                    raise InputError(f"weights: the rig has no shape {name!r}")
+                out[index[name]] = float(w)
+        else:
+            out = np.asarray(weights, dtype=np.float64).reshape(-1)
+            if out.shape != (len(self.names),):
+                raise InputError(f"weights: expected ({len(self.names)},), got {out.shape}")
+        if not np.all(np.isfinite(out)):
+            raise InputError("weights: expected finite numbers")
+        return out
+
+    def blend(self, weights: Mapping[str, float] | ArrayLike) -> F64:
+        """(V, 3) ``neutral + sum_s w_s deltas_s`` (no eye rotation)."""
+        w = self.weight_vector(weights)
+        out: F64 = self.neutral + np.tensordot(w, self.deltas, axes=1)
+        return out
+
+    def gaze_deg(self, weights: Mapping[str, float] | ArrayLike) -> dict[str, tuple[float, float]]:
+        """Per eye (yaw toward the person's left, pitch up) in degrees from the gaze weights."""
+        w = dict(zip(self.names, self.weight_vector(weights), strict=True))
+        out = {}
+        for eye, s in (("eye_left", "_L"), ("eye_right", "_R")):
+            # Looking out turns the left eye to the person's left and the right eye to the right.
+            sign = 1.0 if s == "_L" else -1.0
+            yaw = sign * (
+                EYE_LOOK_DEG["Out"] * w.get(f"eyeLookOut{s}", 0.0)
+                - EYE_LOOK_DEG["In"] * w.get(f"eyeLookIn{s}", 0.0)
+            )
+            pitch = EYE_LOOK_DEG["Up"] * w.get(f"eyeLookUp{s}", 0.0) - EYE_LOOK_DEG["Down"] * w.get(
+                f"eyeLookDown{s}", 0.0
+            )
+            out[eye] = (yaw, pitch)
+        return out
+
+    def arkit_deltas(self) -> dict[str, F64]:
+        """ARKit name -> (V, 3) the displacement its weight 1 makes, for all 52 names in Apple's
+        order (:mod:`facesynth.rig.arkit`): a shape that is two ICT shapes is both at once; a
+        gaze shape includes its eyeball's turn (as a straight-line displacement: a morph target
+        cannot turn, so at half weight the eyeball's front is 1 % short of the turned one's
+        for 30 degrees); an ARKit shape the rig lacks (``tongueOut`` unassigned) moves nothing.
+        """
+        index = {n: i for i, n in enumerate(self.names)}
+        out: dict[str, F64] = {}
+        for name in ARKIT_NAMES:
+            parts = [n for n in (arkit_to_ict(name) or (name,)) if n in index]
+            if not parts:
+                out[name] = np.zeros_like(self.neutral)
+                continue
+            weights = dict.fromkeys(parts, 1.0)
+            out[name] = self.vertices(weights) - self.neutral
+        return out
+
+    def vertices(self, weights: Mapping[str, float] | ArrayLike) -> F64:
+        """(V, 3) the rig posed by ``weights``: the blend, eyeballs turned for the gaze."""
+        out = self.blend(weights)
+        for eye, (yaw, pitch) in self.gaze_deg(weights).items():
+            ids = self.eyes.get(eye)
+            if ids is None or (yaw == 0.0 and pitch == 0.0):
+                continue
+            R = rodrigues([0.0, np.radians(yaw), 0.0]) @ rodrigues([-np.radians(pitch), 0.0, 0.0])
+            centre = out[ids].mean(axis=0)
+            out[ids] = (out[ids] - centre) @ R.T + centre
+        return out

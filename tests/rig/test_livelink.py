@@ -1,0 +1,68 @@
+"""Live Link Face CSV takes: read, write, round trip."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from facesynth.errors import FormatError, InputError
+from facesynth.rig import ARKIT_NAMES, Take, read_live_link_csv, write_live_link_csv
+from facesynth.rig.livelink import LIVE_LINK_COLUMNS
+
+# Frame times come back within this (s): the timecode keeps a thousandth of a frame.
+TIME_TOL_S = 1e-5
+
+
+def test_a_take_written_reads_back_equal(tmp_path: Path) -> None:
+    rng = np.random.default_rng(0)
+    n = 30
+    take = Take(
+        times_s=np.arange(n) / 60.0,
+        weights=rng.uniform(0.0, 1.0, (n, 52)),
+        rotations=rng.uniform(-0.5, 0.5, (n, 9)),
+        fps=60.0,
+        start_timecode="17:24:01:23.379",
+    )
+    path = tmp_path / "take.csv"
+    write_live_link_csv(path, take)
+    header = path.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["Timecode", "BlendShapeCount", "EyeBlinkLeft"]
+    assert len(header) == 63
+    assert header[-1] == "RightEyeRoll"
+    back = read_live_link_csv(path, fps=60.0)
+    np.testing.assert_array_equal(back.weights, take.weights)
+    np.testing.assert_array_equal(back.rotations, take.rotations)
+    np.testing.assert_allclose(back.times_s, take.times_s, atol=TIME_TOL_S)
+    assert back.start_timecode == take.start_timecode
+    assert back.frame(3)["jawOpen"] == take.weights[3, ARKIT_NAMES.index("jawOpen")]
+
+
+def test_a_file_as_the_app_writes_it(tmp_path: Path) -> None:
+    """Columns in the app's order; frames 1/60 s apart across a second's boundary."""
+    rows = [",".join(LIVE_LINK_COLUMNS)]
+    for code, jaw in (("10:00:00:58.500", 0.1), ("10:00:00:59.500", 0.2), ("10:00:01:00.500", 0.3)):
+        values = ["0"] * 61
+        values[LIVE_LINK_COLUMNS.index("JawOpen") - 2] = str(jaw)
+        rows.append(",".join([code, "61", *values]))
+    path = tmp_path / "app.csv"
+    path.write_text("\n".join(rows) + "\n")
+    take = read_live_link_csv(path)
+    np.testing.assert_allclose(take.times_s, [0.0, 1 / 60, 2 / 60], atol=TIME_TOL_S)
+    np.testing.assert_allclose(take.weights[:, ARKIT_NAMES.index("jawOpen")], [0.1, 0.2, 0.3])
+
+
+def test_bad_files_and_takes_are_named(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.csv"
+    bad.write_text("Timecode,JawOpen\n00:00:00:00.000,0.5\n")
+    with pytest.raises(FormatError, match="no column BlendShapeCount"):
+        read_live_link_csv(bad)
+    rows = [",".join(LIVE_LINK_COLUMNS), ",".join(["00:00:00:01.000", "61", *["x"] * 61])]
+    bad.write_text("\n".join(rows))
+    with pytest.raises(FormatError, match="line 2"):
+        read_live_link_csv(bad)
+    with pytest.raises(InputError, match="increasing"):
+        Take(np.array([0.0, 0.0]), np.zeros((2, 52)), np.zeros((2, 9)))
+    with pytest.raises(InputError, match="weights"):
+        Take(np.array([0.0]), np.zeros((1, 51)), np.zeros((1, 9)))
