@@ -75,3 +75,72 @@ def test_the_export_carries_the_rig_unless_told_not_to(
     save_subject(project / "subject", subject, template)
     assert main(["export", str(project), "-o", str(tmp_path / "c.glb")]) == 1
     assert "earlier build of the neutral" in capsys.readouterr().err
+
+
+def test_a_live_link_take_plays_on_the_exported_rig(
+    project: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A Live Link Face take exported as the GLB's animation: its jawOpen column is the
+    jawOpen morph target's weight frame by frame."""
+    import pygltflib
+
+    from facesynth.rig import ARKIT_NAMES, Take, write_live_link_csv
+
+    n = 12
+    weights = np.zeros((n, 52))
+    weights[:, ARKIT_NAMES.index("jawOpen")] = np.linspace(0.0, 1.0, n)
+    take_file = tmp_path / "take.csv"
+    write_live_link_csv(take_file, Take(np.arange(n) / 60.0, weights, np.zeros((n, 9))))
+    assert main(["export", str(project), "-o", str(tmp_path / "t.glb"), "--take", str(take_file)]) == 1
+    assert "no rig to play it" in capsys.readouterr().err
+    assert main(["rig", str(project), "--json"]) == 0
+    capsys.readouterr()
+    out = tmp_path / "t.glb"
+    assert main(["export", str(project), "-o", str(out), "--take", str(take_file), "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["animation_frames"] == n
+    gltf = pygltflib.GLTF2().load_binary(str(out))
+    blob = gltf.binary_blob()
+    sampler = gltf.animations[0].samplers[0]
+    acc = gltf.accessors[sampler.output]
+    view = gltf.bufferViews[acc.bufferView]
+    w = np.frombuffer(blob, np.float32, acc.count, view.byteOffset + (acc.byteOffset or 0))
+    names = gltf.meshes[0].extras["targetNames"]
+    w = w.reshape(n, len(names))
+    np.testing.assert_allclose(w[:, names.index("jawOpen")], np.linspace(0.0, 1.0, n), atol=1e-6)
+    assert main(["export", str(project), "-o", str(tmp_path / "t.usda"), "--take", str(take_file)]) == 1
+
+
+def test_a_real_video_drives_the_rig(
+    project: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """nersemble-074's front-left view (neutral, then a shout, then a laugh) tracked on the
+    synthetic person's rig (another person: the first frame calibrates the neutral): jawOpen
+    follows the lips' opening as the detector measures it (correlation >= 0.9, the issue's
+    figure), and the take plays on the exported GLB."""
+    from facesynth.images import load_image
+    from facesynth.landmarks import detect_landmarks
+    from facesynth.paths import data_root
+    from facesynth.rig import ARKIT_NAMES, read_live_link_csv
+
+    frames = sorted((data_root() / "data" / "nersemble-074-video").glob("view0_f*.png"))
+    assert len(frames) >= 20
+    out = tmp_path / "take.csv"
+    assert main(["track", str(project), *map(str, frames), "-o", str(out)]) == 1  # no rig yet
+    assert "no rig yet" in capsys.readouterr().err
+    assert main(["rig", str(project), "--json"]) == 0
+    capsys.readouterr()
+    assert main(["track", str(project), *map(str, frames), "-o", str(out), "--fps", "10", "--json"]) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["frames"] == len(frames)
+    assert doc["lost_frames"] == []
+    take = read_live_link_csv(out)
+    assert len(take.times_s) == len(frames)
+    jaw = take.weights[:, ARKIT_NAMES.index("jawOpen")]
+    lips = []
+    for f in frames:
+        p = detect_landmarks(np.asarray(load_image(f)), model="mediapipe").points
+        eyes = np.linalg.norm(p[36:42].mean(axis=0) - p[42:48].mean(axis=0))
+        lips.append(np.linalg.norm(p[62] - p[66]) / eyes)
+    assert np.corrcoef(jaw, lips)[0, 1] >= 0.9
+    assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0

@@ -57,3 +57,19 @@ def test_bad_weights_are_named(transferred: PersonalRig) -> None:
         transferred.vertices(np.zeros(3))
     with pytest.raises(InputError, match="each shape once"):
         PersonalRig(("a", "a"), transferred.neutral, transferred.deltas[:2])
+
+
+def test_texture_shares_follow_the_captured_expressions(transferred: PersonalRig) -> None:
+    """At a captured expression's own weights its texture is shown whole; at none, the
+    neutral's; half way, half of it; the shares always sum to 1."""
+    rig = transferred
+    assert rig.captured, "the fixture's rig knows its captured expressions' weights"
+    name, own = next(iter(rig.captured.items()))
+    shares = rig.texture_shares(own)
+    assert shares[name] == pytest.approx(1.0, abs=1e-6)
+    assert rig.texture_shares({}) == {"neutral": 1.0, **dict.fromkeys(rig.captured, 0.0)}
+    half = rig.texture_shares({k: 0.5 * v for k, v in own.items()})
+    assert half[name] == pytest.approx(0.5, abs=1e-6)
+    assert half["neutral"] == pytest.approx(0.5, abs=1e-6)
+    for w in (own, {}, {"jawOpen": 1.0, "mouthSmile_L": 1.0}):
+        assert sum(rig.texture_shares(w).values()) == pytest.approx(1.0)

@@ -17,6 +17,7 @@ from facesynth.cli.project import (
     register_locate,
     register_remove,
     register_rig,
+    register_track,
 )
 from facesynth.cli.studio import register_studio
 from facesynth.cli.subject import register_animate, register_blend, register_demo_subject
@@ -62,6 +63,7 @@ def build_parser() -> argparse.ArgumentParser:
         register_build,
         register_locate,
         register_rig,
+        register_track,
         register_export,
         register_studio,
         register_calibrate,

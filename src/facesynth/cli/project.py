@@ -245,6 +245,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
     from facesynth.export.usd import USD_SUFFIXES
 
     written = [str(args.output)]
+    if args.take and Path(args.output).suffix.lower() in USD_SUFFIXES:
+        raise InputError("--take: glTF only (.glb, .gltf); the USD export has no rig yet")
     if Path(args.output).suffix.lower() in USD_SUFFIXES:
         from facesynth.export.usd import write_usd
 
@@ -269,6 +271,19 @@ def _cmd_export(args: argparse.Namespace) -> int:
         )
     else:
         extra = _rig_targets(project, subject) if args.rig else None
+        if args.take:
+            if args.timeline:
+                raise InputError("--take: give a timeline or a take, not both")
+            if not extra:
+                raise InputError(
+                    "--take: the project has no rig to play it (run facesynth rig first; not with --no-rig)"
+                )
+            from facesynth.rig import ARKIT_NAMES, read_live_link_csv
+
+            take = read_live_link_csv(args.take, fps=args.take_fps)
+            if len(take.times_s) < 2:
+                raise InputError(f"--take: {args.take} has one frame; an animation needs two or more")
+            animation = (take.times_s, {n: take.weights[:, k] for k, n in enumerate(ARKIT_NAMES)})
         with counted("export", enabled=not args.json) as progress:
             summary = write_glb(
                 args.output,
@@ -474,6 +489,72 @@ def _cmd_rig(args: argparse.Namespace) -> int:
     return 0
 
 
+def register_track(sub: Subcommands) -> None:
+    tr = sub.add_parser(
+        "track",
+        help="turn a video of a face into a take of the person's rig (Live Link Face CSV)",
+        description=(
+            "Per frame: the face's landmarks (the project's detector), then the head's pose and "
+            "the rig's weights by bounded least squares, smoothed over time; the first frame (a "
+            "relaxed face) calibrates the neutral, so the actor need not be the project's person. "
+            "Needs facesynth rig. facesynth export --take plays the result."
+        ),
+    )
+    tr.add_argument("project", help="the project folder, with its rig made")
+    tr.add_argument("frames", nargs="+", help="one video file, or image files in order")
+    tr.add_argument("-o", "--output", required=True, help="the take to write (.csv, Live Link Face's format)")
+    tr.add_argument("--fps", type=float, help="the frames' rate (default: the video's; 30 for image files)")
+    tr.add_argument(
+        "--focal", type=float, help="the camera's focal length in pixels (default: the frame's longer side)"
+    )
+    tr.add_argument(
+        "--calibrate", type=int, default=0, help="the frame of a relaxed face (default 0, the first)"
+    )
+    tr.add_argument("--json", action="store_true", help="print one JSON report")
+    tr.set_defaults(func=_cmd_track)
+
+
+def _cmd_track(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from facesynth.project.track import read_frames, track_frames, write_take
+
+    if Path(args.output).suffix.lower() != ".csv":
+        raise InputError(f"--output: expected a .csv file, got {Path(args.output).name!r}")
+    frames, video_fps = read_frames(args.frames)
+    fps = args.fps or video_fps or 30.0
+    with counted("track", enabled=not args.json) as progress:
+        report = track_frames(
+            args.project,
+            frames,
+            fps=fps,
+            focal_px=args.focal,
+            calibrate_frame=args.calibrate,
+            progress=None if progress is None else (lambda done, total: progress("frames", done, total)),
+        )
+    write_take(args.output, report)
+    n = len(frames)
+    doc = {
+        "format": "facesynth/track-report@1",
+        "output": str(args.output),
+        "frames": n,
+        "fps": fps,
+        "lost_frames": list(report.lost),
+        "rms_px_median": None if n == len(report.lost) else round(float(np.nanmedian(report.rms_px)), 3),
+        "ms_per_frame_detect": round(1000 * report.seconds_detect / n, 2),
+        "ms_per_frame_solve": round(1000 * report.seconds_solve / n, 2),
+    }
+    if args.json:
+        print_report(doc)
+        return 0
+    print(
+        f"tracked {n} frames ({len(report.lost)} without a face) -> {args.output}: marks within "
+        f"{doc['rms_px_median']} px (median); {doc['ms_per_frame_detect']} ms a frame finding them, "
+        f"{doc['ms_per_frame_solve']} ms solving"
+    )
+    return 0
+
+
 def register_export(sub: Subcommands) -> None:
     exp = sub.add_parser(
         "export", help="write the subject as glTF 2.0 (.glb, .gltf) or OpenUSD (.usdz, .usda, .usdc)"
@@ -504,6 +585,17 @@ def register_export(sub: Subcommands) -> None:
         help="glTF only: write the neutral's textures only (default: every expression's textures as a "
         "KHR_materials_variants material variant named after it; a USD file always has its "
         "expression variant set)",
+    )
+    exp.add_argument(
+        "--take",
+        help="glTF only: a Live Link Face CSV take played by the rig's ARKit-named morph targets "
+        "(the animation; needs facesynth rig; not with --timeline)",
+    )
+    exp.add_argument(
+        "--take-fps",
+        type=float,
+        default=60.0,
+        help="the frame rate the take was recorded at (its timecodes count frames; default 60)",
     )
     exp.add_argument(
         "--no-rig",

@@ -39,7 +39,7 @@ from __future__ import annotations
 
 import hashlib
 import os
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -137,9 +137,12 @@ def animation_samples(
     subject: Subject,
     weights_over_time: tuple[F64, Mapping[str, F64]] | None,
     motion: HeadMotion | None,
+    extra_names: Sequence[str] = (),
 ) -> tuple[F64, F64] | None:
     """The animation's ``(times (F,) seconds, (F, E-1) morph weights of the non-neutral
-    expressions)``, checked, or None without either; weights 0 where only ``motion`` is given."""
+    expressions)``, checked, or None without either; weights 0 where only ``motion`` is given.
+    ``extra_names``: more morph targets ``weights_over_time`` may name (their weights are
+    :func:`extra_samples`')."""
     if weights_over_time is None and motion is None:
         return None
     others = [n for n in subject.names if n != subject.neutral]
@@ -148,7 +151,7 @@ def animation_samples(
         t = np.asarray(times, dtype=np.float64)
         if t.ndim != 1 or len(t) < 2 or np.any(np.diff(t) <= 0):
             raise InputError("weights_over_time: times must be 2 or more increasing seconds")
-        unknown = set(w) - set(subject.names)
+        unknown = set(w) - set(subject.names) - set(extra_names)
         if unknown:
             raise InputError(f"weights_over_time: unknown expression(s) {sorted(unknown)}")
     else:
@@ -161,14 +164,19 @@ def animation_samples(
             raise InputError("motion: its times must be weights_over_time's")
         if motion_t.ndim != 1 or len(motion_t) < 2 or np.any(np.diff(motion_t) <= 0):
             raise InputError("motion: times must be 2 or more increasing seconds")
-    matrix = np.zeros((len(t), len(others)))
-    for j, name in enumerate(others):
+    return t, _columns(w, others, len(t))
+
+
+def _columns(w: Mapping[str, F64], names: Sequence[str], n: int) -> F64:
+    """(n, len(names)) the weights of ``names`` over ``n`` samples (0 where not given)."""
+    matrix = np.zeros((n, len(names)))
+    for j, name in enumerate(names):
         if name in w:
             col = np.asarray(w[name], dtype=np.float64)
-            if col.shape != t.shape:
-                raise InputError(f"weights_over_time[{name!r}]: expected {len(t)} weights")
+            if col.shape != (n,) or not np.all(np.isfinite(col)):
+                raise InputError(f"weights_over_time[{name!r}]: expected {n} finite weights")
             matrix[:, j] = col
-    return t, matrix
+    return matrix
 
 
 def write_glb(
@@ -202,7 +210,8 @@ def write_glb(
         progress: called as ``progress(label, done, total)`` while the textures are encoded.
         extra_targets: more morph targets after the expressions': name -> (V, 3) displacement
             from the neutral in centimetres (a personal rig's 52 ARKit shapes,
-            :meth:`facesynth.rig.PersonalRig.arkit_deltas`); weight 0 in the animation.
+            :meth:`facesynth.rig.PersonalRig.arkit_deltas`); ``weights_over_time`` may name
+            them (a Live Link Face take), else their weight is 0 throughout.
 
     Raises:
         InputError: a bad suffix, a subject that is not the template's topology, an extra
@@ -395,9 +404,9 @@ def write_glb(
     samplers: list[g.AnimationSampler] = []
     channels: list[g.AnimationChannel] = []
     values_kind = {"weights": g.SCALAR, "translation": g.VEC3, "rotation": g.VEC4}
-    if weights_over_time is not None and not others:
+    if weights_over_time is not None and not others and not extra:
         raise InputError("weights_over_time: the subject has no expression besides the neutral to animate")
-    samples = animation_samples(subject, weights_over_time, motion)
+    samples = animation_samples(subject, weights_over_time, motion, tuple(extra))
     frames = 0 if samples is None else len(samples[0])
     if samples is not None:
         times_s, matrix = samples
@@ -410,8 +419,10 @@ def write_glb(
             channels.append(g.AnimationChannel(sampler=len(samplers) - 1, target=target))
 
         if weights_over_time is not None:
-            # Every morph target has a weight in every sample: the extra targets' stay 0.
-            full = np.concatenate([matrix, np.zeros((len(matrix), len(extra)))], axis=1)
+            # Every morph target has a weight in every sample (the extra targets' 0 unless
+            # weights_over_time names them).
+            assert weights_over_time is not None
+            full = np.concatenate([matrix, _columns(weights_over_time[1], list(extra), len(matrix))], axis=1)
             channel(0, "weights", full.reshape(-1))
         if motion is not None:
             others_v = [subject.expressions[n].vertices for n in others]

@@ -107,6 +107,31 @@ class PersonalRig:
             out[eye] = (yaw, pitch)
         return out
 
+    def texture_shares(
+        self, weights: Mapping[str, float] | ArrayLike, neutral: str = "neutral"
+    ) -> dict[str, float]:
+        """How much of each captured expression's texture to blend in for ``weights``, so that
+        wrinkles and teeth appear as the face makes that expression's shape: the weights written
+        as a blend of the captured expressions' own weights (non-negative least squares,
+        ``w ~ sum_k s_k c_k``, the paper's blend of §4 read backwards), the shares ``s`` scaled
+        to sum to at most 1, and ``neutral`` (its key) taking the rest. At a captured
+        expression's weights its texture is shown whole, at half of them half of it."""
+        from scipy.optimize import nnls
+
+        w = self.weight_vector(weights)
+        names = [k for k, cw in self.captured.items() if any(v > 0.0 for v in cw.values())]
+        if not names:
+            return {neutral: 1.0}
+        C = np.stack([self.weight_vector(self.captured[k]) for k in names], axis=1)  # (S, K)
+        share, _ = nnls(C, w)
+        total = float(share.sum())
+        if total > 1.0:
+            share = share / total
+        return {
+            neutral: max(0.0, 1.0 - float(share.sum())),
+            **dict(zip(names, (float(x) for x in share), strict=True)),
+        }
+
     def arkit_deltas(self) -> dict[str, F64]:
         """ARKit name -> (V, 3) the displacement its weight 1 makes, for all 52 names in Apple's
         order (:mod:`facesynth.rig.arkit`): a shape that is two ICT shapes is both at once; a

@@ -1,0 +1,131 @@
+"""Tracking a face with the person's rig (issue 16, "Synthetic truth", "Real video", "Speed").
+
+1. Synthetic truth: for several synthetic people (ICT identity modes), their rig (deformation
+   transfer) makes a 60-frame sequence with known weights (six shapes the 68 marks see) and a
+   head turning 20 degrees and nodding 8; the marks are the rig's landmark vertices projected
+   (no rendering, no detector) with 0.3 px of noise. Printed: the mean absolute weight error
+   over the active shapes and the worst head rotation error.
+2. Real video: nersemble-074 (three synchronised views, neutral -> shout -> laugh), each view
+   tracked alone on a synthetic person's rig (the actor is another person: the first frame
+   calibrates the neutral): the marks' reprojection error and how jawOpen follows the lips'
+   opening as the detector measures it (correlation; the issue asks >= 0.9).
+3. Speed: per frame, the landmark detector's time against the rig solve's, at the video's size
+   and scaled to 640x480.
+
+Run: ``.venv/bin/python benchmarks/accuracy_track.py``
+"""
+
+from __future__ import annotations
+
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from facesynth.camera import Camera
+from facesynth.expression import synthetic_subject
+from facesynth.expression.io import save_subject
+from facesynth.landmarks import detect_landmarks
+from facesynth.paths import data_root
+from facesynth.project import init_project
+from facesynth.project.rig import rig_project
+from facesynth.project.track import read_frames, track_frames
+from facesynth.rig import ARKIT_NAMES, build_rig
+from facesynth.rig.track import RigTracker
+from facesynth.rotation import rodrigues, rotation_angle_deg
+from facesynth.template import load_template
+
+ACTIVE = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "eyeBlink_L", "browInnerUp_R", "mouthPucker")
+FACING = np.diag([1.0, -1.0, -1.0])
+NOISE_PX = 0.3
+FRAMES = 60
+
+
+def synthetic(template, seed: int) -> tuple[float, float, float]:
+    rig = build_rig(template, synthetic_subject(seed, template=template), correct=False).rig
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    cam = Camera(R=np.eye(3), t=np.zeros(3), f=900.0, cx=320.0, cy=240.0, width=640, height=480)
+    tracker = RigTracker(rig, ids, cam)
+    rng = np.random.default_rng(seed)
+    centre = rig.neutral[ids].mean(axis=0)
+    errors, angles, times = [], [], []
+    for k, s in enumerate(np.linspace(0.0, 1.0, FRAMES)):
+        w = (
+            {}
+            if k == 0
+            else {n: float(0.5 - 0.5 * np.cos(2 * np.pi * s * (1 + i % 3))) for i, n in enumerate(ACTIVE)}
+        )
+        R = FACING @ rodrigues(
+            [np.radians(8.0 * np.sin(4 * np.pi * s)), np.radians(20.0 * np.sin(2 * np.pi * s)), 0.0]
+        )
+        c = (rig.vertices(w)[ids] - centre) @ R.T + np.array([0.0, 0.0, 60.0])
+        marks = (
+            900.0 * c[:, :2] / c[:, 2:] + np.array([320.0, 240.0]) + rng.normal(0.0, NOISE_PX, (len(ids), 2))
+        )
+        if k == 0:
+            tracker.calibrate(marks)
+            continue
+        t0 = time.perf_counter()
+        fit = tracker.fit(marks)
+        times.append(time.perf_counter() - t0)
+        got = dict(zip(rig.names, fit.weights, strict=True))
+        errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
+        angles.append(rotation_angle_deg(fit.R, R))
+    return float(np.mean(errors)), float(np.max(angles)), 1000.0 * float(np.median(times))
+
+
+def main() -> None:
+    template = load_template()
+    print("synthetic truth (marks projected from the rig, 0.3 px noise):")
+    for seed in range(4):
+        err, ang, ms = synthetic(template, seed)
+        print(
+            f"  person {seed}: weight error {err:.3f} (mean abs, active shapes), "
+            f"head {ang:.2f} deg worst, solve {ms:.1f} ms"
+        )
+    video = data_root() / "data" / "nersemble-074-video"
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp) / "p"
+        init_project(root, subject="s")
+        save_subject(root / "subject", synthetic_subject(4, template=template), template)
+        rig_project(root)
+        print("\nreal video, nersemble-074, each view alone on another person's rig:")
+        for view in ("view0", "view1", "view2"):
+            frames, _ = read_frames(sorted(video.glob(f"{view}_f*.png")))
+            rep = track_frames(root, frames, fps=10.0)
+            jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
+            lips = []
+            for f in frames:
+                p = detect_landmarks(f, model="mediapipe").points
+                lips.append(
+                    np.linalg.norm(p[62] - p[66]) / np.linalg.norm(p[36:42].mean(0) - p[42:48].mean(0))
+                )
+            corr = float(np.corrcoef(jaw, lips)[0, 1])
+            print(
+                f"  {view}: {len(frames)} frames, {len(rep.lost)} lost, marks "
+                f"{np.nanmedian(rep.rms_px):.2f} px (median), jawOpen vs lip opening r = {corr:.3f}"
+            )
+        print("\nspeed per frame (this machine):")
+        frames, _ = read_frames(sorted(video.glob("view0_f*.png")))
+        import cv2
+
+        def vga(f: np.ndarray) -> np.ndarray:
+            """The frame scaled to 480 rows and padded to 640 columns (its aspect kept)."""
+            h, w = f.shape[:2]
+            g = cv2.resize(f, (round(w * 480 / h), 480))
+            pad = 640 - g.shape[1]
+            return cv2.copyMakeBorder(g, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REPLICATE)
+
+        for label, fr in (("video size", frames), ("640x480", [vga(f) for f in frames])):
+            rep = track_frames(root, fr, fps=10.0)
+            n = len(fr)
+            d, s = 1000 * rep.seconds_detect / n, 1000 * rep.seconds_solve / n
+            print(
+                f"  {label} ({fr[0].shape[1]}x{fr[0].shape[0]}): detector {d:.1f} ms, rig solve {s:.1f} ms, "
+                f"{1000 / (d + s):.1f} frames/s (solve {s / d:.2f}x the detector's cost)"
+            )
+
+
+if __name__ == "__main__":
+    main()
