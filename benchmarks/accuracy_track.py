@@ -34,7 +34,7 @@ from facesynth.project.track import read_frames, track_frames
 from facesynth.rig import ARKIT_NAMES, build_rig
 from facesynth.rig.track import RigTracker
 from facesynth.rotation import rodrigues, rotation_angle_deg
-from facesynth.template import load_template
+from facesynth.template import Template, load_template
 
 ACTIVE = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "eyeBlink_L", "browInnerUp_R", "mouthPucker")
 FACING = np.diag([1.0, -1.0, -1.0])
@@ -42,7 +42,7 @@ NOISE_PX = 0.3
 FRAMES = 60
 
 
-def synthetic(template, seed: int) -> tuple[float, float, float]:
+def synthetic(template: Template, seed: int) -> tuple[float, float, float]:
     rig = build_rig(template, synthetic_subject(seed, template=template), correct=False).rig
     ids = np.asarray(template.landmarks68, dtype=np.int64)
     cam = Camera(R=np.eye(3), t=np.zeros(3), f=900.0, cx=320.0, cy=240.0, width=640, height=480)
@@ -92,7 +92,7 @@ def main() -> None:
         rig_project(root)
         print("\nreal video, nersemble-074, each view alone on another person's rig:")
         for view in ("view0", "view1", "view2"):
-            frames, _ = read_frames(sorted(video.glob(f"{view}_f*.png")))
+            frames = list(read_frames(sorted(video.glob(f"{view}_f*.png")))[0])
             rep = track_frames(root, frames, fps=10.0)
             jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
             lips = []
@@ -107,7 +107,7 @@ def main() -> None:
                 f"{np.nanmedian(rep.rms_px):.2f} px (median), jawOpen vs lip opening r = {corr:.3f}"
             )
         print("\nspeed per frame (this machine):")
-        frames, _ = read_frames(sorted(video.glob("view0_f*.png")))
+        frames = list(read_frames(sorted(video.glob("view0_f*.png")))[0])
         import cv2
 
         def vga(f: np.ndarray) -> np.ndarray:

@@ -70,11 +70,13 @@ def test_the_export_carries_the_rig_unless_told_not_to(
     assert targets[-52:] == list(ARKIT_NAMES)
     assert main(["export", str(project), "-o", str(tmp_path / "b.glb"), "--no-rig", "--json"]) == 0
     assert not set(ARKIT_NAMES) & set(json.loads(capsys.readouterr().out)["morph_targets"])
-    # A rig made from an earlier neutral is not silently exported with the new one.
+    # A rig made from an earlier neutral is not exported with the new one: left out, said so.
     subject = synthetic_subject(5, template=template)
     save_subject(project / "subject", subject, template)
-    assert main(["export", str(project), "-o", str(tmp_path / "c.glb")]) == 1
-    assert "earlier build of the neutral" in capsys.readouterr().err
+    assert main(["export", str(project), "-o", str(tmp_path / "c.glb"), "--json"]) == 0
+    out = capsys.readouterr()
+    assert "earlier build of the neutral" in out.err
+    assert not set(ARKIT_NAMES) & set(json.loads(out.out)["morph_targets"])
 
 
 def test_a_live_link_take_plays_on_the_exported_rig(
@@ -134,8 +136,8 @@ def test_a_real_video_drives_the_rig(
     doc = json.loads(capsys.readouterr().out)
     assert doc["frames"] == len(frames)
     assert doc["lost_frames"] == []
-    take = read_live_link_csv(out)
-    assert len(take.times_s) == len(frames)
+    take = read_live_link_csv(out)  # at Live Link Face's 60, as export --take reads it
+    np.testing.assert_allclose(take.times_s, np.arange(len(frames)) / 10.0, atol=1e-5)
     jaw = take.weights[:, ARKIT_NAMES.index("jawOpen")]
     lips = []
     for f in frames:
@@ -144,3 +146,12 @@ def test_a_real_video_drives_the_rig(
         lips.append(np.linalg.norm(p[62] - p[66]) / eyes)
     assert np.corrcoef(jaw, lips)[0, 1] >= 0.9
     assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0
+
+
+def test_head_angles_invert_the_head_pose_convention() -> None:
+    from facesynth.expression import head_pose_rotation
+    from facesynth.project.track import head_angles
+
+    for angles in ((20.0, 10.0, 5.0), (-35.0, -20.0, 15.0), (80.0, 40.0, -30.0)):
+        got = np.degrees(head_angles(head_pose_rotation(angles)))
+        np.testing.assert_allclose(got, angles, atol=1e-9)

@@ -44,10 +44,14 @@ def test_shapes_no_example_uses_stay_as_transferred(transferred: PersonalRig, pe
     for i, name in enumerate(transferred.names):
         if name not in used:
             np.testing.assert_allclose(c.rig.deltas[i], transferred.deltas[i], atol=1e-12, err_msg=name)
-    # The eyeballs turn; they are never reshaped. Nor is anything outside the measured face.
+    # Nothing outside the measured face is reshaped ...
     outside = np.ones(transferred.n_vertices, bool)
     outside[face] = False
     np.testing.assert_array_equal(c.rig.deltas[:, outside], transferred.deltas[:, outside])
+    # ... and the eyeballs never are, even when measured over them (they turn, they do not bend).
+    eyes = np.concatenate(list(transferred.eyes.values()))
+    with_eyes = correct_rig(transferred, examples, np.concatenate([face, eyes]))
+    np.testing.assert_array_equal(with_eyes.rig.deltas[:, eyes], transferred.deltas[:, eyes])
 
 
 def test_bad_input_is_named(transferred: PersonalRig, face) -> None:
@@ -57,5 +61,7 @@ def test_bad_input_is_named(transferred: PersonalRig, face) -> None:
         correct_rig(transferred, {"a": transferred.neutral}, face, rounds=0)
     with pytest.raises(InputError, match="ridge"):
         correct_rig(transferred, {"a": transferred.neutral}, face, ridge=0.0)
+    with pytest.raises(InputError, match="vertices"):
+        correct_rig(transferred, {"a": transferred.neutral}, [transferred.n_vertices])
     with pytest.raises(InputError, match="editable"):
         correct_rig(transferred, {"a": transferred.neutral}, face, editable=np.ones(3, bool))

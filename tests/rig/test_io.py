@@ -9,7 +9,7 @@ import pytest
 
 from facesynth.errors import FormatError
 from facesynth.rig import PersonalRig, load_rig, save_rig
-from facesynth.rig.io import RIG_ARRAYS
+from facesynth.rig.io import RIG_ARRAYS_STEM
 
 
 def test_a_rig_saved_loads_back(tmp_path: Path, transferred: PersonalRig) -> None:
@@ -33,8 +33,24 @@ def test_a_rig_saved_loads_back(tmp_path: Path, transferred: PersonalRig) -> Non
 
 def test_arrays_that_are_not_the_rigs_are_refused(tmp_path: Path, transferred: PersonalRig) -> None:
     save_rig(tmp_path, transferred)
-    (tmp_path / RIG_ARRAYS).write_bytes(b"not the arrays")
+    (arrays,) = tmp_path.glob(f"{RIG_ARRAYS_STEM}_*.npz")
+    arrays.write_bytes(b"not the arrays")
     with pytest.raises(FormatError, match="not the file this rig was written with"):
         load_rig(tmp_path)
     with pytest.raises(FormatError, match="no such file"):
         load_rig(tmp_path / "nowhere")
+
+
+def test_saving_again_replaces_the_arrays_and_keeps_the_gaze_angles(
+    tmp_path: Path, transferred: PersonalRig
+) -> None:
+    """A second save leaves one arrays file (the new one); the gaze shapes' angles come back."""
+    from dataclasses import replace
+
+    save_rig(tmp_path, transferred)
+    wide = replace(transferred, eye_look_deg={"Out": 40.0, "In": 35.0, "Up": 20.0, "Down": 30.0})
+    save_rig(tmp_path, wide)
+    assert len(list(tmp_path.glob(f"{RIG_ARRAYS_STEM}_*.npz"))) == 1
+    back = load_rig(tmp_path)
+    assert back.eye_look_deg == wide.eye_look_deg
+    assert back.gaze_deg({"eyeLookOut_L": 1.0})["eye_left"] == (40.0, 0.0)

@@ -66,3 +66,27 @@ def test_bad_files_and_takes_are_named(tmp_path: Path) -> None:
         Take(np.array([0.0, 0.0]), np.zeros((2, 52)), np.zeros((2, 9)))
     with pytest.raises(InputError, match="weights"):
         Take(np.array([0.0]), np.zeros((1, 51)), np.zeros((1, 9)))
+
+
+def test_timecodes_across_a_second_and_just_under_one(tmp_path: Path) -> None:
+    """A frame a hair before a second's end is written as the next second's frame 0, never as
+    frame 60 of this one; a 30 frames-a-second take round-trips at 60's timecodes."""
+    from facesynth.rig.livelink import _timecode
+
+    assert _timecode(0.999995, 60.0) == "00:00:01:00.000"
+    assert _timecode(1.0 - 1e-10, 60.0) == "00:00:01:00.000"
+    assert _timecode(3661.5, 60.0) == "01:01:01:30.000"
+    n = 75
+    take = Take(np.arange(n) / 30.0, np.zeros((n, 52)), np.zeros((n, 9)), fps=60.0)
+    path = tmp_path / "t.csv"
+    write_live_link_csv(path, take)
+    np.testing.assert_allclose(read_live_link_csv(path).times_s, take.times_s, atol=TIME_TOL_S)
+    with pytest.raises(InputError, match="fps"):
+        read_live_link_csv(path, fps=0.0)
+    with pytest.raises(InputError, match="start_timecode"):
+        Take(np.array([0.0]), np.zeros((1, 52)), np.zeros((1, 9)), start_timecode="00:99:70:75")
+    text = path.read_text().splitlines()
+    text[2] = text[2].rsplit(",", 1)[0] + ",nan"
+    path.write_text("\n".join(text))
+    with pytest.raises(FormatError, match="line 3"):
+        read_live_link_csv(path)

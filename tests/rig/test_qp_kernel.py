@@ -23,7 +23,9 @@ def test_it_finds_scipys_minimiser(seed: int, n_bounded: int, n_free: int) -> No
     lo = np.concatenate([np.full(n_free, -np.inf), np.zeros(n_bounded)])
     hi = np.concatenate([np.full(n_free, np.inf), np.ones(n_bounded)])
     want = lsq_linear(A, b, bounds=(lo, hi), method="bvls", tol=1e-12).x
-    got = solve_box_qp(A.T @ A, A.T @ b, lo, hi, np.zeros(n))
+    result = solve_box_qp(A.T @ A, A.T @ b, lo, hi, np.zeros(n))
+    assert result.settled
+    got = result.x
     np.testing.assert_allclose(got, want, atol=AGREE)
     assert np.all(got >= lo)
     assert np.all(got <= hi)

@@ -200,8 +200,10 @@ def _cmd_locate(args: argparse.Namespace) -> int:
     return 0
 
 
-def _rig_targets(project: Any, subject: Any) -> dict[str, Any] | None:
-    """The project's rig as ARKit-named morph targets (None without a rig)."""
+def _rig_targets(project: Any, subject: Any, *, needed: bool) -> dict[str, Any] | None:
+    """The project's rig as ARKit-named morph targets (None without a rig). A rig made from an
+    earlier build of the neutral is left out with a warning, or refused when ``needed`` (a
+    take to play)."""
     import numpy as np
 
     from facesynth.rig import load_rig
@@ -212,10 +214,11 @@ def _rig_targets(project: Any, subject: Any) -> dict[str, Any] | None:
     rig = load_rig(project.files.rig)
     neutral = subject.expressions[subject.neutral].vertices
     if rig.neutral.shape != neutral.shape or not np.allclose(rig.neutral, neutral, atol=1e-6):
-        raise InputError(
-            f"{project.files.rig}: the rig was made from an earlier build of the neutral "
-            "(run facesynth rig again, or export with --no-rig)"
-        )
+        message = f"{project.files.rig}: the rig was made from an earlier build of the neutral"
+        if needed:
+            raise InputError(f"{message} (run facesynth rig again)")
+        print(f"facesynth export: warning: {message}; left out (run facesynth rig again)", file=sys.stderr)
+        return None
     return rig.arkit_deltas()
 
 
@@ -270,7 +273,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
             + (f"; textures in {Path(usd.texture_files[0]).parent}/)" if usd.texture_files else ")")
         )
     else:
-        extra = _rig_targets(project, subject) if args.rig else None
+        extra = _rig_targets(project, subject, needed=bool(args.take)) if args.rig else None
         if args.take:
             if args.timeline:
                 raise InputError("--take: give a timeline or a take, not both")
@@ -519,7 +522,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
     from facesynth.project.track import read_frames, track_frames, write_take
 
-    if Path(args.output).suffix.lower() != ".csv":
+    if Path(args.output).suffix.lower() != ".csv":  # said before the frames are read, not after
         raise InputError(f"--output: expected a .csv file, got {Path(args.output).name!r}")
     frames, video_fps = read_frames(args.frames)
     fps = args.fps or video_fps or 30.0
@@ -530,10 +533,10 @@ def _cmd_track(args: argparse.Namespace) -> int:
             fps=fps,
             focal_px=args.focal,
             calibrate_frame=args.calibrate,
-            progress=None if progress is None else (lambda done, total: progress("frames", done, total)),
+            progress=progress,
         )
     write_take(args.output, report)
-    n = len(frames)
+    n = len(report.rms_px)
     doc = {
         "format": "facesynth/track-report@1",
         "output": str(args.output),

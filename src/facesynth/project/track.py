@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -18,6 +18,7 @@ from facesynth.project.model import load_project
 from facesynth.rig import Take, ict_weights_to_arkit, load_rig, write_live_link_csv
 from facesynth.rig.arkit import ARKIT_NAMES
 from facesynth.rig.io import RIG_FILE
+from facesynth.rig.livelink import DEFAULT_FPS
 from facesynth.rig.track import RigTracker, TrackOptions
 from facesynth.template import load_template
 from facesynth.typing import F64
@@ -50,9 +51,19 @@ class TrackReport:
     seconds_solve: float
 
 
-def read_frames(paths: Sequence[str | os.PathLike[str]]) -> tuple[list[np.ndarray], float | None]:
+def _rgb(frame: np.ndarray) -> np.ndarray:
+    """(H, W, 3) of a grey (H, W), grey-and-alpha, RGB or RGBA frame."""
+    a = np.asarray(frame)
+    if a.ndim == 2:
+        a = a[..., None]
+    if a.shape[2] < 3:
+        a = np.repeat(a[..., :1], 3, axis=2)
+    return a[..., :3]
+
+
+def read_frames(paths: Sequence[str | os.PathLike[str]]) -> tuple[Iterator[np.ndarray], float | None]:
     """The frames of one video file (and its frame rate) or of image files in the order given
-    (no frame rate).
+    (no frame rate), one at a time (a long video is never all in memory).
 
     Raises:
         InputError: no paths, a video among images, a missing file.
@@ -66,12 +77,11 @@ def read_frames(paths: Sequence[str | os.PathLike[str]]) -> tuple[list[np.ndarra
         if not f.is_file():
             raise InputError(f"frames: {f} is not a file")
     if len(files) == 1 and files[0].suffix.lower() in VIDEO_SUFFIXES:
-        meta = iio.immeta(files[0])
-        fps = float(meta.get("fps") or 0.0) or None
-        return [np.asarray(f)[..., :3] for f in iio.imiter(files[0])], fps
+        fps = float(iio.immeta(files[0]).get("fps") or 0.0) or None
+        return (_rgb(f) for f in iio.imiter(files[0])), fps
     if any(f.suffix.lower() in VIDEO_SUFFIXES for f in files):
         raise InputError("frames: give one video file, or image files, not both")
-    return [np.asarray(iio.imread(f))[..., :3] for f in files], None
+    return (_rgb(iio.imread(f)) for f in files), None
 
 
 def head_angles(R: F64) -> tuple[float, float, float]:
@@ -86,20 +96,23 @@ def head_angles(R: F64) -> tuple[float, float, float]:
 
 def track_frames(
     root: str | os.PathLike[str],
-    frames: Sequence[np.ndarray],
+    frames: Iterable[np.ndarray],
     *,
     fps: float,
     focal_px: float | None = None,
     calibrate_frame: int = 0,
     options: TrackOptions | None = None,
-    progress: Callable[[int, int], None] | None = None,
+    progress: Callable[[str, int, int], None] | None = None,
 ) -> TrackReport:
     """Track ``frames`` with the rig of the project at ``root``.
 
     Args:
+        frames: (H, W, 3) images of one size, in order (an iterator is read once).
         fps: the frames' rate (the take's times).
         focal_px: the camera's focal length in pixels (default: the frames' longer side).
         calibrate_frame: the frame of a relaxed face that calibrates the neutral.
+        progress: called as ``progress(label, done, total)`` (while the marks are found, the
+            total is the frames read so far).
     Raises:
         ProjectError: no rig (run facesynth rig).
         InputError: no frames, frames of different sizes, no face in the calibration frame.
@@ -109,39 +122,49 @@ def track_frames(
     project = load_project(root)
     if not (project.files.rig / RIG_FILE).is_file():
         raise ProjectError(f"{project.root}: no rig yet (run facesynth rig first)")
-    if not frames:
-        raise InputError("frames: none to track")
     if not (np.isfinite(fps) and fps > 0):
         raise InputError(f"fps: expected a positive frame rate, got {fps!r}")
-    h, w = frames[0].shape[:2]
-    if any(f.shape[:2] != (h, w) for f in frames):
-        raise InputError("frames: expected frames of one size")
-    if not 0 <= calibrate_frame < len(frames):
-        raise InputError(f"calibrate_frame: expected 0..{len(frames) - 1}, got {calibrate_frame}")
+    if focal_px is not None and not (np.isfinite(focal_px) and focal_px > 0):
+        raise InputError(f"focal_px: expected a positive number of pixels, got {focal_px!r}")
     rig = load_rig(project.files.rig)
     template = load_template()
-    f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
-    camera = Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h)
-    tracker = RigTracker(
-        rig, np.asarray(template.landmarks68, dtype=np.int64), camera, options or TrackOptions()
-    )
     model = project.settings.resolved_landmark_model
     t_detect = t_solve = 0.0
+    # Only the marks are kept: the frames stream through the detector.
     marks: list[F64 | None] = []
+    size: tuple[int, int] | None = None
     for k, frame in enumerate(frames):
+        if size is None:
+            size = (int(frame.shape[0]), int(frame.shape[1]))
+        elif frame.shape[:2] != size:
+            raise InputError(
+                f"frames: frame {k} is {frame.shape[1]}x{frame.shape[0]}, the first {size[1]}x{size[0]}"
+            )
         t0 = time.perf_counter()
         try:
             marks.append(detect_landmarks(frame, name=f"frame {k}", model=model).points)
         except DetectionError:
             marks.append(None)
         t_detect += time.perf_counter() - t0
+        if progress is not None:
+            progress("finding the marks", k + 1, k + 1)
+    if size is None:
+        raise InputError("frames: none to track")
+    n = len(marks)
+    if not 0 <= calibrate_frame < n:
+        raise InputError(f"calibrate_frame: expected 0..{n - 1}, got {calibrate_frame}")
+    h, w = size
+    f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
+    camera = Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h)
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    tracker = RigTracker(rig, ids, camera, options or TrackOptions())
     calib = marks[calibrate_frame]
     if calib is None:
         raise InputError(f"calibrate_frame: no face found in frame {calibrate_frame}")
     tracker.calibrate(calib)
-    W = np.zeros((len(frames), len(rig.names)))
-    rot = np.zeros((len(frames), 9))
-    rms = np.full(len(frames), np.nan)
+    W = np.zeros((n, len(rig.names)))
+    rot = np.zeros((n, 9))
+    rms = np.full(n, np.nan)
     lost = []
     last_w = np.zeros(len(rig.names))
     last_rot = np.zeros(9)
@@ -152,9 +175,9 @@ def track_frames(
             fits[k] = tracker.fit(pts)
         t_solve += time.perf_counter() - t0
         if progress is not None:
-            progress(k + 1, len(frames))
+            progress("solving the rig", k + 1, n)
     calib_R = fits[calibrate_frame].R
-    for k in range(len(frames)):
+    for k in range(n):
         fit = fits.get(k)
         if fit is None:
             lost.append(k)
@@ -171,9 +194,9 @@ def track_frames(
     arkit = np.array(
         [[ict_weights_to_arkit(dict(zip(rig.names, row, strict=True)))[n] for n in ARKIT_NAMES] for row in W]
     )
-    take = Take(
-        times_s=np.arange(len(frames)) / fps, weights=np.clip(arkit, 0.0, 1.0), rotations=rot, fps=fps
-    )
+    # The samples at the frames' rate; the timecodes count at Live Link Face's 60 (what
+    # `export --take` and the app's tools read them at).
+    take = Take(times_s=np.arange(n) / fps, weights=np.clip(arkit, 0.0, 1.0), rotations=rot, fps=DEFAULT_FPS)
     return TrackReport(take, W, rms, tuple(lost), t_detect, t_solve)
 
 

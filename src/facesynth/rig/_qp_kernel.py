@@ -8,12 +8,14 @@ here it takes tens of microseconds from the last frame's solution.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 from facesynth._numba import numba
 from facesynth.typing import F64
 
-__all__ = ["box_qp"]
+__all__ = ["BoxQP", "box_qp", "solve_box_qp"]
 
 
 @numba.njit(cache=True, fastmath=False, error_model="numpy")
@@ -45,10 +47,19 @@ def box_qp(G: F64, h: F64, lo: F64, hi: F64, x: F64, sweeps: int, tol: float) ->
     return sweeps
 
 
+@dataclass(frozen=True)
+class BoxQP:
+    """A minimiser and whether coordinate descent settled (``sweeps`` below the cap)."""
+
+    x: F64
+    sweeps: int
+    settled: bool
+
+
 def solve_box_qp(
     G: F64, h: F64, lo: F64, hi: F64, start: F64, *, sweeps: int = 2000, tol: float = 1e-9
-) -> F64:
+) -> BoxQP:
     """The minimiser (see :func:`box_qp`), from ``start`` clipped into the box."""
     x = np.clip(np.array(start, dtype=np.float64), lo, hi)
-    box_qp(np.ascontiguousarray(G), np.ascontiguousarray(h), lo, hi, x, sweeps, tol)
-    return x
+    used = int(box_qp(np.ascontiguousarray(G), np.ascontiguousarray(h), lo, hi, x, sweeps, tol))
+    return BoxQP(x=x, sweeps=used, settled=used < sweeps)

@@ -127,6 +127,8 @@ def correct_rig(
     V = rig.n_vertices
     targets = {k: as_array(x, f"examples[{k!r}]", (V, 3), finite=True) for k, x in examples.items()}
     ids = np.asarray(vertices, dtype=np.int64).reshape(-1)
+    if ids.size == 0 or ids.min() < 0 or ids.max() >= V:
+        raise InputError(f"vertices: expected vertex ids in [0, {V}), got {ids.size} ids")
     if editable is None:
         edit = np.zeros(V, dtype=bool)
         edit[ids] = True

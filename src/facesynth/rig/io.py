@@ -1,13 +1,14 @@
 """Rigs on disk: ``facesynth/rig@1``.
 
 ``DIR/rig.json`` names the shapes (ICT's names, with each one's ARKit name), the captured
-expressions' weights and the correction's errors; ``DIR/rig_shapes.npz`` holds the arrays
-(``neutral`` (V, 3) float64, ``deltas`` (S, V, 3) float32, ``eye_left`` / ``eye_right``
-vertex ids). The arrays are written first and the JSON names their SHA-256, each file
-atomically, so a crash between the two leaves the previous rig readable or a clear error::
+expressions' weights, the gaze shapes' angles and the correction's errors;
+``DIR/rig_shapes_DIGEST.npz`` holds the arrays (``neutral`` (V, 3) float64, ``deltas``
+(S, V, 3) float32, ``eye_left`` / ``eye_right`` vertex ids). The arrays are written first,
+under their SHA-256's name, and the JSON naming them (and their whole digest) after, each file
+atomically, so a crash between the two leaves the previous rig readable::
 
     {"format": "facesynth/rig@1", "shapes": ["browDown_L", ...],
-     "arkit": {"browDown_L": "browDownLeft", ...}, "arrays": "rig_shapes.npz",
+     "arkit": {"browDown_L": "browDownLeft", ...}, "arrays": "rig_shapes_0123456789abcdef.npz",
      "arrays_sha256": "...", "captured": {"smile": {"mouthSmile_L": 0.94, ...}},
      "report": {...}}
 """
@@ -27,11 +28,11 @@ from facesynth.fileio import atomic_write_bytes, atomic_write_json, read_version
 from facesynth.rig.arkit import ARKIT_ONLY, ict_to_arkit
 from facesynth.rig.model import EYE_LOOK_DEG, PersonalRig
 
-__all__ = ["RIG_ARRAYS", "RIG_FILE", "RIG_FORMAT", "load_rig", "save_rig"]
+__all__ = ["RIG_ARRAYS_STEM", "RIG_FILE", "RIG_FORMAT", "load_rig", "save_rig"]
 
 RIG_FORMAT = "facesynth/rig@1"
 RIG_FILE = "rig.json"
-RIG_ARRAYS = "rig_shapes.npz"
+RIG_ARRAYS_STEM = "rig_shapes"
 
 
 def _arkit_name(name: str) -> str | None:
@@ -55,19 +56,27 @@ def save_rig(folder: str | os.PathLike[str], rig: PersonalRig, report: dict[str,
         eye_right=np.asarray(rig.eyes.get("eye_right", []), dtype=np.int64),
     )
     data = buffer.getvalue()
-    atomic_write_bytes(root / RIG_ARRAYS, data)
+    sha = hashlib.sha256(data).hexdigest()
+    # The arrays under their own digest's name: until the JSON naming them replaces the old
+    # one, the old JSON still names arrays that are there (a crash between the two writes
+    # leaves the previous rig readable).
+    arrays = f"{RIG_ARRAYS_STEM}_{sha[:16]}.npz"
+    atomic_write_bytes(root / arrays, data)
     doc = {
         "format": RIG_FORMAT,
         "shapes": list(rig.names),
         "arkit": {n: _arkit_name(n) for n in rig.names},
-        "eye_look_deg": dict(EYE_LOOK_DEG),
-        "arrays": RIG_ARRAYS,
-        "arrays_sha256": hashlib.sha256(data).hexdigest(),
+        "eye_look_deg": {k: float(v) for k, v in rig.eye_look_deg.items()},
+        "arrays": arrays,
+        "arrays_sha256": sha,
         "captured": {k: dict(w) for k, w in rig.captured.items()},
         "report": report or {},
     }
     path = root / RIG_FILE
     atomic_write_json(path, doc)
+    for stale in root.glob(f"{RIG_ARRAYS_STEM}_*.npz"):
+        if stale.name != arrays:
+            stale.unlink(missing_ok=True)
     return path
 
 
@@ -96,7 +105,13 @@ def load_rig(folder: str | os.PathLike[str]) -> PersonalRig:
         neutral = np.asarray(z["neutral"], dtype=np.float64)
         deltas = np.asarray(z["deltas"], dtype=np.float64)
         eyes = {k: np.asarray(z[k], dtype=np.int64) for k in ("eye_left", "eye_right") if z[k].size}
-    captured = {
-        str(k): {str(n): float(x) for n, x in w.items()} for k, w in dict(doc.get("captured", {})).items()
-    }
-    return PersonalRig(names=names, neutral=neutral, deltas=deltas, eyes=eyes, captured=captured)
+    try:
+        captured = {
+            str(k): {str(n): float(x) for n, x in w.items()} for k, w in dict(doc.get("captured", {})).items()
+        }
+        look = {str(k): float(v) for k, v in dict(doc.get("eye_look_deg", EYE_LOOK_DEG)).items()}
+        return PersonalRig(
+            names=names, neutral=neutral, deltas=deltas, eyes=eyes, captured=captured, eye_look_deg=look
+        )
+    except (InputError, TypeError, ValueError, AttributeError) as exc:
+        raise FormatError(f"{path}: not a rig this facesynth reads ({exc})") from None

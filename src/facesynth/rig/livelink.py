@@ -25,7 +25,14 @@ from facesynth.fileio import atomic_write_bytes
 from facesynth.rig.arkit import ARKIT_NAMES
 from facesynth.typing import F64
 
-__all__ = ["LIVE_LINK_COLUMNS", "ROTATION_COLUMNS", "Take", "read_live_link_csv", "write_live_link_csv"]
+__all__ = [
+    "DEFAULT_FPS",
+    "LIVE_LINK_COLUMNS",
+    "ROTATION_COLUMNS",
+    "Take",
+    "read_live_link_csv",
+    "write_live_link_csv",
+]
 
 ROTATION_COLUMNS: tuple[str, ...] = (
     "HeadYaw",
@@ -56,7 +63,8 @@ class Take:
         weights: (N, 52) float64 ARKit weights in :data:`ARKIT_NAMES`' order.
         rotations: (N, 9) float64 head yaw, pitch, roll, then each eye's (radians), in
             :data:`ROTATION_COLUMNS`' order.
-        fps: the frame rate the timecodes count frames at.
+        fps: the rate the timecodes count frames at (not necessarily the samples' rate: a
+            30 frames-a-second take written at 60 numbers its frames 0, 2, 4, ...).
         start_timecode: the first frame's timecode (``HH:MM:SS:FF.fff``), kept for writing.
     """
 
@@ -73,40 +81,53 @@ class Take:
         object.__setattr__(self, "times_s", t)
         object.__setattr__(self, "weights", as_array(self.weights, "weights", (len(t), 52), finite=True))
         object.__setattr__(self, "rotations", as_array(self.rotations, "rotations", (len(t), 9), finite=True))
-        if not (np.isfinite(self.fps) and self.fps > 0):
-            raise InputError(f"fps: expected a positive frame rate, got {self.fps!r}")
-        _timecode_seconds(self.start_timecode, self.fps, "start_timecode")
+        _check_fps(self.fps)
+        _timecode_seconds(self.start_timecode, self.fps, "start_timecode", InputError)
 
     def frame(self, i: int) -> dict[str, float]:
         """ARKit name -> weight of frame ``i``."""
         return dict(zip(ARKIT_NAMES, (float(x) for x in self.weights[i]), strict=True))
 
 
-def _timecode_seconds(code: str, fps: float, where: str) -> float:
+def _timecode_seconds(code: str, fps: float, where: str, error: type[InputError] = FormatError) -> float:
     try:
         hh, mm, ss, ff = code.strip().split(":")
-        return (int(hh) * 60 + int(mm)) * 60 + int(ss) + float(ff) / fps
+        h, m, sec, frame = int(hh), int(mm), int(ss), float(ff)
     except ValueError:
-        raise FormatError(f"{where}: expected a timecode HH:MM:SS:FF.fff, got {code!r}") from None
+        raise error(f"{where}: expected a timecode HH:MM:SS:FF.fff, got {code!r}") from None
+    if not (h >= 0 and 0 <= m < 60 and 0 <= sec < 60 and 0.0 <= frame < fps):
+        raise error(f"{where}: {code!r} is not a timecode at {fps:g} frames a second")
+    return (h * 60 + m) * 60 + sec + frame / fps
 
 
 def _timecode(seconds: float, fps: float) -> str:
-    whole = int(np.floor(seconds + 1e-9))
-    frames = (seconds - whole) * fps
-    hh, rem = divmod(whole, 3600)
+    # Rounded to a thousandth of a frame first, then split, so that the frame field never
+    # reads as the frame rate itself (59.9996 -> the next second's 00.000).
+    milli_per_second = round(fps * 1000)
+    total = round(seconds * fps * 1000)
+    whole, rest = divmod(total, milli_per_second)
+    hh, rem = divmod(int(whole), 3600)
     mm, ss = divmod(rem, 60)
-    return f"{hh:02d}:{mm:02d}:{ss:02d}:{frames:06.3f}"
+    return f"{hh:02d}:{mm:02d}:{ss:02d}:{rest / 1000:06.3f}"
+
+
+def _check_fps(fps: float) -> None:
+    if not (isinstance(fps, (int, float)) and np.isfinite(fps) and fps > 0):
+        raise InputError(f"fps: expected a positive frame rate, got {fps!r}")
 
 
 def read_live_link_csv(path: str | os.PathLike[str], *, fps: float = DEFAULT_FPS) -> Take:
     """Read a Live Link Face CSV take.
 
     Args:
-        fps: the frame rate the take was recorded at (Live Link Face records 60 by default; the
-            file does not say).
+        fps: the rate the timecodes count frames at (Live Link Face's is 60 by default; the
+            file does not say; facesynth writes every take's at 60, whatever its samples' rate).
     Raises:
-        FormatError: a missing column, a row that is not numbers, times that do not increase.
+        InputError: ``fps`` not a positive number.
+        FormatError: a missing column, a row that is not finite numbers, times that do not
+            increase.
     """
+    _check_fps(fps)
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8-sig")
@@ -126,10 +147,13 @@ def read_live_link_csv(path: str | os.PathLike[str], *, fps: float = DEFAULT_FPS
         if not row or all(not c.strip() for c in row):
             continue
         try:
+            numbers = [float(row[col[c]]) for c in LIVE_LINK_COLUMNS[2:]]
             codes.append(row[col["Timecode"]])
-            values.append([float(row[col[c]]) for c in LIVE_LINK_COLUMNS[2:]])
         except (ValueError, IndexError):
             raise FormatError(f"{p}: line {line}: expected {len(LIVE_LINK_COLUMNS)} numbers") from None
+        if not all(np.isfinite(numbers)):
+            raise FormatError(f"{p}: line {line}: a weight or rotation that is not a finite number")
+        values.append(numbers)
     if not codes:
         raise FormatError(f"{p}: no frames")
     seconds = np.array([_timecode_seconds(c, fps, f"{p}: line {i + 2}") for i, c in enumerate(codes)])

@@ -39,6 +39,8 @@ class PersonalRig:
         eyes: ``eye_left`` / ``eye_right`` -> (N,) int64 eyeball vertex ids (the person's left
             is +x).
         captured: captured expression -> its weights (shape name -> weight), as fitted.
+        eye_look_deg: how far an eye turns at a gaze shape's full weight (``Out``, ``In``,
+            ``Up``, ``Down``; :data:`EYE_LOOK_DEG` by default).
     """
 
     names: tuple[str, ...]
@@ -46,6 +48,7 @@ class PersonalRig:
     deltas: F64
     eyes: Mapping[str, NDArray[np.int64]] = field(default_factory=dict)
     captured: Mapping[str, Mapping[str, float]] = field(default_factory=dict)
+    eye_look_deg: Mapping[str, float] = field(default_factory=lambda: dict(EYE_LOOK_DEG))
 
     def __post_init__(self) -> None:
         n = as_array(self.neutral, "neutral", ("V", 3), finite=True)
@@ -57,6 +60,10 @@ class PersonalRig:
         for side in self.eyes:
             if side not in ("eye_left", "eye_right"):
                 raise InputError(f"eyes: expected 'eye_left' and 'eye_right', got {side!r}")
+        if set(self.eye_look_deg) != set(EYE_LOOK_DEG) or not all(
+            np.isfinite(float(v)) and 0.0 <= float(v) <= 90.0 for v in self.eye_look_deg.values()
+        ):
+            raise InputError(f"eye_look_deg: expected degrees in [0, 90] for {sorted(EYE_LOOK_DEG)}")
 
     @property
     def n_vertices(self) -> int:
@@ -93,15 +100,16 @@ class PersonalRig:
     def gaze_deg(self, weights: Mapping[str, float] | ArrayLike) -> dict[str, tuple[float, float]]:
         """Per eye (yaw toward the person's left, pitch up) in degrees from the gaze weights."""
         w = dict(zip(self.names, self.weight_vector(weights), strict=True))
+        look = self.eye_look_deg
         out = {}
         for eye, s in (("eye_left", "_L"), ("eye_right", "_R")):
             # Looking out turns the left eye to the person's left and the right eye to the right.
             sign = 1.0 if s == "_L" else -1.0
             yaw = sign * (
-                EYE_LOOK_DEG["Out"] * w.get(f"eyeLookOut{s}", 0.0)
-                - EYE_LOOK_DEG["In"] * w.get(f"eyeLookIn{s}", 0.0)
+                float(look["Out"]) * w.get(f"eyeLookOut{s}", 0.0)
+                - float(look["In"]) * w.get(f"eyeLookIn{s}", 0.0)
             )
-            pitch = EYE_LOOK_DEG["Up"] * w.get(f"eyeLookUp{s}", 0.0) - EYE_LOOK_DEG["Down"] * w.get(
+            pitch = float(look["Up"]) * w.get(f"eyeLookUp{s}", 0.0) - float(look["Down"]) * w.get(
                 f"eyeLookDown{s}", 0.0
             )
             out[eye] = (yaw, pitch)
@@ -118,6 +126,8 @@ class PersonalRig:
         expression's weights its texture is shown whole, at half of them half of it."""
         from scipy.optimize import nnls
 
+        if neutral in self.captured:
+            raise InputError(f"neutral: {neutral!r} is also a captured expression's name")
         w = self.weight_vector(weights)
         names = [k for k, cw in self.captured.items() if any(v > 0.0 for v in cw.values())]
         if not names:
@@ -136,8 +146,9 @@ class PersonalRig:
         """ARKit name -> (V, 3) the displacement its weight 1 makes, for all 52 names in Apple's
         order (:mod:`facesynth.rig.arkit`): a shape that is two ICT shapes is both at once; a
         gaze shape includes its eyeball's turn (as a straight-line displacement: a morph target
-        cannot turn, so at half weight the eyeball's front is 1 % short of the turned one's
-        for 30 degrees); an ARKit shape the rig lacks (``tongueOut`` unassigned) moves nothing.
+        cannot turn, so at half weight a 30-degree turn leaves the eyeball's front 3.4 % of its
+        radius inside the sphere, 1 - cos 15 degrees); an ARKit shape the rig lacks
+        (``tongueOut`` unassigned) moves nothing.
         """
         index = {n: i for i, n in enumerate(self.names)}
         out: dict[str, F64] = {}

@@ -75,12 +75,15 @@ class FrameFit:
         R: (3, 3) the head's rotation (rig frame to camera).
         t: (3,) its translation (cm).
         rms_px: the marks' reprojection error.
+        settled: whether every step's quadratic programme settled (False: a step stopped at
+            its sweep cap, the frame's solve is approximate).
     """
 
     weights: F64
     R: F64
     t: F64
     rms_px: float
+    settled: bool = True
 
 
 @dataclass
@@ -185,6 +188,7 @@ class RigTracker:
         S = len(w)
         X = self._base + np.tensordot(w, self._B, axes=1)
         R, t = self._pose(X, p, ok)
+        settled = True
         lo = np.concatenate([np.full(6, -np.inf), np.zeros(S)])
         hi = np.concatenate([np.full(6, np.inf), np.ones(S)])
         for _ in range(opts.rounds):
@@ -212,7 +216,9 @@ class RigTracker:
             b = np.concatenate([r + J_w @ w, np.zeros(S), np.sqrt(opts.smooth * scale) * w_last])
             # The normal equations' box-constrained quadratic, from the current pose (a zero
             # step) and weights.
-            x = solve_box_qp(A.T @ A, A.T @ b, lo, hi, np.concatenate([np.zeros(6), w]))
+            step = solve_box_qp(A.T @ A, A.T @ b, lo, hi, np.concatenate([np.zeros(6), w]))
+            settled = settled and step.settled
+            x = step.x
             omega, tau, w = x[:3], x[3:6], x[6:]
             R = rodrigues(omega) @ R
             t = t + tau
@@ -222,4 +228,4 @@ class RigTracker:
         self._w = w
         self._rvec = np.asarray(cv2.Rodrigues(R)[0], dtype=np.float64)
         self._tvec = t.reshape(3, 1).copy()
-        return FrameFit(weights=w, R=R, t=t, rms_px=rms)
+        return FrameFit(weights=w, R=R, t=t, rms_px=rms, settled=settled)
