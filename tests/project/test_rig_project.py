@@ -91,8 +91,10 @@ def test_a_live_link_take_plays_on_the_exported_rig(
     n = 12
     weights = np.zeros((n, 52))
     weights[:, ARKIT_NAMES.index("jawOpen")] = np.linspace(0.0, 1.0, n)
+    rotations = np.zeros((n, 9))
+    rotations[:, 0] = np.radians(np.linspace(0.0, 30.0, n))  # the head turns 30 degrees
     take_file = tmp_path / "take.csv"
-    write_live_link_csv(take_file, Take(np.arange(n) / 60.0, weights, np.zeros((n, 9))))
+    write_live_link_csv(take_file, Take(np.arange(n) / 60.0, weights, rotations))
     assert main(["export", str(project), "-o", str(tmp_path / "t.glb"), "--take", str(take_file)]) == 1
     assert "no rig to play it" in capsys.readouterr().err
     assert main(["rig", str(project), "--json"]) == 0
@@ -110,6 +112,18 @@ def test_a_live_link_take_plays_on_the_exported_rig(
     names = gltf.meshes[0].extras["targetNames"]
     w = w.reshape(n, len(names))
     np.testing.assert_allclose(w[:, names.index("jawOpen")], np.linspace(0.0, 1.0, n), atol=1e-6)
+    # The head joint turns with the take's yaw: about +y, 30 degrees at the end.
+    head = next(i for i, node in enumerate(gltf.nodes) if node.name == "head")
+    (channel,) = [
+        c for c in gltf.animations[0].channels if c.target.node == head and c.target.path == "rotation"
+    ]
+    acc = gltf.accessors[gltf.animations[0].samplers[channel.sampler].output]
+    view = gltf.bufferViews[acc.bufferView]
+    q = np.frombuffer(blob, np.float32, acc.count * 4, view.byteOffset + (acc.byteOffset or 0)).reshape(-1, 4)
+    x, y, z, qw = q[-1]
+    assert abs(x) < 1e-4
+    assert abs(z) < 1e-4
+    assert np.degrees(2 * np.arctan2(y, qw)) == pytest.approx(30.0, abs=0.1)
     assert main(["export", str(project), "-o", str(tmp_path / "t.usda"), "--take", str(take_file)]) == 1
 
 

@@ -223,7 +223,9 @@ def _rig_targets(project: Any, subject: Any, *, needed: bool) -> dict[str, Any] 
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from facesynth.export import timeline_motion, timeline_weights, write_glb
+    import numpy as np
+
+    from facesynth.export import HeadMotion, timeline_motion, timeline_weights, write_glb
     from facesynth.expression.io import has_subject, load_subject
     from facesynth.project import load_project
     from facesynth.template import load_template
@@ -287,6 +289,16 @@ def _cmd_export(args: argparse.Namespace) -> int:
             if len(take.times_s) < 2:
                 raise InputError(f"--take: {args.take} has one frame; an animation needs two or more")
             animation = (take.times_s, {n: take.weights[:, k] for k, n in enumerate(ARKIT_NAMES)})
+            # The head's yaw, pitch and roll (radians, facesynth's convention, as facesynth track
+            # writes them) as the head joint's animation; the eyes turn with the gaze shapes'
+            # morph targets, so their joints stay still.
+            n = len(take.times_s)
+            motion = HeadMotion(
+                times=take.times_s,
+                rotation_deg=np.degrees(take.rotations[:, :3]),
+                translation=np.zeros((n, 3)),
+                gaze_deg=np.zeros((n, 2)),
+            )
         with counted("export", enabled=not args.json) as progress:
             summary = write_glb(
                 args.output,
@@ -592,7 +604,8 @@ def register_export(sub: Subcommands) -> None:
     exp.add_argument(
         "--take",
         help="glTF only: a Live Link Face CSV take played by the rig's ARKit-named morph targets "
-        "(the animation; needs facesynth rig; not with --timeline)",
+        "and, for its head yaw/pitch/roll, the head joint (the animation; needs facesynth rig; not "
+        "with --timeline)",
     )
     exp.add_argument(
         "--take-fps",
