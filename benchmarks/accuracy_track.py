@@ -4,7 +4,8 @@
    transfer) makes a 60-frame sequence with known weights (six shapes the 68 marks see) and a
    head turning 20 degrees and nodding 8; the marks are the rig's landmark vertices projected
    (no rendering, no detector) with 0.3 px of noise. Printed: the mean absolute weight error
-   over the active shapes and the worst head rotation error.
+   over the active shapes and the worst head rotation error. Then the same sequence rendered
+   (30 frames, 480 px, the people's procedural skin) and the marks found by the detector.
 2. Real video: nersemble-074 (three synchronised views, neutral -> shout -> laugh), each view
    tracked alone on a synthetic person's rig (the actor is another person: the first frame
    calibrates the neutral): the marks' reprojection error and how jawOpen follows the lips'
@@ -75,6 +76,41 @@ def synthetic(template: Template, seed: int) -> tuple[float, float, float]:
     return float(np.mean(errors)), float(np.max(angles)), 1000.0 * float(np.median(times))
 
 
+def rendered(
+    template: Template, seed: int, skin: dict[str, np.ndarray], frames: int = 30, size: int = 480
+) -> tuple[float, float]:
+    """The same sequence rendered (the camera moving about the head by the head's motion) in
+    ``skin`` (textures on the template's UVs), the marks found by the landmark detector."""
+    from facesynth.render import TexturedMesh, render_textured
+    from facesynth.synth.scan import lps_camera
+
+    rig = build_rig(template, synthetic_subject(seed, template=template), correct=False).rig
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    first = lps_camera(0.0, 0.0, size)
+    tracker = RigTracker(rig, ids, first)
+    errors, angles = [], []
+    R0 = fit0 = np.eye(3)
+    for k, s in enumerate(np.linspace(0.0, 1.0, frames)):
+        w = (
+            {}
+            if k == 0
+            else {n: float(0.5 - 0.5 * np.cos(2 * np.pi * s * (1 + i % 3))) for i, n in enumerate(ACTIVE)}
+        )
+        cam = lps_camera(20.0 * np.sin(2 * np.pi * s), 8.0 * np.sin(4 * np.pi * s), size)
+        image, cover = render_textured(cam, TexturedMesh.from_template(template, rig.vertices(w)), skin)
+        image = np.where(cover[..., None] > 0.5, image, 0.6)
+        marks = detect_landmarks(image, model="mediapipe").points
+        if k == 0:
+            tracker.calibrate(marks)
+            R0, fit0 = cam.R, tracker.fit(marks).R
+            continue
+        fit = tracker.fit(marks)
+        got = dict(zip(rig.names, fit.weights, strict=True))
+        errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
+        angles.append(rotation_angle_deg(fit.R @ fit0.T, cam.R @ R0.T))
+    return float(np.mean(errors)), float(np.max(angles))
+
+
 def main() -> None:
     template = load_template()
     print("synthetic truth (marks projected from the rig, 0.3 px noise):")
@@ -84,6 +120,31 @@ def main() -> None:
             f"  person {seed}: weight error {err:.3f} (mean abs, active shapes), "
             f"head {ang:.2f} deg worst, solve {ms:.1f} ms"
         )
+    with tempfile.TemporaryDirectory() as tmp:
+        # A real skin for the renders: UTwente subject1's neutral, built from its three photographs.
+        from facesynth.images import load_image
+        from facesynth.project import add_photos, build_project
+        from facesynth.project.layout import ExpressionFolder
+
+        ut = data_root() / "data" / "utwente-3cam" / "subject1" / "neutral"
+        root = Path(tmp) / "ut"
+        init_project(root, subject="ut")
+        add_photos(root, "neutral", [ut / f"{v}.jpg" for v in ("left", "middle", "right")])
+        build_project(root)
+        folder = ExpressionFolder(root / "expressions" / "neutral")
+        real = {m: np.asarray(load_image(f)) for m, f in folder.texture_files().items()}
+        procedural = synthetic_subject(0, template=template, textures=True, texture_size=512)
+        for label, skin in (
+            ("UTwente subject1's texture", real),
+            ("procedural skin", dict(procedural.expressions["neutral"].textures)),
+        ):
+            print(f"synthetic renders ({label}; the marks found by MediaPipe's detector):")
+            for seed in range(3):
+                err, ang = rendered(template, seed, skin)
+                print(
+                    f"  person {seed}: weight error {err:.3f} (mean abs, active shapes), "
+                    f"head {ang:.2f} deg worst"
+                )
     video = data_root() / "data" / "nersemble-074-video"
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp) / "p"
