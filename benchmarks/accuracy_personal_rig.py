@@ -30,6 +30,7 @@ from facesynth.expression.io import load_subject
 from facesynth.paths import data_root
 from facesynth.project import BuildSettings, add_photos, build_project, init_project
 from facesynth.rig import PersonalRig, build_rig, correct_rig, solve_weights
+from facesynth.rig.correct import fitted_weights
 from facesynth.template import load_template
 from facesynth.template.shape_model import mode_fields
 
@@ -37,9 +38,9 @@ EXPRESSIONS = ("neutral", "smile", "tongue-out", "tongue-side", "lips-pressed")
 
 
 def _error_mm(rig: PersonalRig, target: np.ndarray, face: np.ndarray) -> tuple[float, dict[str, float]]:
-    fit = solve_weights(rig, target, face)
-    err = float(10.0 * np.linalg.norm((rig.blend(fit.weights) - target)[face], axis=1).mean())
-    return err, fit.weights
+    """The mean error (mm) of the rig's best blend of ``target`` over ``face``, and its weights."""
+    errors, W = fitted_weights(rig, {"target": target}, face)
+    return errors["target"], dict(zip(rig.names, (float(x) for x in W[0]), strict=True))
 
 
 def main() -> None:

@@ -192,7 +192,7 @@ def track_frames(
         rot[k] = [yaw, pitch, roll, ly, lp, 0.0, ry, rp, 0.0]
         last_w, last_rot = W[k], rot[k]
     arkit = np.array(
-        [[ict_weights_to_arkit(dict(zip(rig.names, row, strict=True)))[n] for n in ARKIT_NAMES] for row in W]
+        [[ict_weights_to_arkit(dict(zip(rig.names, row, strict=True)))[a] for a in ARKIT_NAMES] for row in W]
     )
     # The samples at the frames' rate; the timecodes count at Live Link Face's 60 (what
     # `export --take` and the app's tools read them at).

@@ -11,8 +11,9 @@ import numpy as np
 
 from facesynth.errors import InputError
 from facesynth.expression.model import Subject
+from facesynth.geometry import cubic_ramp
 from facesynth.rig.arkit import ARKIT_ONLY
-from facesynth.rig.correct import Correction, correct_rig
+from facesynth.rig.correct import Correction, captured_weights, correct_rig, fitted_weights
 from facesynth.rig.model import PersonalRig
 from facesynth.rig.solve import solve_weights
 from facesynth.rig.transfer import DeformationTransfer
@@ -92,13 +93,14 @@ def build_rig(
             eyes=eyes,
         )
     only_for = dict(assign)  # an assigned shape explains its own expression only
-    transferred = _with_captured(rig, examples, ids, only_for)
     correction = None
     if correct and examples:
-        correction = correct_rig(transferred, examples, ids, only_for=only_for)
+        correction = correct_rig(rig, examples, ids, only_for=only_for)
+        transferred = replace(rig, captured=correction.captured_before)
         rig = correction.rig
     else:
-        rig = transferred
+        _, W = fitted_weights(rig, examples, ids, only_for)
+        transferred = rig = replace(rig, captured=captured_weights(rig, examples, W))
     return RigBuild(rig=rig, transferred=transferred, correction=correction, assigned=assign)
 
 
@@ -107,19 +109,7 @@ def _lower_face(template: Template) -> np.ndarray:
     the rigid parts."""
     y = np.asarray(template.vertices)[:, 1]
     nose = float(template.vertices[template.landmarks68[30], 1])
-    t = np.clip(nose + 1.0 - y, 0.0, 1.0)
-    out = t * t * (3.0 - 2.0 * t)
+    out = cubic_ramp(nose + 1.0 - y)
     for ids in template.rigid_groups.values():
         out[ids] = 0.0
     return out
-
-
-def _with_captured(
-    rig: PersonalRig, examples: Mapping[str, np.ndarray], ids: np.ndarray, only_for: Mapping[str, str]
-) -> PersonalRig:
-    captured = {}
-    for k, x in examples.items():
-        shapes = tuple(n for n in rig.names if only_for.get(n, k) == k)
-        w = solve_weights(rig, x, ids, shapes=shapes).weights
-        captured[k] = {n: v for n, v in w.items() if v > 0.0}
-    return replace(rig, captured=captured)

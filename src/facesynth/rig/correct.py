@@ -21,7 +21,7 @@ another (two shapes always active together) shares the correction with it.
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -29,11 +29,20 @@ from numpy.typing import ArrayLike
 
 from facesynth.checks import as_array
 from facesynth.errors import InputError
+from facesynth.geometry import cubic_ramp
 from facesynth.rig.model import PersonalRig
 from facesynth.rig.solve import WEIGHT_RIDGE, solve_weights
 from facesynth.typing import F64
 
-__all__ = ["CORRECTION_RIDGE", "INFLUENCE_FRACTION", "RESIDUAL_CAP_CM", "Correction", "correct_rig"]
+__all__ = [
+    "CORRECTION_RIDGE",
+    "INFLUENCE_FRACTION",
+    "RESIDUAL_CAP_CM",
+    "Correction",
+    "captured_weights",
+    "correct_rig",
+    "fitted_weights",
+]
 
 # The ridge of the per-vertex solve (on weights of order 1). Chosen by leaving each of
 # UTwente subject1's four captured expressions out in turn (the rig corrected by the other
@@ -61,11 +70,13 @@ class Correction:
         error_before_mm: example -> mean distance (mm) over the measured vertices from the
             example to the transferred rig's best reproduction of it.
         error_after_mm: the same for the corrected rig.
+        captured_before: example -> its weights on the rig before the correction.
     """
 
     rig: PersonalRig
     error_before_mm: dict[str, float]
     error_after_mm: dict[str, float]
+    captured_before: dict[str, dict[str, float]]
 
 
 def _influence(deltas: F64) -> F64:
@@ -73,15 +84,14 @@ def _influence(deltas: F64) -> F64:
     largest motion, 1 from twice that (a smooth ramp between)."""
     motion = np.linalg.norm(deltas, axis=2)
     top = np.maximum(motion.max(axis=1, keepdims=True), 1e-12)
-    t = np.clip((motion / top - INFLUENCE_FRACTION) / INFLUENCE_FRACTION, 0.0, 1.0)
-    out: F64 = t * t * (3.0 - 2.0 * t)
-    return out
+    return cubic_ramp((motion / top - INFLUENCE_FRACTION) / INFLUENCE_FRACTION)
 
 
-def _reproduction_mm(
+def fitted_weights(
     rig: PersonalRig, examples: Mapping[str, F64], ids: np.ndarray, only_for: Mapping[str, str] | None = None
 ) -> tuple[dict[str, float], F64]:
-    """Each example's error (mm) at its best weights, and those (K, S) weights; a shape of
+    """Each example's error (mm, mean over ``ids``) at its best weights
+    (:func:`facesynth.rig.solve.solve_weights`), and those (K, S) weights; a shape of
     ``only_for`` (shape -> example) is used for that example alone."""
     only_for = only_for or {}
     errors, weights = {}, []
@@ -91,7 +101,16 @@ def _reproduction_mm(
         w = fit.vector(rig)
         weights.append(w)
         errors[name] = float(10.0 * np.linalg.norm((rig.blend(w) - target)[ids], axis=1).mean())
-    return errors, np.array(weights)
+    return errors, np.array(weights).reshape(len(examples), len(rig.names))
+
+
+def captured_weights(rig: PersonalRig, names: Iterable[str], W: F64) -> dict[str, dict[str, float]]:
+    """Example name -> its nonzero weights (shape name -> weight) from the (K, S) ``W`` of
+    :func:`fitted_weights`."""
+    return {
+        k: {n: float(x) for n, x in zip(rig.names, w, strict=True) if x > 0.0}
+        for k, w in zip(names, W, strict=True)
+    }
 
 
 def correct_rig(
@@ -138,12 +157,12 @@ def correct_rig(
         edit = np.asarray(editable, dtype=bool).reshape(-1)
         if edit.shape != (V,):
             raise InputError(f"editable: expected ({V},) bool, got shape {edit.shape}")
-    before, _ = _reproduction_mm(rig, targets, ids, only_for)
+    before, W = fitted_weights(rig, targets, ids, only_for)  # W: (K, S)
+    captured_before = captured_weights(rig, targets, W)
     region = _influence(rig.deltas) * edit[None, :]  # (S, V)
     E = np.stack(list(targets.values()))  # (K, V, 3)
     current = rig
     for _ in range(rounds):
-        _, W = _reproduction_mm(current, targets, ids, only_for)  # (K, S)
         R = E - (current.neutral[None] + np.tensordot(W, current.deltas, axes=1))  # (K, V, 3)
         length = np.linalg.norm(R, axis=2, keepdims=True)
         R *= np.minimum(1.0, RESIDUAL_CAP_CM / np.maximum(length, 1e-12))
@@ -153,9 +172,11 @@ def correct_rig(
         change = M.transpose(0, 2, 1) @ X  # (V, S, 3)
         deltas = current.deltas + (region.T[:, :, None] * change).transpose(1, 0, 2)
         current = replace(current, deltas=deltas)
-    after, W = _reproduction_mm(current, targets, ids, only_for)
-    captured = {
-        k: {n: float(x) for n, x in zip(current.names, w, strict=True) if x > 0.0}
-        for k, w in zip(targets, W, strict=True)
-    }
-    return Correction(rig=replace(current, captured=captured), error_before_mm=before, error_after_mm=after)
+        # The corrected rig's weights: the next round's, and the last round's report.
+        after, W = fitted_weights(current, targets, ids, only_for)
+    return Correction(
+        rig=replace(current, captured=captured_weights(current, targets, W)),
+        error_before_mm=before,
+        error_after_mm=after,
+        captured_before=captured_before,
+    )

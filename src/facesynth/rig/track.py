@@ -31,7 +31,7 @@ from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.rig._qp_kernel import solve_box_qp
 from facesynth.rig.model import PersonalRig
-from facesynth.rotation import rodrigues
+from facesynth.rotation import rodrigues, skew
 from facesynth.typing import F64
 
 __all__ = ["FrameFit", "RigTracker", "TrackOptions"]
@@ -194,29 +194,20 @@ class RigTracker:
         for _ in range(opts.rounds):
             X = self._base + np.tensordot(w, self._B, axes=1)
             px, D = self._project(R, t, X)
-            RX = X @ R.T
             # d Xcam / d omega = -[R X]x ; d Xcam / d tau = I ; d Xcam / d w_s = R B_s
-            cross = np.zeros((len(X), 3, 3))
-            cross[:, 0, 1], cross[:, 0, 2] = RX[:, 2], -RX[:, 1]
-            cross[:, 1, 0], cross[:, 1, 2] = -RX[:, 2], RX[:, 0]
-            cross[:, 2, 0], cross[:, 2, 1] = RX[:, 1], -RX[:, 0]
-            J_rot = np.einsum("lij,ljk->lik", D, cross)[ok].reshape(-1, 3)
+            J_rot = np.einsum("lij,ljk->lik", D, -skew(X @ R.T))[ok].reshape(-1, 3)
             J_t = D[ok].reshape(-1, 3)
             J_w = np.einsum("lij,jk,slk->lis", D, R, self._B)[ok].reshape(-1, S)
+            J = np.hstack([J_rot, J_t, J_w])
             r = (p - px)[ok].reshape(-1)
             scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
-            zeros = np.zeros((S, 6))
-            A = np.vstack(
-                [
-                    np.hstack([J_rot, J_t, J_w]),
-                    np.hstack([zeros, np.sqrt(opts.ridge * scale) * np.eye(S)]),
-                    np.hstack([zeros, np.sqrt(opts.smooth * scale) * np.eye(S)]),
-                ]
-            )
-            b = np.concatenate([r + J_w @ w, np.zeros(S), np.sqrt(opts.smooth * scale) * w_last])
             # The normal equations' box-constrained quadratic, from the current pose (a zero
-            # step) and weights.
-            step = solve_box_qp(A.T @ A, A.T @ b, lo, hi, np.concatenate([np.zeros(6), w]))
+            # step) and weights; the ridge and the smoothing act on the weights' block only.
+            G = J.T @ J
+            G[6:, 6:] += (opts.ridge + opts.smooth) * scale * np.eye(S)
+            h = J.T @ (r + J_w @ w)
+            h[6:] += opts.smooth * scale * w_last
+            step = solve_box_qp(G, h, lo, hi, np.concatenate([np.zeros(6), w]))
             settled = settled and step.settled
             x = step.x
             omega, tau, w = x[:3], x[3:6], x[6:]

@@ -37,7 +37,7 @@ from scipy.sparse.linalg import factorized
 
 from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
-from facesynth.geometry import similarity_align
+from facesynth.geometry import cubic_ramp, similarity_align
 from facesynth.template import Template
 from facesynth.typing import F64
 
@@ -174,8 +174,7 @@ class DeformationTransfer:
         # barely moves, the person's moves as the generic does (not at all where it does not).
         generic_d = (target - generic_neutral)[self._free]
         motion = np.linalg.norm(generic_d, axis=1)
-        keep = np.clip((motion - STILL_CM) / STILL_CM, 0.0, 1.0)
-        keep = (keep * keep * (3.0 - 2.0 * keep))[:, None]
+        keep = cubic_ramp((motion - STILL_CM) / STILL_CM)[:, None]
         out[self._free] = (
             self.neutral[self._free] + keep * (solved - self.neutral[self._free]) + (1.0 - keep) * generic_d
         )
