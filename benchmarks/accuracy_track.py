@@ -7,9 +7,10 @@
    over the active shapes and the worst head rotation error. Then the same sequence rendered
    (30 frames, 480 px, the people's procedural skin) and the marks found by the detector.
 2. Real video: nersemble-074 (three synchronised views, neutral -> shout -> laugh), each view
-   tracked alone on a synthetic person's rig (the actor is another person: the first frame
-   calibrates the neutral): the marks' reprojection error and how jawOpen follows the lips'
-   opening as the detector measures it (correlation; the issue asks >= 0.9).
+   tracked alone and the three together on a synthetic person's rig (the actor is another
+   person: the first frame calibrates the neutral and places the cameras): the marks'
+   reprojection error per frame and how jawOpen follows the lips' opening as the detector
+   measures it (correlation; the issue asks >= 0.9).
 3. Speed: per frame, the landmark detector's time against the rig solve's, at the video's size
    and scaled to 640x480.
 
@@ -151,22 +152,33 @@ def main() -> None:
         init_project(root, subject="s")
         save_subject(root / "subject", synthetic_subject(4, template=template), template)
         rig_project(root)
-        print("\nreal video, nersemble-074, each view alone on another person's rig:")
-        for view in ("view0", "view1", "view2"):
-            frames = list(read_frames(sorted(video.glob(f"{view}_f*.png")))[0])
-            rep = track_frames(root, frames, fps=10.0)
-            jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
-            lips = []
-            for f in frames:
-                p = detect_landmarks(f, model="mediapipe").points
-                lips.append(
+        print("\nreal video, nersemble-074 (another person's rig; the lips' opening: the detector's,")
+        print("over the inter-ocular distance, averaged over the three views):")
+        views = {
+            v: list(read_frames(sorted(video.glob(f"{v}_f*.png")))[0]) for v in ("view0", "view1", "view2")
+        }
+        lips = []
+        for k in range(len(views["view0"])):
+            opening = []
+            for frames in views.values():
+                p = detect_landmarks(frames[k], model="mediapipe").points
+                opening.append(
                     np.linalg.norm(p[62] - p[66]) / np.linalg.norm(p[36:42].mean(0) - p[42:48].mean(0))
                 )
+            lips.append(float(np.mean(opening)))
+        runs = [((v,), [views[v]]) for v in views] + [(tuple(views), list(views.values()))]
+        for names, frames_of in runs:
+            rep = track_frames(root, frames_of, fps=10.0)
+            jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
             corr = float(np.corrcoef(jaw, lips)[0, 1])
+            per_frame = " ".join(f"{x:.1f}" for x in rep.rms_px)
             print(
-                f"  {view}: {len(frames)} frames, {len(rep.lost)} lost, marks "
-                f"{np.nanmedian(rep.rms_px):.2f} px (median), jawOpen vs lip opening r = {corr:.3f}"
+                f"  {' + '.join(names)}: {len(rep.rms_px)} frames, {len(rep.lost)} lost, jawOpen vs lip "
+                f"opening r = {corr:.3f}; marks' error per frame (px): {per_frame}"
             )
+            if len(names) > 1:
+                med = ", ".join(f"{n} {np.nanmedian(rep.view_rms_px[:, v]):.2f}" for v, n in enumerate(names))
+                print(f"    median per view: {med}")
         print("\nspeed per frame (this machine):")
         frames = list(read_frames(sorted(video.glob("view0_f*.png")))[0])
         import cv2
@@ -179,7 +191,7 @@ def main() -> None:
             return cv2.copyMakeBorder(g, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REPLICATE)
 
         for label, fr in (("video size", frames), ("640x480", [vga(f) for f in frames])):
-            rep = track_frames(root, fr, fps=10.0)
+            rep = track_frames(root, [fr], fps=10.0)
             n = len(fr)
             d, s = 1000 * rep.seconds_detect / n, 1000 * rep.seconds_solve / n
             print(

@@ -160,6 +160,17 @@ def test_a_real_video_drives_the_rig(
         lips.append(np.linalg.norm(p[62] - p[66]) / eyes)
     assert np.corrcoef(jaw, lips)[0, 1] >= 0.9
     assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0
+    capsys.readouterr()
+    # The same take from two of its synchronised views, solved together.
+    other = sorted((data_root() / "data" / "nersemble-074-video").glob("view2_f*.png"))
+    both = tmp_path / "both.csv"
+    argv = ["track", str(project), *map(str, frames), "--view", *map(str, other), "-o", str(both), "--json"]
+    assert main(argv) == 0
+    doc = json.loads(capsys.readouterr().out)
+    assert doc["views"] == 2
+    assert all(px is not None and px < 10.0 for px in doc["view_rms_px_median"])
+    assert main([*argv[:-3], "--view", *map(str, other[:-1]), "-o", str(both)]) == 1  # a view ends early
+    assert "ends at frame" in capsys.readouterr().err
 
 
 def test_head_angles_invert_the_head_pose_convention() -> None:

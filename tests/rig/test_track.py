@@ -9,7 +9,7 @@ import pytest
 from facesynth.camera import Camera
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.rig import PersonalRig
-from facesynth.rig.track import RigTracker, TrackOptions
+from facesynth.rig.track import RigTracker, TrackOptions, place_cameras
 from facesynth.rotation import rodrigues, rotation_angle_deg
 from facesynth.template import Template
 
@@ -92,3 +92,67 @@ def test_bad_input_is_named(transferred: PersonalRig, template: Template) -> Non
         tracker.fit(np.full((68, 2), np.nan))
     with pytest.raises(InputError, match="rounds"):
         TrackOptions(rounds=0)
+
+
+def _views(centre: np.ndarray) -> list[Camera]:
+    """Three cameras 60 cm from ``centre``, at -35, 0 and +35 degrees about the vertical."""
+    cams = []
+    for yaw in (-35.0, 0.0, 35.0):
+        R = FACING @ rodrigues([0.0, np.radians(yaw), 0.0])
+        t = -R @ centre + np.array([0.0, 0.0, 60.0])
+        cams.append(Camera(R=R, t=t, f=900.0, cx=320.0, cy=240.0, width=640, height=480))
+    return cams
+
+
+def test_several_views_give_the_weights_and_the_head_back(
+    transferred: PersonalRig, template: Template
+) -> None:
+    """Three synchronised views placed at the first (relaxed) frame, then tracked together:
+    the same figures as one view, the head's rotation in the cameras' frame; a view that loses
+    the face (all its marks NaN) is left out of that frame."""
+    rng = np.random.default_rng(1)
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    centre = transferred.neutral[ids].mean(axis=0)
+    truth = _views(centre)
+    weights, rotations = _sequence(30)
+    unplaced = [c.replace(R=np.eye(3), t=np.zeros(3)) for c in truth]
+    tracker: RigTracker | None = None
+    errors, angles = [], []
+    for k, (w, R) in enumerate(zip(weights, rotations, strict=True)):
+        R_head = FACING.T @ R  # the head's turn in the cameras' frame
+        X = (transferred.vertices(w)[ids] - centre) @ R_head.T + centre
+        marks = np.stack([c.project(X) for c in truth]) + rng.normal(0.0, NOISE_PX, (3, len(ids), 2))
+        if k == 0:
+            placed = place_cameras(transferred, ids, unplaced, marks)
+            for got, want in zip(placed, truth, strict=True):
+                assert rotation_angle_deg(got.R, want.R) < ROTATION_TOL_DEG
+                assert np.linalg.norm(got.centre - want.centre) < 0.5  # cm
+            tracker = RigTracker(transferred, ids, placed, TrackOptions(smooth=0.0))
+            assert tracker.calibrate(marks) < 2 * NOISE_PX
+            continue
+        assert tracker is not None
+        if k == 10:
+            marks[2] = np.nan
+        fit = tracker.fit(marks)
+        assert fit.view_rms_px.shape == (3,)
+        assert np.isnan(fit.view_rms_px[2]) == (k == 10)
+        got = dict(zip(transferred.names, fit.weights, strict=True))
+        errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
+        angles.append(rotation_angle_deg(fit.R, R_head))
+        assert fit.rms_px < 3 * NOISE_PX
+    assert np.mean(errors) < WEIGHT_TOL
+    assert max(angles) < ROTATION_TOL_DEG
+
+
+def test_several_views_need_their_points_and_cameras(transferred: PersonalRig, template: Template) -> None:
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    cams = _views(transferred.neutral[ids].mean(axis=0))
+    tracker = RigTracker(transferred, ids, cams)
+    with pytest.raises(InputError, match="points"):
+        tracker.fit(np.zeros((68, 2)))  # one view's points for three cameras
+    with pytest.raises(InputError, match="camera"):
+        RigTracker(transferred, ids, [])
+    marks = np.zeros((3, 68, 2))
+    marks[1, 5:] = np.nan
+    with pytest.raises(DegenerateDataError, match="view 1"):
+        place_cameras(transferred, ids, cams, marks)

@@ -517,6 +517,16 @@ def register_track(sub: Subcommands) -> None:
     )
     tr.add_argument("project", help="the project folder, with its rig made")
     tr.add_argument("frames", nargs="+", help="one video file, or image files in order")
+    tr.add_argument(
+        "--view",
+        dest="views",
+        action="append",
+        nargs="+",
+        default=[],
+        metavar="FRAMES",
+        help="another synchronised view of the same take (a video file, or image files in order; "
+        "frame k of each view is one instant); repeat for more views. All views are solved together",
+    )
     tr.add_argument("-o", "--output", required=True, help="the take to write (.csv, Live Link Face's format)")
     tr.add_argument("--fps", type=float, help="the frames' rate (default: the video's; 30 for image files)")
     tr.add_argument(
@@ -536,12 +546,13 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
     if Path(args.output).suffix.lower() != ".csv":  # said before the frames are read, not after
         raise InputError(f"--output: expected a .csv file, got {Path(args.output).name!r}")
-    frames, video_fps = read_frames(args.frames)
+    opened = [read_frames(v) for v in (args.frames, *args.views)]
+    video_fps = next((f for _, f in opened if f), None)
     fps = args.fps or video_fps or 30.0
     with counted("track", enabled=not args.json) as progress:
         report = track_frames(
             args.project,
-            frames,
+            [frames for frames, _ in opened],
             fps=fps,
             focal_px=args.focal,
             calibrate_frame=args.calibrate,
@@ -553,9 +564,16 @@ def _cmd_track(args: argparse.Namespace) -> int:
         "format": "facesynth/track-report@1",
         "output": str(args.output),
         "frames": n,
+        "views": len(report.cameras),
         "fps": fps,
         "lost_frames": list(report.lost),
         "rms_px_median": None if n == len(report.lost) else round(float(np.nanmedian(report.rms_px)), 3),
+        "view_rms_px_median": [
+            None
+            if np.isnan(report.view_rms_px[:, v]).all()
+            else round(float(np.nanmedian(report.view_rms_px[:, v])), 3)
+            for v in range(len(report.cameras))
+        ],
         "ms_per_frame_detect": round(1000 * report.seconds_detect / n, 2),
         "ms_per_frame_solve": round(1000 * report.seconds_solve / n, 2),
     }

@@ -4,6 +4,7 @@ export --take`` plays."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import time
 from collections.abc import Callable, Iterable, Iterator, Sequence
@@ -19,7 +20,7 @@ from facesynth.rig import Take, ict_weights_to_arkit, load_rig, write_live_link_
 from facesynth.rig.arkit import ARKIT_NAMES
 from facesynth.rig.io import RIG_FILE
 from facesynth.rig.livelink import DEFAULT_FPS
-from facesynth.rig.track import RigTracker, TrackOptions
+from facesynth.rig.track import RigTracker, TrackOptions, place_cameras
 from facesynth.template import load_template
 from facesynth.typing import F64
 
@@ -38,15 +39,25 @@ class TrackReport:
     Attributes:
         take: the ARKit weights and head rotations per frame.
         weights: (N, S) the rig's own weights per frame (its names' order).
-        rms_px: (N,) each frame's marks' reprojection error (NaN where no face was found).
-        lost: frames where no face was found (they keep the last frame's weights).
+        rms_px: (N,) each frame's marks' reprojection error over its views (NaN where no view
+            found a face).
+        view_rms_px: (N, C) each view's.
+        lost: frames where no view found a face (they keep the last frame's weights and pose).
+        cameras: (C,) the views' cameras, placed at the calibration frame (the rig's frame
+            there is theirs).
+        head_R: (N, 3, 3) the head's rotation per frame (rig frame to the cameras' frame).
+        head_t: (N, 3) its translation (cm).
         seconds_detect, seconds_solve: time spent finding the marks and solving the rig.
     """
 
     take: Take
     weights: F64
     rms_px: F64
+    view_rms_px: F64
     lost: tuple[int, ...]
+    cameras: tuple[Camera, ...]
+    head_R: F64
+    head_t: F64
     seconds_detect: float
     seconds_solve: float
 
@@ -96,7 +107,7 @@ def head_angles(R: F64) -> tuple[float, float, float]:
 
 def track_frames(
     root: str | os.PathLike[str],
-    frames: Iterable[np.ndarray],
+    views: Sequence[Iterable[np.ndarray]],
     *,
     fps: float,
     focal_px: float | None = None,
@@ -104,18 +115,22 @@ def track_frames(
     options: TrackOptions | None = None,
     progress: Callable[[str, int, int], None] | None = None,
 ) -> TrackReport:
-    """Track ``frames`` with the rig of the project at ``root``.
+    """Track the synchronised ``views`` (one or more) with the rig of the project at ``root``.
 
     Args:
-        frames: (H, W, 3) images of one size, in order (an iterator is read once).
+        views: per view, its frames ((H, W, 3) images of one size, in order; an iterator is
+            read once, the views side by side, never all in memory); frame k of every view is
+            one instant.
         fps: the frames' rate (the take's times).
-        focal_px: the camera's focal length in pixels (default: the frames' longer side).
-        calibrate_frame: the frame of a relaxed face that calibrates the neutral.
+        focal_px: the cameras' focal length in pixels (default: each view's longer side).
+        calibrate_frame: the frame of a relaxed face that calibrates the neutral and places the
+            views' cameras (every view must find the face there).
         progress: called as ``progress(label, done, total)`` (while the marks are found, the
             total is the frames read so far).
     Raises:
         ProjectError: no rig (run facesynth rig).
-        InputError: no frames, frames of different sizes, no face in the calibration frame.
+        InputError: no views or frames, views of different lengths, frames of different sizes
+            in one view, no face in the calibration frame.
     """
     from facesynth.landmarks import detect_landmarks
 
@@ -126,78 +141,107 @@ def track_frames(
         raise InputError(f"fps: expected a positive frame rate, got {fps!r}")
     if focal_px is not None and not (np.isfinite(focal_px) and focal_px > 0):
         raise InputError(f"focal_px: expected a positive number of pixels, got {focal_px!r}")
+    if not views:
+        raise InputError("views: expected the frames of one view or more")
     rig = load_rig(project.files.rig)
     template = load_template()
     model = project.settings.resolved_landmark_model
+    ids = np.asarray(template.landmarks68, dtype=np.int64)
+    C = len(views)
     t_detect = t_solve = 0.0
     # Only the marks are kept: the frames stream through the detector.
-    marks: list[F64 | None] = []
-    size: tuple[int, int] | None = None
-    for k, frame in enumerate(frames):
-        if size is None:
-            size = (int(frame.shape[0]), int(frame.shape[1]))
-        elif frame.shape[:2] != size:
-            raise InputError(
-                f"frames: frame {k} is {frame.shape[1]}x{frame.shape[0]}, the first {size[1]}x{size[0]}"
-            )
-        t0 = time.perf_counter()
-        try:
-            marks.append(detect_landmarks(frame, name=f"frame {k}", model=model).points)
-        except DetectionError:
-            marks.append(None)
-        t_detect += time.perf_counter() - t0
+    marks: list[F64] = []
+    sizes: list[tuple[int, int] | None] = [None] * C
+    iterators = [iter(v) for v in views]
+    k = 0
+    while True:
+        frames = [next(it, None) for it in iterators]
+        if all(f is None for f in frames):
+            break
+        if any(f is None for f in frames):
+            ended = [v for v, f in enumerate(frames) if f is None]
+            raise InputError(f"views: view {ended[0]} ends at frame {k}, another goes on")
+        at = np.full((C, len(ids), 2), np.nan)
+        for v, frame in enumerate(frames):
+            assert frame is not None
+            size = sizes[v]
+            if size is None:
+                sizes[v] = (int(frame.shape[0]), int(frame.shape[1]))
+            elif frame.shape[:2] != size:
+                raise InputError(
+                    f"frames: view {v}'s frame {k} is {frame.shape[1]}x{frame.shape[0]}, its first "
+                    f"{size[1]}x{size[0]}"
+                )
+            t0 = time.perf_counter()
+            with contextlib.suppress(DetectionError):  # a view without the face: NaN marks
+                at[v] = detect_landmarks(frame, name=f"view {v} frame {k}", model=model).points
+            t_detect += time.perf_counter() - t0
+        marks.append(at)
+        k += 1
         if progress is not None:
-            progress("finding the marks", k + 1, k + 1)
-    if size is None:
-        raise InputError("frames: none to track")
+            progress("finding the marks", k, k)
     n = len(marks)
+    if n == 0:
+        raise InputError("frames: none to track")
     if not 0 <= calibrate_frame < n:
         raise InputError(f"calibrate_frame: expected 0..{n - 1}, got {calibrate_frame}")
-    h, w = size
-    f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
-    camera = Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h)
-    ids = np.asarray(template.landmarks68, dtype=np.int64)
-    tracker = RigTracker(rig, ids, camera, options or TrackOptions())
     calib = marks[calibrate_frame]
-    if calib is None:
-        raise InputError(f"calibrate_frame: no face found in frame {calibrate_frame}")
+    missing = [v for v in range(C) if not np.isfinite(calib[v]).all()]
+    if missing:
+        raise InputError(f"calibrate_frame: no face found in frame {calibrate_frame} of view {missing[0]}")
+    intrinsics = []
+    for size in sizes:
+        assert size is not None
+        h, w = size
+        f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
+        intrinsics.append(Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h))
+    cameras = place_cameras(rig, ids, intrinsics, calib)
+    tracker = RigTracker(rig, ids, cameras, options or TrackOptions())
     tracker.calibrate(calib)
-    W = np.zeros((n, len(rig.names)))
+    S = len(rig.names)
+    W = np.zeros((n, S))
     rot = np.zeros((n, 9))
     rms = np.full(n, np.nan)
+    view_rms = np.full((n, C), np.nan)
+    head_R = np.repeat(np.eye(3)[None], n, axis=0)
+    head_t = np.zeros((n, 3))
     lost = []
-    last_w = np.zeros(len(rig.names))
-    last_rot = np.zeros(9)
     fits = {}
     for k, pts in enumerate(marks):
         t0 = time.perf_counter()
-        if pts is not None:
+        if np.isfinite(pts).all(axis=2).sum() >= 6:
             fits[k] = tracker.fit(pts)
         t_solve += time.perf_counter() - t0
         if progress is not None:
             progress("solving the rig", k + 1, n)
     calib_R = fits[calibrate_frame].R
+    prev = calibrate_frame  # a lost frame holds the last found one's (before any, the calibration's)
     for k in range(n):
         fit = fits.get(k)
         if fit is None:
             lost.append(k)
-            W[k], rot[k] = last_w, last_rot
             continue
         W[k] = fit.weights
         rms[k] = fit.rms_px
+        view_rms[k] = fit.view_rms_px
+        head_R[k], head_t[k] = fit.R, fit.t
         yaw, pitch, roll = head_angles(calib_R.T @ fit.R)
         gaze = rig.gaze_deg(fit.weights)
         ly, lp = np.radians(gaze["eye_left"])
         ry, rp = np.radians(gaze["eye_right"])
         rot[k] = [yaw, pitch, roll, ly, lp, 0.0, ry, rp, 0.0]
-        last_w, last_rot = W[k], rot[k]
+    for k in range(n):
+        if k in fits:
+            prev = k
+        else:
+            W[k], rot[k], head_R[k], head_t[k] = W[prev], rot[prev], head_R[prev], head_t[prev]
     arkit = np.array(
         [[ict_weights_to_arkit(dict(zip(rig.names, row, strict=True)))[a] for a in ARKIT_NAMES] for row in W]
     )
     # The samples at the frames' rate; the timecodes count at Live Link Face's 60 (what
     # `export --take` and the app's tools read them at).
     take = Take(times_s=np.arange(n) / fps, weights=np.clip(arkit, 0.0, 1.0), rotations=rot, fps=DEFAULT_FPS)
-    return TrackReport(take, W, rms, tuple(lost), t_detect, t_solve)
+    return TrackReport(take, W, rms, view_rms, tuple(lost), tuple(cameras), head_R, head_t, t_detect, t_solve)
 
 
 def write_take(path: str | os.PathLike[str], report: TrackReport) -> None:

@@ -1,25 +1,30 @@
-"""Performance capture (beyond the paper): a face's landmarks in a video frame turned into the
-person's rig weights and the head's pose.
+"""Performance capture (beyond the paper): a face's landmarks in one or more synchronised video
+frames turned into the person's rig weights and the head's pose.
 
-Each frame, from the 68 landmarks of a photograph of the face:
+Each frame, from the 68 landmarks of the face in each view:
 
 1. the head's pose: the rig's landmark vertices at the last frame's weights resected onto the
-   marks (OpenCV's iterative PnP, started from the last frame's pose);
-2. then Gauss-Newton steps on the pose and the weights together: the projection linearised
-   about the current head (a small rotation, a shift, and ``J = dp/dX R B`` for the rig's
-   shapes at the landmark vertices), each step ``|J dx - r|^2 + ridge |w|^2 + smooth
-   |w - w_last|^2`` by bounded least squares with ``w`` in [0, 1] (``r`` the marks'
-   residuals).
+   marks of the view that sees most of them (OpenCV's iterative PnP, started from the last
+   frame's pose), carried into the cameras' common frame;
+2. then Gauss-Newton steps on the pose and the weights together over every view: the
+   projection linearised about the current head (a small rotation, a shift, and
+   ``J = dp/dX R_view R B`` for the rig's shapes at the landmark vertices), each step
+   ``|J dx - r|^2 + ridge |w|^2 + smooth |w - w_last|^2`` by bounded least squares with ``w``
+   in [0, 1] (``r`` the marks' residuals, all views stacked).
 
 A take's first frame (or a frame the caller names) calibrates the neutral: the marks of a
 relaxed face seldom fall exactly on the rig's neutral landmarks (another person, the detector's
 own bias), so their offsets at the neutral, lifted onto the landmark vertices at their depth,
-are taken off every frame after. This is also what lets an actor who is not the project's
-person drive the person's rig (retargeting through the weights).
+are taken off every frame after (each view its own: the detector's bias depends on the view).
+This is also what lets an actor who is not the project's person drive the person's rig
+(retargeting through the weights). Cameras whose placement is not known are placed at that
+frame, each by resection of the rig's neutral (:func:`place_cameras`): the rig's frame at the
+calibration frame is then the cameras' common frame.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import cv2
@@ -34,7 +39,7 @@ from facesynth.rig.model import PersonalRig
 from facesynth.rotation import rodrigues, skew
 from facesynth.typing import F64
 
-__all__ = ["FrameFit", "RigTracker", "TrackOptions"]
+__all__ = ["FrameFit", "RigTracker", "TrackOptions", "place_cameras"]
 
 
 @dataclass(frozen=True)
@@ -72,9 +77,11 @@ class FrameFit:
 
     Attributes:
         weights: (S,) the rig's weights, in its names' order.
-        R: (3, 3) the head's rotation (rig frame to camera).
+        R: (3, 3) the head's rotation (rig frame to the cameras' frame; with one camera at the
+            origin, to that camera's).
         t: (3,) its translation (cm).
-        rms_px: the marks' reprojection error.
+        rms_px: the marks' reprojection error over every view.
+        view_rms_px: (C,) each view's (NaN where a view had no marks).
         settled: whether every step's quadratic programme settled (False: a step stopped at
             its sweep cap, the frame's solve is approximate).
     """
@@ -83,23 +90,72 @@ class FrameFit:
     R: F64
     t: F64
     rms_px: float
+    view_rms_px: F64
     settled: bool = True
+
+
+def _pnp(K: F64, X: F64, p: F64, guess: tuple[F64, F64] | None) -> tuple[F64, F64]:
+    """(R, t) of ``X`` (N, 3) seen at ``p`` (N, 2) by intrinsics ``K`` (OpenCV's iterative PnP)."""
+    if guess is not None:
+        found, rvec, tvec = cv2.solvePnP(
+            X, p, K, None, rvec=guess[0].copy(), tvec=guess[1].copy(), useExtrinsicGuess=True,
+            flags=cv2.SOLVEPNP_ITERATIVE,
+        )  # fmt: skip
+    else:
+        found, rvec, tvec = cv2.solvePnP(X, p, K, None, flags=cv2.SOLVEPNP_ITERATIVE)
+    if not found:
+        raise DegenerateDataError("points: the head's pose could not be found from these marks")
+    return np.asarray(rvec, dtype=np.float64), np.asarray(tvec, dtype=np.float64)
+
+
+def _intrinsics(camera: Camera) -> F64:
+    return np.array([[camera.f, 0.0, camera.cx], [0.0, camera.f, camera.cy], [0.0, 0.0, 1.0]])
+
+
+def place_cameras(
+    rig: PersonalRig, landmark_vertices: ArrayLike, cameras: Sequence[Camera], points: ArrayLike
+) -> list[Camera]:
+    """The ``cameras`` (their intrinsics) placed about the rig's neutral by their views'
+    ``points`` (C, L, 2) of one instant (a relaxed face): each camera's pose is that of the
+    neutral resected onto its marks, so the rig's frame at that instant is the cameras' common
+    frame (what :class:`RigTracker` then tracks the head in).
+
+    Raises:
+        InputError: ``points`` not (C, L, 2) for the C cameras.
+        DegenerateDataError: a view with fewer than 6 marks.
+    """
+    ids = np.asarray(landmark_vertices, dtype=np.int64).reshape(-1)
+    p = as_array(points, "points", (len(cameras), len(ids), 2))
+    X = rig.neutral[ids]
+    out = []
+    for v, cam in enumerate(cameras):
+        ok = np.all(np.isfinite(p[v]), axis=1)
+        if ok.sum() < 6:
+            raise DegenerateDataError(
+                f"points: view {v} has {int(ok.sum())} usable marks; placing it needs 6"
+            )
+        rvec, tvec = _pnp(_intrinsics(cam), X[ok], p[v][ok], None)
+        out.append(cam.replace(R=np.asarray(cv2.Rodrigues(rvec)[0], dtype=np.float64), t=tvec.reshape(3)))
+    return out
 
 
 @dataclass
 class RigTracker:
-    """Frame-by-frame rig weights and head pose from landmarks (the module's method).
+    """Frame-by-frame rig weights and head pose from landmarks in one or more views (the
+    module's method).
 
     Args:
         rig: the person's rig.
         landmark_vertices: (L,) the rig's vertex of each mark (the template's ``landmarks68``).
-        camera: the video's intrinsics (its pose is not used).
+        camera: the view's camera, or (C,) the synchronised views' cameras, placed in one frame
+            (known, or :func:`place_cameras`); the head's pose is found in that frame (one
+            camera at the origin, as :meth:`Camera.centred` or an identity pose: its own).
         options: the solve's weights.
     """
 
     rig: PersonalRig
     landmark_vertices: NDArray[np.int64]
-    camera: Camera
+    camera: Camera | Sequence[Camera]
     options: TrackOptions = field(default_factory=TrackOptions)
 
     def __post_init__(self) -> None:
@@ -107,105 +163,104 @@ class RigTracker:
         if ids.size < 6 or ids.min() < 0 or ids.max() >= self.rig.n_vertices:
             raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
         self.landmark_vertices = ids
-        self._base = self.rig.neutral[ids].copy()
+        cams = [self.camera] if isinstance(self.camera, Camera) else list(self.camera)
+        if not cams or not all(isinstance(c, Camera) for c in cams):
+            raise InputError("camera: expected a Camera or a non-empty sequence of Cameras")
+        self._cams = cams
+        neutral = self.rig.neutral[ids]
+        # Each view's neutral landmarks (its calibration's offsets taken off).
+        self._base = np.repeat(neutral[None], len(cams), axis=0)
         self._B = self.rig.deltas[:, ids]  # (S, L, 3)
-        self._K = np.array(
-            [[self.camera.f, 0.0, self.camera.cx], [0.0, self.camera.f, self.camera.cy], [0.0, 0.0, 1.0]]
-        )
         self._w = np.zeros(len(self.rig.names))
-        self._rvec: F64 | None = None
-        self._tvec: F64 | None = None
+        self._pose_last: tuple[F64, F64] | None = None
+
+    @property
+    def n_views(self) -> int:
+        """How many views each frame's points come from."""
+        return len(self._cams)
 
     def reset(self) -> None:
         """Forget the last frame (the next frame starts from the neutral, no pose)."""
         self._w = np.zeros(len(self.rig.names))
-        self._rvec = self._tvec = None
+        self._pose_last = None
 
     def _marks(self, points: ArrayLike) -> tuple[F64, NDArray[np.bool_]]:
-        p = as_array(points, "points", (len(self.landmark_vertices), 2))
-        ok = np.all(np.isfinite(p), axis=1)
+        """(C, L, 2) points and (C, L) which are usable, from (L, 2) (one view) or (C, L, 2)."""
+        L = len(self.landmark_vertices)
+        a = np.asarray(points, dtype=np.float64)
+        if a.ndim == 2 and self.n_views == 1:
+            a = a[None]
+        p = as_array(a, "points", (self.n_views, L, 2))
+        ok = np.all(np.isfinite(p), axis=2)
         if ok.sum() < 6:
             raise DegenerateDataError(f"points: {int(ok.sum())} usable marks; a frame needs 6 or more")
         return p, ok
 
     def _pose(self, X: F64, p: F64, ok: NDArray[np.bool_]) -> tuple[F64, F64]:
-        if self._rvec is not None and self._tvec is not None:
-            found, rvec, tvec = cv2.solvePnP(
-                X[ok],
-                p[ok],
-                self._K,
-                None,
-                rvec=self._rvec.copy(),
-                tvec=self._tvec.copy(),
-                useExtrinsicGuess=True,
-                flags=cv2.SOLVEPNP_ITERATIVE,
+        """The head's (R, t) in the cameras' frame: resected in the view with most marks (from
+        the last frame's pose), then carried out of that camera's frame."""
+        v = int(np.argmax(ok.sum(axis=1)))
+        if ok[v].sum() < 6:
+            raise DegenerateDataError("points: no view has the 6 marks a head's pose needs")
+        cam = self._cams[v]
+        guess = None
+        if self._pose_last is not None:
+            R0, t0 = self._pose_last
+            guess = (
+                np.asarray(cv2.Rodrigues(cam.R @ R0)[0], dtype=np.float64),
+                (cam.R @ t0 + cam.t).reshape(3, 1),
             )
-        else:
-            found, rvec, tvec = cv2.solvePnP(X[ok], p[ok], self._K, None, flags=cv2.SOLVEPNP_ITERATIVE)
-        if not found:
-            raise DegenerateDataError("points: the head's pose could not be found from these marks")
-        self._rvec = np.asarray(rvec, dtype=np.float64)
-        self._tvec = np.asarray(tvec, dtype=np.float64)
-        R, _ = cv2.Rodrigues(rvec)
-        return np.asarray(R, dtype=np.float64), np.asarray(tvec, dtype=np.float64).reshape(3)
+        rvec, tvec = _pnp(_intrinsics(cam), X[v][ok[v]], p[v][ok[v]], guess)
+        R_cam = np.asarray(cv2.Rodrigues(rvec)[0], dtype=np.float64)
+        return cam.R.T @ R_cam, cam.R.T @ (tvec.reshape(3) - cam.t)
 
-    def _project(self, R: F64, t: F64, X: F64) -> tuple[F64, F64]:
-        """Pixels (L, 2) of ``X`` and d pixel / d X_cam (L, 2, 3)."""
-        c = X @ R.T + t
+    @staticmethod
+    def _project(cam: Camera, R: F64, t: F64, X: F64) -> tuple[F64, F64, F64]:
+        """Pixels (L, 2) of the rig-frame points ``X`` under head pose (R, t) in ``cam``, d pixel /
+        d X_cam (L, 2, 3), and the points in the cameras' frame (L, 3)."""
+        Xw = X @ R.T + t
+        c = Xw @ cam.R.T + cam.t
         z = c[:, 2]
-        f = self.camera.f
-        px = np.stack([f * c[:, 0] / z + self.camera.cx, f * c[:, 1] / z + self.camera.cy], axis=1)
+        f = cam.f
+        px = np.stack([f * c[:, 0] / z + cam.cx, f * c[:, 1] / z + cam.cy], axis=1)
         D = np.zeros((len(c), 2, 3))
         D[:, 0, 0] = D[:, 1, 1] = f / z
         D[:, 0, 2] = -f * c[:, 0] / z**2
         D[:, 1, 2] = -f * c[:, 1] / z**2
-        return px, D
+        return px, D, Xw
 
-    def calibrate(self, points: ArrayLike) -> float:
-        """Take ``points`` (L, 2) as the neutral face: the marks' offsets from the rig's neutral
-        landmarks there are taken off every frame after. Returns the offsets' RMS (pixels)."""
-        p, ok = self._marks(points)
-        self.reset()
-        self._base = self.rig.neutral[self.landmark_vertices].copy()
-        R, t = self._pose(self._base, p, ok)
-        px, _ = self._project(R, t, self._base)
-        r = np.where(ok[:, None], p - px, 0.0)
-        # The offset lifted to the landmark's depth, across the viewing ray, into the rig's frame.
-        depth = (self._base @ R.T + t)[:, 2]
-        lift = np.concatenate([r * (depth / self.camera.f)[:, None], np.zeros((len(r), 1))], axis=1)
-        self._base = self._base + lift @ R
-        self.reset()
-        return float(np.sqrt(np.mean(np.sum(r[ok] ** 2, axis=1))))
-
-    def fit(self, points: ArrayLike) -> FrameFit:
-        """The weights and pose of one frame's ``points`` ((L, 2) pixels; NaN rows left out),
-        starting from (and smoothed toward) the last frame's: Gauss-Newton steps on the pose
-        (a small rotation and a shift) and the weights together, the weights bounded to [0, 1]."""
-        p, ok = self._marks(points)
+    def _steps(
+        self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64, w_last: F64, rounds: int, free: bool
+    ) -> tuple[F64, F64, F64, bool]:
+        """Gauss-Newton steps on the pose (and, if ``free``, the weights) over every view."""
         opts = self.options
-        w_last = self._w.copy()
-        w = w_last.copy()
         S = len(w)
-        X = self._base + np.tensordot(w, self._B, axes=1)
-        R, t = self._pose(X, p, ok)
         settled = True
         lo = np.concatenate([np.full(6, -np.inf), np.zeros(S)])
-        hi = np.concatenate([np.full(6, np.inf), np.ones(S)])
-        for _ in range(opts.rounds):
-            X = self._base + np.tensordot(w, self._B, axes=1)
-            px, D = self._project(R, t, X)
-            # d Xcam / d omega = -[R X]x ; d Xcam / d tau = I ; d Xcam / d w_s = R B_s
-            J_rot = np.einsum("lij,ljk->lik", D, -skew(X @ R.T))[ok].reshape(-1, 3)
-            J_t = D[ok].reshape(-1, 3)
-            J_w = np.einsum("lij,jk,slk->lis", D, R, self._B)[ok].reshape(-1, S)
-            J = np.hstack([J_rot, J_t, J_w])
-            r = (p - px)[ok].reshape(-1)
-            scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
+        hi = np.concatenate([np.full(6, np.inf), np.ones(S) if free else np.zeros(S)])
+        for _ in range(rounds):
+            rows, res = [], []
+            for v, cam in enumerate(self._cams):
+                if not ok[v].any():
+                    continue
+                X = self._base[v] + np.tensordot(w, self._B, axes=1)
+                px, D, Xw = self._project(cam, R, t, X)
+                DR = D @ cam.R  # d pixel / d X in the cameras' frame
+                # d Xw / d omega = -[R X]x ; d Xw / d tau = I ; d Xw / d w_s = R B_s
+                J_rot = np.einsum("lij,ljk->lik", DR, -skew(Xw - t))[ok[v]].reshape(-1, 3)
+                J_t = DR[ok[v]].reshape(-1, 3)
+                J_w = np.einsum("lij,jk,slk->lis", DR, R, self._B)[ok[v]].reshape(-1, S)
+                rows.append(np.hstack([J_rot, J_t, J_w]))
+                res.append((p[v] - px)[ok[v]].reshape(-1))
+            J = np.vstack(rows)
+            r = np.concatenate(res)
+            J_w_all = J[:, 6:]
+            scale = float(np.mean(np.sum(J_w_all * J_w_all, axis=0))) or 1.0
             # The normal equations' box-constrained quadratic, from the current pose (a zero
             # step) and weights; the ridge and the smoothing act on the weights' block only.
             G = J.T @ J
             G[6:, 6:] += (opts.ridge + opts.smooth) * scale * np.eye(S)
-            h = J.T @ (r + J_w @ w)
+            h = J.T @ (r + J_w_all @ w)
             h[6:] += opts.smooth * scale * w_last
             step = solve_box_qp(G, h, lo, hi, np.concatenate([np.zeros(6), w]))
             settled = settled and step.settled
@@ -213,10 +268,54 @@ class RigTracker:
             omega, tau, w = x[:3], x[3:6], x[6:]
             R = rodrigues(omega) @ R
             t = t + tau
-        X = self._base + np.tensordot(w, self._B, axes=1)
-        px, _ = self._project(R, t, X)
-        rms = float(np.sqrt(np.mean(np.sum((p - px)[ok] ** 2, axis=1))))
+        return R, t, w, settled
+
+    def _errors(self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64) -> tuple[float, F64]:
+        sq = []
+        view = np.full(self.n_views, np.nan)
+        for v, cam in enumerate(self._cams):
+            if not ok[v].any():
+                continue
+            X = self._base[v] + np.tensordot(w, self._B, axes=1)
+            d2 = np.sum((p[v] - self._project(cam, R, t, X)[0])[ok[v]] ** 2, axis=1)
+            view[v] = float(np.sqrt(np.mean(d2)))
+            sq.append(d2)
+        return float(np.sqrt(np.mean(np.concatenate(sq)))), view
+
+    def calibrate(self, points: ArrayLike) -> float:
+        """Take ``points`` ((L, 2), or (C, L, 2) for C views) as the neutral face: the marks'
+        offsets from the rig's neutral landmarks there (each view's) are taken off every frame
+        after. Returns the offsets' RMS (pixels)."""
+        p, ok = self._marks(points)
+        self.reset()
+        neutral = self.rig.neutral[self.landmark_vertices]
+        self._base = np.repeat(neutral[None], self.n_views, axis=0)
+        R, t = self._pose(self._base, p, ok)
+        w = np.zeros(len(self.rig.names))
+        R, t, _, _ = self._steps(p, ok, R, t, w, w, self.options.rounds, free=False)
+        sq = []
+        for v, cam in enumerate(self._cams):
+            px, _, Xw = self._project(cam, R, t, neutral)
+            r = np.where(ok[v][:, None], p[v] - px, 0.0)
+            # The offset lifted to the landmark's depth, across the viewing ray, into the rig's frame.
+            depth = (Xw @ cam.R.T + cam.t)[:, 2]
+            lift = np.concatenate([r * (depth / cam.f)[:, None], np.zeros((len(r), 1))], axis=1)
+            self._base[v] = neutral + lift @ cam.R @ R
+            sq.append(np.sum(r[ok[v]] ** 2, axis=1))
+        self.reset()
+        return float(np.sqrt(np.mean(np.concatenate(sq))))
+
+    def fit(self, points: ArrayLike) -> FrameFit:
+        """The weights and pose of one frame's ``points`` ((L, 2) pixels for one view, (C, L, 2)
+        for C views; NaN rows, or a view all NaN, left out), starting from (and smoothed toward)
+        the last frame's: Gauss-Newton steps on the pose (a small rotation and a shift) and the
+        weights together, the weights bounded to [0, 1]."""
+        p, ok = self._marks(points)
+        w_last = self._w.copy()
+        X = self._base + np.tensordot(w_last, self._B, axes=1)[None]
+        R, t = self._pose(X, p, ok)
+        R, t, w, settled = self._steps(p, ok, R, t, w_last.copy(), w_last, self.options.rounds, free=True)
+        rms, view = self._errors(p, ok, R, t, w)
         self._w = w
-        self._rvec = np.asarray(cv2.Rodrigues(R)[0], dtype=np.float64)
-        self._tvec = t.reshape(3, 1).copy()
-        return FrameFit(weights=w, R=R, t=t, rms_px=rms, settled=settled)
+        self._pose_last = (R, t)
+        return FrameFit(weights=w, R=R, t=t, rms_px=rms, view_rms_px=view, settled=settled)
