@@ -22,7 +22,9 @@ from facesynth.template import Template
 def project(tmp_path: Path, template: Template) -> Path:
     root = tmp_path / "p"
     init_project(root, subject="s")
-    save_subject(root / "subject", synthetic_subject(4, template=template), template)
+    save_subject(
+        root / "subject", synthetic_subject(4, template=template, textures=True, texture_size=64), template
+    )
     return root
 
 
@@ -165,9 +167,18 @@ def test_a_real_video_drives_the_rig(
     other = sorted((data_root() / "data" / "nersemble-074-video").glob("view2_f*.png"))
     both = tmp_path / "both.csv"
     argv = ["track", str(project), *map(str, frames), "--view", *map(str, other), "-o", str(both), "--json"]
-    assert main(argv) == 0
+    shown = tmp_path / "side"
+    assert main([*argv, "--side-by-side", str(shown)]) == 0
     doc = json.loads(capsys.readouterr().out)
     assert doc["views"] == 2
+    # One PNG a frame: each view's frame beside the person's rig drawn from that view's camera.
+    pictures = sorted(shown.glob("frame_*.png"))
+    assert len(pictures) == len(frames)
+    h, w = np.asarray(load_image(frames[0])).shape[:2]
+    first = np.asarray(load_image(pictures[0]))
+    assert first.shape[:2] == (2 * h, 2 * w)
+    drawn = first[:h, w:]
+    assert np.mean(np.abs(drawn - 0.15) > 0.05) > 0.1  # the face is drawn, not only the background
     assert all(px is not None and px < 10.0 for px in doc["view_rms_px_median"])
     assert main([*argv[:-3], "--view", *map(str, other[:-1]), "-o", str(both)]) == 1  # a view ends early
     assert "ends at frame" in capsys.readouterr().err

@@ -535,6 +535,12 @@ def register_track(sub: Subcommands) -> None:
     tr.add_argument(
         "--calibrate", type=int, default=0, help="the frame of a relaxed face (default 0, the first)"
     )
+    tr.add_argument(
+        "--side-by-side",
+        metavar="OUT",
+        help="also write the input beside the person's rig driven by it (one row per view): OUT.mp4, "
+        "OUT.gif, or a folder for PNG frames",
+    )
     tr.add_argument("--json", action="store_true", help="print one JSON report")
     tr.set_defaults(func=_cmd_track)
 
@@ -559,10 +565,17 @@ def _cmd_track(args: argparse.Namespace) -> int:
             progress=progress,
         )
     write_take(args.output, report)
+    if args.side_by_side:
+        from facesynth.animation import write_animation
+        from facesynth.project.track import side_by_side
+
+        again = [read_frames(v)[0] for v in (args.frames, *args.views)]
+        write_animation(args.side_by_side, side_by_side(args.project, report, again), fps)
     n = len(report.rms_px)
     doc = {
         "format": "facesynth/track-report@1",
         "output": str(args.output),
+        "side_by_side": args.side_by_side,
         "frames": n,
         "views": len(report.cameras),
         "fps": fps,

@@ -11,6 +11,7 @@ from facesynth.expression.render_blend import (
     pose_centre,
     posed_vertices,
     render_blend,
+    render_textured_blend,
 )
 from facesynth.expression.synthetic import EXPRESSION_RECIPES, synthetic_subject
 
@@ -31,6 +32,7 @@ __all__ = [
     "region_memberships",
     "regional_weights",
     "render_blend",
+    "render_textured_blend",
     "synthetic_subject",
     "weight_column",
 ]

@@ -25,6 +25,7 @@ __all__ = [
     "pose_centre",
     "posed_vertices",
     "render_blend",
+    "render_textured_blend",
 ]
 
 
@@ -116,6 +117,34 @@ def render_blend(
     if W.ndim == 1:
         W = np.repeat(W[:, None], subject.n_vertices, axis=1)
     vertices = posed_vertices(subject, W, gaze_deg=gaze_deg, rigid_groups=rigid_groups, head_pose=head_pose)
+    return render_textured_blend(
+        camera, vertices, subject, W, mesh, supersample=supersample, background=background
+    )
+
+
+def render_textured_blend(
+    camera: Camera,
+    vertices: ArrayLike,
+    subject: Subject,
+    weights: ArrayLike,
+    mesh: TexturedMesh,
+    *,
+    supersample: int = 2,
+    background: float = 0.0,
+) -> F64:
+    """(H, W, 3) image of the geometry ``vertices`` (V, 3) shaded with ``subject``'s textures
+    blended by ``weights`` ((E,) or (E, V), one per expression in ``subject.names``): the
+    shading half of :func:`render_blend`, for geometry made otherwise (a rig's,
+    :func:`facesynth.rig.render_rig`)."""
+    W = np.asarray(weights, dtype=np.float64)
+    if W.ndim == 1:
+        W = np.repeat(W[:, None], subject.n_vertices, axis=1)
+    if W.shape != (len(subject.names), subject.n_vertices):
+        raise InputError(
+            f"weights: expected one per expression ({len(subject.names)}) or one per expression and "
+            f"vertex, got {W.shape}"
+        )
+    vertices = np.asarray(vertices, dtype=np.float64)
     frag = rasterize(camera, vertices, mesh.triangles, scale=supersample)
     texels, offset, shape, tri_group, corner_uvs = _packed(subject, mesh)
     out: F64 = _kernel.shade_blend(

@@ -24,7 +24,7 @@ from facesynth.rig.track import RigTracker, TrackOptions, place_cameras
 from facesynth.template import load_template
 from facesynth.typing import F64
 
-__all__ = ["TrackReport", "head_angles", "read_frames", "track_frames"]
+__all__ = ["TrackReport", "head_angles", "read_frames", "side_by_side", "track_frames", "write_take"]
 
 VIDEO_SUFFIXES = (".mp4", ".mov", ".avi", ".mkv", ".webm", ".m4v")
 # Without a known focal length, a frame's is taken as its longer side (a 53-degree field of
@@ -242,6 +242,52 @@ def track_frames(
     # `export --take` and the app's tools read them at).
     take = Take(times_s=np.arange(n) / fps, weights=np.clip(arkit, 0.0, 1.0), rotations=rot, fps=DEFAULT_FPS)
     return TrackReport(take, W, rms, view_rms, tuple(lost), tuple(cameras), head_R, head_t, t_detect, t_solve)
+
+
+def side_by_side(
+    root: str | os.PathLike[str],
+    report: TrackReport,
+    views: Sequence[Iterable[np.ndarray]],
+    *,
+    supersample: int = 1,
+) -> Iterator[F64]:
+    """Frames of the tracked take beside the input: per frame, one row per view, the view's
+    frame on the left and the project's person on the right (their rig posed by the take's
+    weights and head pose, seen by the view's camera, with expression-dependent textures,
+    :func:`facesynth.rig.render.render_rig`). ``views`` are the frames that were tracked, read
+    again (an iterator is read once).
+
+    Raises:
+        ProjectError: no subject or rig in the project.
+        InputError: a different number of views or frames than the report's.
+    """
+    from facesynth.expression.io import load_subject
+    from facesynth.render import TexturedMesh
+    from facesynth.rig.render import render_rig
+
+    project = load_project(root)
+    if len(views) != len(report.cameras):
+        raise InputError(f"views: the take was tracked from {len(report.cameras)}, got {len(views)}")
+    rig = load_rig(project.files.rig)
+    subject = load_subject(project.files.subject)
+    mesh = TexturedMesh.from_template(load_template())
+    n = len(report.weights)
+    iterators = [iter(v) for v in views]
+    for k in range(n):
+        rows = []
+        for v, it in enumerate(iterators):
+            frame = next(it, None)
+            if frame is None:
+                raise InputError(f"views: view {v} has {k} frames, the take {n}")
+            raw = _rgb(frame)
+            image = raw / 255.0 if raw.dtype.kind in "ui" else np.asarray(raw, dtype=np.float64)
+            drawn = render_rig(
+                report.cameras[v], rig, report.weights[k], subject, mesh,
+                head=(report.head_R[k], report.head_t[k]), supersample=supersample, background=0.15,
+            )  # fmt: skip
+            rows.append(np.concatenate([image, drawn], axis=1))
+        width = max(r.shape[1] for r in rows)
+        yield np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows], axis=0)
 
 
 def write_take(path: str | os.PathLike[str], report: TrackReport) -> None:
