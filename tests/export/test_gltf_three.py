@@ -1,7 +1,8 @@
 """The GLB in three.js (the version the studio ships), in Debian's Chromium with software WebGL:
 GLTFLoader reads the material variants, facesynth-gltf.js selects them and blends expressions
 with their textures, and what three.js draws matches facesynth's own render from the same
-camera (issue 15). Pictures go to ``artifacts/gltf_three_*.png``."""
+camera (issue 15); the personal rig's GLB, its 52 ARKit morph targets played by an AnimationMixer (issue
+16). Pictures go to ``artifacts/gltf_three_*.png``."""
 
 from __future__ import annotations
 
@@ -20,10 +21,17 @@ import pytest
 
 from facesynth.camera import Camera
 from facesynth.export import write_glb
-from facesynth.expression import Subject, global_weights, render_blend, synthetic_subject
+from facesynth.expression import (
+    Subject,
+    global_weights,
+    render_blend,
+    render_textured_blend,
+    synthetic_subject,
+)
 from facesynth.images import save_image
 from facesynth.render import TexturedMesh
 from facesynth.render.turntable import turntable_camera
+from facesynth.rig import ARKIT_NAMES, PersonalRig, arkit_weights_to_ict, build_rig
 from facesynth.template import Template
 from facesynth.texture.metrics import psnr
 from tests.studio.browser import CHROMIUM, CHROMIUM_ARGS, require_browser
@@ -48,6 +56,7 @@ import { GLTFLoader } from 'three/addons/loaders/GLTFLoader.js';
 import * as fs from '/facesynth-gltf.js';
 window.fs = fs;
 window.THREE = THREE;
+window.GLTFLoader = GLTFLoader;
 window.gltf = await new GLTFLoader().loadAsync('/model.glb');
 document.body.dataset.ready = 'yes';
 </script></body></html>"""
@@ -84,6 +93,50 @@ RENDER = """async ([size, view, proj, weights, variant]) => {
 }"""
 
 
+# An open mouth (teeth and lips, edges of high contrast) costs the match a few dB: the two
+# rasterisers' sub-pixel differences there (31.8 dB measured against 35+ for closed faces).
+MIN_PLAYED_PSNR_DB = 30.0
+# The personal rig's GLB (52 ARKit morph targets after the expressions', a take's weights as
+# their animation) played by three.js's AnimationMixer at one of its sample times; the picture
+# and each mesh's morph target names come back.
+PLAY_RIG = """async ([size, view, proj, t]) => {
+  const THREE = window.THREE;
+  const gltf = await new window.GLTFLoader().loadAsync('/rig.glb');
+  const mixer = new THREE.AnimationMixer(gltf.scene);
+  mixer.clipAction(gltf.animations[0]).play();
+  mixer.setTime(t);
+  gltf.scene.updateMatrixWorld(true);
+  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
+  renderer.setPixelRatio(1);
+  renderer.setSize(size, size);
+  renderer.setClearColor(0x000000, 1);
+  const scene = new THREE.Scene();
+  scene.add(gltf.scene);
+  scene.add(new THREE.AmbientLight(0xffffff, 3));
+  const camera = new THREE.Camera();
+  camera.matrixAutoUpdate = false;
+  camera.matrixWorldAutoUpdate = false;
+  camera.matrixWorldInverse.fromArray(view);
+  camera.matrix.copy(camera.matrixWorldInverse).invert();
+  camera.matrixWorld.copy(camera.matrix);
+  camera.projectionMatrix.fromArray(proj);
+  camera.projectionMatrixInverse.copy(camera.projectionMatrix).invert();
+  renderer.render(scene, camera);
+  const gl = renderer.getContext();
+  const px = new Uint8Array(size * size * 4);
+  gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  const targets = [];
+  gltf.scene.traverse((o) => { if (o.isMesh) targets.push(Object.keys(o.morphTargetDictionary || {})); });
+  let s = '';
+  for (let i = 0; i < px.length; i += 32768) s += String.fromCharCode(...px.subarray(i, i + 32768));
+  renderer.dispose();
+  return [btoa(s), targets];
+}"""
+# The take written into the rig's GLB: ARKit weights at 10 samples a second.
+TAKE_TIMES = np.linspace(0.0, 0.9, 10)
+TAKE = {"jawOpen": np.linspace(0.0, 0.9, 10), "mouthSmileLeft": np.linspace(0.0, 0.6, 10)}
+
+
 def _gl_matrices(camera: Camera, near: float = 0.05, far: float = 10.0) -> tuple[list[float], list[float]]:
     """three.js (column-major) view and projection matrices of an OpenCV camera, in metres."""
     flip = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -118,9 +171,23 @@ def subject(template: Template) -> Subject:
 
 
 @pytest.fixture(scope="module")
-def site(tmp_path_factory: pytest.TempPathFactory, subject: Subject, template: Template) -> Iterator[str]:
+def rig(subject: Subject, template: Template) -> PersonalRig:
+    return build_rig(template, subject, correct=False).rig
+
+
+@pytest.fixture(scope="module")
+def site(
+    tmp_path_factory: pytest.TempPathFactory, subject: Subject, template: Template, rig: PersonalRig
+) -> Iterator[str]:
     root = tmp_path_factory.mktemp("three")
     write_glb(root / "model.glb", subject, template)
+    write_glb(
+        root / "rig.glb",
+        subject,
+        template,
+        weights_over_time=(TAKE_TIMES, TAKE),
+        extra_targets=rig.arkit_deltas(),
+    )
     shutil.copy(VIEWER, root / "facesynth-gltf.js")
     (root / "three").symlink_to(THREE, target_is_directory=True)
     (root / "index.html").write_text(PAGE)
@@ -200,3 +267,42 @@ def test_a_variant_is_selected_by_its_expression_name(page: Any, subject: Subjec
     assert not any("(happy)" in n for n in names)
     with pytest.raises(Exception, match="no expression"):
         page.evaluate("async () => window.fs.selectVariant(window.gltf, 'grin')")
+
+
+def test_three_js_plays_the_rigs_52_arkit_shapes(
+    page: Any, subject: Subject, template: Template, rig: PersonalRig
+) -> None:
+    """Every mesh of the rig's GLB has the 52 ARKit names as morph targets, and three.js's
+    AnimationMixer, playing the take, draws what facesynth draws of the rig at that sample's
+    weights (the neutral's textures: morph targets move the geometry only)."""
+    neutral = subject.expressions[subject.neutral].vertices
+    lo, hi = neutral.min(axis=0), neutral.max(axis=0)
+    camera = turntable_camera(0.5 * (lo + hi), 0.25 * float(hi[1] - lo[1]), 20.0, 5.0, size=SIZE)
+    k = 8
+    view, proj = _gl_matrices(camera)
+    data, targets = page.evaluate(PLAY_RIG, [SIZE, view, proj, float(TAKE_TIMES[k])])
+    assert targets
+    for names in targets:
+        assert set(ARKIT_NAMES) <= set(names)
+    px = np.frombuffer(base64.b64decode(data), dtype=np.uint8).reshape(SIZE, SIZE, 4)
+    theirs = px[::-1, :, :3].astype(np.float64) / 255.0
+    weights = arkit_weights_to_ict({n: float(w[k]) for n, w in TAKE.items()}, rig.names)
+    shades = np.zeros(len(subject.names))
+    shades[subject.index(subject.neutral)] = 1.0
+    mesh = TexturedMesh.from_template(template, neutral)
+    ours = render_textured_blend(camera, rig.vertices(weights), subject, shades, mesh)
+    still = render_textured_blend(camera, rig.neutral, subject, shades, mesh)
+    before = arkit_weights_to_ict({n: float(w[k - 1]) for n, w in TAKE.items()}, rig.names)
+    earlier = render_textured_blend(camera, rig.vertices(before), subject, shades, mesh)
+    face = (ours.sum(axis=2) > 0) & (theirs.sum(axis=2) > 0)
+    ARTIFACTS.mkdir(exist_ok=True)
+    save_image(ARTIFACTS / "gltf_three_rig_take.png", np.concatenate([ours, theirs], axis=1))
+    score, moved, off = psnr(theirs, ours, face), psnr(theirs, still, face), psnr(theirs, earlier, face)
+    print(
+        f"three.js playing the rig's take vs facesynth: {score:.1f} dB (against the still face "
+        f"{moved:.1f} dB, the sample before {off:.1f} dB)"
+    )
+    assert score >= MIN_PLAYED_PSNR_DB, f"{score:.1f} dB"
+    # The shapes moved the face, by the weights of that sample and not the one before.
+    assert moved < score - 5.0
+    assert off < score - 1.0
