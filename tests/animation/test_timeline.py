@@ -90,6 +90,9 @@ def test_json_round_trip(tmp_path) -> None:
         ({"face": []}, "unknown track"),
         ({"gaze": [Keyframe(0.0, [1.0])]}, "yaw_deg, pitch_deg"),
         ({"blend": [Keyframe(0.0, {"happy": float("nan")})]}, "finite weights"),
+        ({"rig": [Keyframe(0.0, {"jawOpen": float("inf")})]}, "finite weights"),
+        ({"rig": [Keyframe(0.0, {"jaw_open": 0.5})]}, "not ARKit shape names"),
+        ({"rig": [Keyframe(0.0, {"jawOpen": 1})], "blend": [Keyframe(0.0, {"happy": 1})]}, "not both"),
     ],
 )
 def test_validation(tracks, message) -> None:
@@ -133,3 +136,18 @@ def test_camera_keyframes_move_the_view() -> None:
         Timeline(1.0, {"camera": [Keyframe(0.0, {"zoom": 2.0})]})
     with pytest.raises(InputError, match="must be positive"):
         Timeline(1.0, {"camera": [Keyframe(0.0, {"distance": -1.0})]})
+
+
+def test_a_rig_track_samples_and_round_trips_by_arkit_names(tmp_path) -> None:
+    tl = Timeline(
+        duration=2.0,
+        tracks={
+            "rig": [Keyframe(0.0, {"jawOpen": 0.2}), Keyframe(2.0, {"jawOpen": 1.0, "eyeBlinkLeft": 0.5})]
+        },
+    )
+    state = tl.sample(1.0)
+    assert state.weights == {}
+    assert state.rig_weights == pytest.approx({"jawOpen": 0.6, "eyeBlinkLeft": 0.25})
+    path = tmp_path / "take.json"
+    save_timeline(path, tl)
+    assert load_timeline(path).sample(1.5).rig_weights == pytest.approx(tl.sample(1.5).rig_weights)

@@ -182,6 +182,21 @@ def test_a_real_video_drives_the_rig(
     assert all(px is not None and px < 10.0 for px in doc["view_rms_px_median"])
     assert main([*argv[:-3], "--view", *map(str, other[:-1]), "-o", str(both)]) == 1  # a view ends early
     assert "ends at frame" in capsys.readouterr().err
+    # The take as a timeline: animate draws the person's rig with it, export plays it on the GLB.
+    timeline = tmp_path / "take.json"
+    assert main(["track", str(project), *map(str, frames), "--fps", "10", "-o", str(timeline)]) == 0
+    gif = tmp_path / "take.gif"
+    subject_dir = str(project / "subject")
+    assert main(["animate", str(timeline), "--subject", subject_dir, "-o", str(gif), "--size", "64"]) == 0
+    assert "23 frames at 10 fps" in capsys.readouterr().out
+    glb = tmp_path / "timeline.glb"
+    assert main(["export", str(project), "-o", str(glb), "--timeline", str(timeline), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["animation_frames"] == len(frames)
+    no_rig = tmp_path / "no-rig"
+    assert (
+        main(["animate", str(timeline), "--subject", subject_dir, "--rig", str(no_rig), "-o", str(gif)]) == 1
+    )
+    assert "holds no rig" in capsys.readouterr().err
 
 
 def test_head_angles_invert_the_head_pose_convention() -> None:

@@ -1,7 +1,8 @@
-"""Animation (§5): Bézier timing, keyframed timelines."""
+"""Animation (§5): Bézier timing, keyframed timelines (blends of expressions, or a rig's take)."""
 
 from facesynth.animation.easing import EASE, EASE_IN_OUT, LINEAR, Bezier
 from facesynth.animation.render import default_camera, render_frames, write_animation
+from facesynth.animation.take import take_timeline
 from facesynth.animation.timeline import (
     TIMELINE_FORMAT,
     FrameState,
@@ -24,5 +25,6 @@ __all__ = [
     "load_timeline",
     "render_frames",
     "save_timeline",
+    "take_timeline",
     "write_animation",
 ]

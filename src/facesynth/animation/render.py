@@ -9,13 +9,22 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from facesynth.animation.timeline import Timeline
+from facesynth.animation.timeline import FrameState, Timeline
 from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.expression.blend import weight_column
 from facesynth.expression.model import Subject
-from facesynth.expression.render_blend import render_blend
+from facesynth.expression.render_blend import (
+    gaze_vertices,
+    head_pose_rotation,
+    pose_centre,
+    render_blend,
+    render_textured_blend,
+)
 from facesynth.render import TexturedMesh
+from facesynth.rig.arkit import arkit_weights_to_ict
+from facesynth.rig.model import PersonalRig
+from facesynth.rig.render import texture_weights
 from facesynth.rotation import view_direction, view_rotation
 from facesynth.template import Template
 from facesynth.template.regions import face_centre
@@ -50,13 +59,20 @@ def render_frames(
     fps: float | None = None,
     camera: Camera | None = None,
     supersample: int = 1,
+    rig: PersonalRig | None = None,
 ) -> Iterator[F64]:
-    """Yield (size, size, 3) frames of ``timeline`` played by ``subject``.
+    """Yield (size, size, 3) frames of ``timeline`` played by ``subject`` (a timeline with a
+    ``rig`` track: by the person's ``rig``, textured by ``subject``'s expressions as the weights
+    come near theirs, :func:`facesynth.rig.render.texture_weights`).
 
     Raises:
-        InputError: the subject lacks an expression the timeline uses (listed).
+        InputError: the subject lacks an expression the timeline uses (listed); a rig track
+            and no rig.
     """
     subject.require(timeline.expression_names())
+    plays_rig = bool(timeline.tracks.get("rig"))
+    if plays_rig and rig is None:
+        raise InputError("rig: the timeline has a rig track; it needs the person's rig (facesynth rig)")
     cam = camera or default_camera(subject, size)
     mesh = TexturedMesh.from_template(template)
     groups = dict(template.rigid_groups)
@@ -67,6 +83,10 @@ def render_frames(
             if state.camera is None or camera is not None
             else default_camera(subject, size, *state.camera)
         )
+        if plays_rig:
+            assert rig is not None
+            yield _rig_frame(frame_cam, rig, subject, mesh, groups, state, supersample)
+            continue
         yield render_blend(
             frame_cam,
             subject,
@@ -77,6 +97,29 @@ def render_frames(
             supersample=supersample,
             head_pose=(state.rotation_deg, state.translation),
         )
+
+
+def _rig_frame(
+    camera: Camera,
+    rig: PersonalRig,
+    subject: Subject,
+    mesh: TexturedMesh,
+    groups: dict[str, NDArray[np.int64]],
+    state: FrameState,
+    supersample: int,
+) -> F64:
+    """One frame of a rig track: the rig posed by the state's ARKit weights, the eyes turned by
+    a gaze track on top of the rig's own, the head posed as a blend's is (about its face)."""
+    weights = arkit_weights_to_ict(state.rig_weights, rig.names)
+    vertices = rig.vertices(weights)
+    gaze = (float(state.gaze_deg[0]), float(state.gaze_deg[1]))
+    if gaze != (0.0, 0.0):
+        vertices = gaze_vertices(vertices, groups, *gaze)
+    R = head_pose_rotation(state.rotation_deg)
+    centre = pose_centre(vertices)
+    vertices = (vertices - centre) @ R.T + centre + state.translation
+    shares = texture_weights(rig, subject, weights)
+    return render_textured_blend(camera, vertices, subject, shares, mesh, supersample=supersample)
 
 
 def write_animation(

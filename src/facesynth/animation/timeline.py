@@ -10,6 +10,11 @@
        "gaze":  [{"time": 0, "value": [0, 0]}, {"time": 3, "value": [15, 5]}],
        "camera": [{"time": 0, "value": {"azimuth_deg": -20, "distance": 60, "focal_px": 1200}}]}}
 
+A ``rig`` track (issue 16; what ``facesynth track -o take.json`` writes) keyframes the person's
+rig instead of a blend of expressions: each value maps ARKit's shape names to weights
+(``{"jawOpen": 0.6, "mouthSmileLeft": 0.2}``, missing names 0), interpolated as blends are. A
+timeline plays a blend or the rig, not both.
+
 A keyframe's ``easing`` times the segment that *arrives* at it (default linear). Between
 keyframes values are interpolated with the eased progress; before the first and after the last
 they hold. Blend weights are per expression name, missing names counting as 0 (the neutral
@@ -34,7 +39,7 @@ from facesynth.typing import F64
 __all__ = ["TIMELINE_FORMAT", "FrameState", "Keyframe", "Timeline", "load_timeline", "save_timeline"]
 
 TIMELINE_FORMAT = "facesynth/timeline@1"
-TRACKS = ("blend", "pose", "gaze", "camera")
+TRACKS = ("blend", "pose", "gaze", "camera", "rig")
 # A camera keyframe's fields and their defaults (degrees, world units, pixels at 512²).
 CAMERA_FIELDS = {"azimuth_deg": 15.0, "elevation_deg": 5.0, "distance": 60.0, "focal_px": 1200.0}
 
@@ -51,8 +56,9 @@ class Keyframe:
 
 @dataclass(frozen=True)
 class FrameState:
-    """Everything a frame needs: blend weights by name, head pose, gaze, and the camera
-    (azimuth_deg, elevation_deg, distance, focal_px) when the timeline has a camera track."""
+    """Everything a frame needs: blend weights by name, head pose, gaze, the camera
+    (azimuth_deg, elevation_deg, distance, focal_px) when the timeline has a camera track, and
+    the rig's ARKit weights by name when it has a rig track."""
 
     time: float
     weights: dict[str, float]
@@ -60,6 +66,7 @@ class FrameState:
     translation: F64
     gaze_deg: F64
     camera: F64 | None = None
+    rig_weights: dict[str, float] = field(default_factory=dict)
 
 
 def _vector(track: str, value: Any, where: str) -> F64:
@@ -89,6 +96,19 @@ def _vector(track: str, value: Any, where: str) -> F64:
     return v
 
 
+def _rig_value(value: Any, where: str) -> None:
+    from facesynth.rig.arkit import ARKIT_NAMES
+
+    if not isinstance(value, Mapping) or not all(
+        isinstance(n, str) and isinstance(w, (int, float, np.floating)) and np.isfinite(w)
+        for n, w in value.items()
+    ):
+        raise InputError(f"{where}: a rig value maps ARKit shape names to finite weights")
+    unknown = sorted(set(value) - set(ARKIT_NAMES))
+    if unknown:
+        raise InputError(f"{where}: not ARKit shape names: {unknown}")
+
+
 @dataclass(frozen=True, eq=False)
 class Timeline:
     """Keyframed tracks over ``duration`` seconds; validated on construction."""
@@ -102,6 +122,8 @@ class Timeline:
             raise InputError(f"duration: expected a positive number of seconds, got {self.duration}")
         if not (np.isfinite(self.fps) and self.fps > 0):
             raise InputError(f"fps: expected a positive frame rate, got {self.fps}")
+        if self.tracks.get("blend") and self.tracks.get("rig"):
+            raise InputError("tracks: a timeline plays a blend of expressions or the rig, not both")
         for name, keys in self.tracks.items():
             if name not in TRACKS:
                 raise InputError(f"tracks: unknown track {name!r}; tracks are {list(TRACKS)}")
@@ -117,6 +139,8 @@ class Timeline:
                         isinstance(n, str) and np.isfinite(w) for n, w in k.value.items()
                     ):
                         raise InputError(f"{where}: a blend value maps expression names to finite weights")
+                elif name == "rig":
+                    _rig_value(k.value, where)
                 else:
                     _vector(name, k.value, where)
 
@@ -138,22 +162,26 @@ class Timeline:
         u = (t - times[j]) / (times[j + 1] - times[j])
         return j, float(keys[j + 1].easing(u))
 
-    def sample(self, t: float) -> FrameState:
-        """The state at time ``t`` seconds."""
+    def _weights_at(self, track: str, t: float) -> dict[str, float]:
         weights: dict[str, float] = {}
-        blend = self.tracks.get("blend", ())
-        if blend:
-            j, p = self._segment(blend, t)
-            a = blend[j].value
-            b = blend[j + 1].value if p and j + 1 < len(blend) else a
+        keys = self.tracks.get(track, ())
+        if keys:
+            j, p = self._segment(keys, t)
+            a = keys[j].value
+            b = keys[j + 1].value if p and j + 1 < len(keys) else a
             for name in set(a) | set(b):
                 weights[name] = (1 - p) * float(a.get(name, 0.0)) + p * float(b.get(name, 0.0))
+        return weights
+
+    def sample(self, t: float) -> FrameState:
+        """The state at time ``t`` seconds."""
+        weights = self._weights_at("blend", t)
         pose = np.zeros(6)
         if self.tracks.get("pose"):
             pose = self._vector_at("pose", t)
         gaze = self._vector_at("gaze", t) if self.tracks.get("gaze") else np.zeros(2)
         camera = self._vector_at("camera", t) if self.tracks.get("camera") else None
-        return FrameState(t, weights, pose[:3], pose[3:], gaze, camera)
+        return FrameState(t, weights, pose[:3], pose[3:], gaze, camera, self._weights_at("rig", t))
 
     def _vector_at(self, track: str, t: float) -> F64:
         keys = self.tracks[track]
@@ -180,6 +208,8 @@ class Timeline:
                 value = k.value
                 if name == "gaze":
                     value = [float(x) for x in np.asarray(value).reshape(-1)]
+                elif name == "rig":
+                    value = {n: float(w) for n, w in value.items()}
                 entry: dict[str, Any] = {"time": k.time, "value": value}
                 if k.easing != LINEAR:
                     entry["easing"] = k.easing.to_json()

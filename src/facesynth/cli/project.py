@@ -244,6 +244,10 @@ def _cmd_export(args: argparse.Namespace) -> int:
         timeline = load_timeline(args.timeline)
         fps = args.fps or timeline.fps
         animation = timeline_weights(timeline, subject, fps=args.fps)
+        if timeline.tracks.get("rig") and Path(args.output).suffix.lower() in (".usdz", ".usda", ".usdc"):
+            raise InputError(
+                "--timeline: its rig track plays in glTF only (.glb, .gltf); the USD export has no rig yet"
+            )
         if timeline.tracks.get("pose") or timeline.tracks.get("gaze"):
             # Head pose and gaze as the skin's joints' animation, at the same samples.
             motion = timeline_motion(timeline, fps=args.fps)
@@ -275,7 +279,14 @@ def _cmd_export(args: argparse.Namespace) -> int:
             + (f"; textures in {Path(usd.texture_files[0]).parent}/)" if usd.texture_files else ")")
         )
     else:
-        extra = _rig_targets(project, subject, needed=bool(args.take)) if args.rig else None
+        rig_timeline = bool(args.timeline) and bool(timeline.tracks.get("rig"))
+        needed = bool(args.take) or rig_timeline
+        extra = _rig_targets(project, subject, needed=needed) if args.rig else None
+        if rig_timeline and not extra:
+            raise InputError(
+                "--timeline: its rig track needs the project's rig (run facesynth rig first; not "
+                "with --no-rig)"
+            )
         if args.take:
             if args.timeline:
                 raise InputError("--take: give a timeline or a take, not both")
@@ -527,7 +538,13 @@ def register_track(sub: Subcommands) -> None:
         help="another synchronised view of the same take (a video file, or image files in order; "
         "frame k of each view is one instant); repeat for more views. All views are solved together",
     )
-    tr.add_argument("-o", "--output", required=True, help="the take to write (.csv, Live Link Face's format)")
+    tr.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        help="the take to write: TAKE.csv (Live Link Face's format) or TAKE.json (a timeline@1 with a rig "
+        "track, which facesynth animate and export --timeline play)",
+    )
     tr.add_argument("--fps", type=float, help="the frames' rate (default: the video's; 30 for image files)")
     tr.add_argument(
         "--focal", type=float, help="the camera's focal length in pixels (default: the frame's longer side)"
@@ -550,8 +567,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
     from facesynth.project.track import read_frames, track_frames, write_take
 
-    if Path(args.output).suffix.lower() != ".csv":  # said before the frames are read, not after
-        raise InputError(f"--output: expected a .csv file, got {Path(args.output).name!r}")
+    if Path(args.output).suffix.lower() not in (".csv", ".json"):  # said before the frames are read
+        raise InputError(f"--output: expected a .csv or .json file, got {Path(args.output).name!r}")
     opened = [read_frames(v) for v in (args.frames, *args.views)]
     video_fps = next((f for _, f in opened if f), None)
     fps = args.fps or video_fps or 30.0

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 
 from tqdm import tqdm
 
@@ -82,9 +83,22 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
     timeline = load_timeline(args.timeline)
     subject = load_subject(args.subject)
+    rig = None
+    if timeline.tracks.get("rig"):
+        from facesynth.rig import load_rig
+        from facesynth.rig.io import RIG_FILE
+
+        # A project's rig lies beside its subject (PROJECT/rig beside PROJECT/subject).
+        folder = Path(args.rig) if args.rig else Path(args.subject).resolve().parent / "rig"
+        if not (folder / RIG_FILE).is_file():
+            raise InputError(
+                f"--rig: the timeline has a rig track and {folder} holds no rig (run facesynth rig, "
+                "or give --rig)"
+            )
+        rig = load_rig(folder)
     fps = args.fps or timeline.fps
     n = len(timeline.frame_times(fps))
-    frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps)
+    frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps, rig=rig)
     bar_off = not sys.stderr.isatty()  # no bar through a pipe (a log)
     with tqdm(total=n, desc="animate", unit="frame", file=sys.stderr, leave=False, disable=bar_off) as bar:
 
@@ -138,4 +152,9 @@ def register_animate(sub: Subcommands) -> None:
     anim.add_argument("-o", "--output", required=True, help="OUT.mp4, OUT.gif, or a folder for PNG frames")
     anim.add_argument("--size", type=int, default=512, help="frame side, pixels (default 512)")
     anim.add_argument("--fps", type=float, help="frame rate (default: the timeline's)")
+    anim.add_argument(
+        "--rig",
+        help="the rig folder a timeline's rig track plays (default: the rig beside the subject, "
+        "PROJECT/rig for PROJECT/subject)",
+    )
     anim.set_defaults(func=_cmd_animate)

@@ -562,17 +562,25 @@ def timeline_weights(
     """Sample a :class:`facesynth.animation.Timeline`'s blend track as morph weights over time.
 
     Each frame's blend weights are normalised to sum to 1 (the paper's blends are affine); the
-    neutral's share is implied by the others'.
+    neutral's share is implied by the others'. A rig track's ARKit weights come as they are,
+    by their names (the rig's morph targets, ``write_glb(extra_targets=...)``).
     """
     from facesynth.animation.timeline import Timeline
+    from facesynth.rig.arkit import ARKIT_NAMES
 
     if not isinstance(timeline, Timeline):
         raise InputError("timeline: expected a facesynth Timeline")
     times = timeline.frame_times(fps)
     names = [n for n in subject.names if n != subject.neutral]
     out = {n: np.zeros(len(times)) for n in names}
+    rig = bool(timeline.tracks.get("rig"))
+    if rig:
+        out.update({n: np.zeros(len(times)) for n in ARKIT_NAMES})
     for k, t in enumerate(times):
-        w = timeline.sample(float(t)).weights
+        state = timeline.sample(float(t))
+        for n, v in state.rig_weights.items():
+            out[n][k] = v
+        w = state.weights
         total = sum(w.values())
         if not total:
             continue

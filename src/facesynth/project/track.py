@@ -291,7 +291,16 @@ def side_by_side(
 
 
 def write_take(path: str | os.PathLike[str], report: TrackReport) -> None:
-    """Write the take as a Live Link Face CSV (``.csv``)."""
-    if Path(path).suffix.lower() != ".csv":
-        raise InputError(f"output: expected a .csv file (Live Link Face's take), got {Path(path).name!r}")
-    write_live_link_csv(path, report.take)
+    """Write the take as a Live Link Face CSV (``.csv``) or as a timeline with a rig track
+    (``.json``, :func:`facesynth.animation.take_timeline`)."""
+    suffix = Path(path).suffix.lower()
+    if suffix == ".csv":
+        write_live_link_csv(path, report.take)
+    elif suffix == ".json":
+        from facesynth.animation import save_timeline, take_timeline
+
+        save_timeline(path, take_timeline(report.take))
+    else:
+        raise InputError(
+            f"output: expected a .csv (Live Link Face's take) or .json (a timeline), got {Path(path).name!r}"
+        )
