@@ -21,6 +21,7 @@ import pytest
 
 from facesynth.paths import data_root
 from facesynth.project import BuildSettings, add_photos, build_project, init_project
+from facesynth.project.rig import rig_project
 from tests.studio.browser import AUTH, CHROMIUM, CHROMIUM_ARGS, TOKEN, require_browser, serve
 
 pytestmark = [pytest.mark.slow, pytest.mark.browser]
@@ -45,6 +46,7 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
         add_photos(root, expression, [UT / expression / f"{v}.jpg" for v in VIEWS])
     report = build_project(root)
     assert not report.failed, report.failed
+    rig_project(root)  # the person's rig: the design view's 52 ARKit sliders
     return root
 
 
@@ -305,6 +307,38 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
     )
     np.testing.assert_allclose(np.asarray(shown), smile, atol=1e-6)  # the view shows what was saved
     _shot(page, "design_painted")
+
+
+def test_design_rig_sliders_pose_the_persons_rig(page: Any, url: str, project: Path) -> None:
+    """The rig mode's 52 ARKit sliders: the jaw opened on one, drawn as the server posed it."""
+    _open(page, url, "design")
+    page.click("button[data-mode=rig]")
+    assert page.locator("input[data-arkit]").count() == 52
+    page.wait_for_function("window.studio.design.poses >= 1", timeout=20_000)
+    page.wait_for_timeout(300)
+    still = _canvas_png(page)
+    page.locator("input[data-arkit=jawOpen]").fill("1")
+    page.wait_for_function("window.studio.design.poses >= 2 && window.studio.renderer.posed", timeout=20_000)
+    page.wait_for_timeout(500)
+    design = httpx2.get(f"{url}api/design", headers=AUTH).json()
+    assert design["mode"] == "rig"
+    assert design["rig"] == {"jawOpen": 1.0}
+    r = httpx2.get(f"{url}api/design/positions", headers=AUTH)
+    served = np.frombuffer(r.content, dtype="<f4").reshape(-1, 3)
+    drawn = np.asarray(page.evaluate("Array.from(window.studio.renderer.blended)")).reshape(-1, 3)
+    np.testing.assert_allclose(drawn, served, atol=1e-5)  # the view draws the server's pose
+    opened = _canvas_png(page)
+    assert np.mean(np.abs(opened - still)) > 0.5  # grey levels: the mouth opened on screen
+    _shot(page, "design_rig_jaw_open")
+    page.click("button[data-mode=global]")
+    page.wait_for_function("!window.studio.renderer.posed", timeout=20_000)
+
+
+def _canvas_png(page: Any) -> np.ndarray:
+    from PIL import Image
+
+    png = page.locator("#design-gl canvas").screenshot()
+    return np.asarray(Image.open(io.BytesIO(png)).convert("L"), dtype=np.float64)
 
 
 def _wav(seconds: float = 3.0, rate: int = 16000) -> bytes:

@@ -15,6 +15,9 @@ from facesynth.animation.timeline import Timeline
 from facesynth.expression import Subject, regional_weights, synthetic_subject, weight_column
 from facesynth.expression.io import save_subject
 from facesynth.project import init_project
+from facesynth.project.rig import rig_project
+from facesynth.rig import arkit_weights_to_ict, ict_weights_to_arkit, load_rig
+from facesynth.rig.render import texture_weights
 from facesynth.studio import create_app
 from facesynth.template import Template
 from tests.studio.client import local_client
@@ -97,6 +100,8 @@ def test_design_weights_come_from_the_library(
         {"global": {"nobody": 1.0}},
         {"global": {"x": "much"}},
         {"regional": {"chin": {}}},
+        {"rig": {"jaw_open": 0.5}},
+        {"rig": {"jawOpen": 1.5}},
         [1, 2, 3],
     ],
 )
@@ -225,3 +230,30 @@ def test_view_textures_need_a_built_expression(client: TestClient, tmp_path: Pat
     assert client.get("/api/expressions/neutral/view_textures?size=999").status_code == 400
     assert client.get("/api/expressions/nobody/view_textures").status_code == 404
     assert client.get("/api/expressions/neutral/view_textures.png").status_code == 404
+
+
+def test_the_rig_mode_poses_the_persons_rig(client: TestClient, subject: Subject, tmp_path: Path) -> None:
+    """The design's 52 ARKit sliders (the rig mode, issue 16): the server poses the rig and
+    blends the captured expressions' textures by how near the weights are to theirs."""
+    assert client.get("/api/rig").json()["ready"] is False
+    assert client.put("/api/design", json={"mode": "rig", "rig": {"jawOpen": 1.0}}).status_code == 200
+    assert client.get("/api/design/weights").status_code == 400  # no rig yet: said, not guessed
+    rig_project(tmp_path / "p")
+    info = client.get("/api/rig").json()
+    assert info["ready"] is True
+    assert len(info["names"]) == 52
+    rig = load_rig(tmp_path / "p" / "rig")
+    r = client.get("/api/design/positions")
+    assert r.status_code == 200
+    P = np.frombuffer(r.content, dtype="<f4").reshape(-1, 3)
+    np.testing.assert_allclose(P, rig.vertices({"jawOpen": 1.0}), atol=1e-4)
+    assert np.abs(P - rig.neutral).max() > 0.5  # cm: the jaw opened
+    happy = rig.captured["happy"]
+    sliders = {k: v for k, v in ict_weights_to_arkit(happy).items() if v > 0}
+    assert client.put("/api/design", json={"mode": "rig", "rig": sliders}).status_code == 200
+    names, W = _weights(client)
+    want = texture_weights(rig, subject, arkit_weights_to_ict(sliders, rig.names))
+    np.testing.assert_allclose(W[:, 0], want, atol=1e-4)
+    assert W[names.index("happy"), 0] > 0.9  # at the captured smile's weights, its texture
+    assert client.put("/api/design", json={"mode": "global"}).status_code == 200
+    assert client.get("/api/design/positions").status_code == 409

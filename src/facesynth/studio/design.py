@@ -3,7 +3,11 @@
 ``PROJECT/design.json`` (``facesynth/design@1``) holds the mode and the sliders::
 
     {"format": "facesynth/design@1", "mode": "regional",
-     "global": {"smile": 0.4}, "regional": {"eyes_left": {"smile": 1.0}}}
+     "global": {"smile": 0.4}, "regional": {"eyes_left": {"smile": 1.0}},
+     "rig": {"jawOpen": 0.3}}
+
+(``rig``: the person's rig's 52 ARKit sliders, issue 16; the ``rig`` mode draws the rig at them,
+textured by the captured expressions as the weights come near theirs)
 
 and ``PROJECT/design_paint.npz`` the painted weights over the subject's expressions in its order
 (``names`` in design.json), stored sparsely: ``vertices`` (n,) that differ from the neutral and
@@ -29,10 +33,10 @@ from facesynth.fileio import atomic_write_bytes
 from facesynth.project.layout import ProjectFiles
 from facesynth.typing import F64
 
-__all__ = ["DESIGN_FORMAT", "MODES", "PaintSession", "design_weights", "validate_design"]
+__all__ = ["DESIGN_FORMAT", "MODES", "PaintSession", "design_weights", "rig_pose", "validate_design"]
 
 DESIGN_FORMAT = "facesynth/design@1"
-MODES = ("global", "regional", "paint")
+MODES = ("global", "regional", "paint", "rig")
 
 
 def _sliders(value: object, names: list[str], where: str) -> dict[str, float]:
@@ -69,14 +73,51 @@ def validate_design(doc: object, names: list[str]) -> dict[str, Any]:
         "names": names,
         "global": _sliders(doc.get("global", {}), names, "design.global"),
         "regional": {r: _sliders(v, names, f"design.regional.{r}") for r, v in regional.items()},
+        "rig": _rig_sliders(doc.get("rig", {})),
     }
 
 
-def design_weights(design: dict[str, Any], subject: Any, template: Any, paint: F64 | None) -> F64:
-    """(E, V) per-vertex weights of the design in its mode (§4, §4.1, §4.2)."""
+def _rig_sliders(value: object) -> dict[str, float]:
+    from facesynth.rig import ARKIT_NAMES
+
+    if not isinstance(value, dict):
+        raise InputError("design.rig: expected an object ARKit shape -> weight")
+    out: dict[str, float] = {}
+    for k, v in value.items():
+        if k not in ARKIT_NAMES:
+            raise InputError(f"design.rig: {k!r} is not one of ARKit's 52 shape names")
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (0.0 <= v <= 1.0):
+            raise InputError(f"design.rig.{k}: expected a weight in [0, 1], got {v!r}")
+        out[k] = float(v)
+    return out
+
+
+def rig_pose(design: dict[str, Any], rig: Any) -> tuple[F64, dict[str, float]]:
+    """(V, 3) the rig posed by the design's ARKit sliders and its ICT weights (raises
+    InputError without a rig)."""
+    from facesynth.rig import arkit_weights_to_ict
+
+    if rig is None:
+        raise InputError("design.mode: 'rig' needs the project's rig (run facesynth rig)")
+    weights = arkit_weights_to_ict(design["rig"], rig.names)
+    vertices: F64 = rig.vertices(weights)
+    return vertices, weights
+
+
+def design_weights(
+    design: dict[str, Any], subject: Any, template: Any, paint: F64 | None, rig: Any = None
+) -> F64:
+    """(E, V) per-vertex weights of the design in its mode (§4, §4.1, §4.2; in the rig mode the
+    captured expressions' texture shares, :func:`facesynth.rig.render.texture_weights`)."""
     from facesynth.expression import global_weights
     from facesynth.expression.regions import regional_weights
 
+    if design["mode"] == "rig":
+        from facesynth.rig.render import texture_weights
+
+        _, weights = rig_pose(design, rig)
+        shares = texture_weights(rig, subject, weights)
+        return np.repeat(shares[:, None], subject.n_vertices, axis=1)
     if design["mode"] == "regional":
         return regional_weights(subject, template, design["regional"])
     if design["mode"] == "paint" and paint is not None:

@@ -18,7 +18,7 @@ from facesynth.errors import InputError, ProjectError
 from facesynth.project import load_project
 from facesynth.project.layout import EXPORT_FILES, ProjectFiles
 from facesynth.project.model import check_name
-from facesynth.studio.design import PaintSession, design_weights, validate_design
+from facesynth.studio.design import PaintSession, design_weights, rig_pose, validate_design
 from facesynth.studio.jobs import Job, JobRunner
 from facesynth.studio.scene import SceneCache, b64
 from facesynth.studio.versions import version_of
@@ -185,8 +185,28 @@ def studio_router(
         """The design's (E, V) weights as float32 bytes (§4, §4.1, §4.2)."""
         subject = scene.subject()
         design = load_design()
-        W = design_weights(design, subject, scene.template, paint_session().canvas.weights)
+        W = design_weights(design, subject, scene.template, paint_session().canvas.weights, scene.rig())
         return _weights_response(W, list(subject.names))
+
+    @router.get("/api/rig")
+    def get_rig() -> dict[str, Any]:
+        """Whether the project has a (current) rig, and its sliders' names (ARKit's 52)."""
+        from facesynth.rig import ARKIT_NAMES
+
+        return {"ready": scene.rig() is not None, "names": list(ARKIT_NAMES)}
+
+    @router.get("/api/design/positions")
+    def get_design_positions() -> Response:
+        """The rig posed by the design's ARKit sliders: (V, 3) float32 bytes (the rig mode)."""
+        design = load_design()
+        if design["mode"] != "rig":
+            return JSONResponse({"error": "design: positions come from the rig mode"}, status_code=409)
+        vertices, _ = rig_pose(design, scene.rig())
+        return Response(
+            np.ascontiguousarray(vertices, dtype="<f4").tobytes(),
+            media_type="application/octet-stream",
+            headers={"X-Shape": f"{vertices.shape[0]},3"},
+        )
 
     @router.post("/api/design/paint")
     async def paint_stroke(request: Request) -> Response:

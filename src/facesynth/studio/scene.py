@@ -100,6 +100,28 @@ class SceneCache:
             raise ProjectError("the project has no subject yet (build its neutral first)")
         return self._cached("subject", [path], lambda: load_subject(path.parent))
 
+    def rig(self) -> Any:
+        """The project's rig (:class:`facesynth.rig.PersonalRig`), or None before ``facesynth
+        rig`` or when it was made from an earlier build of the neutral (stale)."""
+        from facesynth.expression.io import SUBJECT_FILE
+        from facesynth.rig import load_rig
+        from facesynth.rig.io import RIG_FILE
+
+        files = ProjectFiles(self.root)
+        path = files.rig / RIG_FILE
+        if not path.is_file():
+            return None
+        subject = self.subject()
+
+        def build() -> Any:
+            rig = load_rig(files.rig)
+            neutral = subject.expressions[subject.neutral].vertices
+            if rig.neutral.shape != neutral.shape or not np.allclose(rig.neutral, neutral, atol=1e-6):
+                return None
+            return rig
+
+        return self._cached("rig", [path, files.subject / SUBJECT_FILE], build)
+
     def subject_files(self) -> set[str]:
         """File names the subject's textures use (the only ones served from its folder)."""
         from facesynth.expression.io import SUBJECT_FILE, subject_texture_files

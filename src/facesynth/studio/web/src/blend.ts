@@ -120,6 +120,8 @@ export class BlendRenderer {
   weights = new Float32Array(0);
   /** A global (E,) column that overrides the per-vertex weights (playback), or null. */
   private global: Float32Array | null = null;
+  /** (V, 3) positions drawn instead of the blend's (a rig's pose, computed by the server), or null. */
+  private override: Float32Array | null = null;
   private gaze: [number, number] = [0, 0];
   private pose: { rotation: number[]; translation: number[] } = { rotation: [0, 0, 0], translation: [0, 0, 0] };
   private eyes: Uint32Array[] = [];
@@ -357,6 +359,19 @@ export class BlendRenderer {
     }
   }
 
+  /** Draw these (V, 3) positions instead of blending the expressions' (null: blend again); the
+   * weights still blend the textures. */
+  setPositions(P: Float32Array | null): void {
+    if (P && P.length !== this.V * 3) throw new Error(`positions: expected ${this.V}x3 values, got ${P.length}`);
+    this.override = P ? Float32Array.from(P) : null;
+    this.dirtyGeometry = true;
+  }
+
+  /** Whether the drawn positions are a rig's (setPositions), not the blend's. */
+  get posed(): boolean {
+    return this.override !== null;
+  }
+
   setGaze(yawDeg: number, pitchDeg: number): void {
     this.gaze = [yawDeg, pitchDeg];
     this.dirtyGeometry = true;
@@ -375,7 +390,8 @@ export class BlendRenderer {
     const { E, V } = this;
     const out = this.blended;
     out.fill(0);
-    for (let e = 0; e < E; e++) {
+    if (this.override) out.set(this.override);
+    for (let e = 0; e < E && !this.override; e++) {
       const P = this.positions[e];
       if (this.global) {
         const w = this.global[e];

@@ -4,11 +4,19 @@ import { el, f32, getBytes, getJSON, guarded, ProjectDoc, sendJSON, u32 } from "
 import { sharedRenderer } from "./blend";
 import { dropTarget, gallery } from "./gallery";
 
+type Mode = "global" | "regional" | "paint" | "rig";
+
 interface Design {
-  mode: "global" | "regional" | "paint";
+  mode: Mode;
   names: string[];
   global: Record<string, number>;
   regional: Record<string, Record<string, number>>;
+  rig: Record<string, number>;
+}
+
+interface RigInfo {
+  ready: boolean;
+  names: string[];
 }
 
 const REGION_LABELS: Record<string, string> = {
@@ -23,6 +31,7 @@ const REGION_LABELS: Record<string, string> = {
 export class DesignView {
   readonly renderer = sharedRenderer();
   design: Design | null = null;
+  rig: RigInfo = { ready: false, names: [] };
   region = "lower_face_left";
   brush = { expression: "", radius: 1.5, opacity: 0.5, falloff: "smooth" };
   private strip = el("div", { class: "strip" });
@@ -61,6 +70,8 @@ export class DesignView {
     this.renderer.onBeforeFrame = (now) => this.updateHud(now);
     this.renderer.start();
     this.design = await getJSON<Design>("/api/design");
+    this.rig = await getJSON<RigInfo>("/api/rig");
+    if (this.design.mode === "rig" && !this.rig.ready) this.design.mode = "global"; // the rig went stale
     this.brush.expression ||= this.renderer.names.find((n) => n !== this.renderer.geometry!.neutral) ?? this.renderer.names[0];
     this.renderer.setPose([0, 0, 0], [0, 0, 0]);
     this.renderer.setGaze(0, 0);
@@ -75,7 +86,8 @@ export class DesignView {
   private buildControls(): void {
     const d = this.design!;
     const neutral = this.renderer.geometry!.neutral;
-    const modes = (["global", "regional", "paint"] as const).map((m) => {
+    const offered: Mode[] = this.rig.ready ? ["global", "regional", "paint", "rig"] : ["global", "regional", "paint"];
+    const modes = offered.map((m) => {
       const b = el("button", { "data-mode": m, class: d.mode === m ? "on" : "" }, m);
       b.onclick = () => {
         d.mode = m;
@@ -98,7 +110,33 @@ export class DesignView {
         };
         return el("label", { class: "slider" }, el("span", {}, n), input, out);
       });
-    if (d.mode === "global") {
+    if (d.mode === "rig") {
+      // The person's rig (facesynth rig): ARKit's 52 shapes, each 0..1; the server poses it.
+      const rigSliders = this.rig.names.map((n) => {
+        const value = d.rig[n] ?? 0;
+        const out = el("span", {}, value.toFixed(2));
+        const input = el("input", { type: "range", min: "0", max: "1", step: "0.01", value: String(value), "data-arkit": n });
+        input.oninput = () => {
+          const v = Number(input.value);
+          if (v === 0) delete d.rig[n];
+          else d.rig[n] = v;
+          out.textContent = v.toFixed(2);
+          this.changed();
+        };
+        return el("label", { class: "slider" }, el("span", {}, n), input, out);
+      });
+      const zero = el("button", { id: "rig-zero" }, "All to 0");
+      zero.onclick = () => {
+        d.rig = {};
+        this.buildControls();
+        this.changed();
+      };
+      parts.push(
+        el("p", { class: "dim" }, "The person's rig: ARKit's 52 shapes. The captured expressions' textures come in as the face nears their shapes."),
+        el("div", { class: "row" }, zero),
+        el("div", { class: "rig-sliders" }, ...rigSliders),
+      );
+    } else if (d.mode === "global") {
       parts.push(el("p", { class: "dim" }, `The ${neutral} takes what the sliders leave.`), ...sliders(d.global));
     } else if (d.mode === "regional") {
       const regions = Object.keys(REGION_LABELS).map((r) => {
@@ -184,9 +222,20 @@ export class DesignView {
     })();
   }
 
+  /** Rig poses fetched (the rig mode), for tests and the HUD. */
+  poses = 0;
+
   async fetchWeights(): Promise<void> {
-    const r = await guarded(() => getBytes("/api/design/weights"));
+    const rig = this.design?.mode === "rig";
+    const [r, p] = await Promise.all([
+      guarded(() => getBytes("/api/design/weights")),
+      rig ? guarded(() => getBytes("/api/design/positions")) : Promise.resolve(null),
+    ]);
     if (r) this.renderer.setVertexWeights(new Float32Array(r.data));
+    if (rig && p) {
+      this.renderer.setPositions(new Float32Array(p.data));
+      this.poses++;
+    } else if (!rig) this.renderer.setPositions(null);
   }
 
   private async sliderStep(which: string): Promise<void> {
