@@ -7,10 +7,11 @@
    over the active shapes and the worst head rotation error. Then the same sequence rendered
    (30 frames, 480 px, the people's procedural skin) and the marks found by the detector.
 2. Real video: nersemble-074 (three synchronised views, neutral -> shout -> laugh), each view
-   tracked alone and the three together on a synthetic person's rig (the actor is another
-   person: the first frame calibrates the neutral and places the cameras): the marks'
-   reprojection error per frame and how jawOpen follows the lips' opening as the detector
-   measures it (correlation; the issue asks >= 0.9).
+   tracked alone and the three together, on the actor's own rig (their neutral built from the
+   first frame's three views) and on a synthetic person's (retargeting), with the focal length
+   guessed and with the build's cameras (the first frame calibrates the neutral and places the
+   cameras): the marks' reprojection error per frame and how jawOpen follows the mouth's
+   opening measured from the frames' pixels (correlation; the issue asks >= 0.9).
 3. Speed: per frame, the landmark detector's time against the rig solve's, at the video's size
    and scaled to 640x480.
 
@@ -148,37 +149,56 @@ def main() -> None:
                 )
     video = data_root() / "data" / "nersemble-074-video"
     with tempfile.TemporaryDirectory() as tmp:
-        root = Path(tmp) / "p"
-        init_project(root, subject="s")
-        save_subject(root / "subject", synthetic_subject(4, template=template), template)
-        rig_project(root)
-        print("\nreal video, nersemble-074 (another person's rig; the lips' opening: the detector's,")
-        print("over the inter-ocular distance, averaged over the three views):")
+        from facesynth.camera_file import load_cameras
+        from facesynth.landmarks.evaluate import mouth_opening
+        from facesynth.project import add_photos, build_project
+
         views = {
             v: list(read_frames(sorted(video.glob(f"{v}_f*.png")))[0]) for v in ("view0", "view1", "view2")
         }
-        lips = []
-        for k in range(len(views["view0"])):
-            opening = []
-            for frames in views.values():
-                p = detect_landmarks(frames[k], model="mediapipe").points
-                opening.append(
-                    np.linalg.norm(p[62] - p[66]) / np.linalg.norm(p[36:42].mean(0) - p[42:48].mean(0))
-                )
-            lips.append(float(np.mean(opening)))
+        # The actor's own project: their relaxed face, frame 1 of the three views, built as
+        # photographs (which also recovers the cameras' focal length).
+        own = Path(tmp) / "own"
+        init_project(own, subject="n074")
+        add_photos(own, "neutral", [video / f"{v}_f001.png" for v in views])
+        t0 = time.perf_counter()
+        build_project(own)
+        rig_project(own)
+        built = load_cameras(own / "expressions" / "neutral" / "cameras.json")
+        cams = [built.cameras[f"{v}_f001"] for v in views]
+        print(
+            f"\nreal video, nersemble-074: the actor's neutral built from frame 1's three views and "
+            f"rigged in {time.perf_counter() - t0:.1f} s (focal length {cams[0].f:.0f} px)"
+        )
+        other = Path(tmp) / "other"
+        init_project(other, subject="s")
+        save_subject(other / "subject", synthetic_subject(4, template=template), template)
+        rig_project(other)
+        # The mouth's opening measured from the frames' pixels (the dark cavity between nose
+        # and chin), the mean over the three views: not the detector's lips, which miss the
+        # shout's first frames in view0.
+        opening = np.mean(
+            [
+                [mouth_opening(f, detect_landmarks(f, model="mediapipe").points) for f in fr]
+                for fr in views.values()
+            ],
+            axis=0,
+        )
+        print("  the mouth's opening per frame (pixels):", " ".join(f"{x:.2f}" for x in opening))
         runs = [((v,), [views[v]]) for v in views] + [(tuple(views), list(views.values()))]
-        for names, frames_of in runs:
-            rep = track_frames(root, frames_of, fps=10.0)
-            jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
-            corr = float(np.corrcoef(jaw, lips)[0, 1])
-            per_frame = " ".join(f"{x:.1f}" for x in rep.rms_px)
-            print(
-                f"  {' + '.join(names)}: {len(rep.rms_px)} frames, {len(rep.lost)} lost, jawOpen vs lip "
-                f"opening r = {corr:.3f}; marks' error per frame (px): {per_frame}"
-            )
-            if len(names) > 1:
-                med = ", ".join(f"{n} {np.nanmedian(rep.view_rms_px[:, v]):.2f}" for v, n in enumerate(names))
-                print(f"    median per view: {med}")
+        for rig_label, root in (("the actor's own rig", own), ("another person's rig", other)):
+            for cam_label, given in (("focal guessed", None), ("the build's cameras", cams)):
+                print(f"  {rig_label}, {cam_label}:")
+                for names, frames_of in runs:
+                    chosen = None if given is None else [given[list(views).index(n)] for n in names]
+                    rep = track_frames(root, frames_of, fps=10.0, cameras=chosen)
+                    jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
+                    corr = float(np.corrcoef(jaw, opening)[0, 1])
+                    per_frame = " ".join(f"{x:.1f}" for x in rep.rms_px)
+                    print(
+                        f"    {' + '.join(names)}: jawOpen vs the mouth's opening r = {corr:.3f}, "
+                        f"{len(rep.lost)} lost; marks' error per frame (px): {per_frame}"
+                    )
         print("\nspeed per frame (this machine):")
         frames = list(read_frames(sorted(video.glob("view0_f*.png")))[0])
         import cv2
@@ -191,7 +211,7 @@ def main() -> None:
             return cv2.copyMakeBorder(g, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REPLICATE)
 
         for label, fr in (("video size", frames), ("640x480", [vga(f) for f in frames])):
-            rep = track_frames(root, [fr], fps=10.0)
+            rep = track_frames(other, [fr], fps=10.0)
             n = len(fr)
             d, s = 1000 * rep.seconds_detect / n, 1000 * rep.seconds_solve / n
             print(

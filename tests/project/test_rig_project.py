@@ -12,10 +12,17 @@ from facesynth.cli import main
 from facesynth.errors import ProjectError
 from facesynth.expression import synthetic_subject
 from facesynth.expression.io import save_subject
+from facesynth.images import load_image
+from facesynth.landmarks import detect_landmarks
+from facesynth.landmarks.evaluate import mouth_opening
+from facesynth.paths import data_root
 from facesynth.project import init_project
 from facesynth.project.rig import rig_project
-from facesynth.rig import load_rig
+from facesynth.rig import ARKIT_NAMES, load_rig, read_live_link_csv
 from facesynth.template import Template
+
+# The issue's figure: jawOpen follows the mouth's opening with a correlation of 0.9 or more.
+MIN_JAW_CORRELATION = 0.9
 
 
 @pytest.fixture
@@ -132,16 +139,11 @@ def test_a_live_link_take_plays_on_the_exported_rig(
 def test_a_real_video_drives_the_rig(
     project: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """nersemble-074's front-left view (neutral, then a shout, then a laugh) tracked on the
+    """nersemble-074's view from below (neutral, then a shout, then a laugh) tracked on the
     synthetic person's rig (another person: the first frame calibrates the neutral): jawOpen
-    follows the lips' opening as the detector measures it (correlation >= 0.9, the issue's
-    figure), and the take plays on the exported GLB."""
-    from facesynth.images import load_image
-    from facesynth.landmarks import detect_landmarks
-    from facesynth.paths import data_root
-    from facesynth.rig import ARKIT_NAMES, read_live_link_csv
-
-    frames = sorted((data_root() / "data" / "nersemble-074-video").glob("view0_f*.png"))
+    follows the mouth's opening measured from the frames' pixels (correlation >= 0.9, the
+    issue's figure), and the take plays on the exported GLB."""
+    frames = sorted((data_root() / "data" / "nersemble-074-video").glob("view1_f*.png"))
     assert len(frames) >= 20
     out = tmp_path / "take.csv"
     assert main(["track", str(project), *map(str, frames), "-o", str(out)]) == 1  # no rig yet
@@ -155,12 +157,7 @@ def test_a_real_video_drives_the_rig(
     take = read_live_link_csv(out)  # at Live Link Face's 60, as export --take reads it
     np.testing.assert_allclose(take.times_s, np.arange(len(frames)) / 10.0, atol=1e-5)
     jaw = take.weights[:, ARKIT_NAMES.index("jawOpen")]
-    lips = []
-    for f in frames:
-        p = detect_landmarks(np.asarray(load_image(f)), model="mediapipe").points
-        eyes = np.linalg.norm(p[36:42].mean(axis=0) - p[42:48].mean(axis=0))
-        lips.append(np.linalg.norm(p[62] - p[66]) / eyes)
-    assert np.corrcoef(jaw, lips)[0, 1] >= 0.9
+    assert np.corrcoef(jaw, _openings(frames))[0, 1] >= MIN_JAW_CORRELATION
     assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0
     capsys.readouterr()
     # The same take from two of its synchronised views, solved together.
@@ -197,6 +194,57 @@ def test_a_real_video_drives_the_rig(
         main(["animate", str(timeline), "--subject", subject_dir, "--rig", str(no_rig), "-o", str(gif)]) == 1
     )
     assert "holds no rig" in capsys.readouterr().err
+
+
+def _openings(frames: list[Path]) -> np.ndarray:
+    """The mouth's opening in each frame, from its pixels (not the detector's lips)."""
+    out = []
+    for f in frames:
+        image = np.asarray(load_image(f))
+        out.append(mouth_opening(image, detect_landmarks(image, model="mediapipe").points))
+    return np.asarray(out)
+
+
+def test_three_views_with_the_cameras_of_a_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """The actor's own project (their relaxed face, the first frame's three views, built as
+    photographs), rigged, then the three videos tracked together with the build's cameras
+    (``--cameras``): jawOpen follows the mouth's opening (the issue's 0.9); with the focal
+    length guessed (the frame's longer side, 358 px against the build's 919) it does not."""
+    video = data_root() / "data" / "nersemble-074-video"
+    views = [sorted(video.glob(f"view{v}_f*.png")) for v in range(3)]
+    root = tmp_path / "actor"
+    assert main(["init", str(root), "--name", "n074"]) == 0
+    assert main(["add", str(root), "--expression", "neutral", *(str(v[0]) for v in views)]) == 0
+    assert main(["build", str(root)]) == 0
+    assert main(["rig", str(root)]) == 0
+    capsys.readouterr()
+    cameras = root / "expressions" / "neutral" / "cameras.json"
+    opening = np.mean([_openings(v) for v in views], axis=0)
+    got = {}
+    for label, extra in (("build", ["--cameras", str(cameras)]), ("guess", [])):
+        out = tmp_path / f"{label}.csv"
+        argv = ["track", str(root), *map(str, views[0])]
+        for v in views[1:]:
+            argv += ["--view", *map(str, v)]
+        assert main([*argv, "-o", str(out), "--fps", "10", "--json", *extra]) == 0
+        doc = json.loads(capsys.readouterr().out)
+        assert doc["views"] == 3
+        assert all(px < 6.0 for px in doc["view_rms_px_median"])
+        jaw = read_live_link_csv(out).weights[:, ARKIT_NAMES.index("jawOpen")]
+        got[label] = float(np.corrcoef(jaw, opening)[0, 1])
+    assert got["build"] >= MIN_JAW_CORRELATION, got
+    assert got["guess"] < got["build"], got
+    argv = [
+        "track",
+        str(root),
+        *map(str, views[0]),
+        "--view",
+        *map(str, views[1]),
+        "-o",
+        str(tmp_path / "x.csv"),
+    ]
+    assert main([*argv, "--cameras", str(cameras)]) == 1  # three cameras for two views
+    assert "one per view" in capsys.readouterr().err
 
 
 def test_head_angles_invert_the_head_pose_convention() -> None:

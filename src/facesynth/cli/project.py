@@ -550,6 +550,12 @@ def register_track(sub: Subcommands) -> None:
         "--focal", type=float, help="the camera's focal length in pixels (default: the frame's longer side)"
     )
     tr.add_argument(
+        "--cameras",
+        help="a facesynth/cameras@1 file with one camera per view, in the views' order (e.g. a build's "
+        "cameras.json from photographs of the same cameras): their focal lengths and principal points "
+        "are used (placed at the calibration frame); better than --focal's one guess for several views",
+    )
+    tr.add_argument(
         "--calibrate", type=int, default=0, help="the frame of a relaxed face (default 0, the first)"
     )
     tr.add_argument(
@@ -569,6 +575,11 @@ def _cmd_track(args: argparse.Namespace) -> int:
 
     if Path(args.output).suffix.lower() not in (".csv", ".json"):  # said before the frames are read
         raise InputError(f"--output: expected a .csv or .json file, got {Path(args.output).name!r}")
+    given = None
+    if args.cameras:
+        from facesynth.camera_file import load_cameras
+
+        given = list(load_cameras(args.cameras).cameras.values())
     opened = [read_frames(v) for v in (args.frames, *args.views)]
     video_fps = next((f for _, f in opened if f), None)
     fps = args.fps or video_fps or 30.0
@@ -578,6 +589,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
             [frames for frames, _ in opened],
             fps=fps,
             focal_px=args.focal,
+            cameras=given,
             calibrate_frame=args.calibrate,
             progress=progress,
         )

@@ -111,6 +111,7 @@ def track_frames(
     *,
     fps: float,
     focal_px: float | None = None,
+    cameras: Sequence[Camera] | None = None,
     calibrate_frame: int = 0,
     options: TrackOptions | None = None,
     progress: Callable[[str, int, int], None] | None = None,
@@ -123,6 +124,12 @@ def track_frames(
             one instant.
         fps: the frames' rate (the take's times).
         focal_px: the cameras' focal length in pixels (default: each view's longer side).
+        cameras: per view, a camera whose intrinsics (focal length, principal point) are the
+            view's, e.g. from a build of the same cameras (``cameras.json``); their placement
+            is found at the calibration frame all the same. Overrides ``focal_px``. With
+            nersemble-074's three views the build's focal length (919 px) against the
+            default guess (358) takes jawOpen's correlation with the mouth's opening from
+            0.78 to 0.95 on the actor's own rig (``benchmarks/accuracy_track.py``).
         calibrate_frame: the frame of a relaxed face that calibrates the neutral and places the
             views' cameras (every view must find the face there).
         progress: called as ``progress(label, done, total)`` (while the marks are found, the
@@ -143,6 +150,8 @@ def track_frames(
         raise InputError(f"focal_px: expected a positive number of pixels, got {focal_px!r}")
     if not views:
         raise InputError("views: expected the frames of one view or more")
+    if cameras is not None and len(cameras) != len(views):
+        raise InputError(f"cameras: expected one per view ({len(views)}), got {len(cameras)}")
     rig = load_rig(project.files.rig)
     template = load_template()
     model = project.settings.resolved_landmark_model
@@ -190,9 +199,17 @@ def track_frames(
     if missing:
         raise InputError(f"calibrate_frame: no face found in frame {calibrate_frame} of view {missing[0]}")
     intrinsics = []
-    for size in sizes:
+    for v, size in enumerate(sizes):
         assert size is not None
         h, w = size
+        if cameras is not None:
+            given = cameras[v]
+            if (given.height, given.width) != (h, w):
+                raise InputError(
+                    f"cameras: view {v}'s camera is {given.width}x{given.height}, its frames {w}x{h}"
+                )
+            intrinsics.append(given.replace(R=np.eye(3), t=np.zeros(3)))
+            continue
         f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
         intrinsics.append(Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h))
     cameras = place_cameras(rig, ids, intrinsics, calib)
