@@ -334,6 +334,37 @@ def test_design_rig_sliders_pose_the_persons_rig(page: Any, url: str, project: P
     page.wait_for_function("!window.studio.renderer.posed", timeout=20_000)
 
 
+def test_a_take_plays_on_the_persons_rig_in_the_timeline(page: Any, url: str, project: Path) -> None:
+    """A take's timeline (what facesynth track -o PROJECT/timeline.json writes) in the
+    timeline view: the browser poses the rig from its shapes as the server samples the take."""
+    from facesynth.rig import load_rig
+
+    path = project / "timeline.json"
+    saved = path.read_bytes() if path.is_file() else None
+    take = {
+        "format": "facesynth/timeline@1",
+        "duration": 1.0,
+        "fps": 10,
+        "tracks": {"rig": [{"time": 0.0, "value": {}}, {"time": 1.0, "value": {"jawOpen": 1.0}}]},
+    }
+    path.write_text(json.dumps(take))
+    try:
+        _open(page, url, "timeline")
+        page.evaluate("window.studio.timeline.seek(1.0)")
+        page.wait_for_function("window.studio.renderer.posed", timeout=30_000)
+        page.wait_for_timeout(500)
+        rig = load_rig(project / "rig")
+        want = rig.vertices({"jawOpen": 1.0})
+        drawn = np.asarray(page.evaluate("Array.from(window.studio.renderer.blended)")).reshape(-1, 3)
+        np.testing.assert_allclose(drawn, want, atol=2e-3)  # cm: the shapes' floor, float32
+        _shot(page, "timeline_take_on_the_rig")
+    finally:
+        if saved is None:
+            path.unlink()
+        else:
+            path.write_bytes(saved)
+
+
 def _canvas_png(page: Any) -> np.ndarray:
     from PIL import Image
 

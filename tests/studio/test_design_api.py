@@ -16,7 +16,7 @@ from facesynth.expression import Subject, regional_weights, synthetic_subject, w
 from facesynth.expression.io import save_subject
 from facesynth.project import init_project
 from facesynth.project.rig import rig_project
-from facesynth.rig import arkit_weights_to_ict, ict_weights_to_arkit, load_rig
+from facesynth.rig import ARKIT_NAMES, arkit_weights_to_ict, ict_weights_to_arkit, load_rig
 from facesynth.rig.render import texture_weights
 from facesynth.studio import create_app
 from facesynth.template import Template
@@ -257,3 +257,38 @@ def test_the_rig_mode_poses_the_persons_rig(client: TestClient, subject: Subject
     assert W[names.index("happy"), 0] > 0.9  # at the captured smile's weights, its texture
     assert client.put("/api/design", json={"mode": "global"}).status_code == 200
     assert client.get("/api/design/positions").status_code == 409
+
+
+def test_a_take_is_sampled_for_the_rig_and_its_shapes_are_served(
+    client: TestClient, subject: Subject, tmp_path: Path
+) -> None:
+    """A timeline with a rig track (a take): per frame the 52 ARKit weights and, as the
+    textures' weights, the captured expressions' shares; the rig's shapes for the browser to
+    pose it, sparse, reproduce the rig."""
+    take = {
+        "format": "facesynth/timeline@1",
+        "duration": 1.0,
+        "fps": 10,
+        "tracks": {"rig": [{"time": 0.0, "value": {}}, {"time": 1.0, "value": {"jawOpen": 1.0}}]},
+    }
+    assert (
+        client.post("/api/timeline/sample", json={"timeline": take, "fps": 10}).status_code == 400
+    )  # no rig
+    assert client.get("/api/rig/deltas").status_code == 404
+    rig_project(tmp_path / "p")
+    rig = load_rig(tmp_path / "p" / "rig")
+    r = client.post("/api/timeline/sample", json={"timeline": take, "fps": 10}).json()
+    assert len(r["rig"]) == 11
+    assert r["rig_names"][ARKIT_NAMES.index("jawOpen")] == "jawOpen"
+    assert r["rig"][-1][ARKIT_NAMES.index("jawOpen")] == pytest.approx(1.0)
+    assert r["rig"][5][ARKIT_NAMES.index("jawOpen")] == pytest.approx(0.5)
+    want = texture_weights(rig, subject, {"jawOpen": 1.0})
+    np.testing.assert_allclose(r["weights"][-1], want, atol=1e-9)
+    doc = client.get("/api/rig/deltas").json()
+    assert doc["names"] == list(ARKIT_NAMES)
+    shape = doc["shapes"][ARKIT_NAMES.index("jawOpen")]
+    ids, deltas = _u32(shape["ids"]), _f32(shape["deltas"]).reshape(-1, 3)
+    posed = rig.neutral.copy()
+    posed[ids] += deltas
+    np.testing.assert_allclose(posed, rig.vertices({"jawOpen": 1.0}), atol=2e-3)  # cm: the floor
+    assert len(ids) < rig.n_vertices  # sparse: the skull does not move

@@ -14,7 +14,7 @@ from fastapi import APIRouter, Request
 from fastapi.concurrency import run_in_threadpool
 from fastapi.responses import FileResponse, JSONResponse, Response
 
-from facesynth.errors import InputError, ProjectError
+from facesynth.errors import InputError, NotFoundError, ProjectError
 from facesynth.project import load_project
 from facesynth.project.layout import EXPORT_FILES, ProjectFiles
 from facesynth.project.model import check_name
@@ -27,6 +27,9 @@ __all__ = ["studio_router"]
 
 DESIGN_KEY = ":design"
 MAX_SAMPLE_FRAMES = 20_000
+# A rig shape's displacements below this are not sent to the browser (10 micrometres, invisible):
+# the 52 shapes then hold 338k moved vertices (5.4 MB) on nersemble-074's rig.
+RIG_DELTA_FLOOR_CM = 1e-3
 
 
 def _weights_response(W: np.ndarray, names: list[str]) -> Response:
@@ -260,18 +263,51 @@ def studio_router(
         subject = scene.subject()
         subject.require(timeline.expression_names())
         states = [timeline.sample(float(t)) for t in times]
-        return JSONResponse(
-            {
-                "fps": float(fps),
-                "duration": timeline.duration,
-                "names": list(subject.names),
-                "times": times.tolist(),
-                "weights": [weight_column(subject, s.weights).tolist() for s in states],
-                "rotation_deg": [np.asarray(s.rotation_deg).tolist() for s in states],
-                "translation": [np.asarray(s.translation).tolist() for s in states],
-                "gaze_deg": [np.asarray(s.gaze_deg).tolist() for s in states],
-            }
-        )
+        doc = {
+            "fps": float(fps),
+            "duration": timeline.duration,
+            "names": list(subject.names),
+            "times": times.tolist(),
+            "weights": [weight_column(subject, s.weights).tolist() for s in states],
+            "rotation_deg": [np.asarray(s.rotation_deg).tolist() for s in states],
+            "translation": [np.asarray(s.translation).tolist() for s in states],
+            "gaze_deg": [np.asarray(s.gaze_deg).tolist() for s in states],
+        }
+        if timeline.tracks.get("rig"):
+            # A take: per frame the rig's 52 ARKit weights (the browser poses the rig with
+            # /api/rig/deltas) and, as the textures' weights, the captured expressions' shares.
+            from facesynth.rig import ARKIT_NAMES, arkit_weights_to_ict
+            from facesynth.rig.render import texture_weights
+
+            rig = scene.rig()
+            if rig is None:
+                raise InputError(
+                    "sample: the timeline has a rig track and the project no current rig (run facesynth rig)"
+                )
+            doc["rig_names"] = list(ARKIT_NAMES)
+            doc["rig"] = [[float(s.rig_weights.get(n, 0.0)) for n in ARKIT_NAMES] for s in states]
+            doc["weights"] = [
+                texture_weights(rig, subject, arkit_weights_to_ict(s.rig_weights, rig.names)).tolist()
+                for s in states
+            ]
+        return JSONResponse(doc)
+
+    @router.get("/api/rig/deltas")
+    def get_rig_deltas() -> dict[str, Any]:
+        """The rig's 52 ARKit shapes for the browser to pose it in real time: per shape (in
+        ARKit's order) the vertices it moves (by more than :data:`RIG_DELTA_FLOOR_CM`) and their (n, 3)
+        displacements (cm), base64 as the geometry's."""
+        from facesynth.rig import ARKIT_NAMES
+
+        rig = scene.rig()
+        if rig is None:
+            raise NotFoundError("rig: the project has no current rig (run facesynth rig)")
+        shapes = []
+        for name, delta in rig.arkit_deltas().items():
+            ids = np.flatnonzero(np.abs(delta).max(axis=1) > RIG_DELTA_FLOOR_CM)
+            shapes.append({"name": name, "ids": b64(ids, np.uint32), "deltas": b64(delta[ids])})
+        assert [s["name"] for s in shapes] == list(ARKIT_NAMES)
+        return {"names": list(ARKIT_NAMES), "n_vertices": rig.n_vertices, "shapes": shapes}
 
     @router.post("/api/export")
     async def start_export(request: Request) -> Response:

@@ -367,6 +367,44 @@ export class BlendRenderer {
     this.dirtyGeometry = true;
   }
 
+  /** The person's rig as ARKit's 52 shapes (sparse displacements from the neutral), once loaded. */
+  private rigShapes: { ids: Uint32Array; deltas: Float32Array }[] | null = null;
+
+  /** Loads the rig's shapes (once) for setRigWeights; false when the project has no current rig. */
+  async loadRig(): Promise<boolean> {
+    if (this.rigShapes) return true;
+    const r = await fetch("/api/rig/deltas");
+    if (!r.ok) return false;
+    const doc = (await r.json()) as { n_vertices: number; shapes: { ids: string; deltas: string }[] };
+    if (doc.n_vertices !== this.V) return false;
+    this.rigShapes = doc.shapes.map((s) => ({ ids: u32(s.ids), deltas: f32(s.deltas) }));
+    return true;
+  }
+
+  /** Poses the rig by ARKit's 52 weights (loadRig first): the neutral plus each shape's
+   * displacement times its weight, drawn instead of the blend (null: blend again). */
+  setRigWeights(w: ArrayLike<number> | null): void {
+    if (!w || !this.rigShapes) {
+      this.setPositions(null);
+      return;
+    }
+    const P = this.override && this.override.length === this.V * 3 ? this.override : new Float32Array(this.V * 3);
+    P.set(this.neutral);
+    this.rigShapes.forEach((s, k) => {
+      const a = w[k];
+      if (!a) return;
+      const { ids, deltas } = s;
+      for (let j = 0; j < ids.length; j++) {
+        const i = ids[j] * 3;
+        P[i] += a * deltas[j * 3];
+        P[i + 1] += a * deltas[j * 3 + 1];
+        P[i + 2] += a * deltas[j * 3 + 2];
+      }
+    });
+    this.override = P;
+    this.dirtyGeometry = true;
+  }
+
   /** Whether the drawn positions are a rig's (setPositions), not the blend's. */
   get posed(): boolean {
     return this.override !== null;

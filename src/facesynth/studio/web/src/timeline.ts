@@ -15,7 +15,7 @@ interface TimelineDoc {
   format: string;
   duration: number;
   fps: number;
-  tracks: Partial<Record<Track, Key[]>>;
+  tracks: Partial<Record<Track, Key[]>> & { rig?: Key[] };
 }
 interface Samples {
   fps: number;
@@ -25,6 +25,8 @@ interface Samples {
   rotation_deg: number[][];
   translation: number[][];
   gaze_deg: number[][];
+  /** A take's (facesynth track -o timeline.json): the rig's 52 ARKit weights per frame. */
+  rig?: number[][];
 }
 
 const TRACKS: Track[] = ["blend", "pose", "gaze"];
@@ -140,7 +142,7 @@ export class TimelineView {
   }
 
   private allKeys(): Key[] {
-    return TRACKS.flatMap((t) => this.doc.tracks[t] ?? []);
+    return [...TRACKS.flatMap((t) => this.doc.tracks[t] ?? []), ...(this.doc.tracks.rig ?? [])];
   }
 
   private async save(): Promise<void> {
@@ -172,7 +174,9 @@ export class TimelineView {
   private async sampled(): Promise<Samples | null> {
     if (this.samples) return this.samples;
     if (!this.allKeys().length) return null;
-    this.sampling ??= guarded(() => sendJSON<Samples>("POST", "/api/timeline/sample", { timeline: this.doc, fps: 30 })).then((s) => {
+    this.sampling ??= guarded(() => sendJSON<Samples>("POST", "/api/timeline/sample", { timeline: this.doc, fps: 30 })).then(async (s) => {
+      // A take plays on the person's rig: its shapes come once, the browser poses it per frame.
+      if (s?.rig && !(await this.renderer.loadRig())) s = undefined;
       this.sampling = null;
       this.samples = s ?? null;
       return this.samples;
@@ -183,6 +187,7 @@ export class TimelineView {
   private showFrame(s: Samples, t: number): void {
     const i = Math.max(0, Math.min(s.times.length - 1, Math.round(t * s.fps)));
     this.renderer.setGlobal(s.weights[i]);
+    this.renderer.setRigWeights(s.rig ? s.rig[i] : null);
     this.renderer.setPose(s.rotation_deg[i], s.translation[i]);
     this.renderer.setGaze(s.gaze_deg[i][0], s.gaze_deg[i][1]);
   }
@@ -297,7 +302,8 @@ export class TimelineView {
       ctx.fillRect(x, RULER - 6, 1, 6);
       if (Math.abs(s - Math.round(s)) < 1e-9) ctx.fillText(`${s}s`, x + 2, 12);
     }
-    const rows: string[] = [...TRACKS, "audio"];
+    const take = this.doc.tracks.rig ?? [];
+    const rows: string[] = [take.length ? "rig (take)" : "blend", "pose", "gaze", "audio"];
     rows.forEach((name, i) => {
       const y = RULER + i * ROW;
       ctx.fillStyle = i % 2 ? "#1b1e22" : "#1f2227";
@@ -319,6 +325,11 @@ export class TimelineView {
         ctx.lineTo(x, y0 + p * (ROW / 2 - 3));
       }
       ctx.stroke();
+    }
+    // A take's rig keys (one a sample): ticks on the first row, played, not edited here.
+    if (take.length) {
+      ctx.fillStyle = "#4fa3ff";
+      for (const k of take) ctx.fillRect(this.x(k.time), RULER + ROW / 2 - 6, 1, 12);
     }
     // Keyframes, with the segments between them
     TRACKS.forEach((track, i) => {
