@@ -33,6 +33,10 @@ def test_the_cavitys_size_over_the_eyes_distance() -> None:
     assert mouth_opening((image * 255).astype(np.uint8), p) == pytest.approx(20 / 60.0)
     with pytest.raises(InputError, match="points"):
         mouth_opening(image, p[:10])
+    with pytest.raises(InputError, match="eyes"):
+        mouth_opening(image, np.zeros((68, 2)))  # no face's marks
+    sixteen = (image * 65535).astype(np.uint16)
+    assert mouth_opening(sixteen, p) == pytest.approx(20 / 60.0)
 
 
 def test_a_shout_is_open_and_a_laugh_less_in_every_view() -> None:

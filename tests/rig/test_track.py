@@ -152,6 +152,12 @@ def test_several_views_need_their_points_and_cameras(transferred: PersonalRig, t
         tracker.fit(np.zeros((68, 2)))  # one view's points for three cameras
     with pytest.raises(InputError, match="camera"):
         RigTracker(transferred, ids, [])
+    with pytest.raises(InputError, match="camera"):
+        RigTracker(transferred, ids, None)  # type: ignore[arg-type]
+    with pytest.raises(InputError, match="points"):
+        tracker.fit([["a", "b"]] * 68)
+    with pytest.raises(InputError, match="landmark_vertices"):
+        place_cameras(transferred, [10**9] * 68, cams, np.zeros((3, 68, 2)))
     marks = np.zeros((3, 68, 2))
     marks[1, 5:] = np.nan
     with pytest.raises(DegenerateDataError, match="view 1"):

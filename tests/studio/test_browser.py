@@ -46,7 +46,6 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Path:
         add_photos(root, expression, [UT / expression / f"{v}.jpg" for v in VIEWS])
     report = build_project(root)
     assert not report.failed, report.failed
-    rig_project(root)  # the person's rig: the design view's 52 ARKit sliders
     return root
 
 
@@ -310,7 +309,13 @@ def test_design_sliders_and_a_painted_stroke(page: Any, url: str, project: Path)
 
 
 def test_design_rig_sliders_pose_the_persons_rig(page: Any, url: str, project: Path) -> None:
-    """The rig mode's 52 ARKit sliders: the jaw opened on one, drawn as the server posed it."""
+    """The rig mode's 52 ARKit sliders: the jaw opened on one, drawn as the server posed it.
+    (The annotate tests refit the neutral before this, which makes the rig stale: the rig
+    mode is offered again once the rig is made again.)"""
+    if not (project / "rig").exists():
+        _open(page, url, "design")
+        assert page.locator("button[data-mode=rig]").count() == 0  # no rig: no rig mode
+    rig_project(project)
     _open(page, url, "design")
     page.click("button[data-mode=rig]")
     assert page.locator("input[data-arkit]").count() == 52
@@ -339,6 +344,7 @@ def test_a_take_plays_on_the_persons_rig_in_the_timeline(page: Any, url: str, pr
     timeline view: the browser poses the rig from its shapes as the server samples the take."""
     from facesynth.rig import load_rig
 
+    rig_project(project)  # current whatever the tests before did to the neutral
     path = project / "timeline.json"
     saved = path.read_bytes() if path.is_file() else None
     take = {

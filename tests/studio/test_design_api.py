@@ -237,8 +237,16 @@ def test_the_rig_mode_poses_the_persons_rig(client: TestClient, subject: Subject
     blends the captured expressions' textures by how near the weights are to theirs."""
     assert client.get("/api/rig").json()["ready"] is False
     assert client.put("/api/design", json={"mode": "rig", "rig": {"jawOpen": 1.0}}).status_code == 200
-    assert client.get("/api/design/weights").status_code == 400  # no rig yet: said, not guessed
+    # No rig yet: the view falls back to the blend's sliders (the saved rig sliders are kept).
+    assert client.get("/api/design").json()["mode"] == "global"
+    assert client.get("/api/design/weights").status_code == 200
+    assert client.get("/api/design/positions").status_code == 409
     rig_project(tmp_path / "p")
+    assert client.get("/api/design").json() == {
+        **client.get("/api/design").json(),
+        "mode": "rig",
+        "rig": {"jawOpen": 1.0},
+    }
     info = client.get("/api/rig").json()
     assert info["ready"] is True
     assert len(info["names"]) == 52
@@ -282,7 +290,7 @@ def test_a_take_is_sampled_for_the_rig_and_its_shapes_are_served(
     assert r["rig_names"][ARKIT_NAMES.index("jawOpen")] == "jawOpen"
     assert r["rig"][-1][ARKIT_NAMES.index("jawOpen")] == pytest.approx(1.0)
     assert r["rig"][5][ARKIT_NAMES.index("jawOpen")] == pytest.approx(0.5)
-    want = texture_weights(rig, subject, {"jawOpen": 1.0})
+    want = texture_weights(rig, subject, arkit_weights_to_ict({"jawOpen": 1.0}, rig.names))
     np.testing.assert_allclose(r["weights"][-1], want, atol=1e-9)
     doc = client.get("/api/rig/deltas").json()
     assert doc["names"] == list(ARKIT_NAMES)
@@ -292,3 +300,30 @@ def test_a_take_is_sampled_for_the_rig_and_its_shapes_are_served(
     posed[ids] += deltas
     np.testing.assert_allclose(posed, rig.vertices({"jawOpen": 1.0}), atol=2e-3)  # cm: the floor
     assert len(ids) < rig.n_vertices  # sparse: the skull does not move
+
+
+def test_a_take_exports_on_the_rig(client: TestClient, tmp_path: Path) -> None:
+    """The studio's exports of a take's timeline: the GLB carries the rig's 52 shapes and the
+    take as their animation, the video draws the rig; without a rig the job says so."""
+    import pygltflib
+
+    take = {
+        "format": "facesynth/timeline@1",
+        "duration": 0.5,
+        "fps": 4,
+        "tracks": {"rig": [{"time": 0.0, "value": {}}, {"time": 0.5, "value": {"jawOpen": 1.0}}]},
+    }
+    assert client.put("/api/timeline", json=take).status_code == 200
+    r = client.post("/api/export", json={"kind": "glb"})
+    job = client.app.state.jobs.wait(r.json()["job"])  # type: ignore[attr-defined]
+    assert job.status == "failed"
+    assert any("current rig" in line for line in job.lines), job.lines
+    rig_project(tmp_path / "p")
+    for kind in ("glb", "video"):
+        r = client.post("/api/export", json={"kind": kind, "size": 64})
+        job = client.app.state.jobs.wait(r.json()["job"])  # type: ignore[attr-defined]
+        assert job.status == "done", job.lines
+    gltf = pygltflib.GLTF2().load_binary(str(tmp_path / "p" / "exports" / "subject.glb"))
+    names = gltf.meshes[0].extras["targetNames"]
+    assert set(ARKIT_NAMES) <= set(names)
+    assert gltf.animations

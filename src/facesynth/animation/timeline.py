@@ -116,6 +116,7 @@ class Timeline:
     duration: float
     tracks: Mapping[str, Sequence[Keyframe]] = field(default_factory=dict)
     fps: float = 30.0
+    _times: dict[str, F64] = field(init=False, repr=False, compare=False, default_factory=dict)
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.duration) and self.duration > 0):
@@ -143,6 +144,12 @@ class Timeline:
                     _rig_value(k.value, where)
                 else:
                     _vector(name, k.value, where)
+        # Each track's keyframe times, for sampling (searched, not rebuilt per sample).
+        object.__setattr__(
+            self,
+            "_times",
+            {n: np.array([k.time for k in keys], dtype=np.float64) for n, keys in self.tracks.items()},
+        )
 
     def expression_names(self) -> list[str]:
         """Every expression the blend track mentions."""
@@ -151,9 +158,11 @@ class Timeline:
             names.update(dict.fromkeys(k.value))
         return list(names)
 
-    def _segment(self, keys: Sequence[Keyframe], t: float) -> tuple[int, float]:
-        """Index of the keyframe at or before ``t`` and the eased progress toward the next."""
-        times = [k.time for k in keys]
+    def _segment(self, track: str, t: float) -> tuple[int, float]:
+        """Index of the track's keyframe at or before ``t`` and the eased progress toward the
+        next (the keyframes' times searched, not listed again: a take has one a frame)."""
+        keys = self.tracks[track]
+        times = self._times[track]
         j = int(np.searchsorted(times, t, side="right")) - 1
         if j < 0:
             return 0, 0.0
@@ -166,7 +175,7 @@ class Timeline:
         weights: dict[str, float] = {}
         keys = self.tracks.get(track, ())
         if keys:
-            j, p = self._segment(keys, t)
+            j, p = self._segment(track, t)
             a = keys[j].value
             b = keys[j + 1].value if p and j + 1 < len(keys) else a
             for name in set(a) | set(b):
@@ -185,7 +194,7 @@ class Timeline:
 
     def _vector_at(self, track: str, t: float) -> F64:
         keys = self.tracks[track]
-        j, p = self._segment(keys, t)
+        j, p = self._segment(track, t)
         a = _vector(track, keys[j].value, track)
         if not p or j + 1 >= len(keys):
             return a

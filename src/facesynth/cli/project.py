@@ -204,7 +204,6 @@ def _rig_targets(project: Any, subject: Any, *, needed: bool) -> dict[str, Any] 
     """The project's rig as ARKit-named morph targets (None without a rig). A rig made from an
     earlier build of the neutral is left out with a warning, or refused when ``needed`` (a
     take to play)."""
-    import numpy as np
 
     from facesynth.rig import load_rig
     from facesynth.rig.io import RIG_FILE
@@ -212,8 +211,7 @@ def _rig_targets(project: Any, subject: Any, *, needed: bool) -> dict[str, Any] 
     if not (project.files.rig / RIG_FILE).is_file():
         return None
     rig = load_rig(project.files.rig)
-    neutral = subject.expressions[subject.neutral].vertices
-    if rig.neutral.shape != neutral.shape or not np.allclose(rig.neutral, neutral, atol=1e-6):
+    if not rig.made_from(subject.expressions[subject.neutral].vertices):
         message = f"{project.files.rig}: the rig was made from an earlier build of the neutral"
         if needed:
             raise InputError(f"{message} (run facesynth rig again)")

@@ -96,6 +96,11 @@ def _cmd_animate(args: argparse.Namespace) -> int:
                 "or give --rig)"
             )
         rig = load_rig(folder)
+        if not rig.made_from(subject.expressions[subject.neutral].vertices):
+            raise InputError(
+                f"--rig: {folder} was made from an earlier build of the subject's neutral (run "
+                "facesynth rig again)"
+            )
     fps = args.fps or timeline.fps
     n = len(timeline.frame_times(fps))
     frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps, rig=rig)

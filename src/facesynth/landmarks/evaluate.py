@@ -72,9 +72,11 @@ def mouth_opening(image: ArrayLike, points: ArrayLike) -> float:
         raise InputError(f"image: expected (H, W, 3), got {img.shape}")
     rgb = img[..., :3].astype(np.float64)
     if img.dtype.kind in "ui":
-        rgb /= 255.0
+        rgb /= float(np.iinfo(img.dtype).max)
     p = as_array(points, "points", (68, 2), finite=True)
     eyes = float(np.linalg.norm(p[36:42].mean(axis=0) - p[42:48].mean(axis=0)))
+    if eyes < 1.0:
+        raise InputError(f"points: the eyes' centres are {eyes:.2g} px apart; expected a face's marks")
     nose, chin = p[30], p[8]
     centre = nose + 0.55 * (chin - nose)
     half = 1.1 * float(np.linalg.norm(chin - nose))
@@ -82,8 +84,8 @@ def mouth_opening(image: ArrayLike, points: ArrayLike) -> float:
     x0, x1 = (int(np.clip(centre[0] + s * half, 0, w)) for s in (-1, 1))
     y0, y1 = (int(np.clip(centre[1] + s * half, 0, h)) for s in (-1, 1))
     crop = rgb[y0:y1, x0:x1]
-    if eyes <= 0 or crop.size == 0:
-        return 0.0
+    if crop.size == 0:
+        return 0.0  # the window lies outside the picture: no mouth seen
     r, g = crop[..., 0], crop[..., 1]
     cavity = (
         (r > CAVITY_RED_OVER_GREEN * g) & (crop.max(axis=2) < CAVITY_MAX_BRIGHTNESS) & (r > CAVITY_MIN_RED)

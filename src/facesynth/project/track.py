@@ -150,8 +150,10 @@ def track_frames(
         raise InputError(f"focal_px: expected a positive number of pixels, got {focal_px!r}")
     if not views:
         raise InputError("views: expected the frames of one view or more")
-    if cameras is not None and len(cameras) != len(views):
-        raise InputError(f"cameras: expected one per view ({len(views)}), got {len(cameras)}")
+    if cameras is not None and (
+        len(cameras) != len(views) or not all(isinstance(c, Camera) for c in cameras)
+    ):
+        raise InputError(f"cameras: expected one Camera per view ({len(views)}), got {len(cameras)} items")
     rig = load_rig(project.files.rig)
     template = load_template()
     model = project.settings.resolved_landmark_model
@@ -287,6 +289,10 @@ def side_by_side(
         raise InputError(f"views: the take was tracked from {len(report.cameras)}, got {len(views)}")
     rig = load_rig(project.files.rig)
     subject = load_subject(project.files.subject)
+    if not rig.made_from(subject.expressions[subject.neutral].vertices):
+        raise ProjectError(
+            f"{project.files.rig}: made from an earlier build of the neutral (run facesynth rig again)"
+        )
     mesh = TexturedMesh.from_template(load_template())
     n = len(report.weights)
     iterators = [iter(v) for v in views]
@@ -297,7 +303,11 @@ def side_by_side(
             if frame is None:
                 raise InputError(f"views: view {v} has {k} frames, the take {n}")
             raw = _rgb(frame)
-            image = raw / 255.0 if raw.dtype.kind in "ui" else np.asarray(raw, dtype=np.float64)
+            image = (
+                raw / float(np.iinfo(raw.dtype).max)
+                if raw.dtype.kind in "ui"
+                else np.asarray(raw, dtype=np.float64)
+            )
             drawn = render_rig(
                 report.cameras[v], rig, report.weights[k], subject, mesh,
                 head=(report.head_R[k], report.head_t[k]), supersample=supersample, background=0.15,
@@ -305,6 +315,9 @@ def side_by_side(
             rows.append(np.concatenate([image, drawn], axis=1))
         width = max(r.shape[1] for r in rows)
         yield np.concatenate([np.pad(r, ((0, 0), (0, width - r.shape[1]), (0, 0))) for r in rows], axis=0)
+    for v, it in enumerate(iterators):
+        if next(it, None) is not None:
+            raise InputError(f"views: view {v} has more frames than the take's {n}")
 
 
 def write_take(path: str | os.PathLike[str], report: TrackReport) -> None:

@@ -161,6 +161,12 @@ class PersonalRig:
             out[name] = self.vertices(weights) - self.neutral
         return out
 
+    def made_from(self, neutral: ArrayLike) -> bool:
+        """Whether the rig was made from this ``neutral`` (V, 3) (False for a neutral built
+        again since: the rig is stale and must be made again)."""
+        n = np.asarray(neutral, dtype=np.float64)
+        return n.shape == self.neutral.shape and bool(np.allclose(self.neutral, n, atol=1e-6))
+
     def vertices(self, weights: Mapping[str, float] | ArrayLike) -> F64:
         """(V, 3) the rig posed by ``weights``: the blend, eyeballs turned for the gaze."""
         out = self.blend(weights)

@@ -125,6 +125,10 @@ def place_cameras(
         DegenerateDataError: a view with fewer than 6 marks.
     """
     ids = np.asarray(landmark_vertices, dtype=np.int64).reshape(-1)
+    if ids.size < 6 or ids.min() < 0 or ids.max() >= rig.n_vertices:
+        raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
+    if not cameras or not all(isinstance(c, Camera) for c in cameras):
+        raise InputError("cameras: expected a non-empty sequence of Cameras")
     p = as_array(points, "points", (len(cameras), len(ids), 2))
     X = rig.neutral[ids]
     out = []
@@ -163,7 +167,14 @@ class RigTracker:
         if ids.size < 6 or ids.min() < 0 or ids.max() >= self.rig.n_vertices:
             raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
         self.landmark_vertices = ids
-        cams = [self.camera] if isinstance(self.camera, Camera) else list(self.camera)
+        if isinstance(self.camera, Camera):
+            cams = [self.camera]
+        elif isinstance(self.camera, (list, tuple)):
+            cams = list(self.camera)
+        else:
+            raise InputError(
+                f"camera: expected a Camera or a sequence of Cameras, got {type(self.camera).__name__}"
+            )
         if not cams or not all(isinstance(c, Camera) for c in cams):
             raise InputError("camera: expected a Camera or a non-empty sequence of Cameras")
         self._cams = cams
@@ -187,7 +198,10 @@ class RigTracker:
     def _marks(self, points: ArrayLike) -> tuple[F64, NDArray[np.bool_]]:
         """(C, L, 2) points and (C, L) which are usable, from (L, 2) (one view) or (C, L, 2)."""
         L = len(self.landmark_vertices)
-        a = np.asarray(points, dtype=np.float64)
+        try:
+            a = np.asarray(points, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError("points: expected (L, 2) or (C, L, 2) numbers (pixels)") from None
         if a.ndim == 2 and self.n_views == 1:
             a = a[None]
         p = as_array(a, "points", (self.n_views, L, 2))

@@ -66,9 +66,13 @@ def studio_router(
         path = files.design
         if path.is_file():
             try:
-                return validate_design(json.loads(path.read_text()), names)
+                design = validate_design(json.loads(path.read_text()), names)
             except (ValueError, InputError):
                 pass  # from another subject or damaged: the panel starts afresh, saved on the next edit
+            else:
+                if design["mode"] == "rig" and scene.rig() is None:
+                    design["mode"] = "global"  # the rig is gone or stale: the blend's sliders
+                return design
         return validate_design({}, names)
 
     @router.get("/api/template/geometry")
@@ -355,9 +359,22 @@ def _export(root: Path, kind: str, size: int, job: Job) -> dict[str, object]:
     out.parent.mkdir(parents=True, exist_ok=True)
     timeline_path = files.timeline
     timeline = load_timeline(timeline_path) if timeline_path.is_file() else None
+    rig = None
+    if timeline is not None and timeline.tracks.get("rig"):
+        # A take plays on the person's rig: the current one (made from this neutral) only.
+        from facesynth.rig import load_rig
+        from facesynth.rig.io import RIG_FILE
+
+        if (files.rig / RIG_FILE).is_file():
+            rig = load_rig(files.rig)
+        if rig is None or not rig.made_from(subject.expressions[subject.neutral].vertices):
+            raise InputError(
+                "export: the timeline is a take; it needs the project's current rig (run facesynth rig)"
+            )
     if kind == "glb":
         animation = timeline_weights(timeline, subject) if timeline is not None else None
-        summary = write_glb(out, subject, template, weights_over_time=animation)
+        extra = rig.arkit_deltas() if rig is not None else None
+        summary = write_glb(out, subject, template, weights_over_time=animation, extra_targets=extra)
         job.lines.append(
             f"wrote {out.name}: {summary.vertices} vertices, targets {', '.join(summary.targets)}"
         )
@@ -372,6 +389,8 @@ def _export(root: Path, kind: str, size: int, job: Job) -> dict[str, object]:
             if done[0] % 10 == 0 or done[0] == total:
                 job.lines.append(f"frame {done[0]}/{total}")
 
-        write_animation(out, render_frames(timeline, subject, template, size=size), timeline.fps, tick)
+        write_animation(
+            out, render_frames(timeline, subject, template, size=size, rig=rig), timeline.fps, tick
+        )
         job.lines.append(f"wrote {out.name}: {total} frames at {size} px")
     return {"file": out.name, "url": f"/api/exports/{out.name}", "bytes": out.stat().st_size}

@@ -115,10 +115,7 @@ class SceneCache:
 
         def build() -> Any:
             rig = load_rig(files.rig)
-            neutral = subject.expressions[subject.neutral].vertices
-            if rig.neutral.shape != neutral.shape or not np.allclose(rig.neutral, neutral, atol=1e-6):
-                return None
-            return rig
+            return rig if rig.made_from(subject.expressions[subject.neutral].vertices) else None
 
         return self._cached("rig", [path, files.subject / SUBJECT_FILE], build)
 

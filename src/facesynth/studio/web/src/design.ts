@@ -81,6 +81,7 @@ export class DesignView {
 
   hide(): void {
     this.renderer.onBeforeFrame = null;
+    this.renderer.setPositions(null); // the rig mode's pose is this view's, not the timeline's
   }
 
   private buildControls(): void {
@@ -235,7 +236,7 @@ export class DesignView {
     if (rig && p) {
       this.renderer.setPositions(new Float32Array(p.data));
       this.poses++;
-    } else if (!rig) this.renderer.setPositions(null);
+    } else this.renderer.setPositions(null); // not the rig mode, or its pose could not be had
   }
 
   private async sliderStep(which: string): Promise<void> {

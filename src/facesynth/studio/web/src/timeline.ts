@@ -127,6 +127,7 @@ export class TimelineView {
     this.doc.tracks ??= {};
     (document.getElementById("duration") as HTMLInputElement).value = String(this.doc.duration);
     this.samples = null;
+    this.renderer.setRigWeights(null); // whatever another view posed: the timeline's own frames
     this.draw();
     this.renderEditor();
     if (!this.project().subject_ready) return;
@@ -139,6 +140,7 @@ export class TimelineView {
   hide(): void {
     this.pause();
     this.renderer.onBeforeFrame = null;
+    this.renderer.setRigWeights(null);
   }
 
   private allKeys(): Key[] {
@@ -176,7 +178,10 @@ export class TimelineView {
     if (!this.allKeys().length) return null;
     this.sampling ??= guarded(() => sendJSON<Samples>("POST", "/api/timeline/sample", { timeline: this.doc, fps: 30 })).then(async (s) => {
       // A take plays on the person's rig: its shapes come once, the browser poses it per frame.
-      if (s?.rig && !(await this.renderer.loadRig())) s = undefined;
+      if (s?.rig && !(await this.renderer.loadRig())) {
+        this.hud.textContent = "this take needs the project's current rig (run facesynth rig)";
+        s = undefined;
+      }
       this.sampling = null;
       this.samples = s ?? null;
       return this.samples;
@@ -424,6 +429,11 @@ export class TimelineView {
 
   /** Adds a keyframe (a key at the same time on the track is replaced). */
   addKey(track: Track, time: number, value: unknown): void {
+    if (track === "blend" && this.doc.tracks.rig?.length) {
+      // A take plays the rig; a timeline blends expressions or plays the rig, not both.
+      this.hud.textContent = "this timeline is a take (the rig's): its blend is not edited here";
+      return;
+    }
     const keys = (this.doc.tracks[track] ??= []);
     const t = Math.round(time * 100) / 100;
     const same = keys.findIndex((k) => Math.abs(k.time - t) < 1e-6);
