@@ -88,7 +88,9 @@ def rendered(
 
     rig = build_rig(template, synthetic_subject(seed, template=template), correct=False).rig
     ids = np.asarray(template.landmarks68, dtype=np.int64)
-    first = lps_camera(0.0, 0.0, size)
+    # The tracker's camera at the origin (the head's pose in its frame); the renders' cameras
+    # move about the head, so the head's turn is compared frame to frame in each's own.
+    first = lps_camera(0.0, 0.0, size).replace(R=np.eye(3), t=np.zeros(3))
     tracker = RigTracker(rig, ids, first)
     errors, angles = [], []
     R0 = fit0 = np.eye(3)

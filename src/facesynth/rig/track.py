@@ -254,6 +254,7 @@ class RigTracker:
         hi = np.concatenate([np.full(6, np.inf), np.ones(S) if free else np.zeros(S)])
         for _ in range(rounds):
             rows, res = [], []
+            RB = (self._B @ R.T).transpose(1, 2, 0)  # (L, 3, S) the shapes turned with the head
             for v, cam in enumerate(self._cams):
                 if not ok[v].any():
                     continue
@@ -261,9 +262,10 @@ class RigTracker:
                 px, D, Xw = self._project(cam, R, t, X)
                 DR = D @ cam.R  # d pixel / d X in the cameras' frame
                 # d Xw / d omega = -[R X]x ; d Xw / d tau = I ; d Xw / d w_s = R B_s
-                J_rot = np.einsum("lij,ljk->lik", DR, -skew(Xw - t))[ok[v]].reshape(-1, 3)
+                # Batched matrix products (a three-operand einsum took 6x as long).
+                J_rot = (DR @ -skew(Xw - t))[ok[v]].reshape(-1, 3)
                 J_t = DR[ok[v]].reshape(-1, 3)
-                J_w = np.einsum("lij,jk,slk->lis", DR, R, self._B)[ok[v]].reshape(-1, S)
+                J_w = (DR @ RB)[ok[v]].reshape(-1, S)
                 rows.append(np.hstack([J_rot, J_t, J_w]))
                 res.append((p[v] - px)[ok[v]].reshape(-1))
             J = np.vstack(rows)
