@@ -5,7 +5,8 @@
    head turning 20 degrees and nodding 8; the marks are the rig's landmark vertices projected
    (no rendering, no detector) with 0.3 px of noise. Printed: the mean absolute weight error
    over the active shapes and the worst head rotation error. Then the same sequence rendered
-   (30 frames, 480 px, the people's procedural skin) and the marks found by the detector.
+   (30 frames, 480 px, in UTwente subject1's texture and in a procedural skin), the marks found
+   by the detector, tracked on the marks alone and with the photometric refinement.
 2. Real video: nersemble-074 (three synchronised views, neutral -> shout -> laugh), each view
    tracked alone and the three together, on the actor's own rig (their neutral built from the
    first frame's three views) and on a synthetic person's (retargeting), with the focal length
@@ -35,13 +36,15 @@ from facesynth.project import init_project
 from facesynth.project.rig import rig_project
 from facesynth.project.track import read_frames, track_frames
 from facesynth.rig import ARKIT_NAMES, build_rig
-from facesynth.rig.track import RigTracker
+from facesynth.rig.photometric import PhotometricOptions, SurfaceSamples
+from facesynth.rig.track import RigTracker, TrackOptions
 from facesynth.rotation import rodrigues, rotation_angle_deg
 from facesynth.template import Template, load_template
 
 ACTIVE = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "eyeBlink_L", "browInnerUp_R", "mouthPucker")
 FACING = np.diag([1.0, -1.0, -1.0])
 NOISE_PX = 0.3
+PHOTOMETRIC = TrackOptions(photometric=PhotometricOptions())
 FRAMES = 60
 
 
@@ -79,10 +82,17 @@ def synthetic(template: Template, seed: int) -> tuple[float, float, float]:
 
 
 def rendered(
-    template: Template, seed: int, skin: dict[str, np.ndarray], frames: int = 30, size: int = 480
-) -> tuple[float, float]:
+    template: Template,
+    seed: int,
+    skin: dict[str, np.ndarray],
+    frames: int = 30,
+    size: int = 480,
+    photometric: bool = False,
+) -> tuple[float, float, float, float]:
     """The same sequence rendered (the camera moving about the head by the head's motion) in
-    ``skin`` (textures on the template's UVs), the marks found by the landmark detector."""
+    ``skin`` (textures on the template's UVs), the marks found by the landmark detector, with
+    the photometric refinement or without. Returns the weights' error, the head's worst and
+    mean error (degrees), and the solve's median time (ms)."""
     from facesynth.render import TexturedMesh, render_textured
     from facesynth.synth.scan import lps_camera
 
@@ -91,8 +101,16 @@ def rendered(
     # The tracker's camera at the origin (the head's pose in its frame); the renders' cameras
     # move about the head, so the head's turn is compared frame to frame in each's own.
     first = lps_camera(0.0, 0.0, size).replace(R=np.eye(3), t=np.zeros(3))
-    tracker = RigTracker(rig, ids, first)
-    errors, angles = [], []
+    options = TrackOptions(photometric=PhotometricOptions() if photometric else None)
+    surface = (
+        SurfaceSamples.draw(
+            rig, template.triangles, template.region("narrow_face"), PhotometricOptions().samples
+        )
+        if photometric
+        else None
+    )
+    tracker = RigTracker(rig, ids, first, options, surface=surface)
+    errors, angles, times = [], [], []
     R0 = fit0 = np.eye(3)
     for k, s in enumerate(np.linspace(0.0, 1.0, frames)):
         w = (
@@ -105,14 +123,21 @@ def rendered(
         image = np.where(cover[..., None] > 0.5, image, 0.6)
         marks = detect_landmarks(image, model="mediapipe").points
         if k == 0:
-            tracker.calibrate(marks)
-            R0, fit0 = cam.R, tracker.fit(marks).R
+            tracker.calibrate(marks, [image])
+            R0, fit0 = cam.R, tracker.fit(marks, [image]).R
             continue
-        fit = tracker.fit(marks)
+        t0 = time.perf_counter()
+        fit = tracker.fit(marks, [image])
+        times.append(time.perf_counter() - t0)
         got = dict(zip(rig.names, fit.weights, strict=True))
         errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
         angles.append(rotation_angle_deg(fit.R @ fit0.T, cam.R @ R0.T))
-    return float(np.mean(errors)), float(np.max(angles))
+    return (
+        float(np.mean(errors)),
+        float(np.max(angles)),
+        float(np.mean(angles)),
+        1000.0 * float(np.median(times)),
+    )
 
 
 def main() -> None:
@@ -144,11 +169,13 @@ def main() -> None:
         ):
             print(f"synthetic renders ({label}; the marks found by MediaPipe's detector):")
             for seed in range(3):
-                err, ang = rendered(template, seed, skin)
-                print(
-                    f"  person {seed}: weight error {err:.3f} (mean abs, active shapes), "
-                    f"head {ang:.2f} deg worst"
-                )
+                for photometric in (False, True):
+                    err, worst, mean, ms = rendered(template, seed, skin, photometric=photometric)
+                    how = "marks + photometric" if photometric else "marks alone"
+                    print(
+                        f"  person {seed}, {how}: weight error {err:.3f} (mean abs, active shapes), "
+                        f"head {worst:.2f} deg worst, {mean:.2f} mean; solve {ms:.0f} ms"
+                    )
     video = data_root() / "data" / "nersemble-074-video"
     with tempfile.TemporaryDirectory() as tmp:
         from facesynth.camera_file import load_cameras
@@ -194,12 +221,17 @@ def main() -> None:
                 for names, frames_of in runs:
                     chosen = None if given is None else [given[list(views).index(n)] for n in names]
                     rep = track_frames(root, frames_of, fps=10.0, cameras=chosen)
+                    photo = track_frames(root, frames_of, fps=10.0, cameras=chosen, options=PHOTOMETRIC)
+                    r_photo = float(
+                        np.corrcoef(photo.take.weights[:, ARKIT_NAMES.index("jawOpen")], opening)[0, 1]
+                    )
                     jaw = rep.take.weights[:, ARKIT_NAMES.index("jawOpen")]
                     corr = float(np.corrcoef(jaw, opening)[0, 1])
                     per_frame = " ".join(f"{x:.1f}" for x in rep.rms_px)
                     print(
-                        f"    {' + '.join(names)}: jawOpen vs the mouth's opening r = {corr:.3f}, "
-                        f"{len(rep.lost)} lost; marks' error per frame (px): {per_frame}"
+                        f"    {' + '.join(names)}: jawOpen vs the mouth's opening r = {corr:.3f} "
+                        f"(photometric {r_photo:.3f}), {len(rep.lost)} lost; marks' error per frame "
+                        f"(px): {per_frame}"
                     )
         print("\nspeed per frame (this machine):")
         frames = list(read_frames(sorted(video.glob("view0_f*.png")))[0])

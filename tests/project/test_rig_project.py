@@ -244,7 +244,7 @@ def test_three_views_with_the_cameras_of_a_build(tmp_path: Path, capsys: pytest.
         str(tmp_path / "x.csv"),
     ]
     assert main([*argv, "--cameras", str(cameras)]) == 1  # three cameras for two views
-    assert "one per view" in capsys.readouterr().err
+    assert "one Camera per view" in capsys.readouterr().err
 
 
 def test_head_angles_invert_the_head_pose_convention() -> None:

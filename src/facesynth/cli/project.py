@@ -557,6 +557,12 @@ def register_track(sub: Subcommands) -> None:
         "--calibrate", type=int, default=0, help="the frame of a relaxed face (default 0, the first)"
     )
     tr.add_argument(
+        "--photometric",
+        action="store_true",
+        help="refine each frame by how the face's surface looked in the calibration frame (closer "
+        "weights than the landmarks give, about 100 ms a frame more)",
+    )
+    tr.add_argument(
         "--side-by-side",
         metavar="OUT",
         help="also write the input beside the person's rig driven by it (one row per view): OUT.mp4, "
@@ -570,6 +576,8 @@ def _cmd_track(args: argparse.Namespace) -> int:
     import numpy as np
 
     from facesynth.project.track import read_frames, track_frames, write_take
+    from facesynth.rig.photometric import PhotometricOptions
+    from facesynth.rig.track import TrackOptions
 
     if Path(args.output).suffix.lower() not in (".csv", ".json"):  # said before the frames are read
         raise InputError(f"--output: expected a .csv or .json file, got {Path(args.output).name!r}")
@@ -589,6 +597,7 @@ def _cmd_track(args: argparse.Namespace) -> int:
             focal_px=args.focal,
             cameras=given,
             calibrate_frame=args.calibrate,
+            options=TrackOptions(photometric=PhotometricOptions()) if args.photometric else None,
             progress=progress,
         )
     write_take(args.output, report)

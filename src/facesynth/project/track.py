@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+from numpy.typing import NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import DetectionError, InputError, ProjectError
@@ -20,8 +21,10 @@ from facesynth.rig import Take, ict_weights_to_arkit, load_rig, write_live_link_
 from facesynth.rig.arkit import ARKIT_NAMES
 from facesynth.rig.io import RIG_FILE
 from facesynth.rig.livelink import DEFAULT_FPS
-from facesynth.rig.track import RigTracker, TrackOptions, place_cameras
-from facesynth.template import load_template
+from facesynth.rig.model import PersonalRig
+from facesynth.rig.photometric import SurfaceSamples
+from facesynth.rig.track import FrameFit, RigTracker, TrackOptions, place_cameras
+from facesynth.template import Template, load_template
 from facesynth.typing import F64
 
 __all__ = ["TrackReport", "head_angles", "read_frames", "side_by_side", "track_frames", "write_take"]
@@ -159,11 +162,31 @@ def track_frames(
     model = project.settings.resolved_landmark_model
     ids = np.asarray(template.landmarks68, dtype=np.int64)
     C = len(views)
+    opts = options or TrackOptions()
     t_detect = t_solve = 0.0
-    # Only the marks are kept: the frames stream through the detector.
+    # The frames stream: each is solved once the calibration frame has been seen (the ones
+    # before it wait, with their images only when the photometric refinement needs them).
     marks: list[F64] = []
     sizes: list[tuple[int, int] | None] = [None] * C
     iterators = [iter(v) for v in views]
+    waiting: list[tuple[int, F64, list[np.ndarray] | None]] = []
+    tracker: RigTracker | None = None
+    placed: list[Camera] = []
+    fits: dict[int, FrameFit] = {}
+
+    def solve(k: int, at: F64, images: list[np.ndarray] | None) -> None:
+        nonlocal t_solve
+        assert tracker is not None
+        t0 = time.perf_counter()
+        if np.isfinite(at).all(axis=2).sum() >= 6:
+            seen = (
+                None
+                if images is None
+                else [im if np.isfinite(at[v]).all() else None for v, im in enumerate(images)]
+            )
+            fits[k] = tracker.fit(at, seen)
+        t_solve += time.perf_counter() - t0
+
     k = 0
     while True:
         frames = [next(it, None) for it in iterators]
@@ -188,35 +211,26 @@ def track_frames(
                 at[v] = detect_landmarks(frame, name=f"view {v} frame {k}", model=model).points
             t_detect += time.perf_counter() - t0
         marks.append(at)
+        images = [np.asarray(f) for f in frames] if opts.photometric is not None else None
+        if tracker is None:
+            waiting.append((k, at, images))
+            if k == calibrate_frame:
+                placed, tracker = _start_tracker(
+                    rig, ids, template, sizes, cameras, focal_px, opts, at, images, k
+                )
+                for j, pts, ims in waiting:
+                    solve(j, pts, ims)
+                waiting = []
+        else:
+            solve(k, at, images)
         k += 1
         if progress is not None:
-            progress("finding the marks", k, k)
+            progress("tracking", k, k)
     n = len(marks)
     if n == 0:
         raise InputError("frames: none to track")
-    if not 0 <= calibrate_frame < n:
+    if tracker is None:
         raise InputError(f"calibrate_frame: expected 0..{n - 1}, got {calibrate_frame}")
-    calib = marks[calibrate_frame]
-    missing = [v for v in range(C) if not np.isfinite(calib[v]).all()]
-    if missing:
-        raise InputError(f"calibrate_frame: no face found in frame {calibrate_frame} of view {missing[0]}")
-    intrinsics = []
-    for v, size in enumerate(sizes):
-        assert size is not None
-        h, w = size
-        if cameras is not None:
-            given = cameras[v]
-            if (given.height, given.width) != (h, w):
-                raise InputError(
-                    f"cameras: view {v}'s camera is {given.width}x{given.height}, its frames {w}x{h}"
-                )
-            intrinsics.append(given.replace(R=np.eye(3), t=np.zeros(3)))
-            continue
-        f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
-        intrinsics.append(Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h))
-    cameras = place_cameras(rig, ids, intrinsics, calib)
-    tracker = RigTracker(rig, ids, cameras, options or TrackOptions())
-    tracker.calibrate(calib)
     S = len(rig.names)
     W = np.zeros((n, S))
     rot = np.zeros((n, 9))
@@ -225,14 +239,6 @@ def track_frames(
     head_R = np.repeat(np.eye(3)[None], n, axis=0)
     head_t = np.zeros((n, 3))
     lost = []
-    fits = {}
-    for k, pts in enumerate(marks):
-        t0 = time.perf_counter()
-        if np.isfinite(pts).all(axis=2).sum() >= 6:
-            fits[k] = tracker.fit(pts)
-        t_solve += time.perf_counter() - t0
-        if progress is not None:
-            progress("solving the rig", k + 1, n)
     calib_R = fits[calibrate_frame].R
     prev = calibrate_frame  # a lost frame holds the last found one's (before any, the calibration's)
     for k in range(n):
@@ -260,7 +266,49 @@ def track_frames(
     # The samples at the frames' rate; the timecodes count at Live Link Face's 60 (what
     # `export --take` and the app's tools read them at).
     take = Take(times_s=np.arange(n) / fps, weights=np.clip(arkit, 0.0, 1.0), rotations=rot, fps=DEFAULT_FPS)
-    return TrackReport(take, W, rms, view_rms, tuple(lost), tuple(cameras), head_R, head_t, t_detect, t_solve)
+    return TrackReport(take, W, rms, view_rms, tuple(lost), tuple(placed), head_R, head_t, t_detect, t_solve)
+
+
+def _start_tracker(
+    rig: PersonalRig,
+    ids: NDArray[np.int64],
+    template: Template,
+    sizes: Sequence[tuple[int, int] | None],
+    cameras: Sequence[Camera] | None,
+    focal_px: float | None,
+    options: TrackOptions,
+    calib: F64,
+    images: list[np.ndarray] | None,
+    k: int,
+) -> tuple[list[Camera], RigTracker]:
+    """The views' cameras placed at the calibration frame ``k`` (marks ``calib`` (C, L, 2)) and a
+    tracker calibrated there."""
+    missing = [v for v in range(len(sizes)) if not np.isfinite(calib[v]).all()]
+    if missing:
+        raise InputError(f"calibrate_frame: no face found in frame {k} of view {missing[0]}")
+    intrinsics = []
+    for v, size in enumerate(sizes):
+        assert size is not None
+        h, w = size
+        if cameras is not None:
+            given = cameras[v]
+            if (given.height, given.width) != (h, w):
+                raise InputError(
+                    f"cameras: view {v}'s camera is {given.width}x{given.height}, its frames {w}x{h}"
+                )
+            intrinsics.append(given.replace(R=np.eye(3), t=np.zeros(3)))
+            continue
+        f = float(focal_px) if focal_px is not None else DEFAULT_FOCAL_SHARE * max(w, h)
+        intrinsics.append(Camera(R=np.eye(3), t=np.zeros(3), f=f, cx=0.5 * w, cy=0.5 * h, width=w, height=h))
+    placed = place_cameras(rig, ids, intrinsics, calib)
+    surface = None
+    if options.photometric is not None:
+        surface = SurfaceSamples.draw(
+            rig, template.triangles, template.region("narrow_face"), options.photometric.samples
+        )
+    tracker = RigTracker(rig, ids, placed, options, surface=surface)
+    tracker.calibrate(calib, images)
+    return placed, tracker
 
 
 def side_by_side(

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import cv2
 import numpy as np
@@ -36,6 +37,13 @@ from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
 from facesynth.rig._qp_kernel import solve_box_qp
 from facesynth.rig.model import PersonalRig
+from facesynth.rig.photometric import (
+    PhotometricOptions,
+    SurfaceSamples,
+    facing_cosines,
+    grey_pyramid,
+    sample_image,
+)
 from facesynth.rotation import rodrigues, skew
 from facesynth.typing import F64
 
@@ -56,11 +64,14 @@ class TrackOptions:
         smooth: pull toward the last frame's weights, on the same scale (temporal smoothing;
             0.05 cost that sequence 0.04 of weight, its motion being fast).
         rounds: Gauss-Newton steps a frame.
+        photometric: the photometric refinement after the marks' solve (None: off), which
+            needs the frames and the rig's surface samples (:mod:`facesynth.rig.photometric`).
     """
 
     ridge: float = 0.005
     smooth: float = 0.01
     rounds: int = 5
+    photometric: PhotometricOptions | None = None
 
     def __post_init__(self) -> None:
         for name in ("ridge", "smooth"):
@@ -155,12 +166,15 @@ class RigTracker:
             (known, or :func:`place_cameras`); the head's pose is found in that frame (one
             camera at the origin, as :meth:`Camera.centred` or an identity pose: its own).
         options: the solve's weights.
+        surface: points on the face for the photometric refinement (needed when
+            ``options.photometric`` is set; :meth:`SurfaceSamples.draw`).
     """
 
     rig: PersonalRig
     landmark_vertices: NDArray[np.int64]
     camera: Camera | Sequence[Camera]
     options: TrackOptions = field(default_factory=TrackOptions)
+    surface: SurfaceSamples | None = None
 
     def __post_init__(self) -> None:
         ids = np.asarray(self.landmark_vertices, dtype=np.int64).reshape(-1)
@@ -184,6 +198,11 @@ class RigTracker:
         self._B = self.rig.deltas[:, ids]  # (S, L, 3)
         self._w = np.zeros(len(self.rig.names))
         self._pose_last: tuple[F64, F64] | None = None
+        if self.options.photometric is not None and self.surface is None:
+            raise InputError("surface: the photometric refinement needs the rig's surface samples")
+        # Per view: each sample's reference grey level at each blur, and whether it was seen.
+        self._photo_ref: list[list[F64]] = []
+        self._photo_seen: list[NDArray[np.bool_]] = []
 
     @property
     def n_views(self) -> int:
@@ -243,47 +262,113 @@ class RigTracker:
         D[:, 1, 2] = -f * c[:, 1] / z**2
         return px, D, Xw
 
+    def _mark_rows(self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64) -> tuple[F64, F64]:
+        """The marks' Jacobian (2M, 6 + S) over every view (rotation, shift, weights) and their
+        residuals (2M,), linearised about the pose (R, t) and weights ``w``."""
+        S = len(w)
+        rows, res = [], []
+        RB = (self._B @ R.T).transpose(1, 2, 0)  # (L, 3, S) the shapes turned with the head
+        for v, cam in enumerate(self._cams):
+            if not ok[v].any():
+                continue
+            X = self._base[v] + np.tensordot(w, self._B, axes=1)
+            px, D, Xw = self._project(cam, R, t, X)
+            DR = D @ cam.R  # d pixel / d X in the cameras' frame
+            # d Xw / d omega = -[R X]x ; d Xw / d tau = I ; d Xw / d w_s = R B_s
+            # Batched matrix products (a three-operand einsum took 6x as long).
+            J_rot = (DR @ -skew(Xw - t))[ok[v]].reshape(-1, 3)
+            J_t = DR[ok[v]].reshape(-1, 3)
+            J_w = (DR @ RB)[ok[v]].reshape(-1, S)
+            rows.append(np.hstack([J_rot, J_t, J_w]))
+            res.append((p[v] - px)[ok[v]].reshape(-1))
+        return np.vstack(rows), np.concatenate(res)
+
+    def _step(
+        self, J: F64, r: F64, scale: float, R: F64, t: F64, w: F64, w_last: F64, free: bool
+    ) -> tuple[F64, F64, F64, bool]:
+        """One Gauss-Newton step from rows ``J``, ``r``: the normal equations' box-constrained
+        quadratic from the current pose (a zero step) and weights, the ridge and the smoothing
+        (relative to ``scale``, the marks' mean squared motion per shape) on the weights' block."""
+        opts = self.options
+        S = len(w)
+        lo = np.concatenate([np.full(6, -np.inf), np.zeros(S)])
+        hi = np.concatenate([np.full(6, np.inf), np.ones(S) if free else np.zeros(S)])
+        G = J.T @ J
+        G[6:, 6:] += (opts.ridge + opts.smooth) * scale * np.eye(S)
+        h = J.T @ (r + J[:, 6:] @ w)
+        h[6:] += opts.smooth * scale * w_last
+        start = np.concatenate([np.zeros(6), w])
+        step = solve_box_qp(G, h, lo, hi, start)
+        x = step.x
+        return rodrigues(x[:3]) @ R, t + x[3:6], x[6:], step.settled
+
     def _steps(
         self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64, w_last: F64, rounds: int, free: bool
     ) -> tuple[F64, F64, F64, bool]:
-        """Gauss-Newton steps on the pose (and, if ``free``, the weights) over every view."""
-        opts = self.options
-        S = len(w)
+        """Gauss-Newton steps on the pose (and, if ``free``, the weights) over every view's marks."""
         settled = True
-        lo = np.concatenate([np.full(6, -np.inf), np.zeros(S)])
-        hi = np.concatenate([np.full(6, np.inf), np.ones(S) if free else np.zeros(S)])
         for _ in range(rounds):
-            rows, res = [], []
-            RB = (self._B @ R.T).transpose(1, 2, 0)  # (L, 3, S) the shapes turned with the head
-            for v, cam in enumerate(self._cams):
-                if not ok[v].any():
-                    continue
-                X = self._base[v] + np.tensordot(w, self._B, axes=1)
-                px, D, Xw = self._project(cam, R, t, X)
-                DR = D @ cam.R  # d pixel / d X in the cameras' frame
-                # d Xw / d omega = -[R X]x ; d Xw / d tau = I ; d Xw / d w_s = R B_s
-                # Batched matrix products (a three-operand einsum took 6x as long).
-                J_rot = (DR @ -skew(Xw - t))[ok[v]].reshape(-1, 3)
-                J_t = DR[ok[v]].reshape(-1, 3)
-                J_w = (DR @ RB)[ok[v]].reshape(-1, S)
-                rows.append(np.hstack([J_rot, J_t, J_w]))
-                res.append((p[v] - px)[ok[v]].reshape(-1))
-            J = np.vstack(rows)
-            r = np.concatenate(res)
-            J_w_all = J[:, 6:]
-            scale = float(np.mean(np.sum(J_w_all * J_w_all, axis=0))) or 1.0
-            # The normal equations' box-constrained quadratic, from the current pose (a zero
-            # step) and weights; the ridge and the smoothing act on the weights' block only.
-            G = J.T @ J
-            G[6:, 6:] += (opts.ridge + opts.smooth) * scale * np.eye(S)
-            h = J.T @ (r + J_w_all @ w)
-            h[6:] += opts.smooth * scale * w_last
-            step = solve_box_qp(G, h, lo, hi, np.concatenate([np.zeros(6), w]))
-            settled = settled and step.settled
-            x = step.x
-            omega, tau, w = x[:3], x[3:6], x[6:]
-            R = rodrigues(omega) @ R
-            t = t + tau
+            J, r = self._mark_rows(p, ok, R, t, w)
+            J_w = J[:, 6:]
+            scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
+            R, t, w, done = self._step(J, r, scale, R, t, w, w_last, free)
+            settled = settled and done
+        return R, t, w, settled
+
+    def _photo_rows(
+        self, v: int, level: int, pyramid: list[tuple[F64, F64, F64]], R: F64, t: F64, w: F64
+    ) -> tuple[F64, F64]:
+        """View ``v``'s photometric rows at blur ``level``: per sample facing the camera (now and
+        at the calibration), its reference grey level minus the frame's, and the frame's
+        gradient through the projection and the sample's motion; Cauchy-weighted, times the
+        term's weight (:mod:`facesynth.rig.photometric`)."""
+        assert self.surface is not None
+        assert self.options.photometric is not None
+        po = self.options.photometric
+        surf = self.surface
+        cam = self._cams[v]
+        X = surf.points + np.tensordot(w, surf.deltas, axes=1)
+        keep = self._photo_seen[v] & (facing_cosines(surf, cam, R, t, X) > po.min_facing)
+        S = len(w)
+        if not keep.any():
+            return np.zeros((0, 6 + S)), np.zeros(0)
+        X = X[keep]
+        px, D, Xw = self._project(cam, R, t, X)
+        grey, gx, gy = pyramid[level]
+        g = np.stack([sample_image(gx, px), sample_image(gy, px)], axis=1)  # (n, 2)
+        gD = np.einsum("ni,nij->nj", g, D @ cam.R)  # d grey / d X in the cameras' frame
+        RB = (surf.deltas[:, keep] @ R.T).transpose(1, 2, 0)  # (n, 3, S)
+        J = np.hstack([
+            np.einsum("nj,njk->nk", gD, -skew(Xw - t)),
+            gD,
+            np.einsum("nj,njs->ns", gD, RB),
+        ])  # fmt: skip
+        r = self._photo_ref[v][level][keep] - sample_image(grey, px)
+        root = po.weight / np.sqrt(np.sqrt(1.0 + (r / po.robust) ** 2))  # sqrt of a Cauchy weight
+        return J * root[:, None], r * root
+
+    def _refine(
+        self, p: F64, ok: NDArray[np.bool_], images: list[list[tuple[F64, F64, F64]] | None], R: F64, t: F64,
+        w: F64, w_last: F64,
+    ) -> tuple[F64, F64, F64, bool]:  # fmt: skip
+        """The photometric refinement: at each blur, coarse to fine, Gauss-Newton steps on the
+        marks (down-weighted) and every view's surface samples together."""
+        po = self.options.photometric
+        assert po is not None
+        settled = True
+        for level in range(len(po.blurs_px)):
+            for _ in range(po.steps):
+                Jm, rm = self._mark_rows(p, ok, R, t, w)
+                J_w = Jm[:, 6:]
+                scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
+                rows, res = [Jm * po.marks_weight], [rm * po.marks_weight]
+                for v, pyramid in enumerate(images):
+                    if pyramid is not None:
+                        Jp, rp = self._photo_rows(v, level, pyramid, R, t, w)
+                        rows.append(Jp)
+                        res.append(rp)
+                R, t, w, done = self._step(np.vstack(rows), np.concatenate(res), scale, R, t, w, w_last, True)
+                settled = settled and done
         return R, t, w, settled
 
     def _errors(self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64) -> tuple[float, F64]:
@@ -298,10 +383,25 @@ class RigTracker:
             sq.append(d2)
         return float(np.sqrt(np.mean(np.concatenate(sq)))), view
 
-    def calibrate(self, points: ArrayLike) -> float:
+    def _pyramids(
+        self, images: Sequence[NDArray[Any] | None] | None
+    ) -> list[list[tuple[F64, F64, F64]] | None] | None:
+        """Each view's blurred grey images and gradients (None: no refinement this frame)."""
+        po = self.options.photometric
+        if po is None or images is None:
+            return None
+        if len(images) != self.n_views or any(im is not None and np.ndim(im) < 2 for im in images):
+            raise InputError(f"images: expected a sequence of one image a view ({self.n_views})")
+        return [None if im is None else grey_pyramid(im, po.blurs_px) for im in images]
+
+    def calibrate(self, points: ArrayLike, images: Sequence[NDArray[Any] | None] | None = None) -> float:
         """Take ``points`` ((L, 2), or (C, L, 2) for C views) as the neutral face: the marks'
         offsets from the rig's neutral landmarks there (each view's) are taken off every frame
-        after. Returns the offsets' RMS (pixels)."""
+        after. With the photometric refinement on, ``images`` (one a view) give
+        the surface samples' reference look. Returns the offsets' RMS (pixels)."""
+        pyramids = self._pyramids(images)
+        if self.options.photometric is not None and pyramids is None:
+            raise InputError("images: the photometric refinement calibrates on the frame's images too")
         p, ok = self._marks(points)
         self.reset()
         neutral = self.rig.neutral[self.landmark_vertices]
@@ -318,19 +418,37 @@ class RigTracker:
             lift = np.concatenate([r * (depth / cam.f)[:, None], np.zeros((len(r), 1))], axis=1)
             self._base[v] = neutral + lift @ cam.R @ R
             sq.append(np.sum(r[ok[v]] ** 2, axis=1))
+        if pyramids is not None:
+            assert self.surface is not None
+            assert self.options.photometric is not None
+            self._photo_ref, self._photo_seen = [], []
+            for v, cam in enumerate(self._cams):
+                px, _, _ = self._project(cam, R, t, self.surface.points)
+                inside = (px[:, 0] >= 0) & (px[:, 0] < cam.width) & (px[:, 1] >= 0) & (px[:, 1] < cam.height)
+                cos = facing_cosines(self.surface, cam, R, t, self.surface.points)
+                pyr = pyramids[v]
+                seen = inside & (cos > self.options.photometric.min_facing) & (pyr is not None)
+                self._photo_seen.append(seen)
+                self._photo_ref.append([] if pyr is None else [sample_image(g, px) for g, _, _ in pyr])
         self.reset()
         return float(np.sqrt(np.mean(np.concatenate(sq))))
 
-    def fit(self, points: ArrayLike) -> FrameFit:
+    def fit(self, points: ArrayLike, images: Sequence[NDArray[Any] | None] | None = None) -> FrameFit:
         """The weights and pose of one frame's ``points`` ((L, 2) pixels for one view, (C, L, 2)
         for C views; NaN rows, or a view all NaN, left out), starting from (and smoothed toward)
         the last frame's: Gauss-Newton steps on the pose (a small rotation and a shift) and the
-        weights together, the weights bounded to [0, 1]."""
+        weights together, the weights bounded to [0, 1]; then, with the photometric refinement
+        on and the frame's ``images`` given (one a view, None for a view without), the surface
+        samples' look refines both."""
+        pyramids = self._pyramids(images)
         p, ok = self._marks(points)
         w_last = self._w.copy()
         X = self._base + np.tensordot(w_last, self._B, axes=1)[None]
         R, t = self._pose(X, p, ok)
         R, t, w, settled = self._steps(p, ok, R, t, w_last.copy(), w_last, self.options.rounds, free=True)
+        if pyramids is not None and self._photo_ref:
+            R, t, w, refined = self._refine(p, ok, pyramids, R, t, w, w_last)
+            settled = settled and refined
         rms, view = self._errors(p, ok, R, t, w)
         self._w = w
         self._pose_last = (R, t)

@@ -1,0 +1,154 @@
+"""A photometric term for the tracker (beyond the paper): after the landmark solve, the head's
+pose and the rig's weights are refined so that points on the face's surface look, in each
+frame, as they looked in the calibration frame (a 3D-model Lucas-Kanade: Baker and Matthews,
+"Lucas-Kanade 20 years on", IJCV 2004; the model-based variant of Vetter and Blanz's analysis by
+synthesis without a lighting model).
+
+Surface samples are drawn over the face's triangles (area-weighted); in the calibration frame
+each is projected and the frame's grey level, blurred at a few scales, is kept as its reference.
+In a later frame the residual of a sample is its reference minus the blurred frame at its
+projection; its Jacobian is the blurred frame's gradient times the projection's derivative times
+``d X / d (pose, weights)``, so the same Gauss-Newton step as the landmarks' carries both. A
+Cauchy weight damps samples whose look changed (teeth showing, a fold), and only samples facing
+the camera in both frames count. Coarse to fine (the largest blur first) widens the basin: the
+landmark solve lands within a few pixels.
+
+Why: the landmark detector under-reports expressions (on renders of a rig MediaPipe's marks move
+by 0.44-0.86 of the shapes' motion), which no solve over the marks alone undoes.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from facesynth.camera import Camera
+from facesynth.errors import InputError
+from facesynth.rig.model import PersonalRig
+from facesynth.typing import F64
+
+__all__ = ["PhotometricOptions", "SurfaceSamples", "facing_cosines", "grey_pyramid", "sample_image"]
+
+
+@dataclass(frozen=True)
+class PhotometricOptions:
+    """The photometric term's settings (measured on rendered sequences of synthetic people's
+    rigs in a photographic skin; ``benchmarks/accuracy_track.py``).
+
+    Attributes:
+        weight: the term's weight against the marks' (pixels per grey level in [0, 1]): 300
+            took the weights' error from 0.25-0.30 to 0.05-0.09; 30 only to 0.19-0.22.
+        blurs_px: the Gaussian blurs, coarse to fine.
+        steps: Gauss-Newton steps at each blur.
+        samples: surface samples over the face.
+        robust: the Cauchy scale of a sample's grey-level residual (0.02: a tenth of the
+            residuals at the open mouth's teeth count fully).
+        marks_weight: the marks' weight during the refinement (they hold the pose where the
+            face's look changed).
+        min_facing: the least cosine between a sample's normal and its ray to the camera.
+    """
+
+    weight: float = 300.0
+    blurs_px: tuple[float, ...] = (4.0, 2.0, 1.0)
+    steps: int = 4
+    samples: int = 4000
+    robust: float = 0.02
+    marks_weight: float = 0.3
+    min_facing: float = 0.3
+
+    def __post_init__(self) -> None:
+        for name in ("weight", "robust", "marks_weight"):
+            v = getattr(self, name)
+            if not (np.isfinite(v) and v > 0):
+                raise InputError(f"{name}: expected a positive number, got {v!r}")
+        if not self.blurs_px or not all(np.isfinite(b) and b > 0 for b in self.blurs_px):
+            raise InputError(f"blurs_px: expected positive blurs, got {self.blurs_px!r}")
+        if not (isinstance(self.steps, int) and 1 <= self.steps <= 20):
+            raise InputError(f"steps: expected 1..20, got {self.steps!r}")
+        if not (isinstance(self.samples, int) and 100 <= self.samples <= 100_000):
+            raise InputError(f"samples: expected 100..100000, got {self.samples!r}")
+        if not (-1.0 <= self.min_facing < 1.0):
+            raise InputError(f"min_facing: expected a cosine in [-1, 1), got {self.min_facing!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class SurfaceSamples:
+    """Points on the rig's surface and how they move.
+
+    Attributes:
+        points: (N, 3) at the neutral (cm).
+        deltas: (S, N, 3) each shape's motion of them.
+        normals: (N, 3) unit normals at the neutral.
+    """
+
+    points: F64
+    deltas: F64
+    normals: F64
+
+    @classmethod
+    def draw(
+        cls, rig: PersonalRig, triangles: ArrayLike, region: ArrayLike, n: int, seed: int = 0
+    ) -> SurfaceSamples:
+        """``n`` samples over the ``triangles`` (T, 3) whose corners all lie in ``region`` (vertex
+        ids), area-weighted, at random barycentric coordinates (``seed``).
+
+        Raises:
+            InputError: no triangle in the region.
+        """
+        T = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        inside = np.zeros(rig.n_vertices, dtype=bool)
+        inside[np.asarray(region, dtype=np.int64)] = True
+        T = T[inside[T].all(axis=1)]
+        if not len(T):
+            raise InputError("region: no triangle has all its corners in it")
+        V = rig.neutral
+        cross = np.cross(V[T[:, 1]] - V[T[:, 0]], V[T[:, 2]] - V[T[:, 0]])
+        area = np.linalg.norm(cross, axis=1)
+        rng = np.random.default_rng(seed)
+        pick = rng.choice(len(T), n, p=area / area.sum())
+        b = rng.dirichlet([1.0, 1.0, 1.0], n)
+        corners = T[pick]
+        points = np.einsum("nk,nkd->nd", b, V[corners])
+        deltas = np.einsum("nk,snkd->snd", b, rig.deltas[:, corners])
+        normals = cross[pick] / np.maximum(area[pick], 1e-12)[:, None]
+        return cls(points, deltas, normals)
+
+
+def grey_pyramid(image: ArrayLike, blurs_px: tuple[float, ...]) -> list[tuple[F64, F64, F64]]:
+    """Per blur: the grey image (H, W) in [0, 1] blurred, and its x and y gradients."""
+    from scipy.ndimage import gaussian_filter
+
+    a = np.asarray(image)
+    if a.ndim == 3:
+        grey = a[..., :3].astype(np.float64).mean(axis=2)
+    elif a.ndim == 2:
+        grey = a.astype(np.float64)
+    else:
+        raise InputError(f"image: expected (H, W) or (H, W, 3), got {a.shape}")
+    if a.dtype.kind in "ui":
+        grey /= float(np.iinfo(a.dtype).max)
+    out = []
+    for s in blurs_px:
+        g = gaussian_filter(grey, s)
+        gy, gx = np.gradient(g)
+        out.append((g, gx, gy))
+    return out
+
+
+def sample_image(image: F64, px: F64) -> F64:
+    """(N,) ``image`` at the pixels ``px`` (N, 2), bilinear, edges held."""
+    from scipy.ndimage import map_coordinates
+
+    sampled: F64 = map_coordinates(image, [px[:, 1], px[:, 0]], order=1, mode="nearest")
+    return sampled
+
+
+def facing_cosines(samples: SurfaceSamples, cam: Camera, R: F64, t: F64, X: F64) -> F64:
+    """(N,) the cosine between each sample's normal and its ray to ``cam``, the samples at
+    ``X`` (N, 3, rig frame) under head pose (R, t) (``X_world = R X + t``)."""
+    Xw = X @ R.T + t
+    to_cam = cam.centre - Xw
+    cos: F64 = np.sum((samples.normals @ R.T) * to_cam, axis=1) / np.linalg.norm(to_cam, axis=1)
+    return cos
