@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import json
 from pathlib import Path
 
@@ -157,8 +158,16 @@ def test_a_real_video_drives_the_rig(
     take = read_live_link_csv(out)  # at Live Link Face's 60, as export --take reads it
     np.testing.assert_allclose(take.times_s, np.arange(len(frames)) / 10.0, atol=1e-5)
     jaw = take.weights[:, ARKIT_NAMES.index("jawOpen")]
-    assert np.corrcoef(jaw, _openings(frames))[0, 1] >= MIN_JAW_CORRELATION
+    assert np.corrcoef(jaw, _measured_opening())[0, 1] >= MIN_JAW_CORRELATION
     assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0
+    capsys.readouterr()
+    # The near-profile view, where the detector reads the shout's first frames as a closed
+    # mouth: the photometric refinement follows the mouth all the same.
+    profile = sorted((data_root() / "data" / "nersemble-074-video").glob("view0_f*.png"))
+    photo = tmp_path / "photo.csv"
+    assert main(["track", str(project), *map(str, profile), "-o", str(photo), "--photometric"]) == 0
+    jaw = read_live_link_csv(photo).weights[:, ARKIT_NAMES.index("jawOpen")]
+    assert np.corrcoef(jaw, _measured_opening())[0, 1] >= MIN_JAW_CORRELATION
     capsys.readouterr()
     # The same take from two of its synchronised views, solved together.
     other = sorted((data_root() / "data" / "nersemble-074-video").glob("view2_f*.png"))
@@ -196,13 +205,19 @@ def test_a_real_video_drives_the_rig(
     assert "holds no rig" in capsys.readouterr().err
 
 
-def _openings(frames: list[Path]) -> np.ndarray:
-    """The mouth's opening in each frame, from its pixels (not the detector's lips)."""
-    out = []
-    for f in frames:
-        image = np.asarray(load_image(f))
-        out.append(mouth_opening(image, detect_landmarks(image, model="mediapipe").points))
-    return np.asarray(out)
+@functools.cache
+def _measured_opening() -> np.ndarray:
+    """nersemble-074's mouth opening per frame, from the frames' pixels (not the detector's
+    lips), the mean over its three views (which agree on it, r 0.88-0.97)."""
+    video = data_root() / "data" / "nersemble-074-video"
+    per_view = []
+    for v in range(3):
+        out = []
+        for f in sorted(video.glob(f"view{v}_f*.png")):
+            image = np.asarray(load_image(f))
+            out.append(mouth_opening(image, detect_landmarks(image, model="mediapipe").points))
+        per_view.append(out)
+    return np.mean(per_view, axis=0)
 
 
 def test_three_views_with_the_cameras_of_a_build(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
@@ -219,7 +234,7 @@ def test_three_views_with_the_cameras_of_a_build(tmp_path: Path, capsys: pytest.
     assert main(["rig", str(root)]) == 0
     capsys.readouterr()
     cameras = root / "expressions" / "neutral" / "cameras.json"
-    opening = np.mean([_openings(v) for v in views], axis=0)
+    opening = _measured_opening()
     got = {}
     for label, extra in (("build", ["--cameras", str(cameras)]), ("guess", [])):
         out = tmp_path / f"{label}.csv"
