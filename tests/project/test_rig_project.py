@@ -161,6 +161,13 @@ def test_a_real_video_drives_the_rig(
     assert np.corrcoef(jaw, _measured_opening())[0, 1] >= MIN_JAW_CORRELATION
     assert main(["export", str(project), "-o", str(tmp_path / "take.glb"), "--take", str(out)]) == 0
     capsys.readouterr()
+    # Calibrated on a later frame (the last, the laugh settled): the frames before it wait and
+    # are solved in order; a negative frame is refused before any is read.
+    late = tmp_path / "late.csv"
+    assert main(["track", str(project), *map(str, frames), "-o", str(late), "--calibrate", "22"]) == 0
+    assert len(read_live_link_csv(late).times_s) == len(frames)
+    assert main(["track", str(project), *map(str, frames), "-o", str(late), "--calibrate", "-1"]) == 1
+    assert "calibrate_frame" in capsys.readouterr().err
     # The near-profile view, where the detector reads the shout's first frames as a closed
     # mouth: the photometric refinement follows the mouth all the same.
     profile = sorted((data_root() / "data" / "nersemble-074-video").glob("view0_f*.png"))

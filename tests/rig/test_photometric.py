@@ -115,3 +115,19 @@ def test_the_refinement_needs_its_samples_and_the_calibration_frame(
         tracker.calibrate(marks)
     with pytest.raises(InputError, match="images"):
         tracker.calibrate(marks, [np.zeros((320, 320, 3)), np.zeros((320, 320, 3))])  # two for one view
+    with pytest.raises(InputError, match="images"):
+        tracker.calibrate(marks, [np.zeros((100, 100, 3))])  # not the camera's size
+    with pytest.raises(InputError, match="photometric"):
+        TrackOptions(photometric=True)  # type: ignore[arg-type]
+    other = PersonalRig(transferred.names[:3], transferred.neutral, transferred.deltas[:3])
+    with pytest.raises(InputError, match="surface"):
+        RigTracker(other, ids, cam, options, surface=surf)
+    with pytest.raises(InputError, match="weight"):
+        PhotometricOptions(weight="much")  # type: ignore[arg-type]
+    # No sample seen (an image given only now, none at the calibration): the marks' solve stands.
+    plain = RigTracker(transferred, ids, cam)
+    plain.calibrate(marks)
+    blind = RigTracker(transferred, ids, cam, options, surface=surf)
+    blind.calibrate(marks, [None])
+    image = np.zeros((320, 320, 3))
+    np.testing.assert_allclose(blind.fit(marks, [image]).weights, plain.fit(marks).weights, atol=1e-12)

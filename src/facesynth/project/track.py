@@ -123,8 +123,9 @@ def track_frames(
 
     Args:
         views: per view, its frames ((H, W, 3) images of one size, in order; an iterator is
-            read once, the views side by side, never all in memory); frame k of every view is
-            one instant.
+            read once, the views side by side, never all in memory: with the photometric
+            refinement the frames before the calibration frame wait in memory until it comes);
+            frame k of every view is one instant.
         fps: the frames' rate (the take's times).
         focal_px: the cameras' focal length in pixels (default: each view's longer side).
         cameras: per view, a camera whose intrinsics (focal length, principal point) are the
@@ -135,8 +136,9 @@ def track_frames(
             0.78 to 0.95 on the actor's own rig (``benchmarks/accuracy_track.py``).
         calibrate_frame: the frame of a relaxed face that calibrates the neutral and places the
             views' cameras (every view must find the face there).
-        progress: called as ``progress(label, done, total)`` (while the marks are found, the
-            total is the frames read so far).
+        progress: called as ``progress("tracking", done, total)`` per frame read (the total
+            is the frames read so far; the frames before the calibration frame are solved when
+            it comes).
     Raises:
         ProjectError: no rig (run facesynth rig).
         InputError: no views or frames, views of different lengths, frames of different sizes
@@ -153,6 +155,8 @@ def track_frames(
         raise InputError(f"focal_px: expected a positive number of pixels, got {focal_px!r}")
     if not views:
         raise InputError("views: expected the frames of one view or more")
+    if not (isinstance(calibrate_frame, (int, np.integer)) and calibrate_frame >= 0):
+        raise InputError(f"calibrate_frame: expected a frame number (0 or more), got {calibrate_frame!r}")
     if cameras is not None and (
         len(cameras) != len(views) or not all(isinstance(c, Camera) for c in cameras)
     ):

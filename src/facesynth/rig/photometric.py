@@ -9,8 +9,8 @@ each is projected and the frame's grey level, blurred at a few scales, is kept a
 In a later frame the residual of a sample is its reference minus the blurred frame at its
 projection; its Jacobian is the blurred frame's gradient times the projection's derivative times
 ``d X / d (pose, weights)``, so the same Gauss-Newton step as the landmarks' carries both. A
-Cauchy weight damps samples whose look changed (teeth showing, a fold), and only samples facing
-the camera in both frames count. Coarse to fine (the largest blur first) widens the basin: the
+pseudo-Huber (L1-L2) weight damps samples whose look changed (teeth showing, a fold), and only
+samples facing the camera in both frames count. Coarse to fine (the largest blur first) widens the basin: the
 landmark solve lands within a few pixels.
 
 Why: the landmark detector under-reports expressions (on renders of a rig MediaPipe's marks move
@@ -43,8 +43,9 @@ class PhotometricOptions:
         blurs_px: the Gaussian blurs, coarse to fine.
         steps: Gauss-Newton steps at each blur.
         samples: surface samples over the face.
-        robust: the Cauchy scale of a sample's grey-level residual (0.02: a tenth of the
-            residuals at the open mouth's teeth count fully).
+        robust: the scale of the pseudo-Huber weight ``(1 + (r / robust)^2)^-1/2`` on a
+            sample's grey-level residual ``r`` (0.02 measured better than 0.05: the worst head
+            error 3.0 against 3.7 degrees on one rendered person).
         marks_weight: the marks' weight during the refinement (they hold the pose where the
             face's look changed).
         min_facing: the least cosine between a sample's normal and its ray to the camera.
@@ -59,17 +60,24 @@ class PhotometricOptions:
     min_facing: float = 0.3
 
     def __post_init__(self) -> None:
+        def number(v: object) -> bool:
+            return (
+                isinstance(v, (int, float, np.integer, np.floating))
+                and not isinstance(v, bool)
+                and bool(np.isfinite(v))
+            )
+
         for name in ("weight", "robust", "marks_weight"):
             v = getattr(self, name)
-            if not (np.isfinite(v) and v > 0):
+            if not (number(v) and v > 0):
                 raise InputError(f"{name}: expected a positive number, got {v!r}")
-        if not self.blurs_px or not all(np.isfinite(b) and b > 0 for b in self.blurs_px):
+        if not self.blurs_px or not all(number(b) and b > 0 for b in self.blurs_px):
             raise InputError(f"blurs_px: expected positive blurs, got {self.blurs_px!r}")
-        if not (isinstance(self.steps, int) and 1 <= self.steps <= 20):
-            raise InputError(f"steps: expected 1..20, got {self.steps!r}")
-        if not (isinstance(self.samples, int) and 100 <= self.samples <= 100_000):
-            raise InputError(f"samples: expected 100..100000, got {self.samples!r}")
-        if not (-1.0 <= self.min_facing < 1.0):
+        for name, lo, hi in (("steps", 1, 20), ("samples", 100, 100_000)):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, np.integer)) and not isinstance(v, bool) and lo <= v <= hi):
+                raise InputError(f"{name}: expected {lo}..{hi}, got {v!r}")
+        if not (number(self.min_facing) and -1.0 <= self.min_facing < 1.0):
             raise InputError(f"min_facing: expected a cosine in [-1, 1), got {self.min_facing!r}")
 
 
@@ -97,9 +105,16 @@ class SurfaceSamples:
         Raises:
             InputError: no triangle in the region.
         """
+        if not (isinstance(n, (int, np.integer)) and n > 0):
+            raise InputError(f"n: expected a positive number of samples, got {n!r}")
         T = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        ids = np.asarray(region, dtype=np.int64).reshape(-1)
+        if T.size == 0 or T.min() < 0 or T.max() >= rig.n_vertices:
+            raise InputError(f"triangles: expected vertex ids of the rig (0..{rig.n_vertices - 1})")
+        if ids.size and (ids.min() < 0 or ids.max() >= rig.n_vertices):
+            raise InputError(f"region: expected vertex ids of the rig (0..{rig.n_vertices - 1})")
         inside = np.zeros(rig.n_vertices, dtype=bool)
-        inside[np.asarray(region, dtype=np.int64)] = True
+        inside[ids] = True
         T = T[inside[T].all(axis=1)]
         if not len(T):
             raise InputError("region: no triangle has all its corners in it")

@@ -74,6 +74,8 @@ class TrackOptions:
     photometric: PhotometricOptions | None = None
 
     def __post_init__(self) -> None:
+        if self.photometric is not None and not isinstance(self.photometric, PhotometricOptions):
+            raise InputError(f"photometric: expected PhotometricOptions or None, got {self.photometric!r}")
         for name in ("ridge", "smooth"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0):
@@ -200,6 +202,11 @@ class RigTracker:
         self._pose_last: tuple[F64, F64] | None = None
         if self.options.photometric is not None and self.surface is None:
             raise InputError("surface: the photometric refinement needs the rig's surface samples")
+        if self.surface is not None and (
+            not isinstance(self.surface, SurfaceSamples)
+            or self.surface.deltas.shape[0] != len(self.rig.names)
+        ):
+            raise InputError("surface: expected SurfaceSamples drawn on this rig (SurfaceSamples.draw)")
         # Per view: each sample's reference grey level at each blur, and whether it was seen.
         self._photo_ref: list[list[F64]] = []
         self._photo_seen: list[NDArray[np.bool_]] = []
@@ -320,8 +327,8 @@ class RigTracker:
     ) -> tuple[F64, F64]:
         """View ``v``'s photometric rows at blur ``level``: per sample facing the camera (now and
         at the calibration), its reference grey level minus the frame's, and the frame's
-        gradient through the projection and the sample's motion; Cauchy-weighted, times the
-        term's weight (:mod:`facesynth.rig.photometric`)."""
+        gradient through the projection and the sample's motion; robustly weighted (pseudo-Huber),
+        times the term's weight (:mod:`facesynth.rig.photometric`)."""
         assert self.surface is not None
         assert self.options.photometric is not None
         po = self.options.photometric
@@ -344,7 +351,9 @@ class RigTracker:
             np.einsum("nj,njs->ns", gD, RB),
         ])  # fmt: skip
         r = self._photo_ref[v][level][keep] - sample_image(grey, px)
-        root = po.weight / np.sqrt(np.sqrt(1.0 + (r / po.robust) ** 2))  # sqrt of a Cauchy weight
+        # Rows times the square root of the weight (1 + (r / c)^2)^-1/2: a pseudo-Huber (L1-L2)
+        # loss, quadratic for small residuals and linear for large ones (teeth showing, a fold).
+        root = po.weight / np.sqrt(np.sqrt(1.0 + (r / po.robust) ** 2))
         return J * root[:, None], r * root
 
     def _refine(
@@ -363,10 +372,12 @@ class RigTracker:
                 scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
                 rows, res = [Jm * po.marks_weight], [rm * po.marks_weight]
                 for v, pyramid in enumerate(images):
-                    if pyramid is not None:
+                    if pyramid is not None and self._photo_seen[v].any():
                         Jp, rp = self._photo_rows(v, level, pyramid, R, t, w)
                         rows.append(Jp)
                         res.append(rp)
+                if sum(len(r) for r in res[1:]) == 0:
+                    return R, t, w, settled  # no sample seen: the marks' solve stands as it is
                 R, t, w, done = self._step(np.vstack(rows), np.concatenate(res), scale, R, t, w, w_last, True)
                 settled = settled and done
         return R, t, w, settled
@@ -390,9 +401,24 @@ class RigTracker:
         po = self.options.photometric
         if po is None or images is None:
             return None
-        if len(images) != self.n_views or any(im is not None and np.ndim(im) < 2 for im in images):
-            raise InputError(f"images: expected a sequence of one image a view ({self.n_views})")
-        return [None if im is None else grey_pyramid(im, po.blurs_px) for im in images]
+        views = list(images)
+        if len(views) != self.n_views:
+            raise InputError(
+                f"images: expected a sequence of one image a view ({self.n_views}), got {len(views)}"
+            )
+        out: list[list[tuple[F64, F64, F64]] | None] = []
+        for v, im in enumerate(views):
+            if im is None:
+                out.append(None)
+                continue
+            shape = np.shape(im)
+            cam = self._cams[v]
+            if len(shape) not in (2, 3) or tuple(shape[:2]) != (cam.height, cam.width):
+                raise InputError(
+                    f"images[{v}]: expected a {cam.width}x{cam.height} image (its camera's), got {shape}"
+                )
+            out.append(grey_pyramid(im, po.blurs_px))
+        return out
 
     def calibrate(self, points: ArrayLike, images: Sequence[NDArray[Any] | None] | None = None) -> float:
         """Take ``points`` ((L, 2), or (C, L, 2) for C views) as the neutral face: the marks'
