@@ -19,7 +19,7 @@ from facesynth.template import Template
 
 # Two shapes moving, the head turning 12 degrees, 320 px renders in the procedural skin.
 MOVING = ("jawOpen", "mouthSmile_L")
-# Measured: the marks alone 0.28 off (the detector under-reports), refined 0.07.
+# Measured: the marks alone 0.28 off (the detector under-reports), refined 0.05 (head 1.5 deg worst).
 REFINED_TOL = 0.12
 
 

@@ -9,8 +9,8 @@ each is projected and the frame's grey level, blurred at a few scales, is kept a
 In a later frame the residual of a sample is its reference minus the blurred frame at its
 projection; its Jacobian is the blurred frame's gradient times the projection's derivative times
 ``d X / d (pose, weights)``, so the same Gauss-Newton step as the landmarks' carries both. A
-pseudo-Huber (L1-L2) weight damps samples whose look changed (teeth showing, a fold), and only
-samples facing the camera in both frames count. Coarse to fine (the largest blur first) widens the basin: the
+Cauchy weight damps samples whose look changed (teeth showing, a fold), and only samples facing
+the camera in both frames count. Coarse to fine (the largest blur first) widens the basin: the
 landmark solve lands within a few pixels.
 
 Why: the landmark detector under-reports expressions (on renders of a rig MediaPipe's marks move
@@ -43,9 +43,13 @@ class PhotometricOptions:
         blurs_px: the Gaussian blurs, coarse to fine.
         steps: Gauss-Newton steps at each blur.
         samples: surface samples over the face.
-        robust: the scale of the pseudo-Huber weight ``(1 + (r / robust)^2)^-1/2`` on a
-            sample's grey-level residual ``r`` (0.02 measured better than 0.05: the worst head
-            error 3.0 against 3.7 degrees on one rendered person).
+        robust: the least scale ``c`` of the Cauchy weight ``1 / (1 + (r / c)^2)`` on a
+            sample's grey-level residual ``r`` (grey levels in [0, 1]).
+        robust_mads: ``c`` in the residuals' median absolute deviations (each view, each step;
+            3.5 = 2.385 standard deviations, Cauchy's usual constant). Measured on three
+            rendered people, the head's worst frame: a fixed c of 0.02 0.73-1.88 degrees, 0.005
+            0.57-0.80 (but nersemble-074's near-profile jawOpen r 0.88 -> 0.75), this 0.47-0.78
+            with the real take's figures kept (a pseudo-Huber weight at 0.02: 1.13-2.30).
         marks_weight: the marks' weight during the refinement (they hold the pose where the
             face's look changed).
         min_facing: the least cosine between a sample's normal and its ray to the camera.
@@ -55,7 +59,8 @@ class PhotometricOptions:
     blurs_px: tuple[float, ...] = (4.0, 2.0, 1.0)
     steps: int = 4
     samples: int = 4000
-    robust: float = 0.02
+    robust: float = 0.003
+    robust_mads: float = 3.5
     marks_weight: float = 0.3
     min_facing: float = 0.3
 
@@ -67,7 +72,7 @@ class PhotometricOptions:
                 and bool(np.isfinite(v))
             )
 
-        for name in ("weight", "robust", "marks_weight"):
+        for name in ("weight", "robust", "robust_mads", "marks_weight"):
             v = getattr(self, name)
             if not (number(v) and v > 0):
                 raise InputError(f"{name}: expected a positive number, got {v!r}")

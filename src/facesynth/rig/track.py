@@ -327,8 +327,8 @@ class RigTracker:
     ) -> tuple[F64, F64]:
         """View ``v``'s photometric rows at blur ``level``: per sample facing the camera (now and
         at the calibration), its reference grey level minus the frame's, and the frame's
-        gradient through the projection and the sample's motion; robustly weighted (pseudo-Huber),
-        times the term's weight (:mod:`facesynth.rig.photometric`)."""
+        gradient through the projection and the sample's motion; Cauchy-weighted, times the
+        term's weight (:mod:`facesynth.rig.photometric`)."""
         assert self.surface is not None
         assert self.options.photometric is not None
         po = self.options.photometric
@@ -351,9 +351,12 @@ class RigTracker:
             np.einsum("nj,njs->ns", gD, RB),
         ])  # fmt: skip
         r = self._photo_ref[v][level][keep] - sample_image(grey, px)
-        # Rows times the square root of the weight (1 + (r / c)^2)^-1/2: a pseudo-Huber (L1-L2)
-        # loss, quadratic for small residuals and linear for large ones (teeth showing, a fold).
-        root = po.weight / np.sqrt(np.sqrt(1.0 + (r / po.robust) ** 2))
+        # Rows times the square root of the Cauchy weight 1 / (1 + (r / c)^2): a residual far
+        # past c (teeth showing, a fold) hardly counts. c follows the residuals' spread (their
+        # median absolute deviation), floored: tight on a render, looser on a real take.
+        spread = float(np.median(np.abs(r - np.median(r))))
+        c = max(po.robust, po.robust_mads * spread)
+        root = po.weight / np.sqrt(1.0 + (r / c) ** 2)
         return J * root[:, None], r * root
 
     def _refine(
