@@ -10,7 +10,7 @@ from PIL import Image
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
-from facesynth.images import Photo, exif_focal_px, image_size, load_image
+from facesynth.images import Photo, exif_focal_px, image_size, load_image, unit_range
 from facesynth.paths import data_root
 
 
@@ -53,3 +53,11 @@ def test_a_photo_must_match_its_camera_size() -> None:
     assert photo.image.shape == (30, 40, 3)
     with pytest.raises(InputError, match=r"photo 'front': the image is 30x40 but its camera is 40x30"):
         Photo("front", camera, np.zeros((40, 30, 3), dtype=np.float32))
+
+
+def test_unit_range_scales_integers_by_their_type() -> None:
+    assert unit_range(np.array([0, 255], dtype=np.uint8)).tolist() == [0.0, 1.0]
+    assert unit_range(np.array([65535], dtype=np.uint16)).tolist() == [1.0]
+    half = np.array([0.5], dtype=np.float32)
+    assert unit_range(half).tolist() == [0.5]
+    assert unit_range(half).dtype == np.float64

@@ -21,6 +21,7 @@ __all__ = [
     "NoFaceError",
     "NotFoundError",
     "ProjectError",
+    "StaleRigError",
     "TemplateError",
 ]
 
@@ -75,6 +76,10 @@ class ProjectError(InputError):
 
 class NotFoundError(ProjectError):
     """Something a request names (an expression, a camera view) is not in the project."""
+
+
+class StaleRigError(ProjectError):
+    """A project's rig was made from an earlier build of its neutral (make the rig again)."""
 
 
 class MissingDependencyError(FacesynthError):

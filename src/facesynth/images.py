@@ -28,6 +28,7 @@ __all__ = [
     "image_size",
     "load_image",
     "save_image",
+    "unit_range",
 ]
 
 # Largest photograph facesynth reads (pixels): 50 MP is beyond nearly every camera a face is
@@ -130,6 +131,16 @@ def exif_focal_px(path: str | os.PathLike[str]) -> float | None:
     except (TypeError, ValueError, ZeroDivisionError):
         return None
     return None
+
+
+def unit_range(image: ArrayLike) -> NDArray[np.float64]:
+    """``image`` as float64 in [0, 1] units: an integer image over its type's largest value
+    (255 for uint8, 65535 for uint16), a float one as it is."""
+    a = np.asarray(image)
+    out = a.astype(np.float64)
+    if a.dtype.kind in "ui":
+        out /= float(np.iinfo(a.dtype).max)
+    return out
 
 
 def load_image(path: str | os.PathLike[str], *, apply_exif: bool = True) -> F32:

@@ -57,20 +57,15 @@ import * as fs from '/facesynth-gltf.js';
 window.fs = fs;
 window.THREE = THREE;
 window.GLTFLoader = GLTFLoader;
-window.gltf = await new GLTFLoader().loadAsync('/model.glb');
-document.body.dataset.ready = 'yes';
-</script></body></html>"""
-
-RENDER = """async ([size, view, proj, weights, variant]) => {
-  const THREE = window.THREE, gltf = window.gltf;
-  if (variant) await window.fs.selectVariant(gltf, variant);
-  else await window.fs.blendExpressions(gltf, weights, THREE);
+// The scene of a loaded glTF drawn from a camera given as three.js matrices (column-major):
+// the picture's RGBA bytes, base64.
+window.draw = (root, size, view, proj) => {
   const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
   renderer.setPixelRatio(1);
   renderer.setSize(size, size);
   renderer.setClearColor(0x000000, 1);
   const scene = new THREE.Scene();
-  scene.add(gltf.scene);
+  scene.add(root);
   scene.add(new THREE.AmbientLight(0xffffff, 3));
   const camera = new THREE.Camera();
   camera.matrixAutoUpdate = false;
@@ -84,12 +79,23 @@ RENDER = """async ([size, view, proj, weights, variant]) => {
   const gl = renderer.getContext();
   const px = new Uint8Array(size * size * 4);
   gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
-  const names = [];
-  gltf.scene.traverse((o) => { if (o.isMesh) names.push(o.material.name); });
   let s = '';
   for (let i = 0; i < px.length; i += 32768) s += String.fromCharCode(...px.subarray(i, i + 32768));
   renderer.dispose();
-  return [btoa(s), names];
+  return btoa(s);
+};
+window.gltf = await new GLTFLoader().loadAsync('/model.glb');
+document.body.dataset.ready = 'yes';
+</script></body></html>"""
+
+RENDER = """async ([size, view, proj, weights, variant]) => {
+  const THREE = window.THREE, gltf = window.gltf;
+  if (variant) await window.fs.selectVariant(gltf, variant);
+  else await window.fs.blendExpressions(gltf, weights, THREE);
+  const picture = window.draw(gltf.scene, size, view, proj);
+  const names = [];
+  gltf.scene.traverse((o) => { if (o.isMesh) names.push(o.material.name); });
+  return [picture, names];
 }"""
 
 
@@ -106,31 +112,10 @@ PLAY_RIG = """async ([size, view, proj, t]) => {
   mixer.clipAction(gltf.animations[0]).play();
   mixer.setTime(t);
   gltf.scene.updateMatrixWorld(true);
-  const renderer = new THREE.WebGLRenderer({ antialias: false, preserveDrawingBuffer: true });
-  renderer.setPixelRatio(1);
-  renderer.setSize(size, size);
-  renderer.setClearColor(0x000000, 1);
-  const scene = new THREE.Scene();
-  scene.add(gltf.scene);
-  scene.add(new THREE.AmbientLight(0xffffff, 3));
-  const camera = new THREE.Camera();
-  camera.matrixAutoUpdate = false;
-  camera.matrixWorldAutoUpdate = false;
-  camera.matrixWorldInverse.fromArray(view);
-  camera.matrix.copy(camera.matrixWorldInverse).invert();
-  camera.matrixWorld.copy(camera.matrix);
-  camera.projectionMatrix.fromArray(proj);
-  camera.projectionMatrixInverse.copy(camera.projectionMatrix).invert();
-  renderer.render(scene, camera);
-  const gl = renderer.getContext();
-  const px = new Uint8Array(size * size * 4);
-  gl.readPixels(0, 0, size, size, gl.RGBA, gl.UNSIGNED_BYTE, px);
+  const picture = window.draw(gltf.scene, size, view, proj);
   const targets = [];
   gltf.scene.traverse((o) => { if (o.isMesh) targets.push(Object.keys(o.morphTargetDictionary || {})); });
-  let s = '';
-  for (let i = 0; i < px.length; i += 32768) s += String.fromCharCode(...px.subarray(i, i + 32768));
-  renderer.dispose();
-  return [btoa(s), targets];
+  return [picture, targets];
 }"""
 # The take written into the rig's GLB: ARKit weights at 10 samples a second.
 TAKE_TIMES = np.linspace(0.0, 0.9, 10)

@@ -24,6 +24,12 @@ ACTIVE = ("jawOpen", "mouthSmile_L", "mouthSmile_R", "eyeBlink_L", "browInnerUp_
 FACING = np.diag([1.0, -1.0, -1.0])
 
 
+def _active_error(rig: PersonalRig, weights: np.ndarray, truth: dict[str, float]) -> float:
+    """The mean absolute weight error over the moving shapes."""
+    got = dict(zip(rig.names, weights, strict=True))
+    return float(np.mean([abs(got[n] - truth.get(n, 0.0)) for n in ACTIVE]))
+
+
 def _sequence(n: int) -> tuple[list[dict[str, float]], list[np.ndarray]]:
     t = np.linspace(0.0, 1.0, n)
     weights = []
@@ -53,8 +59,7 @@ def test_known_weights_and_head_motion_come_back(transferred: PersonalRig, templ
             assert tracker.calibrate(marks) < 2 * NOISE_PX  # the neutral: nothing to take off
             continue
         fit = tracker.fit(marks)
-        got = dict(zip(transferred.names, fit.weights, strict=True))
-        errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
+        errors.append(_active_error(transferred, fit.weights, w))
         angles.append(rotation_angle_deg(fit.R, R))
         assert fit.rms_px < 3 * NOISE_PX
     assert np.mean(errors) < WEIGHT_TOL
@@ -136,8 +141,7 @@ def test_several_views_give_the_weights_and_the_head_back(
         fit = tracker.fit(marks)
         assert fit.view_rms_px.shape == (3,)
         assert np.isnan(fit.view_rms_px[2]) == (k == 10)
-        got = dict(zip(transferred.names, fit.weights, strict=True))
-        errors.append(np.mean([abs(got[n] - w.get(n, 0.0)) for n in ACTIVE]))
+        errors.append(_active_error(transferred, fit.weights, w))
         angles.append(rotation_angle_deg(fit.R, R_head))
         assert fit.rms_px < 3 * NOISE_PX
     assert np.mean(errors) < WEIGHT_TOL

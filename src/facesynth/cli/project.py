@@ -204,20 +204,17 @@ def _rig_targets(project: Any, subject: Any, *, needed: bool) -> dict[str, Any] 
     """The project's rig as ARKit-named morph targets (None without a rig). A rig made from an
     earlier build of the neutral is left out with a warning, or refused when ``needed`` (a
     take to play)."""
+    from facesynth.errors import StaleRigError
+    from facesynth.rig.io import load_current_rig
 
-    from facesynth.rig import load_rig
-    from facesynth.rig.io import RIG_FILE
-
-    if not (project.files.rig / RIG_FILE).is_file():
-        return None
-    rig = load_rig(project.files.rig)
-    if not rig.made_from(subject.expressions[subject.neutral].vertices):
-        message = f"{project.files.rig}: the rig was made from an earlier build of the neutral"
+    try:
+        rig = load_current_rig(project.files.rig, subject.expressions[subject.neutral].vertices)
+    except StaleRigError as exc:
         if needed:
-            raise InputError(f"{message} (run facesynth rig again)")
-        print(f"facesynth export: warning: {message}; left out (run facesynth rig again)", file=sys.stderr)
+            raise
+        print(f"facesynth export: warning: {exc}; left out", file=sys.stderr)
         return None
-    return rig.arkit_deltas()
+    return None if rig is None else rig.arkit_deltas()
 
 
 def _cmd_export(args: argparse.Namespace) -> int:

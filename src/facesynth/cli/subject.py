@@ -85,21 +85,15 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     subject = load_subject(args.subject)
     rig = None
     if timeline.tracks.get("rig"):
-        from facesynth.rig import load_rig
-        from facesynth.rig.io import RIG_FILE
+        from facesynth.rig.io import load_current_rig
 
         # A project's rig lies beside its subject (PROJECT/rig beside PROJECT/subject).
         folder = Path(args.rig) if args.rig else Path(args.subject).resolve().parent / "rig"
-        if not (folder / RIG_FILE).is_file():
+        rig = load_current_rig(folder, subject.expressions[subject.neutral].vertices)
+        if rig is None:
             raise InputError(
                 f"--rig: the timeline has a rig track and {folder} holds no rig (run facesynth rig, "
                 "or give --rig)"
-            )
-        rig = load_rig(folder)
-        if not rig.made_from(subject.expressions[subject.neutral].vertices):
-            raise InputError(
-                f"--rig: {folder} was made from an earlier build of the subject's neutral (run "
-                "facesynth rig again)"
             )
     fps = args.fps or timeline.fps
     n = len(timeline.frame_times(fps))

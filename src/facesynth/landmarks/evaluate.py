@@ -11,6 +11,7 @@ from numpy.typing import ArrayLike
 
 from facesynth.checks import as_array
 from facesynth.errors import FormatError, InputError
+from facesynth.images import unit_range
 from facesynth.typing import F64
 
 __all__ = ["mouth_opening", "nme", "read_pts"]
@@ -70,9 +71,7 @@ def mouth_opening(image: ArrayLike, points: ArrayLike) -> float:
     img = np.asarray(image)
     if img.ndim != 3 or img.shape[2] < 3:
         raise InputError(f"image: expected (H, W, 3), got {img.shape}")
-    rgb = img[..., :3].astype(np.float64)
-    if img.dtype.kind in "ui":
-        rgb /= float(np.iinfo(img.dtype).max)
+    rgb = unit_range(img[..., :3])
     p = as_array(points, "points", (68, 2), finite=True)
     eyes = float(np.linalg.norm(p[36:42].mean(axis=0) - p[42:48].mean(axis=0)))
     if eyes < 1.0:

@@ -16,10 +16,11 @@ from numpy.typing import NDArray
 
 from facesynth.camera import Camera
 from facesynth.errors import DetectionError, InputError, ProjectError
+from facesynth.images import unit_range
 from facesynth.project.model import load_project
 from facesynth.rig import Take, ict_weights_to_arkit, load_rig, write_live_link_csv
 from facesynth.rig.arkit import ARKIT_NAMES
-from facesynth.rig.io import RIG_FILE
+from facesynth.rig.io import RIG_FILE, load_current_rig
 from facesynth.rig.livelink import DEFAULT_FPS
 from facesynth.rig.model import PersonalRig
 from facesynth.rig.photometric import SurfaceSamples
@@ -339,12 +340,10 @@ def side_by_side(
     project = load_project(root)
     if len(views) != len(report.cameras):
         raise InputError(f"views: the take was tracked from {len(report.cameras)}, got {len(views)}")
-    rig = load_rig(project.files.rig)
     subject = load_subject(project.files.subject)
-    if not rig.made_from(subject.expressions[subject.neutral].vertices):
-        raise ProjectError(
-            f"{project.files.rig}: made from an earlier build of the neutral (run facesynth rig again)"
-        )
+    rig = load_current_rig(project.files.rig, subject.expressions[subject.neutral].vertices)
+    if rig is None:
+        raise ProjectError(f"{project.root}: no rig yet (run facesynth rig first)")
     mesh = TexturedMesh.from_template(load_template())
     n = len(report.weights)
     iterators = [iter(v) for v in views]
@@ -354,12 +353,7 @@ def side_by_side(
             frame = next(it, None)
             if frame is None:
                 raise InputError(f"views: view {v} has {k} frames, the take {n}")
-            raw = _rgb(frame)
-            image = (
-                raw / float(np.iinfo(raw.dtype).max)
-                if raw.dtype.kind in "ui"
-                else np.asarray(raw, dtype=np.float64)
-            )
+            image = unit_range(_rgb(frame))
             drawn = render_rig(
                 report.cameras[v], rig, report.weights[k], subject, mesh,
                 head=(report.head_R[k], report.head_t[k]), supersample=supersample, background=0.15,

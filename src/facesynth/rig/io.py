@@ -22,13 +22,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
-from facesynth.errors import FormatError, InputError
+from facesynth.errors import FormatError, InputError, StaleRigError
 from facesynth.fileio import atomic_write_bytes, atomic_write_json, read_versioned_json
 from facesynth.rig.arkit import ARKIT_ONLY, ict_to_arkit
 from facesynth.rig.model import EYE_LOOK_DEG, PersonalRig
 
-__all__ = ["RIG_ARRAYS_STEM", "RIG_FILE", "RIG_FORMAT", "load_rig", "save_rig"]
+__all__ = ["RIG_ARRAYS_STEM", "RIG_FILE", "RIG_FORMAT", "load_current_rig", "load_rig", "save_rig"]
 
 RIG_FORMAT = "facesynth/rig@1"
 RIG_FILE = "rig.json"
@@ -115,3 +116,21 @@ def load_rig(folder: str | os.PathLike[str]) -> PersonalRig:
         )
     except (InputError, TypeError, ValueError, AttributeError) as exc:
         raise FormatError(f"{path}: not a rig this facesynth reads ({exc})") from None
+
+
+def load_current_rig(folder: str | os.PathLike[str], neutral: ArrayLike) -> PersonalRig | None:
+    """The rig in ``folder`` if it was made from this ``neutral`` (V, 3); None when the folder
+    holds no rig.
+
+    Raises:
+        StaleRigError: the rig was made from an earlier build of the neutral.
+        FormatError: the rig's files are damaged.
+    """
+    if not (Path(folder) / RIG_FILE).is_file():
+        return None
+    rig = load_rig(folder)
+    if not rig.made_from(neutral):
+        raise StaleRigError(
+            f"{folder}: the rig was made from an earlier build of the neutral (run facesynth rig again)"
+        )
+    return rig

@@ -26,6 +26,7 @@ from numpy.typing import ArrayLike
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
+from facesynth.images import unit_range
 from facesynth.rig.model import PersonalRig
 from facesynth.typing import F64
 
@@ -140,15 +141,13 @@ def grey_pyramid(image: ArrayLike, blurs_px: tuple[float, ...]) -> list[tuple[F6
     """Per blur: the grey image (H, W) in [0, 1] blurred, and its x and y gradients."""
     from scipy.ndimage import gaussian_filter
 
-    a = np.asarray(image)
+    a = unit_range(image)
     if a.ndim == 3:
-        grey = a[..., :3].astype(np.float64).mean(axis=2)
+        grey = a[..., :3].mean(axis=2)
     elif a.ndim == 2:
-        grey = a.astype(np.float64)
+        grey = a
     else:
         raise InputError(f"image: expected (H, W) or (H, W, 3), got {a.shape}")
-    if a.dtype.kind in "ui":
-        grey /= float(np.iinfo(a.dtype).max)
     out = []
     for s in blurs_px:
         g = gaussian_filter(grey, s)

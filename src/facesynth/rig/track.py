@@ -125,6 +125,14 @@ def _intrinsics(camera: Camera) -> F64:
     return np.array([[camera.f, 0.0, camera.cx], [0.0, camera.f, camera.cy], [0.0, 0.0, 1.0]])
 
 
+def _landmark_ids(rig: PersonalRig, landmark_vertices: ArrayLike) -> NDArray[np.int64]:
+    """(L,) the marks' vertex ids, checked: 6 or more, all the rig's."""
+    ids = np.asarray(landmark_vertices, dtype=np.int64).reshape(-1)
+    if ids.size < 6 or ids.min() < 0 or ids.max() >= rig.n_vertices:
+        raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
+    return ids
+
+
 def place_cameras(
     rig: PersonalRig, landmark_vertices: ArrayLike, cameras: Sequence[Camera], points: ArrayLike
 ) -> list[Camera]:
@@ -137,9 +145,7 @@ def place_cameras(
         InputError: ``points`` not (C, L, 2) for the C cameras.
         DegenerateDataError: a view with fewer than 6 marks.
     """
-    ids = np.asarray(landmark_vertices, dtype=np.int64).reshape(-1)
-    if ids.size < 6 or ids.min() < 0 or ids.max() >= rig.n_vertices:
-        raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
+    ids = _landmark_ids(rig, landmark_vertices)
     if not cameras or not all(isinstance(c, Camera) for c in cameras):
         raise InputError("cameras: expected a non-empty sequence of Cameras")
     p = as_array(points, "points", (len(cameras), len(ids), 2))
@@ -179,9 +185,7 @@ class RigTracker:
     surface: SurfaceSamples | None = None
 
     def __post_init__(self) -> None:
-        ids = np.asarray(self.landmark_vertices, dtype=np.int64).reshape(-1)
-        if ids.size < 6 or ids.min() < 0 or ids.max() >= self.rig.n_vertices:
-            raise InputError(f"landmark_vertices: expected 6 or more vertex ids of the rig, got {ids.size}")
+        ids = _landmark_ids(self.rig, self.landmark_vertices)
         self.landmark_vertices = ids
         if isinstance(self.camera, Camera):
             cams = [self.camera]

@@ -362,12 +362,14 @@ def _export(root: Path, kind: str, size: int, job: Job) -> dict[str, object]:
     rig = None
     if timeline is not None and timeline.tracks.get("rig"):
         # A take plays on the person's rig: the current one (made from this neutral) only.
-        from facesynth.rig import load_rig
-        from facesynth.rig.io import RIG_FILE
+        from facesynth.errors import StaleRigError
+        from facesynth.rig.io import load_current_rig
 
-        if (files.rig / RIG_FILE).is_file():
-            rig = load_rig(files.rig)
-        if rig is None or not rig.made_from(subject.expressions[subject.neutral].vertices):
+        try:
+            rig = load_current_rig(files.rig, subject.expressions[subject.neutral].vertices)
+        except StaleRigError:
+            rig = None
+        if rig is None:
             raise InputError(
                 "export: the timeline is a take; it needs the project's current rig (run facesynth rig)"
             )

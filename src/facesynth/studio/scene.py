@@ -103,9 +103,9 @@ class SceneCache:
     def rig(self) -> Any:
         """The project's rig (:class:`facesynth.rig.PersonalRig`), or None before ``facesynth
         rig`` or when it was made from an earlier build of the neutral (stale)."""
+        from facesynth.errors import StaleRigError
         from facesynth.expression.io import SUBJECT_FILE
-        from facesynth.rig import load_rig
-        from facesynth.rig.io import RIG_FILE
+        from facesynth.rig.io import RIG_FILE, load_current_rig
 
         files = ProjectFiles(self.root)
         path = files.rig / RIG_FILE
@@ -114,8 +114,10 @@ class SceneCache:
         subject = self.subject()
 
         def build() -> Any:
-            rig = load_rig(files.rig)
-            return rig if rig.made_from(subject.expressions[subject.neutral].vertices) else None
+            try:
+                return load_current_rig(files.rig, subject.expressions[subject.neutral].vertices)
+            except StaleRigError:
+                return None
 
         return self._cached("rig", [path, files.subject / SUBJECT_FILE], build)
 
