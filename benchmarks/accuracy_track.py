@@ -245,13 +245,15 @@ def main() -> None:
             return cv2.copyMakeBorder(g, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_REPLICATE)
 
         for label, fr in (("video size", frames), ("640x480", [vga(f) for f in frames])):
-            rep = track_frames(other, [fr], fps=10.0)
-            n = len(fr)
-            d, s = 1000 * rep.seconds_detect / n, 1000 * rep.seconds_solve / n
-            print(
-                f"  {label} ({fr[0].shape[1]}x{fr[0].shape[0]}): detector {d:.1f} ms, rig solve {s:.1f} ms, "
-                f"{1000 / (d + s):.1f} frames/s (solve {s / d:.2f}x the detector's cost)"
-            )
+            for how, opts in (("marks alone", None), ("marks + photometric", PHOTOMETRIC)):
+                rep = track_frames(other, [fr], fps=10.0, options=opts)
+                n = len(fr)
+                d, s = 1000 * rep.seconds_detect / n, 1000 * rep.seconds_solve / n
+                print(
+                    f"  {label} ({fr[0].shape[1]}x{fr[0].shape[0]}), {how}: detector {d:.1f} ms, "
+                    f"rig solve {s:.1f} ms, {1000 / (d + s):.1f} frames/s (solve {s / d:.2f}x the "
+                    "detector's cost)"
+                )
 
 
 if __name__ == "__main__":

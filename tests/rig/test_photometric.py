@@ -6,14 +6,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from facesynth.camera import Camera
 from facesynth.errors import InputError
 from facesynth.expression import synthetic_subject
 from facesynth.landmarks import detect_landmarks
 from facesynth.render import TexturedMesh, render_textured
 from facesynth.rig import PersonalRig, build_rig
-from facesynth.rig.photometric import PhotometricOptions, SurfaceSamples, grey_pyramid, sample_image
+from facesynth.rig._photo_kernel import photo_rows
+from facesynth.rig.photometric import (
+    PhotometricOptions,
+    SurfaceSamples,
+    facing_cosines,
+    grey_pyramid,
+    sample_image,
+)
 from facesynth.rig.track import RigTracker, TrackOptions
-from facesynth.rotation import rotation_angle_deg
+from facesynth.rotation import rodrigues, rotation_angle_deg, skew
 from facesynth.synth.scan import lps_camera
 from facesynth.template import Template
 
@@ -52,6 +60,16 @@ def test_the_grey_pyramid_and_sampling() -> None:
     assert sample_image(grey, np.array([[29.5, 20.0]]))[0] == pytest.approx(0.5, abs=0.05)
     with pytest.raises(InputError, match="image"):
         grey_pyramid(np.zeros(5), (1.0,))
+    # A window holds the whole image's values away from its inner edges (4 blurs), and at an
+    # edge it shares with the image.
+    noise = np.random.default_rng(0).random((60, 80, 3))
+    (whole,) = grey_pyramid(noise, (2.0,))
+    (part,) = grey_pyramid(noise, (2.0,), window=(0, 10, 50, 60))
+    for a, b in zip(part, whole, strict=True):
+        assert a.shape == (50, 50)
+        np.testing.assert_allclose(a[9:, :41], b[19:, :41], atol=1e-12)
+    with pytest.raises(InputError, match="window"):
+        grey_pyramid(noise, (2.0,), window=(0, 0, 81, 10))
     with pytest.raises(InputError, match="blurs_px"):
         PhotometricOptions(blurs_px=())
     with pytest.raises(InputError, match="samples"):
@@ -131,3 +149,95 @@ def test_the_refinement_needs_its_samples_and_the_calibration_frame(
     blind.calibrate(marks, [None])
     image = np.zeros((320, 320, 3))
     np.testing.assert_allclose(blind.fit(marks, [image]).weights, plain.fit(marks).weights, atol=1e-12)
+
+
+def _sloped_image(H: int, W: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """An affine grey image and its gradients: bilinear sampling reproduces it exactly, so a
+    finite difference of the sampled grey level is the chain rule's own value."""
+    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
+    grey = 0.2 + 0.002 * x - 0.0013 * y
+    return grey, np.full((H, W), 0.002), np.full((H, W), -0.0013)
+
+
+def _wavy_image(H: int, W: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A smooth grey image whose gradient varies, and its exact gradients."""
+    y, x = np.mgrid[0:H, 0:W].astype(np.float64)
+    grey = 0.5 + 0.25 * np.sin(x / 9.0) * np.cos(y / 13.0)
+    gx = 0.25 / 9.0 * np.cos(x / 9.0) * np.cos(y / 13.0)
+    gy = -0.25 / 13.0 * np.sin(x / 9.0) * np.sin(y / 13.0)
+    return grey, gx, gy
+
+
+Images = tuple[np.ndarray, np.ndarray, np.ndarray]
+Rows = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _numpy_rows(surf: SurfaceSamples, cam: Camera, R: np.ndarray, t: np.ndarray, w: np.ndarray,
+                images: Images, ref: np.ndarray, seen: np.ndarray, min_facing: float) -> Rows:  # fmt: skip
+    """The photometric rows written plainly in NumPy (the compiled kernel's reference)."""
+    X = surf.points + np.tensordot(w, surf.deltas, axes=1)
+    keep = seen & (facing_cosines(surf, cam, R, t, X) > min_facing)
+    Xw = X[keep] @ R.T + t
+    c = Xw @ cam.R.T + cam.t
+    z = c[:, 2]
+    px = np.stack([cam.f * c[:, 0] / z + cam.cx, cam.f * c[:, 1] / z + cam.cy], axis=1)
+    D = np.zeros((len(c), 2, 3))
+    D[:, 0, 0] = D[:, 1, 1] = cam.f / z
+    D[:, 0, 2] = -cam.f * c[:, 0] / z**2
+    D[:, 1, 2] = -cam.f * c[:, 1] / z**2
+    grey, gx, gy = images
+    g = np.stack([sample_image(gx, px), sample_image(gy, px)], axis=1)
+    gD = np.einsum("ni,nij->nj", g, D @ cam.R)
+    RB = (surf.deltas[:, keep] @ R.T).transpose(1, 2, 0)
+    J = np.hstack([
+        np.einsum("nj,njk->nk", gD, -skew(Xw - t)), gD, np.einsum("nj,njs->ns", gD, RB),
+    ])  # fmt: skip
+    return J, ref[keep] - sample_image(grey, px), np.flatnonzero(keep)
+
+
+def _kernel_rows(surf: SurfaceSamples, cam: Camera, R: np.ndarray, t: np.ndarray, w: np.ndarray,
+                 images: Images, ref: np.ndarray, seen: np.ndarray, min_facing: float) -> Rows:  # fmt: skip
+    N, S = len(surf.points), len(w)
+    J, r, which = np.empty((N, 6 + S)), np.empty(N), np.empty(N, dtype=np.int64)
+    n = photo_rows(
+        surf.points, np.ascontiguousarray(surf.deltas.transpose(1, 2, 0)), surf.normals, w, R, t,
+        cam.R, cam.t, cam.f, cam.cx, cam.cy, *images, ref, seen, min_facing, J, r, which,
+    )  # fmt: skip
+    return J[:n], r[:n], which[:n]
+
+
+def test_the_compiled_rows_are_the_residuals_derivatives(
+    template: Template, transferred: PersonalRig
+) -> None:
+    surf = SurfaceSamples.draw(transferred, template.triangles, template.region("narrow_face"), 400, seed=2)
+    cam = lps_camera(15.0, -5.0, 320)
+    R = rodrigues([0.1, -0.2, 0.05])  # the head about the scan camera's world frame
+    t = np.array([0.5, -0.3, 2.0])
+    rng = np.random.default_rng(4)
+    S = len(transferred.names)
+    w = np.where(rng.random(S) < 0.3, rng.random(S), 0.0)
+    ref = rng.random(len(surf.points))
+    seen = rng.random(len(surf.points)) < 0.9
+    wavy = _wavy_image(cam.height, cam.width)
+    J, r, which = _kernel_rows(surf, cam, R, t, w, wavy, ref, seen, 0.3)
+    assert 100 < len(r) < len(surf.points)
+    J_np, r_np, which_np = _numpy_rows(surf, cam, R, t, w, wavy, ref, seen, 0.3)
+    np.testing.assert_array_equal(which, which_np)
+    np.testing.assert_allclose(r, r_np, atol=1e-12)
+    np.testing.assert_allclose(J, J_np, rtol=1e-9, atol=1e-12)
+    images = _sloped_image(cam.height, cam.width)
+    J, r, which = _kernel_rows(surf, cam, R, t, w, images, ref, seen, 0.3)
+    # Central differences of the grey level (ref - r) over each unknown, on the same samples.
+    step = 1e-6
+    for k in (0, 1, 2, 3, 4, 5, 6 + transferred.names.index("jawOpen"), 6 + int(np.argmax(w))):
+        x = np.zeros(6 + S)
+        x[k] = step
+        looks = []
+        for sign in (1.0, -1.0):
+            d = sign * x
+            Rk, tk, wk = rodrigues(d[:3]) @ R, t + d[3:6], w + d[6:]
+            everyone = np.ones(len(surf.points), dtype=bool)
+            _, rk, wh = _kernel_rows(surf, cam, Rk, tk, wk, images, ref, everyone, -1.0)
+            looks.append((ref[wh] - rk)[which])
+        fd = (looks[0] - looks[1]) / (2 * step)
+        np.testing.assert_allclose(J[:, k], fd, rtol=1e-5, atol=1e-6 * np.abs(fd).max())

@@ -35,6 +35,7 @@ from numpy.typing import ArrayLike, NDArray
 from facesynth.camera import Camera
 from facesynth.checks import as_array
 from facesynth.errors import DegenerateDataError, InputError
+from facesynth.rig._photo_kernel import photo_rows
 from facesynth.rig._qp_kernel import solve_box_qp
 from facesynth.rig.model import PersonalRig
 from facesynth.rig.photometric import (
@@ -82,6 +83,15 @@ class TrackOptions:
                 raise InputError(f"{name}: expected a non-negative number, got {v!r}")
         if not (isinstance(self.rounds, int) and 1 <= self.rounds <= 20):
             raise InputError(f"rounds: expected 1..20, got {self.rounds!r}")
+
+
+@dataclass(frozen=True, eq=False)
+class _Window:
+    """A frame's grey levels, per blur (grey, d/dx, d/dy), over a window whose top-left pixel
+    is ``origin`` (x, y) in the frame."""
+
+    levels: list[tuple[F64, F64, F64]]
+    origin: tuple[int, int]
 
 
 @dataclass(frozen=True)
@@ -214,6 +224,16 @@ class RigTracker:
         # Per view: each sample's reference grey level at each blur, and whether it was seen.
         self._photo_ref: list[list[F64]] = []
         self._photo_seen: list[NDArray[np.bool_]] = []
+        if self.surface is not None:
+            # The samples as the compiled rows read them (each sample's motion contiguous),
+            # and the rows' buffers.
+            n_samples, S = len(self.surface.points), len(self.rig.names)
+            self._surf_points = np.ascontiguousarray(self.surface.points, dtype=np.float64)
+            self._surf_deltas = np.ascontiguousarray(self.surface.deltas.transpose(1, 2, 0), dtype=np.float64)
+            self._surf_normals = np.ascontiguousarray(self.surface.normals, dtype=np.float64)
+            self._rows = np.empty((n_samples, 6 + S))
+            self._res = np.empty(n_samples)
+            self._which = np.empty(n_samples, dtype=np.int64)
 
     @property
     def n_views(self) -> int:
@@ -326,35 +346,25 @@ class RigTracker:
             settled = settled and done
         return R, t, w, settled
 
-    def _photo_rows(
-        self, v: int, level: int, pyramid: list[tuple[F64, F64, F64]], R: F64, t: F64, w: F64
-    ) -> tuple[F64, F64]:
+    def _photo_rows(self, v: int, level: int, pyramid: _Window, R: F64, t: F64, w: F64) -> tuple[F64, F64]:
         """View ``v``'s photometric rows at blur ``level``: per sample facing the camera (now and
         at the calibration), its reference grey level minus the frame's, and the frame's
         gradient through the projection and the sample's motion; Cauchy-weighted, times the
         term's weight (:mod:`facesynth.rig.photometric`)."""
-        assert self.surface is not None
         assert self.options.photometric is not None
         po = self.options.photometric
-        surf = self.surface
         cam = self._cams[v]
-        X = surf.points + np.tensordot(w, surf.deltas, axes=1)
-        keep = self._photo_seen[v] & (facing_cosines(surf, cam, R, t, X) > po.min_facing)
-        S = len(w)
-        if not keep.any():
-            return np.zeros((0, 6 + S)), np.zeros(0)
-        X = X[keep]
-        px, D, Xw = self._project(cam, R, t, X)
-        grey, gx, gy = pyramid[level]
-        g = np.stack([sample_image(gx, px), sample_image(gy, px)], axis=1)  # (n, 2)
-        gD = np.einsum("ni,nij->nj", g, D @ cam.R)  # d grey / d X in the cameras' frame
-        RB = (surf.deltas[:, keep] @ R.T).transpose(1, 2, 0)  # (n, 3, S)
-        J = np.hstack([
-            np.einsum("nj,njk->nk", gD, -skew(Xw - t)),
-            gD,
-            np.einsum("nj,njs->ns", gD, RB),
-        ])  # fmt: skip
-        r = self._photo_ref[v][level][keep] - sample_image(grey, px)
+        grey, gx, gy = pyramid.levels[level]
+        ox, oy = pyramid.origin  # the window's pixels: the principal point shifted
+        n = photo_rows(
+            self._surf_points, self._surf_deltas, self._surf_normals, w, R, t,
+            np.ascontiguousarray(cam.R, dtype=np.float64), np.ascontiguousarray(cam.t, dtype=np.float64),
+            float(cam.f), float(cam.cx - ox), float(cam.cy - oy), grey, gx, gy, self._photo_ref[v][level],
+            self._photo_seen[v], float(po.min_facing), self._rows, self._res, self._which,
+        )  # fmt: skip
+        if n == 0:
+            return np.zeros((0, 6 + len(w))), np.zeros(0)
+        J, r = self._rows[:n], self._res[:n]
         # Rows times the square root of the Cauchy weight 1 / (1 + (r / c)^2): a residual far
         # past c (teeth showing, a fold) hardly counts. c follows the residuals' spread (their
         # median absolute deviation), floored: tight on a render, looser on a real take.
@@ -364,8 +374,8 @@ class RigTracker:
         return J * root[:, None], r * root
 
     def _refine(
-        self, p: F64, ok: NDArray[np.bool_], images: list[list[tuple[F64, F64, F64]] | None], R: F64, t: F64,
-        w: F64, w_last: F64,
+        self, p: F64, ok: NDArray[np.bool_], images: list[_Window | None], R: F64, t: F64, w: F64,
+        w_last: F64,
     ) -> tuple[F64, F64, F64, bool]:  # fmt: skip
         """The photometric refinement: at each blur, coarse to fine, Gauss-Newton steps on the
         marks (down-weighted) and every view's surface samples together."""
@@ -401,22 +411,18 @@ class RigTracker:
             sq.append(d2)
         return float(np.sqrt(np.mean(np.concatenate(sq)))), view
 
-    def _pyramids(
-        self, images: Sequence[NDArray[Any] | None] | None
-    ) -> list[list[tuple[F64, F64, F64]] | None] | None:
-        """Each view's blurred grey images and gradients (None: no refinement this frame)."""
-        po = self.options.photometric
-        if po is None or images is None:
+    def _views(self, images: Sequence[NDArray[Any] | None] | None) -> list[NDArray[Any] | None] | None:
+        """The frame's images, one a view, checked against their cameras (None: no refinement
+        this frame)."""
+        if self.options.photometric is None or images is None:
             return None
         views = list(images)
         if len(views) != self.n_views:
             raise InputError(
                 f"images: expected a sequence of one image a view ({self.n_views}), got {len(views)}"
             )
-        out: list[list[tuple[F64, F64, F64]] | None] = []
         for v, im in enumerate(views):
             if im is None:
-                out.append(None)
                 continue
             shape = np.shape(im)
             cam = self._cams[v]
@@ -424,7 +430,32 @@ class RigTracker:
                 raise InputError(
                     f"images[{v}]: expected a {cam.width}x{cam.height} image (its camera's), got {shape}"
                 )
-            out.append(grey_pyramid(im, po.blurs_px))
+        return views
+
+    def _pyramids(self, views: list[NDArray[Any] | None], R: F64, t: F64, w: F64) -> list[_Window | None]:
+        """Each view's blurred grey images and gradients over a window about where its seen
+        samples project at the pose (R, t) and weights ``w`` (the marks' solve): the samples'
+        box widened by a quarter of its size and 8 pixels (how far the refinement may move
+        them), then by the blur's support (so the values there are the whole frame's). The
+        whole frame at 640x480 cost 15 ms of the refinement's 40."""
+        po = self.options.photometric
+        assert po is not None
+        X = self._surf_points + self._surf_deltas @ w
+        out: list[_Window | None] = []
+        for v, im in enumerate(views):
+            cam = self._cams[v]
+            seen = self._photo_seen[v]
+            if im is None or not seen.any():
+                out.append(None)
+                continue
+            px = self._project(cam, R, t, X[seen])[0]
+            lo, hi = px.min(axis=0), px.max(axis=0)
+            margin = 0.25 * float(np.max(hi - lo)) + 8.0 + 4.0 * max(po.blurs_px) + 2.0
+            size = np.array([cam.width, cam.height])
+            start = np.clip(np.floor(lo - margin), 0, size - 2).astype(int)
+            stop = np.maximum(np.clip(np.ceil(hi + margin) + 1, 0, size).astype(int), start + 2)
+            x0, y0, x1, y1 = int(start[0]), int(start[1]), int(stop[0]), int(stop[1])
+            out.append(_Window(grey_pyramid(im, po.blurs_px, (x0, y0, x1, y1)), (x0, y0)))
         return out
 
     def calibrate(self, points: ArrayLike, images: Sequence[NDArray[Any] | None] | None = None) -> float:
@@ -432,8 +463,8 @@ class RigTracker:
         offsets from the rig's neutral landmarks there (each view's) are taken off every frame
         after. With the photometric refinement on, ``images`` (one a view) give
         the surface samples' reference look. Returns the offsets' RMS (pixels)."""
-        pyramids = self._pyramids(images)
-        if self.options.photometric is not None and pyramids is None:
+        views = self._views(images)
+        if self.options.photometric is not None and views is None:
             raise InputError("images: the photometric refinement calibrates on the frame's images too")
         p, ok = self._marks(points)
         self.reset()
@@ -451,9 +482,11 @@ class RigTracker:
             lift = np.concatenate([r * (depth / cam.f)[:, None], np.zeros((len(r), 1))], axis=1)
             self._base[v] = neutral + lift @ cam.R @ R
             sq.append(np.sum(r[ok[v]] ** 2, axis=1))
-        if pyramids is not None:
+        if views is not None:
             assert self.surface is not None
             assert self.options.photometric is not None
+            blurs = self.options.photometric.blurs_px
+            pyramids = [None if im is None else grey_pyramid(im, blurs) for im in views]
             self._photo_ref, self._photo_seen = [], []
             for v, cam in enumerate(self._cams):
                 px, _, _ = self._project(cam, R, t, self.surface.points)
@@ -473,13 +506,14 @@ class RigTracker:
         weights together, the weights bounded to [0, 1]; then, with the photometric refinement
         on and the frame's ``images`` given (one a view, None for a view without), the surface
         samples' look refines both."""
-        pyramids = self._pyramids(images)
+        views = self._views(images)
         p, ok = self._marks(points)
         w_last = self._w.copy()
         X = self._base + np.tensordot(w_last, self._B, axes=1)[None]
         R, t = self._pose(X, p, ok)
         R, t, w, settled = self._steps(p, ok, R, t, w_last.copy(), w_last, self.options.rounds, free=True)
-        if pyramids is not None and self._photo_ref:
+        if views is not None and self._photo_ref:
+            pyramids = self._pyramids(views, R, t, w)
             R, t, w, refined = self._refine(p, ok, pyramids, R, t, w, w_last)
             settled = settled and refined
         rms, view = self._errors(p, ok, R, t, w)
