@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 from facesynth.errors import FormatError, InputError
+from facesynth.expression import gaze_rotation
 from facesynth.rig import ARKIT_NAMES, Take, read_live_link_csv, write_live_link_csv
-from facesynth.rig.livelink import LIVE_LINK_COLUMNS
+from facesynth.rig.livelink import LIVE_LINK_COLUMNS, ROTATION_COLUMNS
 
 # Frame times come back within this (s): the timecode keeps a thousandth of a frame.
 TIME_TOL_S = 1e-5
@@ -51,6 +52,38 @@ def test_a_file_as_the_app_writes_it(tmp_path: Path) -> None:
     take = read_live_link_csv(path)
     np.testing.assert_allclose(take.times_s, [0.0, 1 / 60, 2 / 60], atol=TIME_TOL_S)
     np.testing.assert_allclose(take.weights[:, ARKIT_NAMES.index("jawOpen")], [0.1, 0.2, 0.3])
+
+
+def test_the_apps_rotation_signs_become_facesynths(tmp_path: Path) -> None:
+    """Live Link Face records a gaze to the person's left and up as negative eye yaw and pitch
+    (seen in the app's recordings): read, they are facesynth's positive yaw (toward the left)
+    and pitch (up); written back, the app's signs again."""
+    values = ["0"] * 61
+    for name, v in (
+        ("EyeLookOutLeft", 0.9), ("EyeLookInRight", 0.9), ("EyeLookUpLeft", 0.6), ("EyeLookUpRight", 0.6),
+        ("LeftEyeYaw", -0.55), ("LeftEyePitch", -0.33), ("RightEyeYaw", -0.5), ("RightEyePitch", -0.33),
+        ("HeadYaw", -0.2), ("HeadPitch", 0.1), ("HeadRoll", 0.05),
+    ):  # fmt: skip
+        values[LIVE_LINK_COLUMNS.index(name) - 2] = str(v)
+    path = tmp_path / "gaze.csv"
+    path.write_text(",".join(LIVE_LINK_COLUMNS) + "\n" + ",".join(["00:00:00:00.000", "61", *values]) + "\n")
+    take = read_live_link_csv(path)
+    rot = dict(zip(ROTATION_COLUMNS, take.rotations[0], strict=True))
+    assert rot["LeftEyeYaw"] == pytest.approx(0.55)  # toward the person's left
+    assert rot["RightEyeYaw"] == pytest.approx(0.5)
+    assert rot["LeftEyePitch"] == pytest.approx(0.33)  # up
+    assert rot["HeadYaw"] == pytest.approx(0.2)
+    assert rot["HeadPitch"] == pytest.approx(-0.1)  # the head down
+    # facesynth's gaze convention agrees: positive yaw and pitch turn the eye's forward axis
+    # (+z) toward the person's left (+x) and up (+y).
+    forward = gaze_rotation(np.degrees(rot["LeftEyeYaw"]), np.degrees(rot["LeftEyePitch"])) @ [0.0, 0.0, 1.0]
+    assert forward[0] > 0.4
+    assert forward[1] > 0.2
+    again = tmp_path / "again.csv"
+    write_live_link_csv(again, take)
+    row = again.read_text().splitlines()[1].split(",")
+    assert float(row[LIVE_LINK_COLUMNS.index("LeftEyeYaw")]) == pytest.approx(-0.55)
+    assert float(row[LIVE_LINK_COLUMNS.index("HeadRoll")]) == pytest.approx(0.05)
 
 
 def test_bad_files_and_takes_are_named(tmp_path: Path) -> None:

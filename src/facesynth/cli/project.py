@@ -557,7 +557,7 @@ def register_track(sub: Subcommands) -> None:
         "--photometric",
         action="store_true",
         help="refine each frame by how the face's surface looked in the calibration frame (closer "
-        "weights than the landmarks give, about 150-180 ms a frame more on 2 cores)",
+        "weights than the landmarks give, about 30 ms a frame more on 2 cores)",
     )
     tr.add_argument(
         "--side-by-side",

@@ -5,8 +5,23 @@ roll).
 The columns are ARKit's shapes in Apple's order with a capital first letter (``EyeBlinkLeft``
 ... ``TongueOut``), then ``HeadYaw, HeadPitch, HeadRoll, LeftEyeYaw, LeftEyePitch,
 LeftEyeRoll, RightEyeYaw, RightEyePitch, RightEyeRoll`` (61 values, which is the
-``BlendShapeCount`` column). Rotations are kept as the file has them (radians). The timecode is
-``HH:MM:SS:FF.fff``: frame ``FF`` and its fraction at the take's frame rate.
+``BlendShapeCount`` column). The timecode is ``HH:MM:SS:FF.fff``: frame ``FF`` and its
+fraction at the take's frame rate.
+
+Rotations are radians. A :class:`Take` holds them in facesynth's head-pose convention (yaw
+toward the person's left, pitch up, roll toward the person's right shoulder:
+``R = R_y(yaw) R_x(-pitch) R_z(roll)`` in the template's frame, x to the person's left, y up,
+z out of the face; :func:`facesynth.expression.head_pose_rotation`); the file holds Live Link
+Face's, each of the nine the opposite sign (:data:`LIVE_LINK_SIGNS`), converted on reading and
+writing. How the signs were found: in public Live Link Face recordings, frames whose gaze
+shapes say the eyes look to the person's left and up (``EyeLookOutLeft`` and
+``EyeLookInRight`` 0.9-1.0, ``EyeLookUp*`` 0.65) record both eyes' yaw at -0.54 to -0.59 and
+their pitch at -0.34 (and looking down, ``EyeLookDown*`` 0.28, a pitch of +0.17): Live Link's
+yaw is positive toward the person's right, its pitch positive down. The recordings found had
+the head's rotation switched off (zeros), so the head's signs are taken to be the eyes' (the
+app turns both from ARKit's transforms the same way), and the roll's follows from the same
+change of handedness (ARKit's frame is facesynth's; a mirrored axis flips the rotations about
+the other two): neither is checked against a recording here.
 """
 
 from __future__ import annotations
@@ -28,6 +43,7 @@ from facesynth.typing import F64
 __all__ = [
     "DEFAULT_FPS",
     "LIVE_LINK_COLUMNS",
+    "LIVE_LINK_SIGNS",
     "ROTATION_COLUMNS",
     "Take",
     "read_live_link_csv",
@@ -45,6 +61,8 @@ ROTATION_COLUMNS: tuple[str, ...] = (
     "RightEyePitch",
     "RightEyeRoll",
 )
+# Live Link Face's sign of each rotation column against facesynth's (see the module's text).
+LIVE_LINK_SIGNS: F64 = np.full(len(ROTATION_COLUMNS), -1.0)
 LIVE_LINK_COLUMNS: tuple[str, ...] = (
     "Timecode",
     "BlendShapeCount",
@@ -62,7 +80,9 @@ class Take:
         times_s: (N,) float64 seconds from the take's start, increasing.
         weights: (N, 52) float64 ARKit weights in :data:`ARKIT_NAMES`' order.
         rotations: (N, 9) float64 head yaw, pitch, roll, then each eye's (radians), in
-            :data:`ROTATION_COLUMNS`' order.
+            :data:`ROTATION_COLUMNS`' order, in facesynth's convention (yaw toward the
+            person's left, pitch up, roll toward their right shoulder; the CSV file's are Live
+            Link Face's, the opposite signs).
         fps: the rate the timecodes count frames at (not necessarily the samples' rate: a
             30 frames-a-second take written at 60 numbers its frames 0, 2, 4, ...).
         start_timecode: the first frame's timecode (``HH:MM:SS:FF.fff``), kept for writing.
@@ -161,7 +181,11 @@ def read_live_link_csv(path: str | os.PathLike[str], *, fps: float = DEFAULT_FPS
         raise FormatError(f"{p}: timecodes do not increase (is the frame rate {fps:g}?)")
     v = np.asarray(values, dtype=np.float64)
     return Take(
-        times_s=seconds - seconds[0], weights=v[:, :52], rotations=v[:, 52:], fps=fps, start_timecode=codes[0]
+        times_s=seconds - seconds[0],
+        weights=v[:, :52],
+        rotations=v[:, 52:] * LIVE_LINK_SIGNS,
+        fps=fps,
+        start_timecode=codes[0],
     )
 
 
@@ -177,7 +201,7 @@ def write_live_link_csv(path: str | os.PathLike[str], take: Take) -> None:
                 _timecode(start + float(t), take.fps),
                 61,
                 *(repr(float(x)) for x in w),
-                *(repr(float(x)) for x in r),
+                *(repr(float(x)) for x in r * LIVE_LINK_SIGNS),
             ]
         )
     atomic_write_bytes(path, out.getvalue().encode("utf-8"))
