@@ -45,10 +45,14 @@ from facesynth.rig.photometric import (
     grey_pyramid,
     sample_image,
 )
-from facesynth.rotation import rodrigues, skew
+from facesynth.rotation import rodrigues, rotation_angle_deg, skew
 from facesynth.typing import F64
 
 __all__ = ["FrameFit", "RigTracker", "TrackOptions", "place_cameras"]
+
+# A marks' step this small (radians of the head's turn, centimetres of its shift, weight) ends a
+# frame's steps: well below what 0.3 px of noise moves (0.03-0.06 of a weight, 0.3 degrees).
+SETTLED_STEP = (1e-4, 1e-3, 1e-3)
 
 
 @dataclass(frozen=True)
@@ -336,14 +340,26 @@ class RigTracker:
     def _steps(
         self, p: F64, ok: NDArray[np.bool_], R: F64, t: F64, w: F64, w_last: F64, rounds: int, free: bool
     ) -> tuple[F64, F64, F64, bool]:
-        """Gauss-Newton steps on the pose (and, if ``free``, the weights) over every view's marks."""
+        """Gauss-Newton steps on the pose (and, if ``free``, the weights) over every view's marks,
+        at most ``rounds``: they stop early once a step has moved nothing by more than
+        :data:`SETTLED_STEP` (the steps shrink about a hundredfold each; on a rig's own marks
+        the fourth is 1e-6 of a weight)."""
         settled = True
         for _ in range(rounds):
             J, r = self._mark_rows(p, ok, R, t, w)
             J_w = J[:, 6:]
             scale = float(np.mean(np.sum(J_w * J_w, axis=0))) or 1.0
-            R, t, w, done = self._step(J, r, scale, R, t, w, w_last, free)
+            R_new, t_new, w_new, done = self._step(J, r, scale, R, t, w, w_last, free)
             settled = settled and done
+            turn = np.radians(rotation_angle_deg(R_new, R))
+            moved = (
+                float(turn),
+                float(np.max(np.abs(t_new - t))),
+                float(np.max(np.abs(w_new - w), initial=0.0)),
+            )
+            R, t, w = R_new, t_new, w_new
+            if all(m < tol for m, tol in zip(moved, SETTLED_STEP, strict=True)):
+                break
         return R, t, w, settled
 
     def _photo_rows(self, v: int, level: int, pyramid: _Window, R: F64, t: F64, w: F64) -> tuple[F64, F64]:
