@@ -45,7 +45,7 @@ if [ "$have" != "$want dev" ] && { [ "$profile" = dev ] || [ "$have" != "$want d
     || ! .venv/bin/python -c 'import facesynth' 2>/dev/null; then
     .venv/bin/python -m pip install --quiet --upgrade pip
     if [ "$profile" = dev ]; then
-        .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,usd,mediapipe]"
+        .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[dev,usd,mediapipe,dask]"
     else
         .venv/bin/python -m pip install --quiet -c constraints.txt -e ".[mediapipe]"
     fi

@@ -43,6 +43,7 @@ FLOORS: dict[str, int] = {
     "export": 7,
     "project": 7,
     "studio": 8,
+    "batch": 8,
     "cli": 8,
     "__main__": 9,
     "__init__": 9,  # facesynth's own __init__: the public re-exports

@@ -1,7 +1,13 @@
 """Animation (§5): Bézier timing, keyframed timelines (blends of expressions, or a rig's take)."""
 
 from facesynth.animation.easing import EASE, EASE_IN_OUT, LINEAR, Bezier
-from facesynth.animation.render import default_camera, render_frames, write_animation
+from facesynth.animation.render import (
+    AnimationInputs,
+    default_camera,
+    load_animation_inputs,
+    render_frames,
+    write_animation,
+)
 from facesynth.animation.take import take_timeline
 from facesynth.animation.timeline import (
     TIMELINE_FORMAT,
@@ -17,11 +23,13 @@ __all__ = [
     "EASE_IN_OUT",
     "LINEAR",
     "TIMELINE_FORMAT",
+    "AnimationInputs",
     "Bezier",
     "FrameState",
     "Keyframe",
     "Timeline",
     "default_camera",
+    "load_animation_inputs",
     "load_timeline",
     "render_frames",
     "save_timeline",

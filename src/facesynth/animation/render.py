@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Callable, Iterator
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +31,47 @@ from facesynth.template import Template
 from facesynth.template.regions import face_centre
 from facesynth.typing import F64
 
-__all__ = ["default_camera", "render_frames", "write_animation"]
+__all__ = ["AnimationInputs", "default_camera", "load_animation_inputs", "render_frames", "write_animation"]
+
+
+@dataclass(frozen=True, eq=False)
+class AnimationInputs:
+    """What ``facesynth animate`` plays: a timeline, the subject, and the person's rig when the
+    timeline has a rig track (else None)."""
+
+    timeline: Timeline
+    subject: Subject
+    rig: PersonalRig | None
+
+
+def load_animation_inputs(
+    timeline: str | os.PathLike[str],
+    subject: str | os.PathLike[str],
+    rig: str | os.PathLike[str] | None = None,
+) -> AnimationInputs:
+    """Load a timeline file, a subject folder and, for a timeline with a rig track, the rig in
+    ``rig`` (default: the project's, ``PROJECT/rig`` beside ``PROJECT/subject``).
+
+    Raises:
+        InputError: a rig track and no rig in the folder.
+        StaleRigError: the rig was made from an earlier build of the neutral.
+    """
+    from facesynth.animation.timeline import load_timeline
+    from facesynth.expression.io import load_subject
+    from facesynth.rig.io import load_current_rig
+
+    played = load_timeline(timeline)
+    person = load_subject(subject)
+    found = None
+    if played.tracks.get("rig"):
+        folder = Path(rig) if rig else Path(subject).resolve().parent / "rig"
+        found = load_current_rig(folder, person.expressions[person.neutral].vertices)
+        if found is None:
+            raise InputError(
+                f"--rig: the timeline has a rig track and {folder} holds no rig (run facesynth rig, "
+                "or give --rig)"
+            )
+    return AnimationInputs(played, person, found)
 
 
 def default_camera(
@@ -60,14 +101,18 @@ def render_frames(
     camera: Camera | None = None,
     supersample: int = 1,
     rig: PersonalRig | None = None,
+    frames: range | None = None,
 ) -> Iterator[F64]:
     """Yield (size, size, 3) frames of ``timeline`` played by ``subject`` (a timeline with a
     ``rig`` track: by the person's ``rig``, textured by ``subject``'s expressions as the weights
-    come near theirs, :func:`facesynth.rig.render.texture_weights`).
+    come near theirs, :func:`facesynth.rig.render.texture_weights`). ``frames``: only these
+    frame numbers (of :meth:`Timeline.frame_times`, step 1): each frame depends on its time
+    alone, so a long timeline renders in ranges anywhere and joins frame for frame
+    (:mod:`facesynth.batch`).
 
     Raises:
         InputError: the subject lacks an expression the timeline uses (listed); a rig track
-            and no rig.
+            and no rig; a range outside the timeline's frames.
     """
     subject.require(timeline.expression_names())
     plays_rig = bool(timeline.tracks.get("rig"))
@@ -76,7 +121,14 @@ def render_frames(
     cam = camera or default_camera(subject, size)
     mesh = TexturedMesh.from_template(template)
     groups = dict(template.rigid_groups)
-    for t in timeline.frame_times(fps):
+    times = timeline.frame_times(fps)
+    if frames is not None:
+        if not (
+            isinstance(frames, range) and frames.step == 1 and 0 <= frames.start <= frames.stop <= len(times)
+        ):
+            raise InputError(f"frames: expected a range of step 1 within 0..{len(times)}, got {frames!r}")
+        times = times[frames.start : frames.stop]
+    for t in times:
         state = timeline.sample(float(t))
         frame_cam = (
             cam

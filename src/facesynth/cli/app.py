@@ -6,6 +6,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from facesynth.cli.batch import register_batch
 from facesynth.cli.fit import register_fit
 from facesynth.cli.pose import register_pose
 from facesynth.cli.project import (
@@ -61,6 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
         register_add,
         register_remove,
         register_build,
+        register_batch,
         register_locate,
         register_rig,
         register_track,

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from tqdm import tqdm
 
@@ -77,24 +76,13 @@ def _cmd_blend(args: argparse.Namespace) -> int:
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
-    from facesynth.animation import load_timeline, render_frames, write_animation
-    from facesynth.expression.io import load_subject
+    from facesynth.animation import load_animation_inputs, render_frames, write_animation
     from facesynth.template import load_template
 
-    timeline = load_timeline(args.timeline)
-    subject = load_subject(args.subject)
-    rig = None
-    if timeline.tracks.get("rig"):
-        from facesynth.rig.io import load_current_rig
-
-        # A project's rig lies beside its subject (PROJECT/rig beside PROJECT/subject).
-        folder = Path(args.rig) if args.rig else Path(args.subject).resolve().parent / "rig"
-        rig = load_current_rig(folder, subject.expressions[subject.neutral].vertices)
-        if rig is None:
-            raise InputError(
-                f"--rig: the timeline has a rig track and {folder} holds no rig (run facesynth rig, "
-                "or give --rig)"
-            )
+    if args.workers is not None or args.scheduler is not None:
+        return _animate_in_chunks(args)
+    inputs = load_animation_inputs(args.timeline, args.subject, args.rig)
+    timeline, subject, rig = inputs.timeline, inputs.subject, inputs.rig
     fps = args.fps or timeline.fps
     n = len(timeline.frame_times(fps))
     frames = render_frames(timeline, subject, load_template(), size=args.size, fps=fps, rig=rig)
@@ -106,6 +94,27 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
         count = write_animation(args.output, frames, fps, progress=tick)
     print(f"wrote {args.output} ({count} frames at {fps:g} fps, {args.size}x{args.size})")
+    return 0
+
+
+def _animate_in_chunks(args: argparse.Namespace) -> int:
+    """``animate`` on Dask: ranges of ``--chunk-frames`` frames rendered by the workers."""
+    from facesynth.batch import connect, render_in_chunks
+
+    with connect(workers=args.workers, scheduler=args.scheduler) as client:
+        bar_off = not sys.stderr.isatty()
+        with tqdm(desc="animate", unit="frame", file=sys.stderr, leave=False, disable=bar_off) as bar:
+
+            def progress(done: int, total: int) -> None:
+                bar.total = total
+                bar.n = done
+                bar.refresh()
+
+            count = render_in_chunks(
+                client, args.timeline, args.subject, args.output, size=args.size, fps=args.fps,
+                rig=args.rig, chunk_frames=args.chunk_frames, progress=progress,
+            )  # fmt: skip
+    print(f"wrote {args.output} ({count} frames, {args.size}x{args.size}, in ranges of {args.chunk_frames})")
     return 0
 
 
@@ -155,5 +164,21 @@ def register_animate(sub: Subcommands) -> None:
         "--rig",
         help="the rig folder a timeline's rig track plays (default: the rig beside the subject, "
         "PROJECT/rig for PROJECT/subject)",
+    )
+    where = anim.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        help="render in frame ranges on a local Dask cluster of this many worker processes "
+        "(pip install 'facesynth[dask]')",
+    )
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="render in frame ranges on a running Dask scheduler's workers"
+    )
+    anim.add_argument(
+        "--chunk-frames",
+        type=int,
+        default=200,
+        help="frames per task with --workers or --scheduler (default 200)",
     )
     anim.set_defaults(func=_cmd_animate)

@@ -1,6 +1,6 @@
 """Projects on disk and ``facesynth build``: photographs to a textured, animatable Subject."""
 
-from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project
+from facesynth.project.build import STAGES, BuildReport, StageOutcome, build_project, write_subject
 from facesynth.project.calibrate import SelfCalibration, self_calibrate
 from facesynth.project.model import (
     PROJECT_FILE,
@@ -34,4 +34,5 @@ __all__ = [
     "save_project",
     "self_calibrate",
     "set_calibration",
+    "write_subject",
 ]

@@ -38,7 +38,7 @@ from facesynth.project.stages import Builder, BuildLog, StagePlan
 from facesynth.project.state import BuildState, file_digest
 from facesynth.template import Template, load_template
 
-__all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project"]
+__all__ = ["STAGES", "BuildReport", "StageOutcome", "build_project", "write_subject"]
 
 STAGES = ("landmarks", "pose", "fit", "texture")
 
@@ -112,11 +112,15 @@ def build_project(
     progress: bool = False,
     template: Template | None = None,
     until: str = "texture",
+    subject: bool = True,
 ) -> BuildReport:
     """Build every expression of a project (or those in ``only``), then its Subject.
 
     ``until`` stops each expression after that stage (``"landmarks"``, ``"pose"``, ``"fit"``;
-    default all four), e.g. to look at the landmarks before the rest runs.
+    default all four), e.g. to look at the landmarks before the rest runs. ``subject=False``
+    leaves ``PROJECT/subject/`` alone (:func:`write_subject` writes it): a batch builds a
+    project's expressions as separate tasks and its subject once, after them
+    (:mod:`facesynth.batch`).
 
     Stages already done with the same inputs are skipped; an expression that fails is reported
     in :attr:`BuildReport.failed` with the reason and the others still build. Nothing already
@@ -214,7 +218,7 @@ def build_project(
             run(name, pose + 1, last + 1)
     if bar is not None:
         bar.close()
-    subject_dir = _write_subject(project, tmpl, log)
+    subject_dir = _write_subject(project, tmpl, log) if subject else None
     elapsed = time.perf_counter() - start
     log(f"build finished in {elapsed:.1f} s" + (f"; failed: {sorted(failed)}" if failed else ""))
     return BuildReport(tuple(outcomes), failed, subject_dir, elapsed)
@@ -317,6 +321,16 @@ def _run_session_pose(
         states[n].record("pose", inputs, [folder.cameras.name], info)
         outcomes.append(StageOutcome(n, "pose", "done", dt, msg, figures=figures))
         log(f"{n}/pose: {msg} ({dt:.1f} s for the session)")
+
+
+def write_subject(
+    root: str | Path, *, echo: Callable[[str], None] | None = None, template: Template | None = None
+) -> Path | None:
+    """Write ``PROJECT/subject/`` from every expression built so far (what
+    :func:`build_project` does at its end); None when the neutral is not built yet."""
+    project = load_project(root)
+    log = BuildLog(project.files.build_log, echo)
+    return _write_subject(project, load_template() if template is None else template, log)
 
 
 def _write_subject(project: Project, template: Template, log: BuildLog) -> Path | None:
