@@ -566,6 +566,32 @@ def register_track(sub: Subcommands) -> None:
         "OUT.gif, or a folder for PNG frames",
     )
     tr.add_argument("--json", action="store_true", help="print one JSON report")
+    where = tr.add_mutually_exclusive_group()
+    where.add_argument(
+        "--workers",
+        type=int,
+        help="track in ranges of frames on a local Dask cluster of this many worker processes "
+        "(pip install 'facesynth[dask]'); each range calibrates on the calibration frame and starts "
+        "--warmup-frames before itself",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="track in ranges of frames on a running Dask scheduler's workers",
+    )
+    tr.add_argument(
+        "--chunk-frames",
+        type=int,
+        default=300,
+        help="frames per range with --workers/--scheduler (default 300)",
+    )
+    tr.add_argument(
+        "--warmup-frames",
+        type=int,
+        default=15,
+        help="frames tracked before each range and dropped, so that it starts as the sequential run "
+        "would (default 15)",
+    )
     tr.set_defaults(func=_cmd_track)
 
 
@@ -586,17 +612,37 @@ def _cmd_track(args: argparse.Namespace) -> int:
     opened = [read_frames(v) for v in (args.frames, *args.views)]
     video_fps = next((f for _, f in opened if f), None)
     fps = args.fps or video_fps or 30.0
-    with counted("track", enabled=not args.json) as progress:
-        report = track_frames(
-            args.project,
-            [frames for frames, _ in opened],
-            fps=fps,
-            focal_px=args.focal,
-            cameras=given,
-            calibrate_frame=args.calibrate,
-            options=TrackOptions(photometric=PhotometricOptions()) if args.photometric else None,
-            progress=progress,
-        )
+    options = TrackOptions(photometric=PhotometricOptions()) if args.photometric else None
+    if args.workers is not None or args.scheduler is not None:
+        from facesynth.batch import connect
+        from facesynth.batch.track import track_in_chunks
+
+        with (
+            connect(workers=args.workers, scheduler=args.scheduler) as client,
+            counted("track", enabled=not args.json) as bar,
+        ):
+
+            def ranges_done(done: int, total: int) -> None:
+                if bar is not None:
+                    bar("tracking", done, total)
+
+            report = track_in_chunks(
+                client, args.project, [args.frames, *args.views], fps=fps, chunk_frames=args.chunk_frames,
+                warmup_frames=args.warmup_frames, calibrate_frame=args.calibrate, focal_px=args.focal,
+                cameras=given, options=options, progress=ranges_done,
+            )  # fmt: skip
+    else:
+        with counted("track", enabled=not args.json) as progress:
+            report = track_frames(
+                args.project,
+                [frames for frames, _ in opened],
+                fps=fps,
+                focal_px=args.focal,
+                cameras=given,
+                calibrate_frame=args.calibrate,
+                options=options,
+                progress=progress,
+            )
     write_take(args.output, report)
     if args.side_by_side:
         from facesynth.animation import write_animation
