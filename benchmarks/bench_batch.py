@@ -3,24 +3,29 @@
 Eight projects: UTwente subject1's five expressions as five projects (three photographs each),
 nersemble-038 (three views), and two synthetic ones (the LPS scan rendered from its eight
 benchmark cameras, and from three of them). Each is built three ways from the same unbuilt copy:
-one after the other in this process (``facesynth build``), and by ``facesynth batch build`` on a
-local cluster of 1 and of 2 worker processes. Printed: each way's wall-clock time, the speed-up
-against the sequential builds, and whether the batches wrote the same files (byte for byte; a
-build record, ``build.json``, but for its stage times).
+one after the other in this process (``facesynth build``, its compiled kernels on every core),
+the same in a process whose thread pools are pinned to one thread (what one batch worker is),
+and by ``facesynth batch build`` on a local cluster of 1 and of 2 worker processes. Printed:
+each way's wall-clock time, the speed-up against the sequential builds, and whether the
+batches wrote the same files (byte for byte; a build record, ``build.json``, but for its stage
+times).
 
-Run: ``.venv/bin/python benchmarks/bench_batch.py`` (about 12 minutes on 2 cores)
+Run: ``.venv/bin/python benchmarks/bench_batch.py`` (about 16 minutes on 2 cores)
 """
 
 from __future__ import annotations
 
 import json
+import os
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
 from typing import Any
 
-from facesynth.batch import batch_build, connect
+from facesynth.batch import WORKER_ENV, batch_build, connect
 from facesynth.images import save_image
 from facesynth.paths import data_root
 from facesynth.project import add_photos, build_project, init_project
@@ -103,6 +108,22 @@ def main() -> None:
                 print(f"  {p.name}: failed: {one.failed}")
         t_seq = time.perf_counter() - t0
         print(f"sequential builds (facesynth build, one after the other): {t_seq:.1f} s")
+        pinned = base / "sequential-1-thread"
+        shutil.copytree(base / "fresh", pinned)
+        script = (
+            "import sys\nfrom facesynth.project import build_project\n"
+            "for root in sys.argv[1:]:\n    assert build_project(root).ok, root\n"
+        )
+        t0 = time.perf_counter()
+        subprocess.run(
+            [sys.executable, "-c", script, *(str(pinned / p.name) for p in fresh)],
+            env={**os.environ, **WORKER_ENV}, check=True, capture_output=True,
+        )  # fmt: skip
+        t_one = time.perf_counter() - t0
+        print(
+            f"the same, one thread (BLAS, OpenMP, numba pinned, as in a batch worker): {t_one:.1f} s "
+            f"({t_seq / t_one:.2f}x)"
+        )
         for workers in (1, 2):
             copy = base / f"batch-{workers}"
             shutil.copytree(base / "fresh", copy)
@@ -116,8 +137,8 @@ def main() -> None:
             print(
                 f"batch on a local cluster of {workers} worker(s): {t_batch:.1f} s (the cluster's start "
                 f"{started:.1f} s), {built}/{len(fresh)} built, {t_seq / t_batch:.2f}x the sequential "
-                f"builds' speed; files that differ from the sequential builds': {len(differ)}"
-                + (f" ({', '.join(differ[:5])})" if differ else "")
+                f"builds' speed, {t_one / t_batch:.2f}x the one-thread builds'; files that differ from "
+                f"the sequential builds': {len(differ)}" + (f" ({', '.join(differ[:5])})" if differ else "")
             )
 
 

@@ -175,8 +175,6 @@ def test_a_scheduler_and_workers_started_with_dasks_own_commands(
                 "build",
                 "--scheduler",
                 address,
-                "--until",
-                "pose",
                 str(ours["single"]),
                 str(ours["bad"]),
             ]
@@ -191,9 +189,19 @@ def test_a_scheduler_and_workers_started_with_dasks_own_commands(
     assert "FAILED" in out
     assert "not a readable image" in out
     assert "1 of 2 project(s) built" in out
-    for name in ("annotations.json", "cameras.json"):
-        a = built["single"] / "expressions" / "neutral" / name
-        assert (ours["single"] / "expressions" / "neutral" / name).read_bytes() == a.read_bytes(), name
+    assert assert_same_outputs(built["single"], ours["single"]) > 10
+
+
+def test_the_command_on_a_local_cluster(
+    fresh: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    root = copy_project(fresh["single"], tmp_path / "single")
+    assert main(["batch", "build", str(root), "--workers", "1", "--until", "landmarks", "--quiet"]) == 0
+    out = capsys.readouterr().out
+    assert "a local cluster of 1 worker process(es)" in out
+    assert "1 of 1 project(s) built" in out
+    assert (root / "expressions" / "neutral" / "annotations.json").is_file()
+    assert not (root / "expressions" / "neutral" / "cameras.json").exists()  # stopped after the landmarks
 
 
 def test_a_project_a_worker_cannot_see_and_misuse_are_named(tmp_path: Path) -> None:

@@ -3,7 +3,7 @@ long renders split into frame ranges, on a local cluster or any Dask scheduler. 
 ``dask`` extra (``pip install "facesynth[dask]"``)."""
 
 from facesynth.batch.build import BatchReport, ProjectResult, batch_build
-from facesynth.batch.cluster import WORKER_ENV, connect, require_dask
+from facesynth.batch.cluster import WORKER_ENV, connect, dashboard_link, require_dask
 from facesynth.batch.render import render_in_chunks
 
 __all__ = [
@@ -12,6 +12,7 @@ __all__ = [
     "ProjectResult",
     "batch_build",
     "connect",
+    "dashboard_link",
     "render_in_chunks",
     "require_dask",
 ]

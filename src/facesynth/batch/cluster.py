@@ -22,7 +22,7 @@ from facesynth.errors import InputError
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["WORKER_ENV", "connect", "require_dask"]
+__all__ = ["WORKER_ENV", "connect", "dashboard_link", "require_dask"]
 
 # Each worker process's thread pools: one thread each (a worker is one core's worth of work).
 WORKER_ENV: dict[str, str] = {
@@ -73,17 +73,25 @@ def connect(
     n = workers if workers is not None else (os.cpu_count() or 1)
     if not (isinstance(n, int) and n >= 1):
         raise InputError(f"workers: expected 1 or more, got {workers!r}")
-    # The dashboard needs bokeh; without it Dask would only log that it is missing.
-    dashboard = ":0" if importlib.util.find_spec("bokeh") is not None else None
     with (
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,
             processes=True,
-            dashboard_address=dashboard,
+            dashboard_address=":0",  # any free port: two batches at once must not collide
             silence_logs=logging.ERROR,
             env=WORKER_ENV,
         ) as cluster,
         Client(cluster) as client,
     ):
         yield client
+
+
+def dashboard_link(client: Client) -> str | None:
+    """The scheduler's dashboard address, where it can show one (Dask draws it with bokeh,
+    which facesynth does not install: ``pip install bokeh`` for the live task view)."""
+    if importlib.util.find_spec("bokeh") is None or "dashboard" not in client.scheduler_info().get(
+        "services", {}
+    ):
+        return None
+    return str(client.dashboard_link)

@@ -13,13 +13,15 @@ __all__ = ["register_batch"]
 def _cmd_batch_build(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from facesynth.batch import batch_build, connect
+    from facesynth.batch import batch_build, connect, dashboard_link
 
     with connect(workers=args.workers, scheduler=args.scheduler) as client:
-        where = args.scheduler or f"a local cluster of {len(client.scheduler_info()['workers'])} workers"
+        info = client.scheduler_info()
+        where = args.scheduler or f"a local cluster of {len(info['workers'])} worker process(es)"
         print(f"facesynth batch: {len(args.projects)} project(s) on {where}", flush=True)
-        if client.dashboard_link and "None" not in client.dashboard_link:
-            print(f"dashboard: {client.dashboard_link}", flush=True)
+        link = dashboard_link(client)
+        if link is not None:
+            print(f"dashboard: {link}", flush=True)
         bar_off = args.quiet or not sys.stderr.isatty()
         with tqdm(desc="batch", unit="task", file=sys.stderr, leave=False, disable=bar_off) as bar:
 
