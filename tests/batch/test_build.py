@@ -28,16 +28,21 @@ FIT_FILES = ("annotations.json", "landmarks.json", "cameras.json", "mesh.obj")
 
 @pytest.fixture(scope="module")
 def fresh(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
-    """Unbuilt projects: one expression on its own cameras, two sharing theirs, and one whose
-    photograph is not an image."""
+    """Unbuilt projects: one expression on its own cameras; three sharing theirs, one of which
+    has a photograph that is not an image (it fails, the session goes on without it); and a
+    project whose only photograph is bad."""
     base = tmp_path_factory.mktemp("fresh")
     bad = make_project(base / "bad", {"neutral": ("left", "middle")})
     (bad / "photos" / "neutral" / "left.jpg").write_bytes(b"not a photograph")
+    shared = make_project(
+        base / "shared",
+        {"neutral": ("left", "middle"), "smile": ("left", "middle"), "tongue-out": ("left", "middle")},
+        "same-intrinsics",
+    )
+    (shared / "photos" / "tongue-out" / "left.jpg").write_bytes(b"not a photograph")
     return {
         "single": make_project(base / "single", {"neutral": ("left", "middle")}),
-        "shared": make_project(
-            base / "shared", {"neutral": ("left", "middle"), "smile": ("left", "middle")}, "same-intrinsics"
-        ),
+        "shared": shared,
         "bad": bad,
     }
 
@@ -49,7 +54,8 @@ def built(fresh: dict[str, Path], tmp_path_factory: pytest.TempPathFactory) -> d
     out = {}
     for name in ("single", "shared"):
         out[name] = copy_project(fresh[name], base / name)
-        assert build_project(out[name]).ok
+        report = build_project(out[name])
+        assert set(report.failed) == ({"tongue-out"} if name == "shared" else set())
     return out
 
 
@@ -73,8 +79,8 @@ def test_a_batch_writes_what_the_builds_write(
         assert isinstance(report, BatchReport)
         single, shared, bad, nowhere = report.projects
         assert single.ok
-        assert shared.ok
         assert shared.expressions == ("neutral", "smile")
+        assert "not a readable image" in shared.failed["tongue-out"]
         assert shared.subject == ours["shared"] / "subject"
         for name in ("single", "shared"):
             assert assert_same_outputs(built[name], ours[name]) > 10
@@ -87,7 +93,8 @@ def test_a_batch_writes_what_the_builds_write(
         mesh = ours["shared"] / "expressions" / "smile" / "mesh.obj"
         before = mesh.stat().st_mtime_ns
         again = batch_build([ours["single"], ours["shared"]], client)
-        assert again.ok
+        assert again.projects[0].ok
+        assert again.projects[1].expressions == ("neutral", "smile")
         assert mesh.stat().st_mtime_ns == before
         states = json.loads((ours["shared"] / "expressions" / "smile" / "build.json").read_text())
         assert set(states["stages"]) >= {"landmarks", "pose", "fit", "texture"}
@@ -102,6 +109,7 @@ def test_a_worker_killed_mid_build_costs_a_retry_not_the_batch(
     root = copy_project(fresh["single"], tmp_path / "single")
     with connect(workers=2) as client:
         pids = client.run(os.getpid)
+        assert set(client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values()) == {None}
         outcome: dict[str, BatchReport] = {}
         runner = threading.Thread(target=lambda: outcome.update(r=batch_build([root], client, until="fit")))
         runner.start()
@@ -136,7 +144,13 @@ def test_a_scheduler_and_workers_started_with_dasks_own_commands(
 ) -> None:
     ours = _copies({k: fresh[k] for k in ("single", "bad")}, tmp_path)
     file = tmp_path / "scheduler.json"
-    env = {**os.environ, **WORKER_ENV}
+    # The workers' Dask configuration, as the README says to give it to workers started by hand.
+    config = tmp_path / "dask-config"
+    config.mkdir()
+    (config / "facesynth.yaml").write_text(
+        "distributed:\n  nanny:\n    pre-spawn-environ:\n      MALLOC_TRIM_THRESHOLD_: null\n"
+    )
+    env = {**os.environ, **WORKER_ENV, "DASK_CONFIG": str(config)}
     procs = [
         subprocess.Popen(
             _dask(
@@ -169,6 +183,10 @@ def test_a_scheduler_and_workers_started_with_dasks_own_commands(
                     stderr=subprocess.DEVNULL,
                 )
             )
+        with connect(scheduler=address) as client:
+            client.wait_for_workers(2, timeout=60)
+            # glibc's own memory thresholds in the workers (the README's configuration file).
+            assert set(client.run(lambda: os.environ.get("MALLOC_TRIM_THRESHOLD_")).values()) == {None}
         code = main(
             [
                 "batch",

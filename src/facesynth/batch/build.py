@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import os
 import time
+import uuid
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -88,12 +89,25 @@ def _visible(root: str) -> None:
         )
 
 
-def _build_task(root: str, names: list[str], until: str, *after: object) -> dict[str, Any]:
-    """Build ``names`` of the project at ``root`` up to ``until`` (``after``: the tasks this one
-    waits for; their results are not used). Returns what failed and the time taken."""
+def _build_task(
+    root: str, names: list[str], until: str, *after: object, after_pose: bool = False
+) -> dict[str, Any]:
+    """Build ``names`` of the project at ``root`` up to ``until`` (``after``: the results of the
+    tasks this one waits for: an expression one of them failed is not built again, its reason
+    carried on; ``after_pose``: see :func:`build_project`). Returns what failed and the time."""
     _visible(root)
-    report = build_project(root, only=names, until=until, subject=False)
-    return {"failed": dict(report.failed), "seconds": report.seconds}
+    carried = {
+        n: why
+        for result in after
+        if isinstance(result, dict)
+        for n, why in result.get("failed", {}).items()
+        if n in names
+    }
+    todo = [n for n in names if n not in carried]
+    if not todo:
+        return {"failed": carried, "seconds": 0.0}
+    report = build_project(root, only=todo, until=until, subject=False, after_pose=after_pose)
+    return {"failed": {**carried, **report.failed}, "seconds": report.seconds}
 
 
 def _subject_task(root: str, *after: object) -> str | None:
@@ -128,8 +142,8 @@ def _submit(client: Client, index: int, root: Path, until: str, write: bool) -> 
     r = str(root)
 
     def key(what: str) -> str:
-        # Unique across projects and batches (a scheduler may be shared).
-        return f"facesynth-{what}-{index}-{os.getpid()}-{time.time_ns()}"
+        # Unique across projects, batches and clients (a scheduler may be shared).
+        return f"facesynth-{what}-{index}-{uuid.uuid4().hex}"
 
     shared = project.settings.camera_model != "per-photo" and STAGES.index(until) >= STAGES.index("pose")
     if shared:
@@ -144,7 +158,7 @@ def _submit(client: Client, index: int, root: Path, until: str, write: bool) -> 
         else:
             for n in names:
                 plan.last[n] = client.submit(
-                    _build_task, r, [n], until, pose, key=key(f"build-{n}"), pure=False
+                    _build_task, r, [n], until, pose, after_pose=True, key=key(f"build-{n}"), pure=False
                 )
     else:
         for n in names:
@@ -157,8 +171,12 @@ def _submit(client: Client, index: int, root: Path, until: str, write: bool) -> 
 
 
 def _reason(future: Future[Any]) -> str:
-    exc = future.exception()
-    return f"{type(exc).__name__}: {exc}"
+    """Why a task did not finish: its exception, or that it was cancelled (the scheduler or
+    the client went away)."""
+    if future.status == "error":
+        exc = future.exception()
+        return f"{type(exc).__name__}: {exc}"
+    return f"the task was {future.status} (the scheduler or the client went away?)"
 
 
 def _result(plan: _Plan) -> ProjectResult:
@@ -181,7 +199,8 @@ def _result(plan: _Plan) -> ProjectResult:
         if plan.subject.status == "finished":
             written = plan.subject.result()
             subject = None if written is None else Path(written)
-        elif not failed:
+        elif all(t.status == "finished" for t in plan.last.values()):
+            # Its own failure (a dependency's is reported with its expression).
             failed["subject"] = _reason(plan.subject)
     built = tuple(n for n in plan.names if n not in failed)
     return ProjectResult(plan.root, built, failed, subject, seconds)

@@ -22,7 +22,7 @@ from facesynth.errors import InputError
 if TYPE_CHECKING:
     from distributed import Client
 
-__all__ = ["WORKER_ENV", "connect", "dashboard_link", "require_dask"]
+__all__ = ["WORKER_DASK_CONFIG", "WORKER_ENV", "connect", "dashboard_link", "require_dask"]
 
 # Each worker process's thread pools: one thread each (a worker is one core's worth of work).
 WORKER_ENV: dict[str, str] = {
@@ -32,6 +32,14 @@ WORKER_ENV: dict[str, str] = {
     "NUMBA_NUM_THREADS": "1",
     "FACESYNTH_BLAS_THREADS": "1",
 }
+# Dask's nanny starts each worker with MALLOC_TRIM_THRESHOLD_=65536 (freed memory goes back to
+# the system at once, so that its memory monitor reads true). Setting it also freezes glibc's
+# mmap threshold at 128 KiB: every array above that is then a fresh mapping, page-faulted in
+# as it is filled. facesynth's stages make and drop such arrays all the time: one UTwente
+# expression took 41-45 s in a worker against 26 s in a plain process, 30.6 s with the
+# variable unset (glibc's own, adaptive thresholds). Unset for the local cluster; for workers
+# started by hand, the same in a Dask configuration file (see the README).
+WORKER_DASK_CONFIG: dict[str, object] = {"distributed.nanny.pre-spawn-environ.MALLOC_TRIM_THRESHOLD_": None}
 
 
 def require_dask() -> None:
@@ -56,6 +64,7 @@ def connect(
             at the address.
     """
     require_dask()
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None and workers is not None:
@@ -74,6 +83,7 @@ def connect(
     if not (isinstance(n, int) and n >= 1):
         raise InputError(f"workers: expected 1 or more, got {workers!r}")
     with (
+        dask.config.set(WORKER_DASK_CONFIG),
         LocalCluster(
             n_workers=n,
             threads_per_worker=1,

@@ -13,6 +13,7 @@ from __future__ import annotations
 import functools
 import os
 import shutil
+import uuid
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -23,6 +24,7 @@ from facesynth.animation import AnimationInputs, load_animation_inputs, render_f
 from facesynth.errors import InputError
 from facesynth.expression.io import SUBJECT_FILE
 from facesynth.images import load_image, save_image
+from facesynth.rig.io import RIG_FILE
 from facesynth.typing import F64
 
 if TYPE_CHECKING:
@@ -46,7 +48,7 @@ def _inputs(timeline: str, subject: str, rig: str | None, stamp: tuple[float, ..
 
 
 def _stamp(*paths: str | None) -> tuple[float, ...]:
-    return tuple(os.stat(p).st_mtime if p and os.path.exists(p) else 0.0 for p in paths)
+    return tuple(os.stat(p).st_mtime_ns if p and os.path.exists(p) else 0.0 for p in paths)
 
 
 def _render_chunk(
@@ -56,7 +58,8 @@ def _render_chunk(
     from facesynth.template import load_template
 
     subject_file = str(Path(subject) / SUBJECT_FILE)
-    inputs = _inputs(timeline, subject, rig, _stamp(timeline, subject_file, rig))
+    rig_file = None if rig is None else str(Path(rig) / RIG_FILE)
+    inputs = _inputs(timeline, subject, rig, _stamp(timeline, subject_file, rig_file))
     frames = render_frames(
         inputs.timeline, inputs.subject, load_template(), size=size, fps=fps, rig=inputs.rig,
         frames=range(start, stop),
@@ -92,9 +95,13 @@ def render_in_chunks(
     if not (isinstance(chunk_frames, int) and chunk_frames >= 1):
         raise InputError(f"chunk_frames: expected 1 or more, got {chunk_frames!r}")
     paths = [str(Path(p).resolve()) for p in (timeline, subject)]
-    rig_path = None if rig is None else str(Path(rig).resolve())
     # Loaded here first: a wrong file is reported before any task runs, and the frame count known.
-    inputs = load_animation_inputs(paths[0], paths[1], rig_path)
+    inputs = load_animation_inputs(paths[0], paths[1], rig)
+    # The rig's folder said to the workers (its default resolved here), so that a worker that
+    # outlives a batch sees a rig made again.
+    rig_path = None
+    if inputs.rig is not None:
+        rig_path = str(Path(rig).resolve() if rig else Path(paths[1]).parent / "rig")
     rate = float(fps or inputs.timeline.fps)
     n = len(inputs.timeline.frame_times(rate))
     out = Path(output).resolve()
@@ -105,23 +112,25 @@ def render_in_chunks(
     tasks = {
         client.submit(
             _render_chunk, paths[0], paths[1], rig_path, size, rate, a, b, str(folder),
-            key=f"facesynth-frames-{a}-{b}-{os.getpid()}-{id(folder)}", pure=False,
+            key=f"facesynth-frames-{a}-{b}-{uuid.uuid4().hex}", pure=False,
         ): b - a
         for a, b in ranges
     }  # fmt: skip
     done = 0
-    for task in as_completed(tasks):
-        task.result()  # a chunk that failed is raised here
-        done += tasks[task]
-        if progress is not None:
-            progress(done, n)
-    if not video:
-        return n
+    try:
+        for task in as_completed(tasks):
+            task.result()  # a chunk that failed is raised here
+            done += tasks[task]
+            if progress is not None:
+                progress(done, n)
+        if not video:
+            return n
 
-    def frames() -> Iterator[F64]:
-        for k in range(n):
-            yield np.asarray(load_image(frame_file(folder, k)), dtype=np.float64)
+        def frames() -> Iterator[F64]:
+            for k in range(n):
+                yield np.asarray(load_image(frame_file(folder, k)), dtype=np.float64)
 
-    count = write_animation(out, frames(), rate)
-    shutil.rmtree(folder)
-    return count
+        return write_animation(out, frames(), rate)
+    finally:
+        if video:
+            shutil.rmtree(folder, ignore_errors=True)  # the frames were only on their way

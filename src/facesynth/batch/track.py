@@ -5,10 +5,12 @@ toward them (:class:`facesynth.rig.track.RigTracker`). A range therefore starts 
 before its first frame: each task calibrates on the take's calibration frame (the same frame,
 so the same neutral offsets and the same placed cameras in every task), tracks
 ``warmup_frames`` frames before its range to arrive with the state the sequential run has
-there, then its range, and keeps the range. The range holding the calibration frame (the
-first, by default) is the sequential run's exactly; the others differ from it by what the
-warm-up did not forget: about 0.6 of the difference a frame (on nersemble-074, 3 frames of
-warm-up leave 0.048 of a weight, 6 leave 0.007, 10 under 0.003: ``tests/batch/test_track.py``).
+there, then its range, and keeps the range. With the calibration frame at the take's start
+(the default) the first range is the sequential run's exactly; the others differ from it by
+what the warm-up did not forget: about 0.6 of the difference a frame (on nersemble-074, 3
+frames of warm-up leave 0.048 of a weight, 6 leave 0.007, 10 under 0.003:
+``tests/batch/test_track.py``). The head's rotations are all taken relative to one solve of the
+calibration frame (that of the range holding it).
 
 The frames are read by each task from the files (a shared file system): image files directly,
 a video by decoding from its start up to the range (a range late in a long video decodes
@@ -19,6 +21,7 @@ from __future__ import annotations
 
 import itertools
 import os
+import uuid
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -27,7 +30,7 @@ import numpy as np
 
 from facesynth.camera import Camera
 from facesynth.errors import InputError
-from facesynth.project.track import VIDEO_SUFFIXES, TrackReport, read_frames, track_frames
+from facesynth.project.track import VIDEO_SUFFIXES, TrackReport, head_angles, read_frames, track_frames
 from facesynth.rig.livelink import DEFAULT_FPS, Take
 from facesynth.rig.track import TrackOptions
 
@@ -38,16 +41,13 @@ __all__ = ["count_frames", "track_in_chunks"]
 
 
 def count_frames(paths: Sequence[str | os.PathLike[str]]) -> int:
-    """How many frames one view has: its image files, or the frames of its one video file."""
+    """How many frames one view has: its image files, or the frames of its one video file,
+    counted by decoding them with the reader the tracking uses (a container's own frame count
+    can disagree with what is decoded)."""
     files = [Path(p) for p in paths]
+    frames, _ = read_frames(files)  # checks the files exist and are not a mix of videos and images
     if len(files) == 1 and files[0].suffix.lower() in VIDEO_SUFFIXES:
-        import imageio_ffmpeg
-
-        if not files[0].is_file():
-            raise InputError(f"frames: {files[0]} is not a file")
-        n, _ = imageio_ffmpeg.count_frames_and_secs(str(files[0]))
-        return int(n)
-    read_frames(files)  # checks the files exist and are not a mix of videos and images
+        return sum(1 for _ in frames)
     return len(files)
 
 
@@ -163,7 +163,7 @@ def track_in_chunks(
     tasks = {
         client.submit(
             _track_chunk, str(Path(root).resolve()), paths, a, b, warmup_frames, calibrate_frame, fps,
-            focal_px, given, options, key=f"facesynth-track-{a}-{b}-{os.getpid()}-{id(paths)}", pure=False,
+            focal_px, given, options, key=f"facesynth-track-{a}-{b}-{uuid.uuid4().hex}", pure=False,
         ): (a, b)
         for a, b in ranges
     }  # fmt: skip
@@ -172,6 +172,8 @@ def track_in_chunks(
     for task in as_completed(tasks):
         a, b = tasks[task]
         parts[a] = task.result()
+        if len(parts[a]["weights"]) != b - a:
+            raise InputError(f"views: frames {a}..{b - 1} could not all be read (the files changed?)")
         done += b - a
         if progress is not None:
             progress(done, n)
@@ -180,9 +182,14 @@ def track_in_chunks(
     def joined(name: str) -> np.ndarray:
         return np.concatenate([p[name] for p in ordered], axis=0)
 
-    take = Take(
-        times_s=np.arange(n) / fps, weights=joined("arkit"), rotations=joined("rotations"), fps=DEFAULT_FPS
-    )
+    # Every range's head rotations relative to one solve of the calibration frame (the range
+    # holding it: the others solved it afresh, a hair apart).
+    head_R = joined("head_R")
+    rotations = joined("rotations")
+    calib_R = head_R[calibrate_frame]
+    for k in range(n):
+        rotations[k, :3] = head_angles(calib_R.T @ head_R[k])
+    take = Take(times_s=np.arange(n) / fps, weights=joined("arkit"), rotations=rotations, fps=DEFAULT_FPS)
     return TrackReport(
         take=take,
         weights=joined("weights"),
@@ -190,7 +197,7 @@ def track_in_chunks(
         view_rms_px=joined("view_rms_px"),
         lost=tuple(k for p in ordered for k in p["lost"]),
         cameras=tuple(ordered[0]["cameras"]),
-        head_R=joined("head_R"),
+        head_R=head_R,
         head_t=joined("head_t"),
         seconds_detect=sum(p["seconds_detect"] for p in ordered),
         seconds_solve=sum(p["seconds_solve"] for p in ordered),

@@ -113,6 +113,7 @@ def build_project(
     template: Template | None = None,
     until: str = "texture",
     subject: bool = True,
+    after_pose: bool = False,
 ) -> BuildReport:
     """Build every expression of a project (or those in ``only``), then its Subject.
 
@@ -120,7 +121,11 @@ def build_project(
     default all four), e.g. to look at the landmarks before the rest runs. ``subject=False``
     leaves ``PROJECT/subject/`` alone (:func:`write_subject` writes it): a batch builds a
     project's expressions as separate tasks and its subject once, after them
-    (:mod:`facesynth.batch`).
+    (:mod:`facesynth.batch`). ``after_pose=True``, where the expressions share their cameras:
+    the session's joint pose was run by another call (a batch's pose task), so only each
+    expression's fit and texture run, its recorded pose used as it is (an expression without
+    one fails); concurrent calls for different expressions then never write each other's
+    files. Ignored for ``per-photo`` cameras.
 
     Stages already done with the same inputs are skipped; an expression that fails is reported
     in :attr:`BuildReport.failed` with the reason and the others still build. Nothing already
@@ -199,6 +204,14 @@ def build_project(
     if project.settings.camera_model == "per-photo" or last < STAGES.index("pose"):
         for name in names:
             run(name, 0, last + 1)
+    elif after_pose:
+        for name in names:
+            if "pose" not in project.folder(name).state().stages:
+                failed[name] = "pose: no cameras recorded for it (the session's pose left it out or failed)"
+                log(f"{name}: FAILED: {failed[name]}")
+                outcomes.append(StageOutcome(name, "build", "failed", 0.0, failed[name]))
+                continue
+            run(name, STAGES.index("pose") + 1, last + 1)
     else:
         # The cameras are the session's: every expression's marks first, then one joint pose.
         pose = STAGES.index("pose")

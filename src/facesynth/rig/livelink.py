@@ -19,9 +19,14 @@ shapes say the eyes look to the person's left and up (``EyeLookOutLeft`` and
 their pitch at -0.34 (and looking down, ``EyeLookDown*`` 0.28, a pitch of +0.17): Live Link's
 yaw is positive toward the person's right, its pitch positive down. The recordings found had
 the head's rotation switched off (zeros), so the head's signs are taken to be the eyes' (the
-app turns both from ARKit's transforms the same way), and the roll's follows from the same
-change of handedness (ARKit's frame is facesynth's; a mirrored axis flips the rotations about
-the other two): neither is checked against a recording here.
+app turns both from ARKit's transforms the same way). The roll's is inferred: as angles of
+right-handed rotations about facesynth's (and ARKit's) axes, Live Link's pitch is the rotation
+about x with its sign (facesynth's pitch up is minus it) and its yaw the rotation about y with
+the opposite sign, which is what mirroring the x axis does (the rotation about the mirrored
+axis keeps its sign, those about the other two flip); the rotation about z, the roll, then
+flips too. Neither the head's signs nor the roll's are checked against a recording here.
+Takes written by facesynth before this convention (December 2026) hold facesynth's signs:
+read now, their rotations come back negated.
 """
 
 from __future__ import annotations
@@ -201,7 +206,7 @@ def write_live_link_csv(path: str | os.PathLike[str], take: Take) -> None:
                 _timecode(start + float(t), take.fps),
                 61,
                 *(repr(float(x)) for x in w),
-                *(repr(float(x)) for x in r * LIVE_LINK_SIGNS),
+                *(repr(float(x)) for x in r * LIVE_LINK_SIGNS + 0.0),  # + 0.0: no "-0.0"
             ]
         )
     atomic_write_bytes(path, out.getvalue().encode("utf-8"))
