@@ -53,7 +53,7 @@ def register_batch(sub: Subcommands) -> None:
         help="many projects at once on Dask: a local cluster, or a scheduler's "
         "(pip install 'facesynth[dask]')",
     )
-    bsub = batch.add_subparsers(dest="batch_command", required=True)
+    bsub = batch.add_subparsers(dest="batch_command", required=True, help="what to run as a batch")
     build = bsub.add_parser(
         "build",
         help="build projects as one Dask graph: the same stages and files as facesynth build, each "
