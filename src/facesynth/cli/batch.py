@@ -3,16 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import sys
 
-from facesynth.cli.common import Subcommands
+from facesynth.cli.common import Subcommands, counted, done_of
 
 __all__ = ["register_batch"]
 
 
 def _cmd_batch_build(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
     from facesynth.batch import batch_build, connect, dashboard_link
 
     with connect(workers=args.workers, scheduler=args.scheduler) as client:
@@ -22,15 +19,8 @@ def _cmd_batch_build(args: argparse.Namespace) -> int:
         link = dashboard_link(client)
         if link is not None:
             print(f"dashboard: {link}", flush=True)
-        bar_off = args.quiet or not sys.stderr.isatty()
-        with tqdm(desc="batch", unit="task", file=sys.stderr, leave=False, disable=bar_off) as bar:
-
-            def progress(done: int, total: int) -> None:
-                bar.total = total
-                bar.n = done
-                bar.refresh()
-
-            report = batch_build(args.projects, client, until=args.until, progress=progress)
+        with counted("batch", enabled=not args.quiet) as bar:
+            report = batch_build(args.projects, client, until=args.until, progress=done_of(bar, "tasks"))
     width = max(len(str(p.root)) for p in report.projects)
     print(f"{'project':<{width}}  {'result':<8}  {'built':>5}  {'task s':>7}  why")
     for p in report.projects:

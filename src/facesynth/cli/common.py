@@ -9,7 +9,7 @@ from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from typing import Any, TypeAlias
 
-__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands", "counted", "print_report", "steps"]
+__all__ = ["UNIT_NAMES", "UNIT_SCALE", "Subcommands", "counted", "done_of", "print_report", "steps"]
 
 # What ``ArgumentParser.add_subparsers`` returns; argparse gives it no public name.
 Subcommands: TypeAlias = "argparse._SubParsersAction[argparse.ArgumentParser]"
@@ -56,6 +56,17 @@ def steps(total: int, desc: str, *, enabled: bool = True) -> Iterator[Callable[[
         yield step
     finally:
         bar.close()
+
+
+def done_of(progress: Callable[[str, int, int], None] | None, label: str) -> Callable[[int, int], None]:
+    """A ``progress(done, total)`` callback (what the batch functions call) feeding a
+    :func:`counted` bar, or doing nothing without one."""
+
+    def report(done: int, total: int) -> None:
+        if progress is not None:
+            progress(label, done, total)
+
+    return report
 
 
 @contextmanager

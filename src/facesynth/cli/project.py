@@ -9,7 +9,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, counted, print_report, steps
+from facesynth.cli.common import UNIT_NAMES, UNIT_SCALE, Subcommands, counted, done_of, print_report, steps
 from facesynth.errors import InputError
 from facesynth.project.build import STAGES
 
@@ -621,15 +621,10 @@ def _cmd_track(args: argparse.Namespace) -> int:
             connect(workers=args.workers, scheduler=args.scheduler) as client,
             counted("track", enabled=not args.json) as bar,
         ):
-
-            def ranges_done(done: int, total: int) -> None:
-                if bar is not None:
-                    bar("tracking", done, total)
-
             report = track_in_chunks(
                 client, args.project, [args.frames, *args.views], fps=fps, chunk_frames=args.chunk_frames,
                 warmup_frames=args.warmup_frames, calibrate_frame=args.calibrate, focal_px=args.focal,
-                cameras=given, options=options, progress=ranges_done,
+                cameras=given, options=options, progress=done_of(bar, "tracking"),
             )  # fmt: skip
     else:
         with counted("track", enabled=not args.json) as progress:

@@ -7,7 +7,7 @@ import sys
 
 from tqdm import tqdm
 
-from facesynth.cli.common import Subcommands
+from facesynth.cli.common import Subcommands, counted, done_of
 from facesynth.errors import InputError
 
 __all__ = ["register_animate", "register_blend", "register_demo_subject"]
@@ -101,19 +101,11 @@ def _animate_in_chunks(args: argparse.Namespace) -> int:
     """``animate`` on Dask: ranges of ``--chunk-frames`` frames rendered by the workers."""
     from facesynth.batch import connect, render_in_chunks
 
-    with connect(workers=args.workers, scheduler=args.scheduler) as client:
-        bar_off = not sys.stderr.isatty()
-        with tqdm(desc="animate", unit="frame", file=sys.stderr, leave=False, disable=bar_off) as bar:
-
-            def progress(done: int, total: int) -> None:
-                bar.total = total
-                bar.n = done
-                bar.refresh()
-
-            count = render_in_chunks(
-                client, args.timeline, args.subject, args.output, size=args.size, fps=args.fps,
-                rig=args.rig, chunk_frames=args.chunk_frames, progress=progress,
-            )  # fmt: skip
+    with connect(workers=args.workers, scheduler=args.scheduler) as client, counted("animate") as bar:
+        count = render_in_chunks(
+            client, args.timeline, args.subject, args.output, size=args.size, fps=args.fps,
+            rig=args.rig, chunk_frames=args.chunk_frames, progress=done_of(bar, "frames"),
+        )  # fmt: skip
     print(f"wrote {args.output} ({count} frames, {args.size}x{args.size}, in ranges of {args.chunk_frames})")
     return 0
 
